@@ -1,0 +1,187 @@
+"""The table-driven pythonfmu slave that every quadcosim FMU derives from.
+
+A wrapper declares its interface once, as a tuple of `Var` (name, causality, unit, description,
+start); the build reads the same table to write units, display units and dependencies into
+modelDescription.xml. Values live in one flat list indexed by value reference, and `get_real` /
+`set_real` are overridden so that one fmi2GetReal/fmi2SetReal call costs one list comprehension
+instead of pythonfmu's per-variable getter calls (this is the per-step hot path).
+"""
+
+import math
+from dataclasses import dataclass
+
+from pythonfmu import Fmi2Causality, Fmi2Slave, Fmi2Variability, Integer, Real
+from pythonfmu.default_experiment import DefaultExperiment
+
+
+@dataclass(frozen=True)
+class Var:
+    """One FMU variable: causality is "parameter", "input" or "output"."""
+
+    name: str
+    causality: str
+    unit: str = ""
+    description: str = ""
+    start: float = 0.0
+    display_unit: str = ""
+    integer: bool = False
+
+
+def parameters_of(cls: type, exclude: tuple[str, ...] = ()) -> tuple[Var, ...]:
+    """FMU parameters from a parameter dataclass whose fields are `plant.quantity` fields."""
+    from dataclasses import fields
+
+    return tuple(
+        Var(f.name, "parameter", f.metadata["unit"], f.metadata["description"], f.default,
+            f.metadata["display_unit"], isinstance(f.default, int))
+        for f in fields(cls) if f.name not in exclude
+    )
+
+
+class FmuUsageError(ValueError):
+    """A bad parameter or input. Its repr is its message, because pythonfmu reports only the repr
+    of an exception to the FMI logger."""
+
+    def __repr__(self) -> str:
+        return str(self)
+
+
+VARIABILITY = {"parameter": Fmi2Variability.fixed, "input": Fmi2Variability.continuous,
+               "output": Fmi2Variability.continuous}
+
+
+class TableSlave(Fmi2Slave):
+    """Base of the quadcosim FMUs; subclasses set VARIABLES and implement the hooks below."""
+
+    VARIABLES: tuple[Var, ...] = ()
+    DIRECT_FEEDTHROUGH = False  # do outputs depend on inputs at the same instant?
+    default_experiment = DefaultExperiment(start_time=0.0, stop_time=10.0, step_size=1e-3)
+
+    def __init__(self, **kwargs) -> None:
+        super().__init__(**kwargs)
+        self.values = [v.start for v in self.VARIABLES]
+        self.index = {v.name: i for i, v in enumerate(self.VARIABLES)}
+        self.initialized = False
+        self.stale = True
+        self.time = 0.0
+        self._checked_sets: set = set()
+        for i, v in enumerate(self.VARIABLES):
+            self.register_variable(self._scalar(i, v))
+
+    def _scalar(self, i: int, v: Var):
+        causality = Fmi2Causality[v.causality]
+        variability = VARIABILITY[v.causality]
+        if v.integer and v.causality == "output":
+            variability = Fmi2Variability.discrete
+        kind = Integer if v.integer else Real
+        return kind(
+            v.name, causality=causality, variability=variability, description=v.description,
+            getter=lambda: self._value(i), setter=lambda x: self._store(i, x),
+        )
+
+    def _value(self, i: int):
+        if self.stale:
+            self.refresh()
+            self.stale = False
+        return self.values[i]
+
+    def _store(self, i: int, x) -> None:
+        self._check_settable((i,))
+        self.values[i] = x
+        self.stale = True
+
+    # --- FMI entry points -----------------------------------------------------------------
+    def get_real(self, vrs):
+        if self.stale:
+            self.refresh()
+            self.stale = False
+        v = self.values
+        return [v[i] for i in vrs]
+
+    def set_real(self, vrs, values) -> None:
+        key = (self.initialized, *vrs)
+        if key not in self._checked_sets:
+            self._check_settable(vrs)
+            self._checked_sets.add(key)
+        v = self.values
+        for i, x in zip(vrs, values):  # noqa: B905 (hot path; lengths set by FMI)
+            v[i] = x
+        self.stale = True
+
+    def setup_experiment(self, start_time, stop_time=None, tolerance=None) -> None:
+        self.time = start_time
+
+    def exit_initialization_mode(self) -> None:
+        self.start()
+        self.initialized = True
+        self.stale = True
+
+    def do_step(self, current_time: float, step_size: float) -> bool:
+        ok = self.advance(current_time, step_size)
+        self.time = current_time + step_size
+        self.stale = True
+        return ok
+
+    def _get_fmu_state(self) -> dict:
+        """The whole instance as plain JSON-able data (also what fmi2SerializeFMUstate writes)."""
+        return {"values": list(self.values), "time": self.time, "initialized": self.initialized,
+                "model": self.snapshot()}
+
+    def _set_fmu_state(self, state: dict) -> None:
+        self.values[:] = state["values"]
+        self.time = state["time"]
+        self.initialized = state["initialized"]
+        self.restore(state["model"])
+        self.stale = True
+
+    def _check_settable(self, vrs) -> None:
+        for i in vrs:
+            if not 0 <= i < len(self.VARIABLES):
+                raise FmuUsageError(f"{self.instance_name}: no variable has valueReference {i}")
+            v = self.VARIABLES[i]
+            if v.causality == "output":
+                raise FmuUsageError(f"{self.instance_name}: {v.name} is an output; only inputs "
+                                    "and parameters can be set")
+            if v.causality == "parameter" and self.initialized:
+                raise FmuUsageError(f"{self.instance_name}: parameter {v.name} is fixed after "
+                                    "initialization; set it before fmi2ExitInitializationMode")
+
+    # --- helpers for subclasses -------------------------------------------------------------
+    def read(self, cls: type):
+        """An instance of the parameter dataclass `cls` from the current parameter values."""
+        from dataclasses import fields
+
+        kwargs = {}
+        for f in fields(cls):
+            value = self.values[self.index[f.name]]
+            kwargs[f.name] = int(value) if isinstance(f.default, int) else float(value)
+        return cls(**kwargs)
+
+    def fail(self, message: str) -> None:
+        """Stop with a usage error that names this instance."""
+        raise FmuUsageError(f"{self.instance_name}: {message}")
+
+    def check_finite(self, first: int, count: int) -> None:
+        """Raise a usage error naming the first non-finite value among values[first:first+count]."""
+        for i in range(first, first + count):
+            if not math.isfinite(self.values[i]):
+                self.fail(f"input {self.VARIABLES[i].name} = {self.values[i]!r} at "
+                          f"t = {self.time:.6g} s is not finite")
+
+    # --- hooks ------------------------------------------------------------------------------
+    def refresh(self) -> None:
+        """Bring outputs up to date with the current inputs and parameters (called lazily)."""
+
+    def start(self) -> None:
+        """Validate the parameters and build the model, at fmi2ExitInitializationMode."""
+
+    def advance(self, current_time: float, step_size: float) -> bool:
+        """One communication step; False means Discard."""
+        return True
+
+    def snapshot(self):
+        """Internal model state beyond the variable values, as JSON-able data (None if none)."""
+        return None
+
+    def restore(self, snapshot) -> None:
+        """Undo to a `snapshot()`."""

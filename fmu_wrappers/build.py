@@ -1,0 +1,106 @@
+"""Build the project's FMUs: bundle, pythonfmu, modelDescription completion, validation.
+
+`make fmus` and the tests call `build_all`; one FMU is `build(spec, out_dir)`.
+"""
+
+import importlib
+import io
+import sys
+import tempfile
+import zipfile
+from pathlib import Path
+
+import pythonfmu
+from fmpy.validation import validate_fmu
+from pythonfmu import FmuBuilder
+
+from fmu_wrappers.bundle import bundle
+from fmu_wrappers.catalog import CATALOG, FmuSpec
+from fmu_wrappers.model_description import complete, stable_guid
+
+FMU_VERSION = "0.1.0"
+FIXED_DATE = (1980, 1, 1, 0, 0, 0)  # zip timestamps: the same source gives the same archive
+
+
+def _options(spec: FmuSpec) -> dict[str, bool]:
+    return {
+        "canHandleVariableCommunicationStepSize": True,
+        "canGetAndSetFMUstate": spec.handles_state,
+        "canSerializeFMUstate": spec.handles_state,
+        "canBeInstantiatedOnlyOncePerProcess": False,
+    }
+
+
+def expected_guid(spec: FmuSpec) -> str:
+    """The GUID an up-to-date build of `spec` carries."""
+    return stable_guid(_bundle(spec).digest)
+
+
+def _bundle(spec: FmuSpec):
+    extra = f"{pythonfmu.__version__}|{FMU_VERSION}|{sorted(_options(spec).items())}"
+    return bundle(spec.module, extra)
+
+
+def build(spec: FmuSpec, out_dir: Path) -> Path:
+    """Build one FMU into out_dir and return its path."""
+    out_dir = Path(out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    b = _bundle(spec)
+    with tempfile.TemporaryDirectory(prefix="quadcosim_build_") as tmp:
+        tmp_path = Path(tmp)
+        for name, text in b.files.items():
+            (tmp_path / name).write_text(text, encoding="utf-8")
+        script = tmp_path / f"{b.script}.py"
+        others = [tmp_path / name for name in b.files if name != script.name]
+        try:
+            built = FmuBuilder.build_FMU(script, dest=tmp_path / "out", project_files=others,
+                                         **_options(spec))
+            slave_class = getattr(importlib.import_module(b.script), spec.name)
+        finally:
+            if str(tmp_path) in sys.path:
+                sys.path.remove(str(tmp_path))
+        target = out_dir / f"{spec.name}.fmu"
+        _finish(built, target, slave_class, b.digest)
+    return target
+
+
+def _finish(built: Path, target: Path, slave_class: type, digest: str) -> None:
+    """Rewrite the archive with the completed modelDescription and fixed timestamps."""
+    with zipfile.ZipFile(built) as src:
+        entries = {info.filename: src.read(info) for info in src.infolist()}
+    entries["modelDescription.xml"] = complete(
+        entries["modelDescription.xml"], slave_class.VARIABLES, slave_class.DIRECT_FEEDTHROUGH,
+        digest, FMU_VERSION,
+    )
+    buffer = io.BytesIO()
+    with zipfile.ZipFile(buffer, "w", zipfile.ZIP_DEFLATED) as dst:
+        for name in sorted(entries):
+            info = zipfile.ZipInfo(name, FIXED_DATE)
+            info.compress_type = zipfile.ZIP_DEFLATED
+            info.external_attr = 0o644 << 16
+            dst.writestr(info, entries[name])
+    target.write_bytes(buffer.getvalue())
+
+
+def build_all(out_dir: Path, names: list[str] | None = None) -> dict[Path, list[str]]:
+    """Build (every or the named) FMUs and validate each: path -> fmpy's list of problems."""
+    report = {}
+    for spec in CATALOG:
+        if names and spec.name not in names:
+            continue
+        path = build(spec, out_dir)
+        report[path] = validate_fmu(str(path))
+    return report
+
+
+def is_current(spec: FmuSpec, path: Path) -> bool:
+    """True when `path` exists and was built from the current sources."""
+    from fmpy import read_model_description
+
+    path = Path(path)
+    if not path.exists():
+        return False
+    try:
+        return read_model_description(str(path)).guid == expected_guid(spec)
+    except Exception:  # a corrupt or foreign file is simply not current
+        return False

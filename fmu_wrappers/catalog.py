@@ -1,0 +1,23 @@
+"""The FMUs this project builds: model identifier -> wrapper module."""
+
+from dataclasses import dataclass
+
+
+@dataclass(frozen=True)
+class FmuSpec:
+    name: str  # model identifier, also the wrapper's class name and the .fmu file stem
+    module: str  # dotted name of the wrapper module
+    handles_state: bool = True  # offers fmi2Get/SetFMUstate (and their serialization)
+
+
+CATALOG = (
+    FmuSpec("QuadrotorPlant", "fmu_wrappers.plant"),
+)
+
+
+def spec_named(name: str) -> FmuSpec:
+    for spec in CATALOG:
+        if spec.name == name:
+            return spec
+    known = ", ".join(s.name for s in CATALOG)
+    raise KeyError(f"no FMU named {name!r}; known FMUs: {known}")

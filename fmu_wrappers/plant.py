@@ -1,0 +1,114 @@
+"""QuadrotorPlant.fmu: the emulated quadrotor of the paper (model (2)) as an FMI 2.0 CS slave.
+
+Timing: inputs (Omega_i^2, disturbance forces) are held over [t, t + h] (zero-order hold); after
+doStep(t, h) the outputs are the state at t + h, and Omega2_applied_i / saturated describe the
+inputs used during that step. No output depends directly on an input.
+"""
+
+from pythonfmu.enums import Fmi2Status
+
+from fmu_wrappers.base import TableSlave as Fmi2Slave  # pythonfmu finds "(Fmi2Slave)" by text
+from fmu_wrappers.base import Var, parameters_of
+from plant.parameters import PlantParameters
+from plant.signals import DISPLAY_UNIT_OF, DISTURBANCE_FORCES, ROTOR_COMMANDS, STATE, UNIT_OF
+from plant.vehicle import LeftDomain, Quadrotor
+
+INPUTS = tuple(
+    Var(n, "input", "rad2/s2", f"Commanded Omega^2 of rotor {i} (clamped to [0, Omega2_max])")
+    for i, n in enumerate(ROTOR_COMMANDS, 1)
+) + tuple(
+    Var(n, "input", "N", f"Disturbance force along world {n[-1].upper()}, acting at B")
+    for n in DISTURBANCE_FORCES
+)
+STATE_DESCRIPTION = {
+    "x": "Position of B along world X", "y": "Position of B along world Y",
+    "z": "Height of B (world Z, up)", "phi": "Roll angle (ZYX Euler)",
+    "theta": "Pitch angle (ZYX Euler)", "psi": "Yaw angle (ZYX Euler)",
+}
+OUTPUTS = tuple(
+    Var(n, "output", UNIT_OF[n],
+        STATE_DESCRIPTION.get(n) or "Time derivative of " + n[:-4], 0.0, DISPLAY_UNIT_OF.get(n, ""))
+    for n in STATE
+) + (
+    Var("E", "output", "J", "Total mechanical energy: kinetic + m g (z + e3' R r)"),
+) + tuple(
+    Var(f"Omega2_applied_{i}", "output", "rad2/s2", f"Omega^2 of rotor {i} after saturation")
+    for i in range(1, 5)
+) + (
+    Var("saturated", "output", "", "1 while any rotor command was clamped in the last step",
+        0, integer=True),
+    Var("saturated_steps", "output", "", "Number of steps with a clamped rotor command so far",
+        0, integer=True),
+)
+N_IN, FIRST_OUT = len(INPUTS), len(INPUTS)
+ENERGY = FIRST_OUT + len(STATE)
+
+
+class QuadrotorPlant(Fmi2Slave):
+    """Quadrotor with CoM offset and full inertia (paper eq. 2), RK4, saturation and noise."""
+
+    description = (
+        "Quadrotor emulation model of 'Passivity Based Control of a Quadrotor UAV' (eq. 2): "
+        "rigid body about the rotation centre B with CoM offset and full inertia, rotors tilted "
+        "by alpha, actuator saturation, acceleration noise, disturbance forces at B. Inputs are "
+        "held over each step; outputs after doStep(t, h) are the state at t + h."
+    )
+    VARIABLES = INPUTS + OUTPUTS + parameters_of(PlantParameters)
+
+    def __init__(self, **kwargs) -> None:
+        super().__init__(**kwargs)
+        self.vehicle: Quadrotor | None = None
+
+    def refresh(self) -> None:
+        if self.vehicle is None:
+            self._show_initial_state()
+        else:
+            self.values[ENERGY] = self.vehicle.energy()
+
+    def _show_initial_state(self) -> None:
+        p = self.read(PlantParameters)
+        initial = [getattr(p, f"{n}0") for n in STATE]
+        self.values[FIRST_OUT:ENERGY] = initial
+        if not p.problems():
+            self.values[ENERGY] = Quadrotor(p).energy()
+
+    def start(self) -> None:
+        p = self.read(PlantParameters)
+        problems = p.problems()
+        if problems:
+            self.fail("invalid parameters: " + "; ".join(problems))
+        self.vehicle = Quadrotor(p)
+        self.vehicle.time = self.time
+        self._publish()
+
+    def advance(self, current_time: float, step_size: float) -> bool:
+        v = self.values
+        self.check_finite(0, N_IN)
+        vehicle = self.vehicle
+        try:
+            vehicle.step(v[0:4], v[4:7], step_size)
+        except LeftDomain as failure:
+            self._publish()
+            self.log(str(failure), Fmi2Status.discard)
+            return False
+        self._publish()
+        return True
+
+    def snapshot(self):
+        return None if self.vehicle is None else self.vehicle.snapshot()
+
+    def restore(self, snapshot) -> None:
+        if snapshot is None:
+            self.vehicle = None
+            return
+        if self.vehicle is None:
+            self.vehicle = Quadrotor(self.read(PlantParameters))
+        self.vehicle.restore(snapshot)
+        self._publish()
+
+    def _publish(self) -> None:
+        vehicle, v = self.vehicle, self.values
+        v[FIRST_OUT:ENERGY] = vehicle.state
+        v[ENERGY + 1:ENERGY + 5] = vehicle.applied
+        v[ENERGY + 5] = vehicle.saturated
+        v[ENERGY + 6] = vehicle.saturated_steps

@@ -1,0 +1,167 @@
+"""Rigid-body dynamics of the emulated quadrotor: the paper's model (2), in pure-Python floats.
+
+Conventions shared by every block of the project:
+- q = [x, y, z, phi, theta, psi]: position of the rotation centre B in the world frame (z up,
+  gravity along -z) and ZYX Euler angles; R = Rz(psi) Ry(theta) Rx(phi) maps body to world.
+- omega = W(eta) eta_dot is the body angular velocity, W = [[1, 0, -s(theta)],
+  [0, c(phi), s(phi) c(theta)], [0, -s(phi), c(phi) c(theta)]].
+- Rotors 1..4 sit at +x_B, +y_B, -x_B, -y_B at arm length l in the plane of B, each tilted by
+  alpha toward the centre; thrust b Omega_i^2, reaction torque k_tau Omega_i^2 with yaw signs
+  (+, -, +, -). Force and torque on the body are then B_M(alpha) u_M, eqs. (4)-(5).
+- The centre of mass sits at r (body axes) from B; the inertia tensor I is taken about B.
+
+The Euler-Lagrange form M(q) q_ddot + C q_dot + G = B_J(q) u_M + [F_dist; 0] with
+M = [[m I3, -m R S(r) W], [m W' S(r) R', W' I W]] is solved here through the equivalent
+Newton-Euler equations about B, which need only the constant inverse of the inertia about the
+centre of mass; tests/plant checks the result against M, C and G built independently.
+"""
+
+import math
+
+
+class QuadrotorDynamics:
+    """Accelerations, energy and the RK4 step for one parameter set (validated by the caller)."""
+
+    def __init__(self, p: "PlantParameters") -> None:  # noqa: F821 (documented type)
+        self.m, self.g = p.m, p.g
+        self.rx, self.ry, self.rz = p.rx, p.ry, p.rz
+        self.Ixx, self.Iyy, self.Izz = p.Ixx, p.Iyy, p.Izz
+        self.Ixy, self.Ixz, self.Iyz = p.Ixy, p.Ixz, p.Iyz
+        (a, b_, c), (_, d, e), (_, _, f) = p.inertia_about_com()
+        # Inverse of the symmetric inertia about the centre of mass, by cofactors.
+        c11, c12, c13 = d * f - e * e, c * e - b_ * f, b_ * e - c * d
+        c22, c23, c33 = a * f - c * c, b_ * c - a * e, a * d - b_ * b_
+        det = a * c11 + b_ * c12 + c * c13
+        self.J = tuple(v / det for v in (c11, c12, c13, c22, c23, c33))
+        sa, ca = math.sin(p.alpha), math.cos(p.alpha)
+        self.bs, self.bc = p.b * sa, p.b * ca
+        self.lbc, self.kc = p.l * p.b * ca, p.k_tau * ca
+
+    def body_wrench(self, w1: float, w2: float, w3: float, w4: float) -> tuple[float, ...]:
+        """Force and torque on the body, in body axes, for Omega^2 = (w1..w4): B_M(alpha) u_M."""
+        return (
+            self.bs * (w3 - w1),
+            self.bs * (w4 - w2),
+            self.bc * (w1 + w2 + w3 + w4),
+            self.lbc * (w2 - w4),
+            self.lbc * (w3 - w1),
+            self.kc * (w1 - w2 + w3 - w4),
+        )
+
+    def accelerations(self, s, wrench, f_dist) -> tuple[float, ...]:
+        """q_ddot for state s = (q, q_dot), body wrench (fx, fy, fz, tx, ty, tz) and a world force
+        f_dist acting at B."""
+        return self.angular_state_accelerations(*s[3:6], *s[9:12], wrench, f_dist)
+
+    def angular_state_accelerations(self, phi, theta, psi, phid, thd, psid, wrench, f_dist):
+        """q_ddot from the attitude and its rates alone: position and linear velocity do not enter
+        (no aerodynamic drag in model (2)), which lets the RK4 stages carry 6 numbers, not 12."""
+        fx, fy, fz, tx, ty, tz = wrench
+        Fx, Fy, Fz = f_dist
+        m, rx, ry, rz = self.m, self.rx, self.ry, self.rz
+        sf, cf = math.sin(phi), math.cos(phi)
+        st, ct = math.sin(theta), math.cos(theta)
+        sp, cp = math.sin(psi), math.cos(psi)
+        R11, R12, R13 = cp * ct, cp * st * sf - sp * cf, cp * st * cf + sp * sf
+        R21, R22, R23 = sp * ct, sp * st * sf + cp * cf, sp * st * cf - cp * sf
+        R31, R32, R33 = -st, ct * sf, ct * cf
+        # Body angular velocity omega = W eta_dot.
+        wx = phid - st * psid
+        wy = cf * thd + sf * ct * psid
+        wz = -sf * thd + cf * ct * psid
+        # Non-gravitational force on the body, in body axes (thrust + disturbance R' F).
+        nx = fx + R11 * Fx + R21 * Fy + R31 * Fz
+        ny = fy + R12 * Fx + R22 * Fy + R32 * Fz
+        nz = fz + R13 * Fx + R23 * Fy + R33 * Fz
+        # omega x (omega x r) and I_B omega.
+        wr = wx * rx + wy * ry + wz * rz
+        ww = wx * wx + wy * wy + wz * wz
+        cx, cy, cz = wx * wr - rx * ww, wy * wr - ry * ww, wz * wr - rz * ww
+        hx = self.Ixx * wx + self.Ixy * wy + self.Ixz * wz
+        hy = self.Ixy * wx + self.Iyy * wy + self.Iyz * wz
+        hz = self.Ixz * wx + self.Iyz * wy + self.Izz * wz
+        # Moment balance about B: I_com alpha = tau - omega x I omega - r x n + m r x (w x (w x r)).
+        ex = tx - (wy * hz - wz * hy) - (ry * nz - rz * ny) + m * (ry * cz - rz * cy)
+        ey = ty - (wz * hx - wx * hz) - (rz * nx - rx * nz) + m * (rz * cx - rx * cz)
+        ez = tz - (wx * hy - wy * hx) - (rx * ny - ry * nx) + m * (rx * cy - ry * cx)
+        J11, J12, J13, J22, J23, J33 = self.J
+        ax = J11 * ex + J12 * ey + J13 * ez
+        ay = J12 * ex + J22 * ey + J23 * ez
+        az = J13 * ex + J23 * ey + J33 * ez
+        # Acceleration of B in body axes: a_com - alpha x r - omega x (omega x r), gravity in a_com.
+        g = self.g
+        bx = nx / m - g * R31 - (ay * rz - az * ry) - cx
+        by = ny / m - g * R32 - (az * rx - ax * rz) - cy
+        bz = nz / m - g * R33 - (ax * ry - ay * rx) - cz
+        # eta_ddot = W^-1 (alpha - W_dot eta_dot).
+        dx = ax + ct * thd * psid
+        dy = ay + sf * phid * thd - (cf * ct * phid - sf * st * thd) * psid
+        dz = az + cf * phid * thd + (sf * ct * phid + cf * st * thd) * psid
+        tt = st / ct
+        return (
+            R11 * bx + R12 * by + R13 * bz,
+            R21 * bx + R22 * by + R23 * bz,
+            R31 * bx + R32 * by + R33 * bz,
+            dx + sf * tt * dy + cf * tt * dz,
+            cf * dy - sf * dz,
+            (sf * dy + cf * dz) / ct,
+        )
+
+    def energy(self, s) -> float:
+        """Total mechanical energy: kinetic (about B, with the CoM offset) + m g (z + e3' R r)."""
+        _, _, z, phi, theta, psi, xd, yd, zd, phid, thd, psid = s
+        rx, ry, rz = self.rx, self.ry, self.rz
+        sf, cf = math.sin(phi), math.cos(phi)
+        st, ct = math.sin(theta), math.cos(theta)
+        sp, cp = math.sin(psi), math.cos(psi)
+        wx = phid - st * psid
+        wy = cf * thd + sf * ct * psid
+        wz = -sf * thd + cf * ct * psid
+        # Body-frame velocity of B, then v_B . R (omega x r).
+        ux = cp * ct * xd + sp * ct * yd - st * zd
+        uy = (cp * st * sf - sp * cf) * xd + (sp * st * sf + cp * cf) * yd + ct * sf * zd
+        uz = (cp * st * cf + sp * sf) * xd + (sp * st * cf - cp * sf) * yd + ct * cf * zd
+        cross = ux * (wy * rz - wz * ry) + uy * (wz * rx - wx * rz) + uz * (wx * ry - wy * rx)
+        rot = (
+            self.Ixx * wx * wx + self.Iyy * wy * wy + self.Izz * wz * wz
+            + 2.0 * (self.Ixy * wx * wy + self.Ixz * wx * wz + self.Iyz * wy * wz)
+        )
+        kinetic = 0.5 * self.m * (xd * xd + yd * yd + zd * zd) + self.m * cross + 0.5 * rot
+        height = z - st * rx + ct * sf * ry + ct * cf * rz
+        return kinetic + self.m * self.g * height
+
+    def rk4_step(self, s, wrench, f_dist, noise, h: float) -> list[float]:
+        """One classical RK4 step of length h; noise (6 accelerations) is held over the step.
+
+        The stages only need the attitude and its rates; the position update of RK4 is then
+        xi + h xi_dot + h^2/6 (a1 + a2 + a3), exactly what the 12-state scheme computes."""
+        acc = self.angular_state_accelerations
+        x, y, z, f, t, p, xd, yd, zd, fd, td, pd = s
+        n0, n1, n2, n3, n4, n5 = noise
+        hh = 0.5 * h
+        a = acc(f, t, p, fd, td, pd, wrench, f_dist)
+        a0, a1, a2, a3, a4, a5 = a[0] + n0, a[1] + n1, a[2] + n2, a[3] + n3, a[4] + n4, a[5] + n5
+        fd2, td2, pd2 = fd + hh * a3, td + hh * a4, pd + hh * a5
+        a = acc(f + hh * fd, t + hh * td, p + hh * pd, fd2, td2, pd2, wrench, f_dist)
+        b0, b1, b2, b3, b4, b5 = a[0] + n0, a[1] + n1, a[2] + n2, a[3] + n3, a[4] + n4, a[5] + n5
+        fd3, td3, pd3 = fd + hh * b3, td + hh * b4, pd + hh * b5
+        a = acc(f + hh * fd2, t + hh * td2, p + hh * pd2, fd3, td3, pd3, wrench, f_dist)
+        c0, c1, c2, c3, c4, c5 = a[0] + n0, a[1] + n1, a[2] + n2, a[3] + n3, a[4] + n4, a[5] + n5
+        fd4, td4, pd4 = fd + h * c3, td + h * c4, pd + h * c5
+        a = acc(f + h * fd3, t + h * td3, p + h * pd3, fd4, td4, pd4, wrench, f_dist)
+        d0, d1, d2, d3, d4, d5 = a[0] + n0, a[1] + n1, a[2] + n2, a[3] + n3, a[4] + n4, a[5] + n5
+        h6, hq = h / 6.0, h * h / 6.0
+        return [
+            x + h * xd + hq * (a0 + b0 + c0),
+            y + h * yd + hq * (a1 + b1 + c1),
+            z + h * zd + hq * (a2 + b2 + c2),
+            f + h6 * (fd + 2.0 * (fd2 + fd3) + fd4),
+            t + h6 * (td + 2.0 * (td2 + td3) + td4),
+            p + h6 * (pd + 2.0 * (pd2 + pd3) + pd4),
+            xd + h6 * (a0 + 2.0 * (b0 + c0) + d0),
+            yd + h6 * (a1 + 2.0 * (b1 + c1) + d1),
+            zd + h6 * (a2 + 2.0 * (b2 + c2) + d2),
+            fd + h6 * (a3 + 2.0 * (b3 + c3) + d3),
+            td + h6 * (a4 + 2.0 * (b4 + c4) + d4),
+            pd + h6 * (a5 + 2.0 * (b5 + c5) + d5),
+        ]

@@ -1,0 +1,105 @@
+"""Table 1 of the paper and the scenario settings of the emulated quadrotor, as plain data.
+
+Inertia entries are about the rotation centre B, in body axes, as printed in Table 1;
+r = (rx, ry, rz) is the vector from B to the centre of mass, in body axes.
+"""
+
+import math
+from dataclasses import dataclass
+
+from plant.quantity import non_negative, positive, quantity
+
+
+@dataclass
+class PlantParameters:
+    m: float = quantity(2.24, "kg", "Total mass")
+    l: float = quantity(0.332, "m", "Arm length: rotor centre to rotation centre B")
+    b: float = quantity(9.5e-6, "N.s2/rad2", "Thrust coefficient, f_i = b Omega_i^2")
+    k_tau: float = quantity(1.7e-7, "N.m.s2/rad2", "Drag coefficient, tau_i = k_tau Omega_i^2")
+    g: float = quantity(9.81, "m/s2", "Gravitational acceleration (along -z)")
+    Ixx: float = quantity(0.0363, "kg.m2", "Inertia about x_B, taken about B")
+    Iyy: float = quantity(0.0363, "kg.m2", "Inertia about y_B, taken about B")
+    Izz: float = quantity(0.0615, "kg.m2", "Inertia about z_B, taken about B")
+    Ixy: float = quantity(-0.88307e-3, "kg.m2", "Product of inertia xy, about B")
+    Ixz: float = quantity(-0.20331e-3, "kg.m2", "Product of inertia xz, about B")
+    Iyz: float = quantity(-0.41908e-3, "kg.m2", "Product of inertia yz, about B")
+    rx: float = quantity(-0.00069, "m", "Centre of mass offset from B along x_B")
+    ry: float = quantity(-0.0014, "m", "Centre of mass offset from B along y_B")
+    rz: float = quantity(-0.0311, "m", "Centre of mass offset from B along z_B")
+    alpha: float = quantity(0.0, "rad", "Rotor tilt toward the centre", "deg")
+    Omega2_max: float = quantity(2.5e6, "rad2/s2", "Actuator limit on Omega_i^2")
+    x0: float = quantity(1.0, "m", "Initial x of B")
+    y0: float = quantity(1.0, "m", "Initial y of B")
+    z0: float = quantity(0.0, "m", "Initial z of B")
+    phi0: float = quantity(0.0, "rad", "Initial roll", "deg")
+    theta0: float = quantity(0.0, "rad", "Initial pitch", "deg")
+    psi0: float = quantity(0.0, "rad", "Initial yaw", "deg")
+    x_dot0: float = quantity(0.0, "m/s", "Initial x velocity")
+    y_dot0: float = quantity(0.0, "m/s", "Initial y velocity")
+    z_dot0: float = quantity(0.0, "m/s", "Initial z velocity")
+    phi_dot0: float = quantity(0.0, "rad/s", "Initial roll rate", "deg/s")
+    theta_dot0: float = quantity(0.0, "rad/s", "Initial pitch rate", "deg/s")
+    psi_dot0: float = quantity(0.0, "rad/s", "Initial yaw rate", "deg/s")
+    noise_std_lin: float = quantity(0.0, "m/s2", "Std of the noise on x, y, z accelerations")
+    noise_std_ang: float = quantity(0.0, "rad/s2", "Std of the noise on angular accelerations")
+    noise_seed: int = quantity(1, "", "Seed of the acceleration noise")
+    n_substeps: int = quantity(1, "", "RK4 sub-steps per communication step")
+
+    def inertia(self) -> tuple[tuple[float, float, float], ...]:
+        """The inertia tensor about B, entries as printed in Table 1."""
+        return (
+            (self.Ixx, self.Ixy, self.Ixz),
+            (self.Ixy, self.Iyy, self.Iyz),
+            (self.Ixz, self.Iyz, self.Izz),
+        )
+
+    def inertia_about_com(self) -> tuple[tuple[float, float, float], ...]:
+        """I_B + m S(r)^2: the inertia about the centre of mass (parallel-axis theorem)."""
+        r = (self.rx, self.ry, self.rz)
+        rr = r[0] ** 2 + r[1] ** 2 + r[2] ** 2
+        ib = self.inertia()
+        return tuple(
+            tuple(ib[i][j] - self.m * ((rr if i == j else 0.0) - r[i] * r[j]) for j in range(3))
+            for i in range(3)
+        )
+
+    def problems(self) -> list[str]:
+        """Every reason these values cannot describe a quadrotor (empty when they can)."""
+        problems = positive(self, ("m", "l", "b", "Omega2_max"))
+        problems += non_negative(self, ("k_tau", "g", "noise_std_lin", "noise_std_ang"))
+        for name in ("Ixx", "Iyy", "Izz", "Ixy", "Ixz", "Iyz", "rx", "ry", "rz", "alpha",
+                     "x0", "y0", "z0", "phi0", "theta0", "psi0", "x_dot0", "y_dot0", "z_dot0",
+                     "phi_dot0", "theta_dot0", "psi_dot0"):
+            if not math.isfinite(getattr(self, name)):
+                problems.append(f"{name} = {getattr(self, name)!r} must be finite")
+        if problems:
+            return problems
+        if not abs(self.alpha) < math.pi / 2:
+            problems.append(f"alpha = {self.alpha!r} rad must lie in (-90, 90) deg")
+        if not abs(self.theta0) < math.radians(89.0):
+            problems.append(f"theta0 = {self.theta0!r} rad must lie in (-89, 89) deg")
+        if self.n_substeps < 1:
+            problems.append(f"n_substeps = {self.n_substeps} must be an integer >= 1")
+        if not is_positive_definite(self.inertia()):
+            problems.append(
+                "inertia tensor about B [[Ixx, Ixy, Ixz], [Ixy, Iyy, Iyz], [Ixz, Iyz, Izz]] = "
+                f"{self.inertia()} is not positive definite"
+            )
+        elif not is_positive_definite(self.inertia_about_com()):
+            problems.append(
+                "the inertia about the centre of mass, I_B + m S(r)^2, is not positive definite: "
+                "the offset r is too large for this inertia"
+            )
+        return problems
+
+
+def is_positive_definite(a: tuple[tuple[float, float, float], ...]) -> bool:
+    """Sylvester's criterion for a symmetric 3x3 matrix."""
+    d1 = a[0][0]
+    d2 = a[0][0] * a[1][1] - a[0][1] * a[1][0]
+    d3 = (
+        a[0][0] * (a[1][1] * a[2][2] - a[1][2] * a[2][1])
+        - a[0][1] * (a[1][0] * a[2][2] - a[1][2] * a[2][0])
+        + a[0][2] * (a[1][0] * a[2][1] - a[1][1] * a[2][0])
+    )
+    return d1 > 0 and d2 > 0 and d3 > 0

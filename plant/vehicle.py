@@ -1,0 +1,97 @@
+"""The emulated quadrotor as a stateful block: actuator saturation, process noise, RK4 stepping.
+
+This is what the FMU wraps, and what in-process simulations (tests, benchmarks) step directly.
+Timing: inputs are held constant over a step (zero-order hold); after `step(h)` the state is the
+state at t + h and `saturated` / `applied` describe the inputs used during that step.
+"""
+
+import math
+import random
+
+from plant.dynamics import QuadrotorDynamics
+from plant.parameters import PlantParameters
+
+PITCH_LIMIT = math.radians(89.0)  # W(eta) is singular at |theta| = 90 deg
+
+
+class LeftDomain(Exception):
+    """The state left the domain where the model is defined (|theta| >= 89 deg, non-finite)."""
+
+
+class Quadrotor:
+    """One vehicle: call `step(omega2, f_dist, h)` once per communication step."""
+
+    def __init__(self, p: PlantParameters) -> None:
+        problems = p.problems()
+        if problems:
+            raise ValueError("invalid plant parameters: " + "; ".join(problems))
+        self.p = p
+        self.dynamics = QuadrotorDynamics(p)
+        self.state = [p.x0, p.y0, p.z0, p.phi0, p.theta0, p.psi0,
+                      p.x_dot0, p.y_dot0, p.z_dot0, p.phi_dot0, p.theta_dot0, p.psi_dot0]
+        self.time = 0.0
+        self.applied = [0.0, 0.0, 0.0, 0.0]
+        self.saturated = 0
+        self.saturated_steps = 0
+        self.rng = random.Random(p.noise_seed)
+        self.noisy = p.noise_std_lin > 0.0 or p.noise_std_ang > 0.0
+
+    def step(self, omega2, f_dist, h: float) -> None:
+        """Advance by h with Omega_i^2 = omega2 (clamped to [0, Omega2_max]) and the world force
+        f_dist at B; raises LeftDomain, leaving the offending state in place."""
+        top = self.p.Omega2_max
+        applied = [min(max(w, 0.0), top) for w in omega2]
+        self.applied = applied
+        self.saturated = int(applied != list(omega2))
+        self.saturated_steps += self.saturated
+        wrench = self.dynamics.body_wrench(*applied)
+        noise = self.sample_noise() if self.noisy else (0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
+        n = self.p.n_substeps
+        dt = h / n
+        s = self.state
+        try:
+            for _ in range(n):
+                s = self.dynamics.rk4_step(s, wrench, f_dist, noise, dt)
+        except (ArithmeticError, ValueError) as error:
+            raise LeftDomain(self.describe_failure(f"arithmetic failure ({error})", h)) from None
+        self.state = s
+        self.time += h
+        if not abs(s[4]) < PITCH_LIMIT or not all(map(math.isfinite, s)):
+            raise LeftDomain(self.describe_failure("left the model's domain", 0.0))
+
+    def sample_noise(self) -> tuple[float, ...]:
+        """Six Gaussian accelerations (Box-Muller on the instance's own generator), one draw per
+        step whatever the number of sub-steps, so the run is set by the seed alone."""
+        rand, lin, ang = self.rng.random, self.p.noise_std_lin, self.p.noise_std_ang
+        out = []
+        for _ in range(3):
+            radius = math.sqrt(-2.0 * math.log(1.0 - rand()))
+            angle = 2.0 * math.pi * rand()
+            out += (radius * math.cos(angle), radius * math.sin(angle))
+        return (lin * out[0], lin * out[1], lin * out[2], ang * out[3], ang * out[4], ang * out[5])
+
+    def snapshot(self) -> dict:
+        """Everything that evolves, as JSON-able data (FMU state get/set/serialize)."""
+        return {"state": list(self.state), "time": self.time, "applied": list(self.applied),
+                "saturated": self.saturated, "saturated_steps": self.saturated_steps,
+                "rng": self.rng.getstate()}
+
+    def restore(self, snapshot: dict) -> None:
+        self.state = list(snapshot["state"])
+        self.time = snapshot["time"]
+        self.applied = list(snapshot["applied"])
+        self.saturated = snapshot["saturated"]
+        self.saturated_steps = snapshot["saturated_steps"]
+        version, internal, gauss_next = snapshot["rng"]
+        self.rng.setstate((version, tuple(internal), gauss_next))
+
+    def energy(self) -> float:
+        return self.dynamics.energy(self.state)
+
+    def describe_failure(self, what: str, dt: float) -> str:
+        q = ", ".join(f"{v:.6g}" for v in self.state[:6])
+        theta = math.degrees(self.state[4]) if math.isfinite(self.state[4]) else self.state[4]
+        return (
+            f"quadrotor {what} at t = {self.time + dt:.6g} s: theta = {theta:.6g} deg "
+            f"(limit +-89 deg), q = [{q}]"
+        )
