@@ -7,11 +7,15 @@ modelDescription.xml. Values live in one flat list indexed by value reference, a
 instead of pythonfmu's per-variable getter calls (this is the per-step hot path).
 """
 
+import ctypes
+import functools
 import math
-from dataclasses import dataclass
+import traceback
+from dataclasses import dataclass, fields
 
 from pythonfmu import Fmi2Causality, Fmi2Slave, Fmi2Variability, Integer, Real
 from pythonfmu.default_experiment import DefaultExperiment
+from pythonfmu.enums import Fmi2Status
 
 
 @dataclass(frozen=True)
@@ -29,8 +33,6 @@ class Var:
 
 def parameters_of(cls: type, exclude: tuple[str, ...] = ()) -> tuple[Var, ...]:
     """FMU parameters from a parameter dataclass whose fields are `plant.quantity` fields."""
-    from dataclasses import fields
-
     return tuple(
         Var(f.name, "parameter", f.metadata["unit"], f.metadata["description"], f.default,
             f.metadata["display_unit"], isinstance(f.default, int))
@@ -44,6 +46,29 @@ class FmuUsageError(ValueError):
 
     def __repr__(self) -> str:
         return str(self)
+
+
+def entry_point(method):
+    """Guard an FMI entry point: report the error, then survive pythonfmu's cleanup.
+
+    pythonfmu 0.7 turns an exception into fmi2Fatal and, in doing so, releases its references to
+    the slave class, the instance and its log queue, then releases them again when the instance
+    is freed: the instance dies under the host and the class's count goes wrong (a segfault at
+    exit, seen here). One extra reference to each, taken just before the exception leaves, keeps
+    the counts right and the instance usable for fmi2FreeInstance.
+    """
+
+    @functools.wraps(method)
+    def guarded(self, *args):
+        try:
+            return method(self, *args)
+        except BaseException as error:
+            self._report(error)
+            for obj in (type(self), self, self.log_queue):
+                ctypes.pythonapi.Py_IncRef(ctypes.py_object(obj))
+            raise
+
+    return guarded
 
 
 VARIABILITY = {"parameter": Fmi2Variability.fixed, "input": Fmi2Variability.continuous,
@@ -91,6 +116,7 @@ class TableSlave(Fmi2Slave):
         self.stale = True
 
     # --- FMI entry points -----------------------------------------------------------------
+    @entry_point
     def get_real(self, vrs):
         if self.stale:
             self.refresh()
@@ -98,6 +124,7 @@ class TableSlave(Fmi2Slave):
         v = self.values
         return [v[i] for i in vrs]
 
+    @entry_point
     def set_real(self, vrs, values) -> None:
         key = (self.initialized, *vrs)
         if key not in self._checked_sets:
@@ -108,31 +135,61 @@ class TableSlave(Fmi2Slave):
             v[i] = x
         self.stale = True
 
+    @entry_point
     def setup_experiment(self, start_time, stop_time=None, tolerance=None) -> None:
         self.time = start_time
 
+    @entry_point
     def exit_initialization_mode(self) -> None:
         self.start()
         self.initialized = True
         self.stale = True
 
+    @entry_point
     def do_step(self, current_time: float, step_size: float) -> bool:
         ok = self.advance(current_time, step_size)
         self.time = current_time + step_size
         self.stale = True
         return ok
 
+    @entry_point
     def _get_fmu_state(self) -> dict:
         """The whole instance as plain JSON-able data (also what fmi2SerializeFMUstate writes)."""
         return {"values": list(self.values), "time": self.time, "initialized": self.initialized,
                 "model": self.snapshot()}
 
+    @entry_point
     def _set_fmu_state(self, state: dict) -> None:
         self.values[:] = state["values"]
         self.time = state["time"]
         self.initialized = state["initialized"]
         self.restore(state["model"])
         self.stale = True
+
+    @entry_point
+    def get_integer(self, vrs):
+        return super().get_integer(vrs)
+
+    @entry_point
+    def set_integer(self, vrs, values) -> None:
+        super().set_integer(vrs, values)
+
+    @entry_point
+    def enter_initialization_mode(self) -> None:
+        pass
+
+    @entry_point
+    def terminate(self) -> None:
+        pass
+
+    def _report(self, error: BaseException) -> None:
+        """Log the error with status Error (pythonfmu then adds its own Fatal line, repr only)."""
+        if isinstance(error, FmuUsageError):
+            self.log(str(error), Fmi2Status.error)
+        else:
+            text = "".join(traceback.format_exception(error)).rstrip()
+            self.log(f"{self.instance_name}: internal error at t = {self.time:.6g} s\n{text}",
+                     Fmi2Status.error)
 
     def _check_settable(self, vrs) -> None:
         for i in vrs:
@@ -149,8 +206,6 @@ class TableSlave(Fmi2Slave):
     # --- helpers for subclasses -------------------------------------------------------------
     def read(self, cls: type):
         """An instance of the parameter dataclass `cls` from the current parameter values."""
-        from dataclasses import fields
-
         kwargs = {}
         for f in fields(cls):
             value = self.values[self.index[f.name]]

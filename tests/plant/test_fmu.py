@@ -120,7 +120,8 @@ def test_bad_parameters_fail_initialization_with_their_name(plant_fmu, name, val
     with pytest.raises(FMICallException) as failure:
         slave.start(**{name: value})
     assert failure.value.function == "fmi2ExitInitializationMode"
-    assert expected in slave.text() and "bad: invalid parameters" in slave.text()
+    errors = [message for status, message in slave.messages if status == "ERROR"]
+    assert errors and expected in errors[0] and errors[0].startswith("bad: invalid parameters")
     assert "Traceback" not in slave.text()
     slave.fmu.freeInstance()
 
@@ -132,6 +133,26 @@ def test_non_finite_input_is_refused_with_its_name(plant_fmu):
         slave.fmu.doStep(0.0, H)
     assert "input Omega2_3 = nan at t = 0 s is not finite" in slave.text()
     slave.fmu.freeInstance()
+
+
+def test_the_process_exits_cleanly_after_fmu_errors(plant_fmu, tmp_path):
+    """pythonfmu's exception cleanup would corrupt reference counts (segfault at exit)."""
+    script = tmp_path / "errors.py"
+    script.write_text(
+        "import sys\n"
+        f"sys.path.insert(0, {str(Path(__file__).resolve().parents[2])!r})\n"
+        "from tests.fmi_slave import Slave\n"
+        "for k in range(20):\n"
+        f"    s = Slave({str(plant_fmu)!r}, 'bad')\n"
+        "    try:\n"
+        "        s.start(m=-1.0)\n"
+        "    except Exception:\n"
+        "        pass\n"
+        "    s.fmu.freeInstance()\n"
+        "print('done')\n")
+    result = subprocess.run([sys.executable, str(script)], capture_output=True, text=True,
+                            timeout=120)
+    assert result.returncode == 0 and result.stdout.strip() == "done", result.stderr
 
 
 def test_setting_an_output_is_refused(plant_fmu):
