@@ -1,0 +1,152 @@
+"""Static checks of a system before anything runs. Like fmpy's validation, `check_system`
+returns every problem it finds (empty when the system can run); each message names the offender
+and what would be valid."""
+
+import difflib
+import math
+from pathlib import Path
+
+from orchestrator.interface import FmuInterface, read_interface
+from orchestrator.schedule import AlgebraicLoopError, transfer_order
+from orchestrator.system import Endpoint, System
+
+
+def _suggest(name: str, valid) -> str:
+    valid = sorted(valid)
+    close = difflib.get_close_matches(name, valid, n=3)
+    hint = f" (did you mean {', '.join(close)}?)" if close else ""
+    return f"{hint}; valid: {', '.join(valid)}"
+
+
+def _load(system: System) -> tuple[dict[str, FmuInterface], list[str]]:
+    interfaces, problems = {}, []
+    names = [c.name for c in system.components]
+    for duplicate in sorted({n for n in names if names.count(n) > 1}):
+        problems.append(f"component name {duplicate!r} is used more than once")
+    for c in system.components:
+        path = Path(c.fmu)
+        if not path.exists():
+            problems.append(f"{c.name}: FMU file {path} does not exist (run `make fmus` to "
+                            "build the project's FMUs)")
+            continue
+        try:
+            interfaces[c.name] = read_interface(path)
+        except Exception as error:  # fmpy raises many kinds for a broken archive
+            problems.append(f"{c.name}: {path} is not a readable FMU ({error})")
+    return interfaces, problems
+
+
+def _parse_problem(value, kind: str) -> str | None:
+    """Why `value` is not a valid value of FMI type `kind` (None when it is)."""
+    try:
+        if kind == "Real":
+            number = float(value)
+            if isinstance(value, bool) or not math.isfinite(number):
+                return "is not a finite number"
+        elif kind in ("Integer", "Enumeration"):
+            if isinstance(value, bool) or float(value) != int(float(value)):
+                return "is not an integer"
+        elif kind == "Boolean" and not isinstance(value, bool) and value not in (0, 1):
+            return "is not a Boolean (true/false)"
+    except (TypeError, ValueError):
+        return f"does not parse as {kind}"
+    return None
+
+
+def _check_parameters(system: System, interfaces: dict[str, FmuInterface]) -> list[str]:
+    problems = []
+    for c in system.components:
+        interface = interfaces.get(c.name)
+        if interface is None:
+            continue
+        for name, value in c.parameters.items():
+            v = interface.variables.get(name)
+            settable = [n for n, x in interface.variables.items()
+                        if x.causality in ("parameter", "input")]
+            if v is None:
+                problems.append(f"{c.name}.{name}: no such variable{_suggest(name, settable)}")
+            elif v.causality not in ("parameter", "input"):
+                problems.append(f"{c.name}.{name} is an {v.causality}, not a parameter; "
+                                f"parameters of {c.name}: "
+                                f"{', '.join(n for n in settable)}")
+            elif (why := _parse_problem(value, v.type)) is not None:
+                problems.append(f"{c.name}.{name} = {value!r} {why} ({v.type} expected)")
+    return problems
+
+
+def _endpoint_problem(end: Endpoint, interfaces: dict[str, FmuInterface], causality: str,
+                      known: list[str]) -> str | None:
+    if end.component not in known:
+        return f"{end}: no component {end.component!r}{_suggest(end.component, known)}"
+    interface = interfaces.get(end.component)
+    if interface is None:
+        return None  # already reported as a missing FMU
+    v = interface.variables.get(end.variable)
+    valid = [v.name for v in interface.of_causality(causality)]
+    if v is None:
+        return f"{end}: no such variable{_suggest(end.variable, valid)}"
+    if v.causality != causality:
+        return (f"{end} is an {v.causality}; a connection needs an {causality} there "
+                f"(causality mismatch); {causality}s of {end.component}: {', '.join(valid)}")
+    return None
+
+
+def _check_connections(system: System, interfaces: dict[str, FmuInterface]) -> list[str]:
+    problems, driven = [], {}
+    known = [c.name for c in system.components]
+    for conn in system.connections:
+        p1 = _endpoint_problem(conn.source, interfaces, "output", known)
+        p2 = _endpoint_problem(conn.target, interfaces, "input", known)
+        problems += [p for p in (p1, p2) if p]
+        if p1 or p2 or conn.source.component not in interfaces \
+                or conn.target.component not in interfaces:
+            continue
+        if conn.target in driven:
+            problems.append(f"{conn.target} is connected twice: from {driven[conn.target]} and "
+                            f"from {conn.source}")
+        driven[conn.target] = conn.source
+        src = interfaces[conn.source.component].variables[conn.source.variable]
+        dst = interfaces[conn.target.component].variables[conn.target.variable]
+        if src.type != dst.type:
+            problems.append(f"{conn}: type mismatch ({src.type} -> {dst.type})")
+        elif src.unit != dst.unit:
+            problems.append(f"{conn}: unit mismatch ({src.unit or 'no unit'} -> "
+                            f"{dst.unit or 'no unit'})")
+    for c in system.components:
+        interface = interfaces.get(c.name)
+        for v in interface.of_causality("input") if interface else []:
+            if Endpoint(c.name, v.name) not in driven and v.start is None \
+                    and v.name not in c.parameters:
+                problems.append(f"{c.name}.{v.name} is an unconnected input without a start "
+                                "value: connect it or give it a value")
+    return problems
+
+
+def check_system(system: System) -> list[str]:
+    """Every problem that would stop `system` from running (empty list: it can run)."""
+    interfaces, problems = _load(system)
+    problems += _check_parameters(system, interfaces)
+    problems += _check_connections(system, interfaces)
+    x = system.experiment
+    if not (x.step > 0 and x.stop > x.start):
+        problems.append(f"experiment: need step > 0 and stop > start (start {x.start}, stop "
+                        f"{x.stop}, step {x.step})")
+    problems += _check_loops(system, interfaces)
+    return problems
+
+
+def _check_loops(system: System, interfaces: dict[str, FmuInterface]) -> list[str]:
+    """An algebraic loop, whenever every connection resolves (other problems or not)."""
+    kinds = {}
+    for c in system.connections:
+        interface = interfaces.get(c.source.component)
+        variable = interface.variables.get(c.source.variable) if interface else None
+        if variable is None or c.target.component not in interfaces:
+            return []
+        kinds[c] = variable.type
+    try:
+        transfer_order([c.name for c in system.components], system.connections, interfaces,
+                       kinds, "gauss-seidel")
+    except AlgebraicLoopError as error:
+        return [str(error)]
+    return []

@@ -1,0 +1,275 @@
+"""`quadcosim`: run, export, validate and inspect the study's co-simulations.
+
+Exit codes: 0 success, 1 a run that failed (results so far are kept), 2 bad usage or a system
+that does not pass the static checks, 130 interrupted.
+"""
+
+import argparse
+import logging
+import sys
+import traceback
+from pathlib import Path
+
+from fmpy.validation import validate_fmu
+
+from orchestrator.checks import check_system
+from orchestrator.interface import read_interface
+from orchestrator.master import RunError
+from orchestrator.run import SystemCheckError, interactive, run_system
+from orchestrator.scenarios import CONTROLLERS, PAPER, ScenarioError, closed_loop, load_scenario
+from orchestrator.schedule import ALGORITHMS
+from orchestrator.ssp import SspError, read_ssp, write_ssp
+from orchestrator.system import System, SystemDefinitionError
+
+EXAMPLES = {
+    "run": """examples:
+  quadcosim run                                   # the paper loop with IDA-PBC, 100 s
+  quadcosim run --controller backstepping --stop-time 20
+  quadcosim run --set plant.noise_std_lin=0 --set controller.kp_3=60
+  quadcosim run fmus/paper_idapbc.ssp --algorithm jacobi
+  quadcosim run --scenario my_scenario.json --output results/mine""",
+    "export-ssp": """examples:
+  quadcosim export-ssp --controller idapbc -o fmus/paper_idapbc.ssp
+  quadcosim export-ssp --controller backstepping --set plant.noise_std_lin=0 -o bs.ssp""",
+    "validate": """examples:
+  quadcosim validate                       # every FMU in fmus/ and both paper loops
+  quadcosim validate fmus/QuadrotorPlant.fmu fmus/paper_idapbc.ssp""",
+    "info": """examples:
+  quadcosim info fmus/IdaPbcController.fmu""",
+}
+
+
+class UsageError(Exception):
+    """A mistake on the command line (exit code 2)."""
+
+
+def parse_value(text: str):
+    """'1' -> 1, '0.5' -> 0.5, 'true' -> True, anything else stays a string."""
+    lowered = text.strip().lower()
+    if lowered in ("true", "false"):
+        return lowered == "true"
+    for kind in (int, float):
+        try:
+            return kind(text)
+        except ValueError:
+            pass
+    return text
+
+
+def parse_assignments(items: list[str]) -> dict[str, object]:
+    values = {}
+    for item in items:
+        key, eq, value = item.partition("=")
+        if not eq or "." not in key:
+            raise UsageError(f"--set {item!r}: write instance.parameter=value, "
+                             "e.g. --set plant.m=2.5")
+        values[key.strip()] = parse_value(value)
+    return values
+
+
+def _add_system_options(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--scenario", type=Path, default=PAPER,
+                   help="scenario JSON (default: the paper's, orchestrator/scenarios/paper.json)")
+    p.add_argument("--controller", choices=sorted(CONTROLLERS), default=None,
+                   help="controller of the paper loop (default: the scenario's, idapbc)")
+    p.add_argument("--set", action="append", default=[], metavar="INSTANCE.PARAM=VALUE",
+                   help="override a parameter (repeatable)")
+    p.add_argument("--fmu-dir", type=Path, default=Path("fmus"),
+                   help="where the built FMUs are (default: fmus)")
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="quadcosim", description="FMI co-simulation of the IDA-PBC vs. backstepping "
+        "quadrotor study.", formatter_class=argparse.RawDescriptionHelpFormatter,
+        epilog="commands: run, export-ssp, validate, info (quadcosim CMD --help)")
+    parser.add_argument("--verbose", action="store_true", help="debug logging, tracebacks")
+    sub = parser.add_subparsers(dest="command", required=True)
+
+    def command(name: str, help_text: str) -> argparse.ArgumentParser:
+        return sub.add_parser(name, help=help_text, description=help_text,
+                              epilog=EXAMPLES.get(name),
+                              formatter_class=argparse.RawDescriptionHelpFormatter)
+
+    run = command("run", "co-simulate a system and write results.csv and summary.json")
+    run.add_argument("system", nargs="?", type=Path, help="a .ssp or .ssd file (default: the "
+                     "paper loop of --scenario)")
+    _add_system_options(run)
+    run.add_argument("--stop-time", type=float, help="stop time in s (default: scenario's, 100)")
+    run.add_argument("--step", type=float, help="communication step in s (default 1e-3)")
+    run.add_argument("--algorithm", choices=ALGORITHMS, default=None,
+                     help="master algorithm (default gauss-seidel)")
+    run.add_argument("--output-interval", type=float, default=None,
+                     help="recording interval in s, a multiple of the step (default 0.01)")
+    run.add_argument("--output", type=Path, help="output folder (default results/<system>)")
+    run.add_argument("--quiet", action="store_true", help="no progress, no table")
+
+    export = command("export-ssp", "write a paper loop as an SSP archive")
+    _add_system_options(export)
+    export.add_argument("-o", "--output", type=Path, required=True, help="the .ssp to write")
+
+    validate = command("validate", "validate FMUs and systems (fmpy + static checks)")
+    validate.add_argument("files", nargs="*", type=Path, help=".fmu / .ssp / .ssd files")
+    validate.add_argument("--fmu-dir", type=Path, default=Path("fmus"))
+
+    info = command("info", "print the interface table of an FMU")
+    info.add_argument("fmu", type=Path)
+
+    return parser
+
+
+def system_from_args(args) -> tuple[System, object]:
+    """The System to run and its scenario (for the default algorithm and interval)."""
+    scenario = load_scenario(args.scenario)
+    if getattr(args, "system", None):
+        system = read_ssp(args.system)
+    else:
+        system = closed_loop(scenario, args.fmu_dir, args.controller)
+    system = system.with_parameters(parse_assignments(args.set))
+    changes = {}
+    if getattr(args, "stop_time", None) is not None:
+        changes["stop"] = args.stop_time
+    if getattr(args, "step", None) is not None:
+        changes["step"] = args.step
+    return (system.with_experiment(**changes) if changes else system), scenario
+
+
+def print_metrics(outcome) -> None:
+    result, summary = outcome.result, outcome.summary
+    rtf = summary["real_time_factor"]
+    print(f"{summary['system']}: {result.status}, {result.end_time:g} s simulated in "
+          f"{result.wall_time:.2f} s ({rtf:.1f}x real time)")
+    m = outcome.metrics
+    if m:
+        rows = [
+            ("position error RMS after 10 s",
+             f"{100 * m['position_error_rms_after_10s_m']:.2f} cm"),
+            ("position error max after 10 s",
+             f"{100 * m['position_error_max_after_10s_m']:.2f} cm"),
+            ("position error RMS overall", f"{100 * m['position_error_rms_m']:.2f} cm"),
+            ("yaw error RMS after 10 s", f"{m['yaw_error_rms_after_10s_rad']:.4f} rad"),
+            ("max |phi|, |theta|", f"{m['max_abs_phi_deg']:.1f}, {m['max_abs_theta_deg']:.1f} deg"),
+            ("saturated steps", f"{m['saturated_steps']}"),
+        ]
+        for label, value in rows:
+            print(f"  {label:<32}{value:>18}")
+    print(f"  results: {outcome.output_dir / 'results.csv'}, summary.json")
+
+
+def cmd_run(args) -> int:
+    system, scenario = system_from_args(args)
+    output = args.output or Path("results") / (args.controller or (
+        system.name if args.system else scenario.controller))
+    outcome = run_system(system, output, args.algorithm or scenario.algorithm,
+                         args.output_interval or scenario.output_interval,
+                         progress=not args.quiet and interactive())
+    if outcome.result.ok and not args.quiet:
+        print_metrics(outcome)
+    if outcome.result.status == "interrupted":
+        print(f"interrupted at t = {outcome.result.end_time:g} s; results so far in {output}",
+              file=sys.stderr)
+        return 130
+    if not outcome.result.ok:
+        print(f"error: run failed: {outcome.result.message}\n  results up to "
+              f"t = {outcome.result.end_time:g} s are in {output / 'results.csv'}",
+              file=sys.stderr)
+        return 1
+    return 0
+
+
+def cmd_export(args) -> int:
+    system, _ = system_from_args(args)
+    problems = check_system(system)
+    if problems:
+        raise SystemCheckError(problems)
+    path = write_ssp(system, args.output)
+    print(f"wrote {path} ({len(system.components)} components, "
+          f"{len(system.connections)} connections)")
+    return 0
+
+
+def cmd_validate(args) -> int:
+    files = list(args.files)
+    systems: list[tuple[str, System]] = []
+    if not files:
+        files = sorted(args.fmu_dir.glob("*.fmu"))
+        if not files:
+            raise UsageError(f"no FMUs in {args.fmu_dir} (run `make fmus`)")
+        scenario = load_scenario()
+        systems = [(f"paper loop ({c})", closed_loop(scenario, args.fmu_dir, c))
+                   for c in CONTROLLERS]
+    failed = False
+    for path in files:
+        if not path.exists():
+            raise UsageError(f"{path} does not exist")
+        if path.suffix == ".fmu":
+            problems = validate_fmu(str(path))
+            failed |= _report(str(path), problems)
+        else:
+            systems.append((str(path), read_ssp(path)))
+    for label, system in systems:
+        failed |= _report(label, check_system(system))
+    return 1 if failed else 0
+
+
+def _report(label: str, problems: list[str]) -> bool:
+    if problems:
+        print(f"{label}: {len(problems)} problem(s)")
+        for p in problems:
+            print(f"  - {p}")
+    else:
+        print(f"{label}: no problems found")
+    return bool(problems)
+
+
+def cmd_info(args) -> int:
+    if not args.fmu.exists():
+        raise UsageError(f"{args.fmu} does not exist (run `make fmus`)")
+    interface = read_interface(args.fmu)
+    print(f"{interface.model_identifier}  guid {interface.guid}")
+    print(interface.description)
+    for causality in ("input", "output", "parameter"):
+        variables = interface.of_causality(causality)
+        if not variables:
+            continue
+        print(f"\n{causality}s:")
+        for v in variables:
+            start = "" if v.start is None else v.start
+            print(f"  {v.name:<18}{v.type:<9}{v.unit:<12}{start:<14}{v.description}")
+    feedthrough = {o: d for o, d in interface.feedthrough.items() if d}
+    print("\ndirect feedthrough: " + ("outputs depend on inputs at the same instant"
+                                     if feedthrough else "none"))
+    return 0
+
+
+COMMANDS = {"run": cmd_run, "export-ssp": cmd_export, "validate": cmd_validate,
+            "info": cmd_info}
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    logging.basicConfig(level=logging.DEBUG if args.verbose else logging.WARNING,
+                        format="%(name)s: %(message)s")
+    if not args.verbose:
+        # An FMU's Error/Discard text is part of the one-line error the CLI prints.
+        logging.getLogger("quadcosim.fmu").setLevel(logging.CRITICAL + 1)
+    handler = COMMANDS[args.command]
+    try:
+        return handler(args)
+    except SystemCheckError as error:
+        print(f"error: {error}", file=sys.stderr)
+        return 2
+    except (UsageError, ScenarioError, SystemDefinitionError, RunError, SspError) as error:
+        print(f"error: {error}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print("interrupted", file=sys.stderr)
+        return 130
+    except Exception as error:  # an unexpected failure: one line unless --verbose
+        if args.verbose:
+            traceback.print_exc()
+        else:
+            print(f"error: {type(error).__name__}: {error} (run with --verbose for the trace)",
+                  file=sys.stderr)
+        return 1

@@ -1,0 +1,141 @@
+"""One loaded FMU instance: fmpy loads and instantiates it, the master then calls the FMI C
+functions directly with value references resolved once and preallocated ctypes buffers.
+
+Logging is always on (fmpy drops every FMU message, even the fatal one, when it is off) and is
+routed to Python `logging` under `quadcosim.fmu.<instance>`; the last messages are kept so an
+error report can quote the FMU's own words.
+"""
+
+import contextlib
+import ctypes
+import logging
+import shutil
+from collections import deque
+from pathlib import Path
+
+from fmpy import extract, fmi2
+from fmpy.fmi2 import FMU2Slave, fmi2CallbackFunctions, fmi2CallbackLoggerTYPE
+
+from orchestrator.interface import FmuInterface, Variable
+
+STATUS = ("OK", "Warning", "Discard", "Error", "Fatal", "Pending")
+_LEVEL = (logging.DEBUG, logging.WARNING, logging.ERROR, logging.ERROR, logging.CRITICAL,
+          logging.INFO)
+C_TYPE = {"Real": ctypes.c_double, "Integer": ctypes.c_int, "Boolean": ctypes.c_int,
+          "Enumeration": ctypes.c_int}
+
+
+class FmuCallError(RuntimeError):
+    """An FMI call returned Discard, Error or Fatal."""
+
+    def __init__(self, instance: str, function: str, status: int, time: float, message: str):
+        self.instance, self.function, self.status, self.time = instance, function, status, time
+        self.fmu_message = message
+        text = f"{instance}: {function} returned {STATUS[status]} at t = {time:.6g} s"
+        super().__init__(f"{text}: {message}" if message else text)
+
+
+def clean_message(message: str) -> str:
+    """pythonfmu wraps exceptions as 'Fatal py exception encountered: [where] ...\\nrepr'."""
+    if message.startswith("Fatal py exception encountered"):
+        return message.split("\n", 1)[-1].strip()
+    return message.strip()
+
+
+class FmuInstance:
+    """An instantiated FMU with raw access for the master's hot path."""
+
+    def __init__(self, name: str, interface: FmuInterface, unzip_dir: Path) -> None:
+        self.name = name
+        self.interface = interface
+        self.log = logging.getLogger(f"quadcosim.fmu.{name}")
+        self.messages: deque[tuple[int, str]] = deque(maxlen=20)
+        self._logger = fmi2CallbackLoggerTYPE(self._on_message)
+        callbacks = fmi2CallbackFunctions()
+        callbacks.logger = self._logger
+        callbacks.allocateMemory = fmi2.defaultCallbacks.allocateMemory
+        callbacks.freeMemory = fmi2.defaultCallbacks.freeMemory
+        self._callbacks = callbacks
+        self.slave = FMU2Slave(guid=interface.guid, unzipDirectory=str(unzip_dir),
+                               modelIdentifier=interface.model_identifier, instanceName=name)
+        self.time = 0.0
+        self.failed_status: int | None = None
+        self.slave.instantiate(callbacks=callbacks, loggingOn=True)
+        dll = self.slave.dll
+        self.component = self.slave.component
+        self.raw = {
+            "get": {"Real": dll.fmi2GetReal, "Integer": dll.fmi2GetInteger,
+                    "Boolean": dll.fmi2GetBoolean, "Enumeration": dll.fmi2GetInteger},
+            "set": {"Real": dll.fmi2SetReal, "Integer": dll.fmi2SetInteger,
+                    "Boolean": dll.fmi2SetBoolean, "Enumeration": dll.fmi2SetInteger},
+        }
+        self.do_step = dll.fmi2DoStep
+
+    def _on_message(self, _env, _name, status, _category, message) -> None:
+        text = message.decode("utf-8", "replace")
+        self.messages.append((status, text))
+        self.log.log(_LEVEL[status] if 0 <= status < 6 else logging.ERROR, "%s", text)
+
+    def last_message(self) -> str:
+        """The FMU's most telling recent message: its own Error/Discard text if any."""
+        for status, text in reversed(self.messages):
+            if status in (2, 3):
+                return clean_message(text)
+        return clean_message(self.messages[-1][1]) if self.messages else ""
+
+    def fail(self, function: str, status: int) -> None:
+        self.failed_status = status
+        raise FmuCallError(self.name, function, status, self.time, self.last_message())
+
+    def call(self, function: str, *args) -> None:
+        """Call an fmpy-wrapped FMI function and turn a failure into an FmuCallError."""
+        try:
+            getattr(self.slave, function)(*args)
+        except Exception as error:  # fmpy raises FMICallException (status > Warning)
+            self.fail(f"fmi2{function[0].upper()}{function[1:]}", getattr(error, "status", 3))
+
+    def set_values(self, values: dict[str, object]) -> None:
+        """Set named values (parameters or start values), each with the call of its type."""
+        for name, value in values.items():
+            v = self.interface.variables[name]
+            vr = [v.value_reference]
+            if v.type == "Real":
+                self.call("setReal", vr, [float(value)])
+            elif v.type in ("Integer", "Enumeration"):
+                self.call("setInteger", vr, [int(value)])
+            elif v.type == "Boolean":
+                self.call("setBoolean", vr, [bool(value)])
+            else:
+                self.call("setString", vr, [str(value)])
+
+    def buffer(self, variables: list[Variable]):
+        """(value references, values) ctypes arrays for one transfer of same-typed variables."""
+        kind = variables[0].type
+        refs = (ctypes.c_uint * len(variables))(*(v.value_reference for v in variables))
+        return refs, (C_TYPE[kind] * len(variables))()
+
+    def free(self) -> None:
+        """Terminate (unless the instance reported Error or Fatal, after which FMI allows only
+        freeing it) and free."""
+        if (self.failed_status or 0) <= 2:
+            with contextlib.suppress(Exception):  # a Discarded instance may refuse
+                self.slave.terminate()
+        self.slave.freeInstance()
+
+
+class FmuPool:
+    """Unzips each FMU file once and removes the copies when closed."""
+
+    def __init__(self) -> None:
+        self._dirs: dict[Path, Path] = {}
+
+    def unzip(self, path: Path) -> Path:
+        path = Path(path).resolve()
+        if path not in self._dirs:
+            self._dirs[path] = Path(extract(str(path)))
+        return self._dirs[path]
+
+    def close(self) -> None:
+        for folder in self._dirs.values():
+            shutil.rmtree(folder, ignore_errors=True)
+        self._dirs.clear()

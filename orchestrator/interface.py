@@ -1,0 +1,76 @@
+"""What the orchestrator knows of an FMU: its modelDescription, read once per file.
+
+The orchestrator never imports the blocks; everything it needs (names, causality, units, start
+values, value references, direct feedthrough) comes from here.
+"""
+
+from dataclasses import dataclass
+from functools import lru_cache
+from pathlib import Path
+
+from fmpy import read_model_description
+
+
+@dataclass(frozen=True)
+class Variable:
+    name: str
+    value_reference: int
+    type: str  # "Real", "Integer", "Boolean", "String", "Enumeration"
+    causality: str  # "parameter", "input", "output", "local", ...
+    variability: str
+    unit: str
+    start: str | None
+    description: str
+
+
+@dataclass(frozen=True)
+class FmuInterface:
+    path: Path
+    model_identifier: str
+    guid: str
+    description: str
+    variables: dict[str, Variable]
+    feedthrough: dict[str, tuple[str, ...]]  # output -> inputs it depends on directly
+    default_step: float | None
+
+    def of_causality(self, causality: str) -> list[Variable]:
+        return [v for v in self.variables.values() if v.causality == causality]
+
+    @property
+    def has_direct_feedthrough(self) -> bool:
+        return any(self.feedthrough.values())
+
+
+def _unit(v) -> str:
+    if v.unit:
+        return v.unit
+    declared = getattr(v, "declaredType", None)
+    return getattr(declared, "unit", None) or ""
+
+
+@lru_cache(maxsize=64)
+def _read(path: str, mtime: float) -> FmuInterface:
+    md = read_model_description(path, validate=False)
+    variables = {
+        v.name: Variable(v.name, v.valueReference, v.type, v.causality, v.variability,
+                         _unit(v), v.start, v.description or "")
+        for v in md.modelVariables
+    }
+    inputs = [v.name for v in md.modelVariables if v.causality == "input"]
+    feedthrough = {}
+    for unknown in md.outputs:
+        if unknown.dependencies is None:  # attribute absent: depends on every input
+            feedthrough[unknown.variable.name] = tuple(inputs)
+        else:
+            feedthrough[unknown.variable.name] = tuple(
+                d.name for d in unknown.dependencies if d.causality == "input")
+    experiment = md.defaultExperiment
+    step = float(experiment.stepSize) if experiment and experiment.stepSize else None
+    return FmuInterface(Path(path), md.coSimulation.modelIdentifier, md.guid,
+                        md.description or "", variables, feedthrough, step)
+
+
+def read_interface(path: Path) -> FmuInterface:
+    """The interface of the FMU at `path` (re-read when the file changes)."""
+    path = Path(path)
+    return _read(str(path.resolve()), path.stat().st_mtime)

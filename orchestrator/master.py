@@ -1,0 +1,280 @@
+"""The master algorithm: fixed communication step, Gauss-Seidel (default) or Jacobi.
+
+Per communication point t_k: the transfers of `schedule.transfer_order` (each one raw
+fmi2Get*/fmi2Set* call on preallocated buffers; a destination reads its values straight out of
+the source's buffer), then the observers at output instants, then fmi2DoStep(t_k, h) on every
+component. Time is t_k = start + k h, never accumulated. A Discard/Error/Fatal, a failing
+observer or Ctrl-C stop the run cleanly: the observers are finished with what they have.
+"""
+
+import contextlib
+import ctypes
+import time as clock
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from orchestrator.fmu import FmuCallError, FmuInstance, FmuPool
+from orchestrator.interface import FmuInterface, Variable, read_interface
+from orchestrator.schedule import ALGORITHMS, Get, Set, transfer_order
+from orchestrator.system import Connection, Endpoint, System
+
+RECORDABLE = ("Real", "Integer", "Boolean", "Enumeration")
+
+
+def _copy(dst, src, nbytes: int, _unused) -> int:
+    """A transfer step that duplicates a fanned-out source's values (status OK)."""
+    ctypes.memmove(dst, src, nbytes)
+    return 0
+
+
+class RunError(RuntimeError):
+    """The run cannot start (bad settings) - nothing was simulated."""
+
+
+@dataclass
+class RunResult:
+    status: str  # "completed", "failed", "interrupted"
+    message: str
+    end_time: float
+    steps: int
+    wall_time: float
+    columns: list[str]
+    guids: dict[str, str] = field(default_factory=dict)
+
+    @property
+    def ok(self) -> bool:
+        return self.status == "completed"
+
+
+class Observer:
+    """Receives the recorded rows; override what you need."""
+
+    def start(self, system: System, columns: list[str]) -> None:
+        """Called once before the first row."""
+
+    def record(self, row: list) -> None:
+        """One row: time, then one value per column after 'time'."""
+
+    def finish(self, result: RunResult) -> None:
+        """Called once at the end, whatever the outcome."""
+
+
+def record_selection(system: System, interfaces: dict[str, FmuInterface],
+                     names: list[str] | None) -> list[Endpoint]:
+    """The recorded variables: the given 'instance.variable' names, or every output."""
+    if names is not None:
+        return [Endpoint.parse(n) for n in names]
+    return [Endpoint(c.name, v.name) for c in system.components
+            for v in interfaces[c.name].of_causality("output") if v.type in RECORDABLE]
+
+
+class Master:
+    """Runs one System; `run(observers)` returns a RunResult and never raises for a failed
+    simulation (it raises RunError only when the run cannot start)."""
+
+    def __init__(self, system: System, algorithm: str = "gauss-seidel",
+                 output_interval: float = 0.01, record: list[str] | None = None) -> None:
+        if algorithm not in ALGORITHMS:
+            raise RunError(f"unknown algorithm {algorithm!r}; valid: {', '.join(ALGORITHMS)}")
+        self.system, self.algorithm = system, algorithm
+        x = system.experiment
+        if not (x.step > 0 and x.stop > x.start):
+            raise RunError(f"experiment needs step > 0 and stop > start (got start {x.start}, "
+                           f"stop {x.stop}, step {x.step})")
+        if abs(x.start + x.steps * x.step - x.stop) > 1e-9 * max(1.0, abs(x.stop)):
+            raise RunError(f"stop time {x.stop} s is not a whole number of {x.step} s steps "
+                           f"from {x.start} s")
+        self.every = round(output_interval / x.step)
+        if self.every < 1 or abs(self.every * x.step - output_interval) > 1e-9 * output_interval:
+            raise RunError(f"output interval {output_interval} s must be a positive multiple of "
+                           f"the step {x.step} s")
+        self.interfaces = {c.name: read_interface(c.fmu) for c in system.components}
+        self.recorded = record_selection(system, self.interfaces, record)
+        self.kinds = {c: self._variable(c.source).type for c in system.connections}
+        self.order = transfer_order([c.name for c in system.components], system.connections,
+                                    self.interfaces, self.kinds, algorithm)
+
+    def _variable(self, end: Endpoint) -> Variable:
+        return self.interfaces[end.component].variables[end.variable]
+
+    # --- set-up -----------------------------------------------------------------------------
+    def _instantiate(self, pool: FmuPool) -> dict[str, FmuInstance]:
+        instances = {}
+        for c in self.system.components:
+            interface = self.interfaces[c.name]
+            instances[c.name] = FmuInstance(c.name, interface, pool.unzip(Path(c.fmu)))
+        return instances
+
+    def _compile(self, instances: dict[str, FmuInstance]) -> None:
+        """Resolve every transfer to (function, component, refs, n, values, name).
+
+        Each destination has one input buffer per type, one fmi2Set* call writes it. A source
+        that feeds one destination reads its outputs straight into that destination's buffer;
+        one that feeds several reads into its own buffer, then copies each destination's run.
+        """
+        segments: dict[Get, list[tuple[str, int, list[Connection]]]] = {}
+        inputs: dict[Set, tuple] = {}
+        for node in (n for n in self.order if isinstance(n, Set)):
+            mine = [c for c in self.system.connections
+                    if c.target.component == node.component and self.kinds[c] == node.kind]
+            # Grouped by source, so that each source's values form one contiguous run.
+            conns = [c for s in dict.fromkeys(c.source.component for c in mine)
+                     for c in mine if c.source.component == s]
+            refs, values = instances[node.component].buffer([self._variable(c.target)
+                                                             for c in conns])
+            inputs[node] = (refs, values)
+            for source in dict.fromkeys(c.source.component for c in conns):
+                run = [c for c in conns if c.source.component == source]
+                segments.setdefault(Get(source, node.kind), []).append(
+                    (node.component, conns.index(run[0]), run))
+        self.ops, self._keep = [], []
+        for node in self.order:
+            inst = instances[node.component]
+            if isinstance(node, Set):
+                refs, values = inputs[node]
+                self.ops.append((inst.raw["set"][node.kind], inst.component, refs, len(refs),
+                                 values, inst.name))
+                continue
+            runs = segments[node]
+            wanted = [self._variable(c.source) for _, _, run in runs for c in run]
+            refs, own = inst.buffer(wanted)
+            if len(runs) == 1:
+                target, offset, _ = runs[0]
+                values = self._offset(inputs[Set(target, node.kind)][1], offset)
+                self.ops.append((inst.raw["get"][node.kind], inst.component, refs, len(refs),
+                                 values, inst.name))
+                continue
+            self.ops.append((inst.raw["get"][node.kind], inst.component, refs, len(refs), own,
+                             inst.name))
+            position = 0
+            for target, offset, run in runs:
+                dst = self._offset(inputs[Set(target, node.kind)][1], offset)
+                src = self._offset(own, position)
+                self.ops.append((_copy, dst, src, len(run) * ctypes.sizeof(own._type_), None,
+                                 inst.name))
+                position += len(run)
+        self._keep.append(inputs)
+        self.steppers = [(inst.do_step, inst.component, inst.name) for inst in instances.values()]
+        self._compile_recorder(instances)
+
+    def _offset(self, array, index: int):
+        """A pointer to array[index], for FMI calls that fill or read a slice in place."""
+        ctype = array._type_
+        self._keep.append(array)
+        return ctypes.cast(ctypes.addressof(array) + index * ctypes.sizeof(ctype),
+                           ctypes.POINTER(ctype))
+
+    def _compile_recorder(self, instances: dict[str, FmuInstance]) -> None:
+        reads = []
+        for name, inst in instances.items():
+            mine = [e for e in self.recorded if e.component == name]
+            for kind in ("Real", "Integer", "Boolean"):
+                chosen = [e for e in mine if self._variable(e).type in
+                          ((kind, "Enumeration") if kind == "Integer" else (kind,))]
+                if chosen:
+                    refs, values = inst.buffer([self._variable(e) for e in chosen])
+                    reads.append((inst.raw["get"][kind], inst.component, refs, len(refs),
+                                  values, name, chosen))
+        self.reads = reads
+        self.columns = [str(e) for *_, chosen in reads for e in chosen]
+
+    def _initialize(self, instances: dict[str, FmuInstance]) -> None:
+        """Parameters, then initialization mode with start values propagated along the
+        connections in dependency order."""
+        x = self.system.experiment
+        for c in self.system.components:
+            inst = instances[c.name]
+            inst.time = x.start
+            inst.call("setupExperiment", None, x.start)
+            inst.set_values(c.parameters)
+        for inst in instances.values():
+            inst.call("enterInitializationMode")
+        self._exchange(x.start)
+        for inst in instances.values():
+            inst.call("exitInitializationMode")
+
+    # --- the run ----------------------------------------------------------------------------
+    def _exchange(self, t: float) -> None:
+        for f, c, refs, n, values, name in self.ops:
+            status = f(c, refs, n, values)
+            if status > 1:
+                self._fail(name, f.__name__, status, t)
+
+    def _fail(self, name: str, function: str, status: int, t: float) -> None:
+        inst = self._instances[name]
+        inst.time = t
+        inst.fail(function, status)
+
+    def _record(self, t: float, observers, skip: frozenset = frozenset()) -> None:
+        row = [t]
+        for f, c, refs, n, values, name, _ in self.reads:
+            if name in skip:
+                row += [float("nan")] * n
+                continue
+            status = f(c, refs, n, values)
+            if status > 1:
+                self._fail(name, f.__name__, status, t)
+            row += values
+        for observer in observers:
+            observer.record(row)
+
+    def _simulate(self, observers) -> int:
+        """Step to the stop time; returns the number of completed steps."""
+        x = self.system.experiment
+        start, h, every = x.start, x.step, self.every
+        ops, steppers = self.ops, self.steppers
+        self.completed = 0
+        for k in range(x.steps):
+            t = start + k * h
+            for f, c, refs, n, values, name in ops:
+                status = f(c, refs, n, values)
+                if status > 1:
+                    self._fail(name, f.__name__, status, t)
+            if k % every == 0:
+                self._record(t, observers)
+            for do_step, c, name in steppers:
+                status = do_step(c, t, h, 1)
+                if status > 1:
+                    self._fail(name, "fmi2DoStep", status, t)
+            self.completed = k + 1
+        t_end = start + x.steps * h
+        self._exchange(t_end)
+        self._record(t_end, observers)
+        return x.steps
+
+    def run(self, observers: list[Observer] = ()) -> RunResult:
+        """Instantiate, initialize, simulate, free; observers see every recorded row."""
+        x = self.system.experiment
+        pool, self._instances = FmuPool(), {}
+        wall0 = clock.perf_counter()
+        status, message, self.completed = "completed", "", 0
+        try:
+            self._instances = self._instantiate(pool)
+            self._compile(self._instances)
+            for observer in observers:
+                observer.start(self.system, self.columns)
+            self._initialize(self._instances)
+            self._simulate(observers)
+        except FmuCallError as error:
+            status, message = "failed", str(error)
+            self._record_failure_state(observers)
+        except KeyboardInterrupt:
+            status, message = "interrupted", "interrupted by the user (Ctrl-C)"
+        finally:
+            for inst in self._instances.values():
+                inst.free()
+            pool.close()
+        result = RunResult(status, message, x.start + self.completed * x.step, self.completed,
+                           clock.perf_counter() - wall0, ["time", *self.columns],
+                           {n: i.guid for n, i in self.interfaces.items()})
+        for observer in observers:
+            observer.finish(result)
+        return result
+
+    def _record_failure_state(self, observers) -> None:
+        """One last row with the outputs as the failing step left them (best effort; an
+        instance that returned Error or Fatal is not asked again)."""
+        x = self.system.experiment
+        broken = frozenset(n for n, i in self._instances.items() if (i.failed_status or 0) > 2)
+        with contextlib.suppress(FmuCallError):
+            self._record(x.start + (self.completed + 1) * x.step, observers, broken)

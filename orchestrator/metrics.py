@@ -1,0 +1,109 @@
+"""Tracking metrics of a closed loop, accumulated row by row (no growth with the run length).
+
+A system "has a reference" when one component outputs x_ref, y_ref, z_ref, psi_ref and another
+outputs x .. psi; the metrics compare the two. The same observer computes them during a run
+and, fed the rows of results.csv, for the study.
+"""
+
+import math
+
+from orchestrator.master import Observer, RunResult
+from orchestrator.system import System
+
+SETTLED_AFTER = 10.0  # s: the paper's transient from (1, 1, 0) onto the path is over by then
+POSE = ("x", "y", "z", "phi", "theta", "psi")
+REFERENCE = ("x_ref", "y_ref", "z_ref", "psi_ref")
+
+
+def wrap(angle: float) -> float:
+    """An angle in (-pi, pi]."""
+    return angle - 2.0 * math.pi * math.ceil((angle - math.pi) / (2.0 * math.pi))
+
+
+def _owner(columns: list[str], names: tuple[str, ...]) -> str | None:
+    prefixes = {c.rsplit(".", 1)[0] for c in columns if "." in c}
+    for prefix in sorted(prefixes):
+        if all(f"{prefix}.{n}" in columns for n in names):
+            return prefix
+    return None
+
+
+class TrackingMetrics(Observer):
+    """Position/yaw error statistics, attitude peaks, saturation and control effort."""
+
+    def __init__(self, settled_after: float = SETTLED_AFTER) -> None:
+        self.settled_after = settled_after
+        self.active = False
+
+    def start(self, system: System | None, columns: list[str]) -> None:
+        columns = [c for c in columns if c != "time"]
+        plant, ref = _owner(columns, POSE), _owner(columns, REFERENCE)
+        self.active = plant is not None and ref is not None
+        if not self.active:
+            return
+        at = {name: i + 1 for i, name in enumerate(columns)}
+        self.pose = [at[f"{plant}.{n}"] for n in POSE]
+        self.ref = [at[f"{ref}.{n}"] for n in REFERENCE]
+        applied = [f"{plant}.Omega2_applied_{i}" for i in range(1, 5)]
+        self.applied = [at[n] for n in applied] if all(n in at for n in applied) else []
+        self.saturation = at.get(f"{plant}.saturated_steps")
+        self.n = self.n_late = 0
+        self.sq = self.sq_late = self.peak = self.peak_late = 0.0
+        self.axis_sq_late = [0.0, 0.0, 0.0]
+        self.yaw_sq = self.yaw_sq_late = 0.0
+        self.max_phi = self.max_theta = 0.0
+        self.effort = 0.0
+        self.last_time = None
+        self.saturated_steps = 0
+
+    def record(self, row: list) -> None:
+        if not self.active:
+            return
+        t = row[0]
+        x, y, z, phi, theta, psi = (row[i] for i in self.pose)
+        xr, yr, zr, psir = (row[i] for i in self.ref)
+        ex, ey, ez = x - xr, y - yr, z - zr
+        e2 = ex * ex + ey * ey + ez * ez
+        yaw2 = wrap(psi - psir) ** 2
+        self.n += 1
+        self.sq += e2
+        self.yaw_sq += yaw2
+        self.peak = max(self.peak, e2)
+        self.max_phi = max(self.max_phi, abs(phi))
+        self.max_theta = max(self.max_theta, abs(theta))
+        if t >= self.settled_after:
+            self.n_late += 1
+            self.sq_late += e2
+            self.yaw_sq_late += yaw2
+            self.peak_late = max(self.peak_late, e2)
+            for k, e in enumerate((ex, ey, ez)):
+                self.axis_sq_late[k] += e * e
+        if self.applied and self.last_time is not None:
+            self.effort += sum(row[i] for i in self.applied) * (t - self.last_time)
+        self.last_time = t
+        if self.saturation is not None:
+            self.saturated_steps = int(row[self.saturation])
+
+    def summary(self) -> dict | None:
+        """The metrics as plain data (None when the system has no reference)."""
+        if not self.active or self.n == 0:
+            return None
+        late = max(self.n_late, 1)
+        return {
+            "position_error_rms_m": math.sqrt(self.sq / self.n),
+            "position_error_max_m": math.sqrt(self.peak),
+            f"position_error_rms_after_{self.settled_after:g}s_m": math.sqrt(self.sq_late / late),
+            f"position_error_max_after_{self.settled_after:g}s_m": math.sqrt(self.peak_late),
+            **{f"{axis}_error_rms_after_{self.settled_after:g}s_m": math.sqrt(s / late)
+               for axis, s in zip("xyz", self.axis_sq_late)},
+            "yaw_error_rms_rad": math.sqrt(self.yaw_sq / self.n),
+            f"yaw_error_rms_after_{self.settled_after:g}s_rad": math.sqrt(self.yaw_sq_late / late),
+            "max_abs_phi_deg": math.degrees(self.max_phi),
+            "max_abs_theta_deg": math.degrees(self.max_theta),
+            "saturated_steps": self.saturated_steps,
+            "control_effort_rad2_per_s": self.effort,
+            "samples": self.n,
+        }
+
+    def finish(self, result: RunResult) -> None:
+        """Nothing to release; `summary()` stays available."""

@@ -1,0 +1,112 @@
+"""One run of a system into an output folder: checks, master, results.csv, summary.json.
+
+This is the Python API behind `quadcosim run`:
+
+    from orchestrator.run import run_system
+    outcome = run_system(system, "results/idapbc")
+    outcome.data["plant.z"]      # numpy structured array, one field per column
+"""
+
+import hashlib
+import json
+import platform
+import sys
+from dataclasses import dataclass
+from importlib import metadata
+from pathlib import Path
+
+import numpy as np
+
+from orchestrator.checks import check_system
+from orchestrator.master import Master, RunResult
+from orchestrator.metrics import TrackingMetrics
+from orchestrator.recorder import CsvRecorder, MemoryRecorder, Progress, read_results
+from orchestrator.system import System
+
+
+class SystemCheckError(ValueError):
+    """The static checks found problems; `problems` lists them all."""
+
+    def __init__(self, problems: list[str]) -> None:
+        self.problems = problems
+        super().__init__("the system cannot run:\n" + "\n".join(f"  - {p}" for p in problems))
+
+
+@dataclass
+class Outcome:
+    result: RunResult
+    metrics: dict | None
+    summary: dict
+    output_dir: Path
+    memory: MemoryRecorder | None
+
+    @property
+    def data(self) -> np.ndarray:
+        """Every recorded row as a structured array (from memory if kept, else results.csv)."""
+        if self.memory is not None:
+            return self.memory.data
+        return read_results(self.output_dir / "results.csv")
+
+
+def _versions() -> dict[str, str]:
+    versions = {"python": platform.python_version()}
+    for package in ("quadcosim", "fmpy", "pythonfmu", "numpy"):
+        try:
+            versions[package] = metadata.version(package)
+        except metadata.PackageNotFoundError:
+            versions[package] = "not installed"
+    return versions
+
+
+def _sha256(path: Path) -> str:
+    return hashlib.sha256(Path(path).read_bytes()).hexdigest()
+
+
+def summarize(system: System, result: RunResult, metrics: dict | None, algorithm: str,
+              output_interval: float) -> dict:
+    x = system.experiment
+    simulated = result.end_time - x.start
+    return {
+        "system": system.name,
+        "status": result.status,
+        "message": result.message,
+        "settings": {"algorithm": algorithm, "start_time": x.start, "stop_time": x.stop,
+                     "step": x.step, "output_interval": output_interval},
+        "components": {c.name: {"fmu": Path(c.fmu).name, "guid": result.guids.get(c.name),
+                                "sha256": _sha256(c.fmu), "parameters": c.parameters}
+                       for c in system.components},
+        "end_time": result.end_time,
+        "steps": result.steps,
+        "wall_time_s": result.wall_time,
+        "real_time_factor": simulated / result.wall_time if result.wall_time > 0 else None,
+        "versions": _versions(),
+        "platform": f"{platform.system()} {platform.machine()}",
+        "metrics": metrics,
+    }
+
+
+def run_system(system: System, output_dir: Path, algorithm: str = "gauss-seidel",
+               output_interval: float = 0.01, record: list[str] | None = None,
+               progress: bool = False, keep_in_memory: bool = False) -> Outcome:
+    """Check, run and write results.csv + summary.json; raises SystemCheckError or RunError
+    when the run cannot start, returns an Outcome (possibly failed) otherwise."""
+    problems = check_system(system)
+    if problems:
+        raise SystemCheckError(problems)
+    output_dir = Path(output_dir)
+    output_dir.mkdir(parents=True, exist_ok=True)
+    master = Master(system, algorithm, output_interval, record)
+    metrics = TrackingMetrics()
+    memory = MemoryRecorder() if keep_in_memory else None
+    observers = [CsvRecorder(output_dir / "results.csv"), metrics]
+    observers += [memory] if memory else []
+    observers += [Progress(system.name)] if progress else []
+    result = master.run(observers)
+    summary = summarize(system, result, metrics.summary(), algorithm, output_interval)
+    (output_dir / "summary.json").write_text(json.dumps(summary, indent=2) + "\n",
+                                            encoding="utf-8")
+    return Outcome(result, metrics.summary(), summary, output_dir, memory)
+
+
+def interactive() -> bool:
+    return sys.stderr.isatty()

@@ -1,0 +1,102 @@
+"""The system description: components, connections, experiment. Plain data, no FMU loaded.
+
+A `System` is what an SSP file holds and what the master runs; `connection_table()` prints it the
+way python-control prints an interconnection.
+"""
+
+from dataclasses import dataclass, field, replace
+from pathlib import Path
+
+ParameterValue = float | int | bool | str
+
+
+class SystemDefinitionError(ValueError):
+    """A malformed system description (bad name, bad reference)."""
+
+
+@dataclass(frozen=True)
+class Endpoint:
+    component: str
+    variable: str
+
+    @classmethod
+    def parse(cls, text: str) -> "Endpoint":
+        """'instance.variable' (the variable may itself contain dots)."""
+        component, dot, variable = text.partition(".")
+        if not dot or not component or not variable:
+            raise SystemDefinitionError(f"{text!r} is not of the form instance.variable")
+        return cls(component, variable)
+
+    def __str__(self) -> str:
+        return f"{self.component}.{self.variable}"
+
+
+@dataclass(frozen=True)
+class Connection:
+    source: Endpoint  # an output
+    target: Endpoint  # an input
+
+    def __str__(self) -> str:
+        return f"{self.source} -> {self.target}"
+
+
+@dataclass
+class Component:
+    name: str
+    fmu: Path
+    parameters: dict[str, ParameterValue] = field(default_factory=dict)
+
+
+@dataclass(frozen=True)
+class Experiment:
+    start: float = 0.0
+    stop: float = 100.0
+    step: float = 1e-3
+
+    @property
+    def steps(self) -> int:
+        """Number of communication steps; the stop time must be a whole number of steps."""
+        return round((self.stop - self.start) / self.step)
+
+
+@dataclass
+class System:
+    components: list[Component]
+    connections: list[Connection]
+    experiment: Experiment = field(default_factory=Experiment)
+    name: str = "system"
+
+    def component(self, name: str) -> Component:
+        for c in self.components:
+            if c.name == name:
+                return c
+        known = ", ".join(c.name for c in self.components)
+        raise SystemDefinitionError(f"no component named {name!r}; components: {known}")
+
+    def with_parameters(self, values: dict[str, ParameterValue]) -> "System":
+        """A copy with 'instance.parameter' -> value overrides applied."""
+        components = {c.name: replace(c, parameters=dict(c.parameters)) for c in self.components}
+        for key, value in values.items():
+            end = Endpoint.parse(key)
+            if end.component not in components:
+                known = ", ".join(components)
+                raise SystemDefinitionError(f"{key}: no component named {end.component!r}; "
+                                   f"components: {known}")
+            components[end.component].parameters[end.variable] = value
+        return replace(self, components=list(components.values()))
+
+    def with_experiment(self, **changes) -> "System":
+        return replace(self, experiment=replace(self.experiment, **changes))
+
+    def connection_table(self) -> str:
+        """The wiring as an aligned text table, one connection per line."""
+        rows = [(str(c.source), str(c.target)) for c in self.connections]
+        width = max((len(a) for a, _ in rows), default=6)
+        lines = [f"{'source':<{width}}    target", f"{'-' * width}    {'-' * 6}"]
+        lines += [f"{a:<{width}} -> {b}" for a, b in rows]
+        return "\n".join(lines)
+
+
+def connect_by_name(source: str, target: str, names) -> list[Connection]:
+    """Connections source.n -> target.n for every name n, like a Simulink bus of equal names."""
+    return [Connection(Endpoint(source, n), Endpoint(target, n)) for n in names]

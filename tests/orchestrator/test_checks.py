@@ -1,0 +1,113 @@
+"""Static checks: every mistake is reported, named, with what would be valid."""
+
+import dataclasses
+from pathlib import Path
+
+import pytest
+
+from orchestrator import checks
+from orchestrator.checks import check_system
+from orchestrator.scenarios import closed_loop, load_scenario
+from orchestrator.system import Component, Connection, Endpoint, System
+
+
+@pytest.fixture()
+def loop(fmu_dir) -> System:
+    return closed_loop(load_scenario(), fmu_dir, "idapbc")
+
+
+def rewired(system: System, drop: str | None = None, add: tuple[str, str] | None = None):
+    connections = [c for c in system.connections if str(c.target) != drop]
+    if add:
+        connections.append(Connection(Endpoint.parse(add[0]), Endpoint.parse(add[1])))
+    return dataclasses.replace(system, connections=connections)
+
+
+def test_the_paper_loops_pass(fmu_dir):
+    for controller in ("idapbc", "backstepping"):
+        assert check_system(closed_loop(load_scenario(), fmu_dir, controller)) == []
+
+
+def test_missing_fmu_file_hints_at_make_fmus(loop):
+    loop.components[0] = dataclasses.replace(loop.components[0], fmu=Path("nowhere/X.fmu"))
+    problems = check_system(loop)
+    assert any("nowhere/X.fmu does not exist (run `make fmus`" in p for p in problems)
+
+
+def test_unknown_variable_lists_valid_names(loop):
+    problems = check_system(rewired(loop, add=("plant.zz", "controller.z")))
+    assert any(p.startswith("plant.zz: no such variable (did you mean z") and "valid: " in p
+               for p in problems)
+
+
+def test_input_connected_twice(loop):
+    problems = check_system(rewired(loop, add=("reference.z_ref", "controller.z")))
+    assert "controller.z is connected twice: from plant.z and from reference.z_ref" in problems
+
+
+def test_unconnected_input_without_start_value(loop, monkeypatch):
+    # The controller's inputs carry start values, so leaving one open is allowed ...
+    assert check_system(rewired(loop, drop="controller.x")) == []
+    # ... and an input with no start value is reported (an FMU that declares none).
+    controller_fmu = Path(loop.component("controller").fmu)
+    real = checks.read_interface(controller_fmu)
+    variables = {**real.variables, "x": dataclasses.replace(real.variables["x"], start=None)}
+    patched = dataclasses.replace(real, variables=variables)
+    original = checks.read_interface
+    monkeypatch.setattr(checks, "read_interface",
+                        lambda path: patched if Path(path) == controller_fmu else original(path))
+    assert "controller.x is an unconnected input without a start value: connect it or give " \
+           "it a value" in check_system(rewired(loop, drop="controller.x"))
+
+
+def test_causality_mismatch_output_to_output(loop):
+    problems = check_system(rewired(loop, add=("plant.x", "reference.x_ref")))
+    assert any("reference.x_ref is an output; a connection needs an input there (causality "
+               "mismatch)" in p for p in problems)
+
+
+def test_unit_mismatch(loop):
+    problems = check_system(rewired(loop, drop="controller.x_dot",
+                                    add=("plant.phi_dot", "controller.x_dot")))
+    assert "plant.phi_dot -> controller.x_dot: unit mismatch (rad/s -> m/s)" in problems
+
+
+def test_parameter_that_is_not_a_parameter(loop):
+    problems = check_system(loop.with_parameters({"plant.E": 3.0}))
+    assert any(p.startswith("plant.E is an output, not a parameter; parameters of plant:")
+               for p in problems)
+
+
+def test_unknown_parameter_suggests_the_close_one(loop):
+    problems = check_system(loop.with_parameters({"plant.noise_std": 0.1}))
+    assert any(p.startswith("plant.noise_std: no such variable (did you mean ")
+               and "noise_std_lin" in p.split(";")[0] for p in problems)
+
+
+@pytest.mark.parametrize("key, value, why", [
+    ("plant.m", "heavy", "plant.m = 'heavy' does not parse as Real"),
+    ("plant.noise_seed", 1.5, "plant.noise_seed = 1.5 is not an integer"),
+    ("plant.m", float("nan"), "plant.m = nan is not a finite number"),
+])
+def test_value_that_does_not_parse(loop, key, value, why):
+    problems = check_system(loop.with_parameters({key: value}))
+    assert any(p.startswith(why) for p in problems)
+
+
+def test_algebraic_loop_is_reported(loop):
+    other = Component("controller2", loop.component("controller").fmu, {})
+    # controller -> controller2 -> controller through direct-feedthrough blocks only.
+    connections = [c for c in loop.connections if str(c.target) != "controller.x"]
+    connections += [Connection(Endpoint("controller", "Omega2_1"), Endpoint("controller2", "x")),
+                    Connection(Endpoint("controller2", "Omega2_1"), Endpoint("controller", "x"))]
+    system = dataclasses.replace(loop, components=[*loop.components, other],
+                                 connections=connections)
+    problems = check_system(system)
+    assert any("algebraic loop" in p and "controller, controller2" in p for p in problems)
+    assert any("unit mismatch (rad2/s2 -> m)" in p for p in problems)  # said as well
+
+
+def test_every_problem_is_reported_not_just_the_first(loop):
+    bad = rewired(loop.with_parameters({"plant.E": 1.0, "plant.m": "x"}),
+                  add=("plant.zz", "controller.z"))
+    assert len(check_system(bad)) >= 3

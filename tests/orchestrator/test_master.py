@@ -1,0 +1,106 @@
+"""The master: co-simulation of the four FMUs against the same blocks stepped in-process."""
+
+import numpy as np
+import pytest
+
+from controllers.backstepping import Backstepping, BacksteppingParameters
+from controllers.idapbc import IdaPbc, IdaPbcParameters
+from controllers.pulses import PulseParameters, Pulses
+from controllers.reference import Reference, ReferenceParameters
+from orchestrator.master import Master, RunError
+from orchestrator.recorder import MemoryRecorder
+from orchestrator.scenarios import closed_loop, load_scenario
+from orchestrator.schedule import Get, Set
+from plant.parameters import PlantParameters
+from plant.signals import STATE
+from plant.vehicle import Quadrotor
+
+H = 1e-3
+CONTROLLERS = {"idapbc": lambda: IdaPbc(IdaPbcParameters()),
+               "backstepping": lambda: Backstepping(BacksteppingParameters())}
+
+
+def in_process(controller: str, seconds: float, delay: bool) -> np.ndarray:
+    """The blocks without FMI at 1 kHz, zero-order hold; row k = plant state at t_k.
+
+    `delay`: the plant gets the command computed from the previous step's state and reference
+    (what a Jacobi master does to a direct-feedthrough controller). Time inside a block after a
+    step is t + h computed as the FMU does, so both see the same instants bit for bit."""
+    vehicle = Quadrotor(PlantParameters(noise_std_lin=0.2, noise_std_ang=0.2, noise_seed=1))
+    law, reference = CONTROLLERS[controller](), Reference(ReferenceParameters())
+    pulses = Pulses(PulseParameters())
+    rows = [list(vehicle.state)]
+    block_time = 0.0
+    previous = law.command(vehicle.state, reference.at(block_time))
+    for k in range(round(seconds / H)):
+        t = k * H
+        command = law.command(vehicle.state, reference.at(block_time))
+        vehicle.step(previous if delay else command, pulses.force(block_time), H)
+        previous = command
+        block_time = t + H
+        rows.append(list(vehicle.state))
+    return np.array(rows)
+
+
+def cosimulate(fmu_dir, controller: str, seconds: float, algorithm: str) -> np.ndarray:
+    system = closed_loop(load_scenario(), fmu_dir, controller).with_experiment(stop=seconds)
+    memory = MemoryRecorder()
+    result = Master(system, algorithm, output_interval=H,
+                    record=[f"plant.{n}" for n in STATE]).run([memory])
+    assert result.ok, result.message
+    data = memory.data
+    return np.column_stack([data[f"plant.{n}"] for n in STATE])
+
+
+@pytest.mark.parametrize("controller", sorted(CONTROLLERS))
+def test_gauss_seidel_equals_a_zero_order_hold_controller_in_process(fmu_dir, controller):
+    fmi = cosimulate(fmu_dir, controller, 10.0, "gauss-seidel")
+    reference = in_process(controller, 10.0, delay=False)
+    assert fmi.shape == reference.shape
+    assert np.max(np.abs(fmi - reference)) <= 1e-9
+
+
+@pytest.mark.parametrize("controller", sorted(CONTROLLERS))
+def test_jacobi_equals_the_same_loop_with_a_one_step_delay(fmu_dir, controller):
+    fmi = cosimulate(fmu_dir, controller, 10.0, "jacobi")
+    delayed = in_process(controller, 10.0, delay=True)
+    undelayed = in_process(controller, 10.0, delay=False)
+    assert np.max(np.abs(fmi - delayed)) <= 1e-9
+    assert np.max(np.abs(fmi - undelayed)) > 1e-6  # the delay is real, and it is one step
+
+
+def test_gauss_seidel_reads_the_controller_after_writing_its_inputs(fmu_dir):
+    master = Master(closed_loop(load_scenario(), fmu_dir, "idapbc").with_experiment(stop=1.0))
+    order = master.order
+    assert order.index(Set("controller", "Real")) < order.index(Get("controller", "Real"))
+    assert order.index(Get("controller", "Real")) < order.index(Set("plant", "Real"))
+    jacobi = Master(closed_loop(load_scenario(), fmu_dir, "idapbc").with_experiment(stop=1.0),
+                    "jacobi").order
+    assert all(isinstance(n, Get) for n in jacobi[:4]) and all(
+        isinstance(n, Set) for n in jacobi[4:])
+
+
+def test_time_is_not_accumulated_and_the_last_instant_is_recorded(fmu_dir):
+    system = closed_loop(load_scenario(), fmu_dir, "backstepping").with_experiment(stop=2.0)
+    memory = MemoryRecorder()
+    result = Master(system, output_interval=0.01, record=["plant.z"]).run([memory])
+    times = memory.data["time"]
+    assert len(times) == 201 and times[-1] == 2.0 and result.steps == 2000
+    assert np.all(times == np.arange(201) * 10 * H)  # k h exactly, never a running sum
+
+
+@pytest.mark.parametrize("settings, message", [
+    (dict(algorithm="newton"), "unknown algorithm 'newton'; valid: gauss-seidel, jacobi"),
+    (dict(output_interval=0.0015), "must be a positive multiple of the step"),
+])
+def test_bad_master_settings_are_refused(fmu_dir, settings, message):
+    system = closed_loop(load_scenario(), fmu_dir, "idapbc").with_experiment(stop=1.0)
+    with pytest.raises(RunError, match=message):
+        Master(system, **settings)
+
+
+def test_stop_time_must_be_whole_steps(fmu_dir):
+    system = closed_loop(load_scenario(), fmu_dir, "idapbc").with_experiment(stop=1.0005,
+                                                                               step=1e-3)
+    with pytest.raises(RunError, match="not a whole number"):
+        Master(system)
