@@ -188,8 +188,8 @@ class TableSlave(Fmi2Slave):
             self.log(str(error), Fmi2Status.error)
         else:
             text = "".join(traceback.format_exception(error)).rstrip()
-            self.log(f"{self.instance_name}: internal error at t = {self.time:.6g} s\n{text}",
-                     Fmi2Status.error)
+            self.log(f"{self.instance_name}: internal error at t = {self.time:.6g} s: "
+                     f"{type(error).__name__}: {error}\n{text}", Fmi2Status.error)
 
     def _check_settable(self, vrs) -> None:
         for i in vrs:

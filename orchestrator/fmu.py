@@ -30,9 +30,10 @@ class FmuCallError(RuntimeError):
 
     def __init__(self, instance: str, function: str, status: int, time: float, message: str):
         self.instance, self.function, self.status, self.time = instance, function, status, time
-        self.fmu_message = message
+        self.fmu_message = message  # in full (an internal error carries its traceback)
         text = f"{instance}: {function} returned {STATUS[status]} at t = {time:.6g} s"
-        super().__init__(f"{text}: {message}" if message else text)
+        first_line = message.split("\n", 1)[0]
+        super().__init__(f"{text}: {first_line}" if message else text)
 
 
 def clean_message(message: str) -> str:

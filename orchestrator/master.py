@@ -9,6 +9,8 @@ observer or Ctrl-C stop the run cleanly: the observers are finished with what th
 
 import contextlib
 import ctypes
+import signal
+import threading
 import time as clock
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -231,6 +233,8 @@ class Master:
                 if status > 1:
                     self._fail(name, f.__name__, status, t)
             if k % every == 0:
+                if self.stop_requested:
+                    raise KeyboardInterrupt
                 self._record(t, observers)
             for do_step, c, name in steppers:
                 status = do_step(c, t, h, 1)
@@ -248,6 +252,7 @@ class Master:
         pool, self._instances = FmuPool(), {}
         wall0 = clock.perf_counter()
         status, message, self.completed = "completed", "", 0
+        previous_handler = self._catch_interrupts()
         try:
             self._instances = self._instantiate(pool)
             self._compile(self._instances)
@@ -257,13 +262,15 @@ class Master:
             self._simulate(observers)
         except FmuCallError as error:
             status, message = "failed", str(error)
-            self._record_failure_state(observers)
+            self._record_failure_state(observers, error)
         except KeyboardInterrupt:
             status, message = "interrupted", "interrupted by the user (Ctrl-C)"
         finally:
             for inst in self._instances.values():
                 inst.free()
             pool.close()
+            if previous_handler is not None:
+                signal.signal(signal.SIGINT, previous_handler)
         result = RunResult(status, message, x.start + self.completed * x.step, self.completed,
                            clock.perf_counter() - wall0, ["time", *self.columns],
                            {n: i.guid for n, i in self.interfaces.items()})
@@ -271,10 +278,23 @@ class Master:
             observer.finish(result)
         return result
 
-    def _record_failure_state(self, observers) -> None:
-        """One last row with the outputs as the failing step left them (best effort; an
-        instance that returned Error or Fatal is not asked again)."""
-        x = self.system.experiment
+    def _catch_interrupts(self):
+        """Ctrl-C sets a flag the loop checks at output instants, so the interrupt never lands
+        inside an FMU's Python code (where pythonfmu would turn it into fmi2Fatal)."""
+        self.stop_requested = False
+        if threading.current_thread() is not threading.main_thread():
+            return None
+
+        def request_stop(_signum, _frame) -> None:
+            self.stop_requested = True
+
+        return signal.signal(signal.SIGINT, request_stop)
+
+    def _record_failure_state(self, observers, error: FmuCallError) -> None:
+        """One last row with the outputs as the failure left them: after a failed doStep(t, h)
+        at t + h, after a failed transfer at t (best effort; an instance that returned Error or
+        Fatal is not asked again)."""
+        t = error.time + (self.system.experiment.step if error.function == "fmi2DoStep" else 0)
         broken = frozenset(n for n, i in self._instances.items() if (i.failed_status or 0) > 2)
         with contextlib.suppress(FmuCallError):
-            self._record(x.start + (self.completed + 1) * x.step, observers, broken)
+            self._record(t, observers, broken)

@@ -1,0 +1,84 @@
+"""A failing run stops cleanly: a clear message, a non-zero exit, every row so far on disk."""
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from dataclasses import replace
+from pathlib import Path
+
+import pytest
+
+from fmu_wrappers.build import build
+from fmu_wrappers.catalog import FmuSpec
+from orchestrator.recorder import read_results
+from orchestrator.run import run_system
+from orchestrator.scenarios import closed_loop, load_scenario
+
+REPO = Path(__file__).resolve().parents[2]
+
+
+def quadcosim(*args, **kwargs) -> subprocess.CompletedProcess:
+    return subprocess.run([sys.executable, "-m", "orchestrator", *args], cwd=REPO,
+                          capture_output=True, text=True, timeout=300, **kwargs)
+
+
+def test_plant_discard_stops_the_run_with_the_state_and_keeps_results(fmu_dir, tmp_path):
+    # The literal damping reading 1 makes the vehicle flip within seconds (docs/damping.md).
+    out = tmp_path / "run"
+    result = quadcosim("run", "--controller", "idapbc", "--set", "controller.damping=1",
+                       "--stop-time", "30", "--fmu-dir", str(fmu_dir), "--output", str(out),
+                       "--quiet")
+    assert result.returncode == 1
+    line = result.stderr.strip().splitlines()[0]
+    assert line.startswith("error: run failed: plant: fmi2DoStep returned Discard at t = ")
+    assert "quadrotor left the model's domain" in line and "theta = " in line
+    data = read_results(out / "results.csv")
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["status"] == "failed" and summary["end_time"] < 30
+    assert data["time"][-2] <= summary["end_time"] <= data["time"][-1]
+    assert abs(data["plant.theta"][-1]) >= 1.55  # the last row shows the state that left
+    assert len(data) >= round(summary["end_time"] / 0.01)
+
+
+@pytest.fixture(scope="module")
+def faulty_fmu(tmp_path_factory) -> Path:
+    return build(FmuSpec("FaultyController", "tests.orchestrator.faulty_controller"),
+                 tmp_path_factory.mktemp("faulty"))
+
+
+def test_an_exception_inside_a_controller_fmu_is_reported_and_results_kept(fmu_dir, faulty_fmu,
+                                                                           tmp_path):
+    system = closed_loop(load_scenario(), fmu_dir, "idapbc").with_experiment(stop=2.0)
+    components = [replace(c, fmu=faulty_fmu, parameters={}) if c.name == "controller" else c
+                  for c in system.components]
+    outcome = run_system(replace(system, components=components), tmp_path)
+    assert outcome.result.status == "failed"
+    message = outcome.result.message
+    assert message.startswith("controller: fmi2GetReal returned Fatal at t = 0.2 s: ")
+    assert "ZeroDivisionError" in message and "\n" not in message
+    data = read_results(tmp_path / "results.csv")
+    assert data["time"][-1] == pytest.approx(0.2, abs=1e-9)
+    assert len(data) == 21  # 0, 0.01, ..., 0.19 recorded, then the failure instant
+
+
+def test_ctrl_c_stops_cleanly_and_keeps_results(fmu_dir, tmp_path):
+    out = tmp_path / "run"
+    command = [sys.executable, "-m", "orchestrator", "run", "--fmu-dir", str(fmu_dir),
+               "--output", str(out), "--quiet"]
+    process = subprocess.Popen(command, cwd=REPO, stdout=subprocess.PIPE,
+                               stderr=subprocess.PIPE, text=True)
+    csv = out / "results.csv"
+    deadline = time.monotonic() + 60
+    while time.monotonic() < deadline and (not csv.exists() or csv.stat().st_size < 20_000):
+        time.sleep(0.1)
+    os.kill(process.pid, signal.SIGINT)
+    _, stderr = process.communicate(timeout=60)
+    assert process.returncode == 130
+    assert "interrupted at t = " in stderr and "Traceback" not in stderr
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["status"] == "interrupted"
+    data = read_results(csv)
+    assert 0 < data["time"][-1] < 100 and len(data) == round(data["time"][-1] / 0.01) + 1
