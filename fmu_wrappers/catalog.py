@@ -12,6 +12,10 @@ class FmuSpec:
 
 CATALOG = (
     FmuSpec("QuadrotorPlant", "fmu_wrappers.plant"),
+    FmuSpec("IdaPbcController", "fmu_wrappers.idapbc"),
+    FmuSpec("BacksteppingController", "fmu_wrappers.backstepping"),
+    FmuSpec("ReferenceTrajectory", "fmu_wrappers.reference"),
+    FmuSpec("ForcePulses", "fmu_wrappers.pulses"),
 )
 
 

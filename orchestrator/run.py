@@ -18,7 +18,7 @@ from pathlib import Path
 import numpy as np
 
 from orchestrator.checks import check_system
-from orchestrator.master import Master, RunResult
+from orchestrator.master import Master, Observer, RunResult
 from orchestrator.metrics import TrackingMetrics
 from orchestrator.recorder import CsvRecorder, MemoryRecorder, Progress, read_results
 from orchestrator.system import System
@@ -87,7 +87,8 @@ def summarize(system: System, result: RunResult, metrics: dict | None, algorithm
 
 def run_system(system: System, output_dir: Path, algorithm: str = "gauss-seidel",
                output_interval: float = 0.01, record: list[str] | None = None,
-               progress: bool = False, keep_in_memory: bool = False) -> Outcome:
+               progress: bool = False, keep_in_memory: bool = False,
+               observers: list[Observer] = ()) -> Outcome:
     """Check, run and write results.csv + summary.json; raises SystemCheckError or RunError
     when the run cannot start, returns an Outcome (possibly failed) otherwise."""
     problems = check_system(system)
@@ -98,10 +99,10 @@ def run_system(system: System, output_dir: Path, algorithm: str = "gauss-seidel"
     master = Master(system, algorithm, output_interval, record)
     metrics = TrackingMetrics()
     memory = MemoryRecorder() if keep_in_memory else None
-    observers = [CsvRecorder(output_dir / "results.csv"), metrics]
-    observers += [memory] if memory else []
-    observers += [Progress(system.name)] if progress else []
-    result = master.run(observers)
+    everyone = [CsvRecorder(output_dir / "results.csv"), metrics, *observers]
+    everyone += [memory] if memory else []
+    everyone += [Progress(system.name)] if progress else []
+    result = master.run(everyone)
     summary = summarize(system, result, metrics.summary(), algorithm, output_interval)
     (output_dir / "summary.json").write_text(json.dumps(summary, indent=2) + "\n",
                                             encoding="utf-8")

@@ -2,9 +2,8 @@
 
 from pathlib import Path
 
-from fmpy import extract, read_model_description
+from fmpy import extract, fmi2, read_model_description
 from fmpy.fmi2 import FMU2Slave, fmi2CallbackFunctions, fmi2CallbackLoggerTYPE
-from fmpy.fmi2 import defaultCallbacks as _default
 
 LABELS = ["OK", "WARNING", "DISCARD", "ERROR", "FATAL", "PENDING"]
 
@@ -25,8 +24,8 @@ class Slave:
         self._logger = fmi2CallbackLoggerTYPE(log)
         callbacks = fmi2CallbackFunctions()
         callbacks.logger = self._logger
-        callbacks.allocateMemory = _default.allocateMemory
-        callbacks.freeMemory = _default.freeMemory
+        callbacks.allocateMemory = fmi2.defaultCallbacks.allocateMemory
+        callbacks.freeMemory = fmi2.defaultCallbacks.freeMemory
         self.fmu = FMU2Slave(guid=self.md.guid, unzipDirectory=self.unzip_dir,
                              modelIdentifier=self.md.coSimulation.modelIdentifier,
                              instanceName=instance)

@@ -1,4 +1,4 @@
-"""Physics of the emulation model: conservation laws, exact solutions, an independent formulation."""
+"""Physics of the emulation model: conservation laws, exact solutions, an independent check."""
 
 import math
 import random

@@ -1,0 +1,54 @@
+"""ReferenceTrajectory.fmu: the reference path and its exact derivatives as an FMI 2.0 CS slave.
+
+Timing: no inputs; the outputs are the reference at the FMU's current time: the start time after
+initialization, t + h after doStep(t, h).
+"""
+
+from controllers.reference import Reference, ReferenceParameters
+from controllers.signals import (
+    REFERENCE_DESCRIPTION,
+    REFERENCE_DISPLAY_UNIT_OF,
+    REFERENCE_SIGNALS,
+    REFERENCE_UNIT_OF,
+)
+from fmu_wrappers.base import TableSlave as Fmi2Slave  # pythonfmu finds "(Fmi2Slave)" by text
+from fmu_wrappers.base import Var, parameters_of
+
+OUTPUTS = tuple(
+    Var(n, "output", REFERENCE_UNIT_OF[n], REFERENCE_DESCRIPTION[n], 0.0,
+        REFERENCE_DISPLAY_UNIT_OF.get(n, ""))
+    for n in REFERENCE_SIGNALS
+)
+
+
+class ReferenceTrajectory(Fmi2Slave):
+    """x, y, z, psi references with exact first and second derivatives, f(time)."""
+
+    description = (
+        "Reference trajectory for the quadrotor controllers: x_ref, y_ref, z_ref, psi_ref and "
+        "their exact first and second time derivatives; `path` selects the paper's climbing "
+        "helix, a hover point or a lemniscate. Outputs are the reference at the FMU's current "
+        "time: the start time after initialization, t + h after doStep(t, h)."
+    )
+    VARIABLES = OUTPUTS + parameters_of(ReferenceParameters)
+
+    def __init__(self, **kwargs) -> None:
+        super().__init__(**kwargs)
+        self.law: Reference | None = None
+
+    def start(self) -> None:
+        p = self.read(ReferenceParameters)
+        problems = p.problems()
+        if problems:
+            self.fail("invalid parameters: " + "; ".join(problems))
+        self.law = Reference(p)
+
+    def refresh(self) -> None:
+        law = self.law if self.law is not None else self._preview_law()
+        if law is not None:
+            self.values[0:len(OUTPUTS)] = law.at(self.time)
+
+    def _preview_law(self) -> Reference | None:
+        """Before initialization ends: the path for the parameters set so far, if valid."""
+        p = self.read(ReferenceParameters)
+        return None if p.problems() else Reference(p)

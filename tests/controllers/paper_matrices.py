@@ -1,0 +1,43 @@
+"""The design model (6) typed in from section 2 of the paper with numpy, independently of
+controllers/design_model.py, as the tests' reference (works on complex numbers for the
+complex-step derivatives)."""
+
+import numpy as np
+
+TILT = np.radians(4.0)
+m, l, b, k_tau, g, Ixx, Iyy, Izz = 2.24, 0.332, 9.5e-6, 1.7e-7, 9.81, 0.0363, 0.0363, 0.0615
+
+
+def rotation(phi, theta, psi):
+    c, s = np.cos, np.sin
+    rz = np.array([[c(psi), -s(psi), 0], [s(psi), c(psi), 0], [0, 0, 1]])
+    ry = np.array([[c(theta), 0, s(theta)], [0, 1, 0], [-s(theta), 0, c(theta)]])
+    rx = np.array([[1, 0, 0], [0, c(phi), -s(phi)], [0, s(phi), c(phi)]])
+    return rz @ ry @ rx
+
+
+def euler_matrix(phi, theta):
+    c, s = np.cos, np.sin
+    return np.array([[1, 0, -s(theta)], [0, c(phi), s(phi) * c(theta)],
+                     [0, -s(phi), c(phi) * c(theta)]])
+
+
+def paper_input_matrix(phi, theta, psi):
+    """B_J = blockdiag(R, W') B_M(alpha), typed in from section 2 of the paper."""
+    S, C = b * np.sin(TILT), b * np.cos(TILT)
+    bm = np.array([[-S, 0, S, 0], [0, -S, 0, S], [C, C, C, C], [0, l * C, 0, -l * C],
+                   [-l * C, 0, l * C, 0], [k_tau * np.cos(TILT), -k_tau * np.cos(TILT),
+                                           k_tau * np.cos(TILT), -k_tau * np.cos(TILT)]])
+    block = np.zeros((6, 6), dtype=complex if np.iscomplexobj(phi) else float)
+    block[:3, :3] = rotation(phi, theta, psi)
+    block[3:, 3:] = euler_matrix(phi, theta).T
+    return block @ bm
+
+
+def hamiltonian(q, p):
+    """H = 1/2 p' M(q)^-1 p + m g z with M = blockdiag(m I3, W' I W) (works on complex q)."""
+    w = euler_matrix(q[3], q[4])
+    mass = np.zeros((6, 6), dtype=q.dtype)
+    mass[:3, :3] = m * np.eye(3)
+    mass[3:, 3:] = w.T @ np.diag([Ixx, Iyy, Izz]) @ w
+    return 0.5 * p @ np.linalg.solve(mass, p) + m * g * q[2], mass

@@ -1,0 +1,115 @@
+"""The IDA-PBC law: hover equilibrium, the parts of the command against numpy, parameters."""
+
+import math
+from dataclasses import replace
+
+import numpy as np
+import pytest
+
+from controllers.idapbc import IdaPbc, IdaPbcParameters
+from plant.dynamics import QuadrotorDynamics
+from plant.parameters import PlantParameters
+from tests.controllers.paper_matrices import paper_input_matrix
+
+P = IdaPbcParameters()
+SYMMETRIC = dict(rx=0.0, ry=0.0, rz=0.0, Ixy=0.0, Ixz=0.0, Iyz=0.0)
+HOVER_REF = (0.5, -1.0, 2.0, 0.3) + (0.0,) * 8
+HOVER_STATE = [0.5, -1.0, 2.0, 0.0, 0.0, 0.3] + [0.0] * 6
+STATE = [0.3, -0.2, 1.1, 0.05, -0.08, 0.4, 0.2, -0.1, 0.3, 0.4, -0.2, 0.1]
+REF = (0.1, 0.2, 1.0, 0.2, 0.3, -0.2, 0.1, 0.05, -0.4, 0.2, 0.1, 0.3)
+
+
+@pytest.mark.parametrize("damping", [0, 1, 2])
+def test_hover_commands_mg_over_4b_cos_alpha_with_zero_damping(damping):
+    law = IdaPbc(replace(P, damping=damping))
+    command = law.command(HOVER_STATE, HOVER_REF)
+    hover = P.m * P.g / (4 * P.b * math.cos(P.alpha_d))
+    assert command == pytest.approx((hover,) * 4, rel=1e-13)
+    assert law.u_aa == (0.0, 0.0, 0.0, 0.0)
+    assert law.H_d == 0.0
+
+
+def test_hover_command_is_an_equilibrium_of_the_symmetric_plant_with_the_design_tilt():
+    """Ties the law's conventions (rotor order, signs, tilt) to the plant's."""
+    command = IdaPbc(P).command(HOVER_STATE, HOVER_REF)
+    dynamics = QuadrotorDynamics(PlantParameters(alpha=P.alpha_d, **SYMMETRIC))
+    accelerations = dynamics.accelerations(HOVER_STATE, dynamics.body_wrench(*command),
+                                           (0.0, 0.0, 0.0))
+    assert accelerations == pytest.approx((0.0,) * 6, abs=1e-12)
+
+
+def expected_parts(law: IdaPbc, p: IdaPbcParameters, state, ref):
+    """u_me and u_aa of eqs. (23) and (16) built with numpy from the definitions."""
+    q, q_dot = np.array(state[:6]), np.array(state[6:])
+    q_r = np.array([ref[0], ref[1], ref[2], 0.0, 0.0, ref[3]])
+    q_r_dot = np.array([ref[4], ref[5], ref[6], 0.0, 0.0, ref[7]])
+    q_r_ddot = np.array([ref[8], ref[9], ref[10], 0.0, 0.0, ref[11]])
+    q_e = q - q_r
+    q_e[5] = (q_e[5] + math.pi) % (2 * math.pi) - math.pi
+    m_d = np.diag([p.m_d, p.m_d, p.m_d, p.Ixx_d, p.Iyy_d, p.Izz_d])
+    grad_ud = np.array([p.kp_1, p.kp_2, p.kp_3, 0.0, 0.0, p.kp_4]) * q_e
+    grad_h = np.array(law.model.grad_q_hamiltonian(
+        (math.sin(q[3]), math.cos(q[3]), math.sin(q[4]), math.cos(q[4]), 0.0, 1.0), *q_dot[3:]))
+    bj = paper_input_matrix(*q[3:])
+    u_me = np.linalg.pinv(bj) @ (grad_h - grad_ud + m_d @ q_r_ddot)
+    e_dot = q_dot - q_r_dot
+    kv = np.array([p.kv_1, p.kv_2, p.kv_3, p.kv_4, p.kv_5, p.kv_6])
+    u_aa = {0: -bj.T @ (kv * e_dot), 1: -kv[:4] * (bj.T @ e_dot),
+            2: -p.kv_passive * (bj.T @ e_dot)}[p.damping]
+    h_d = 0.5 * e_dot @ m_d @ e_dot + 0.5 * grad_ud @ q_e
+    return u_me, u_aa, h_d
+
+
+@pytest.mark.parametrize("damping", [0, 1, 2])
+def test_command_parts_match_the_papers_equations(damping):
+    p = replace(P, damping=damping)
+    law = IdaPbc(p)
+    command = law.command(STATE, REF)
+    u_me, u_aa, h_d = expected_parts(law, p, STATE, REF)
+    np.testing.assert_allclose(law.u_me, u_me, rtol=1e-9)
+    np.testing.assert_allclose(law.u_aa, u_aa, rtol=1e-12)
+    np.testing.assert_allclose(command, np.add(law.u_me, law.u_aa), rtol=1e-15)
+    assert law.H_d == pytest.approx(h_d, rel=1e-12)
+
+
+def test_yaw_error_is_wrapped():
+    """A reference half a turn away through +-pi asks for the short way round."""
+    law = IdaPbc(P)
+    state = [*HOVER_STATE[:5], math.pi - 0.01, *HOVER_STATE[6:]]
+    ref = (*HOVER_REF[:3], -math.pi + 0.01, *HOVER_REF[4:])
+    near = law.command(state, ref)
+    same_error = law.command([*state[:5], -0.01, *state[6:]], (*ref[:3], 0.01, *ref[4:]))
+    np.testing.assert_allclose(near, same_error, rtol=1e-9)
+
+
+def test_defaults_are_the_papers_tables():
+    assert (P.m, P.l, P.b, P.k_tau, P.g) == (2.24, 0.332, 9.5e-6, 1.7e-7, 9.81)
+    assert (P.Ixx, P.Iyy, P.Izz) == (P.Ixx_d, P.Iyy_d, P.Izz_d) == (0.0363, 0.0363, 0.0615)
+    assert P.m_d == P.m and math.degrees(P.alpha_d) == pytest.approx(4.0)
+    assert (P.kp_1, P.kp_2, P.kp_3, P.kp_4) == (10, 11, 45, 0.4)
+    kv = (P.kv_1, P.kv_2, P.kv_3, P.kv_4, P.kv_5, P.kv_6)
+    assert kv == pytest.approx(tuple(k * 1e10 for k in (50, 60, 3.75, 5, 5, 20)))
+    assert P.damping == 0 and P.kv_passive == P.kv_1
+    assert P.problems() == []
+
+
+@pytest.mark.parametrize(("change", "names"), [
+    (dict(kp_1=-10.0), ("kp_1", "-10.0")),
+    (dict(kv_3=-1.0), ("kv_3", "-1.0")),
+    (dict(m_d=0.0), ("m_d", "0.0")),
+    (dict(k_tau=0.0), ("k_tau",)),
+    (dict(alpha_d=math.radians(95.0)), ("alpha_d",)),
+    (dict(damping=3), ("damping = 3", "0 (B_J' diag(kv_1..kv_6) q_dot_e)")),
+    (dict(Izz=math.nan), ("Izz", "nan")),
+])
+def test_bad_parameters_are_named(change, names):
+    problems = replace(P, **change).problems()
+    assert len(problems) == 1
+    for text in names:
+        assert text in problems[0]
+    with pytest.raises(ValueError, match=names[0].split()[0]):
+        IdaPbc(replace(P, **change))
+
+
+def test_every_problem_is_reported():
+    assert len(replace(P, kp_1=-1.0, kp_2=-1.0, damping=9).problems()) == 3
