@@ -36,6 +36,12 @@ EXAMPLES = {
   quadcosim validate fmus/QuadrotorPlant.fmu fmus/paper_idapbc.ssp""",
     "info": """examples:
   quadcosim info fmus/IdaPbcController.fmu""",
+    "study": """examples:
+  quadcosim study                          # both controllers, 100 s, results/paper/
+  quadcosim study --stop-time 20 --set plant.noise_seed=2 --output results/seed2""",
+    "plot": """examples:
+  quadcosim plot results/paper/idapbc      # redraw the figures of one earlier run
+  quadcosim plot results/paper/idapbc results/paper/backstepping --output figs""",
 }
 
 
@@ -82,7 +88,7 @@ def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="quadcosim", description="FMI co-simulation of the IDA-PBC vs. backstepping "
         "quadrotor study.", formatter_class=argparse.RawDescriptionHelpFormatter,
-        epilog="commands: run, export-ssp, validate, info (quadcosim CMD --help)")
+        epilog="commands: run, export-ssp, validate, info, study, plot (quadcosim CMD --help)")
     parser.add_argument("--verbose", action="store_true", help="debug logging, tracebacks")
     sub = parser.add_subparsers(dest="command", required=True)
 
@@ -114,6 +120,20 @@ def build_parser() -> argparse.ArgumentParser:
 
     info = command("info", "print the interface table of an FMU")
     info.add_argument("fmu", type=Path)
+
+    study = command("study", "run the paper study with both controllers: figures, table, report")
+    study.add_argument("--scenario", type=Path, default=PAPER, help="scenario JSON")
+    study.add_argument("--set", action="append", default=[], metavar="INSTANCE.PARAM=VALUE")
+    study.add_argument("--stop-time", type=float, help="stop time in s (default: scenario's)")
+    study.add_argument("--fmu-dir", type=Path, default=Path("fmus"),
+                       help="where the FMUs are (built there when missing or stale)")
+    study.add_argument("--output", type=Path, default=Path("results/paper"))
+    study.add_argument("--quiet", action="store_true", help="no progress display")
+
+    plot = command("plot", "redraw the study's figures from results.csv of earlier runs")
+    plot.add_argument("runs", nargs="+", type=Path, help="run folders holding results.csv")
+    plot.add_argument("--output", type=Path, help="figure folder (default: the single run "
+                      "folder, or the parent of several)")
 
     return parser
 
@@ -242,8 +262,31 @@ def cmd_info(args) -> int:
     return 0
 
 
+def cmd_study(args) -> int:
+    from orchestrator.study import run_study
+
+    outcome = run_study(args.scenario, args.fmu_dir, args.output, parse_assignments(args.set),
+                        args.stop_time, progress=not args.quiet and interactive())
+    print((args.output / "table.md").read_text(), end="")
+    for controller, message in outcome["failed"].items():
+        print(f"error: the {controller} run failed: {message}", file=sys.stderr)
+    return 1 if outcome["failed"] else 0
+
+
+def cmd_plot(args) -> int:
+    from orchestrator.plots import draw_figures
+
+    for run in args.runs:
+        if not (run / "results.csv").exists():
+            raise UsageError(f"{run} holds no results.csv (a folder written by quadcosim run)")
+    out = args.output or (args.runs[0] if len(args.runs) == 1 else args.runs[0].parent)
+    for path in draw_figures({run.name: run for run in args.runs}, out):
+        print(f"wrote {path}")
+    return 0
+
+
 COMMANDS = {"run": cmd_run, "export-ssp": cmd_export, "validate": cmd_validate,
-            "info": cmd_info}
+            "info": cmd_info, "study": cmd_study, "plot": cmd_plot}
 
 
 def main(argv: list[str] | None = None) -> int:

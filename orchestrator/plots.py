@@ -1,0 +1,181 @@
+"""The study's figures, drawn from results.csv files alone (so any earlier run can be redrawn).
+
+One colour per controller everywhere; the reference in black, dashed; the force-pulse instants
+(found in the recorded disturbance outputs) as grey vertical lines on every time plot.
+"""
+
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")  # headless: files only
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+
+from orchestrator.metrics import wrap  # noqa: E402
+from orchestrator.recorder import read_results  # noqa: E402
+
+COLOURS = {"idapbc": "tab:blue", "backstepping": "tab:orange"}
+LABELS = {"idapbc": "IDA-PBC", "backstepping": "backstepping"}
+EXTRA_COLOURS = ("tab:green", "tab:red", "tab:purple", "tab:brown")
+DPI = 100
+FIGSIZE = (12.0, 9.0)  # inches: every PNG is 1200 x 900 px
+FIGURES = ("fig3_path.png", "fig4_controlled_dof.png", "fig5_roll_pitch.png",
+           "fig6_control.png", "energy.png")
+
+
+def colour(label: str, index: int) -> str:
+    return COLOURS.get(label, EXTRA_COLOURS[index % len(EXTRA_COLOURS)])
+
+
+def pulse_instants(data: np.ndarray) -> list[float]:
+    """Onsets of the disturbance pulses: where any recorded F_x/F_y/F_z becomes non-zero."""
+    names = [n for n in data.dtype.names if n.rsplit(".", 1)[-1] in ("F_x", "F_y", "F_z")]
+    if not names:
+        return []
+    on = np.zeros(len(data), dtype=bool)
+    for n in names:
+        on |= data[n] != 0.0
+    starts = np.flatnonzero(on & ~np.concatenate([[False], on[:-1]]))
+    return [float(data["time"][i]) for i in starts]
+
+
+def _mark_pulses(ax, pulses: list[float]) -> None:
+    for k, t in enumerate(pulses):
+        ax.axvline(t, color="0.6", lw=0.8, ls=":", label="force pulse" if k == 0 else None)
+
+
+def _figure(rows: int, cols: int, title: str, **kwargs):
+    fig, axes = plt.subplots(rows, cols, figsize=FIGSIZE, dpi=DPI, squeeze=False, **kwargs)
+    fig.suptitle(title)
+    return fig, axes
+
+
+def _save(fig, path: Path) -> None:
+    fig.savefig(path, dpi=DPI)
+    plt.close(fig)
+
+
+def path_figure(runs: dict[str, np.ndarray], path: Path) -> None:
+    fig = plt.figure(figsize=FIGSIZE, dpi=DPI)
+    ax = fig.add_subplot(projection="3d")
+    first = next(iter(runs.values()))
+    ax.plot(first["reference.x_ref"], first["reference.y_ref"], first["reference.z_ref"],
+            "k--", lw=1.2, label="reference")
+    for i, (label, d) in enumerate(runs.items()):
+        ax.plot(d["plant.x"], d["plant.y"], d["plant.z"], color=colour(label, i), lw=1.0,
+                label=LABELS.get(label, label))
+    ax.scatter([first["plant.x"][0]], [first["plant.y"][0]], [first["plant.z"][0]], color="k",
+               marker="o", s=40, label=f"start ({first['plant.x'][0]:g}, "
+               f"{first['plant.y'][0]:g}, {first['plant.z'][0]:g})")
+    ax.set_xlabel("x [m]")
+    ax.set_ylabel("y [m]")
+    ax.set_zlabel("z [m]")
+    ax.set_title("Fig. 3: path tracking in space")
+    ax.legend(loc="upper left")
+    _save(fig, path)
+
+
+def controlled_dof_figure(runs: dict[str, np.ndarray], path: Path) -> None:
+    fig, axes = _figure(4, 2, "Fig. 4: controlled degrees of freedom (left) and their errors "
+                        "(right)", sharex=True)
+    first = next(iter(runs.values()))
+    pulses = pulse_instants(first)
+    for row, (name, unit) in enumerate((("x", "m"), ("y", "m"), ("z", "m"), ("psi", "rad"))):
+        value, error = axes[row]
+        value.plot(first["time"], first[f"reference.{name}_ref"], "k--", lw=1.0,
+                   label="reference")
+        for i, (label, d) in enumerate(runs.items()):
+            e = d[f"plant.{name}"] - d[f"reference.{name}_ref"]
+            if name == "psi":
+                e = np.vectorize(wrap)(e)
+            value.plot(d["time"], d[f"plant.{name}"], color=colour(label, i), lw=1.0,
+                       label=LABELS.get(label, label))
+            error.plot(d["time"], e, color=colour(label, i), lw=0.8)
+        value.set_ylabel(f"{name} [{unit}]")
+        error.set_ylabel(f"{name} - {name}_ref [{unit}]")
+        for ax in (value, error):
+            _mark_pulses(ax, pulses)
+            ax.grid(alpha=0.3)
+    axes[0][0].legend(loc="best", fontsize="small")
+    for ax in axes[-1]:
+        ax.set_xlabel("time [s]")
+    _save(fig, path)
+
+
+def roll_pitch_figure(runs: dict[str, np.ndarray], path: Path) -> None:
+    fig, axes = _figure(2, 2, "Fig. 5: the stabilized degrees of freedom: roll, pitch and their "
+                        "rates", sharex=True)
+    pulses = pulse_instants(next(iter(runs.values())))
+    panels = (("phi", "deg"), ("theta", "deg"), ("phi_dot", "deg/s"), ("theta_dot", "deg/s"))
+    for ax, (name, unit) in zip(axes.flat, panels):
+        for i, (label, d) in enumerate(runs.items()):
+            ax.plot(d["time"], np.degrees(d[f"plant.{name}"]), color=colour(label, i), lw=0.8,
+                    label=LABELS.get(label, label))
+        _mark_pulses(ax, pulses)
+        ax.set_ylabel(f"{name} [{unit}]")
+        ax.grid(alpha=0.3)
+    axes[0][0].legend(loc="best", fontsize="small")
+    for ax in axes[-1]:
+        ax.set_xlabel("time [s]")
+    _save(fig, path)
+
+
+def _spans(time: np.ndarray, on: np.ndarray) -> list[tuple[float, float]]:
+    """The [start, end] time intervals where `on` holds."""
+    edges = np.diff(np.concatenate([[0], on.astype(int), [0]]))
+    starts, ends = np.flatnonzero(edges == 1), np.flatnonzero(edges == -1) - 1
+    return [(float(time[a]), float(time[b])) for a, b in zip(starts, ends)]
+
+
+def control_figure(runs: dict[str, np.ndarray], path: Path) -> None:
+    fig, axes = _figure(4, 1, "Fig. 6: rotor commands Omega_i^2 (raw controller output; shaded: "
+                        "the plant clamped a command to [0, Omega2_max])", sharex=True)
+    pulses = pulse_instants(next(iter(runs.values())))
+    for rotor, ax in enumerate(axes[:, 0], 1):
+        for i, (label, d) in enumerate(runs.items()):
+            ax.plot(d["time"], d[f"controller.Omega2_{rotor}"], color=colour(label, i), lw=0.8,
+                    label=LABELS.get(label, label))
+            for k, (a, b) in enumerate(_spans(d["time"], d["plant.saturated"] > 0)):
+                ax.axvspan(a, b + 1e-3, color=colour(label, i), alpha=0.2, lw=0,
+                           label=f"{LABELS.get(label, label)} saturated" if k == 0 else None)
+        ax.axhline(0.0, color="r", lw=0.8, ls="--", label="lower limit 0")
+        _mark_pulses(ax, pulses)
+        ax.set_ylabel(f"Omega2_{rotor} [rad2/s2]")
+        ax.grid(alpha=0.3)
+    axes[0][0].legend(loc="upper right", fontsize="small", ncol=3)
+    axes[-1][0].set_xlabel("time [s]")
+    _save(fig, path)
+
+
+def energy_figure(runs: dict[str, np.ndarray], path: Path) -> None:
+    fig, axes = _figure(1, 1, "IDA-PBC desired energy H_d (the closed-loop Lyapunov candidate)")
+    ax = axes[0][0]
+    drawn = False
+    for i, (label, d) in enumerate(runs.items()):
+        if "controller.H_d" in d.dtype.names:
+            ax.semilogy(d["time"], np.maximum(d["controller.H_d"], 1e-12),
+                        color=colour(label, i), lw=1.0, label=f"H_d, {LABELS.get(label, label)}")
+            drawn = True
+    if not drawn:
+        ax.text(0.5, 0.5, "no controller.H_d recorded (not an IDA-PBC run)", ha="center",
+                transform=ax.transAxes)
+    _mark_pulses(ax, pulse_instants(next(iter(runs.values()))))
+    ax.set_xlabel("time [s]")
+    ax.set_ylabel("H_d [J]")
+    ax.grid(alpha=0.3, which="both")
+    ax.legend(loc="best")
+    _save(fig, path)
+
+
+def draw_figures(run_dirs: dict[str, Path], out_dir: Path) -> list[Path]:
+    """Every figure for the runs {label: folder with results.csv}; returns the files."""
+    out_dir = Path(out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    runs = {label: read_results(Path(d) / "results.csv") for label, d in run_dirs.items()}
+    path_figure(runs, out_dir / FIGURES[0])
+    controlled_dof_figure(runs, out_dir / FIGURES[1])
+    roll_pitch_figure(runs, out_dir / FIGURES[2])
+    control_figure(runs, out_dir / FIGURES[3])
+    energy_figure(runs, out_dir / FIGURES[4])
+    return [out_dir / f for f in FIGURES]

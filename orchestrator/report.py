@@ -1,0 +1,146 @@
+"""The study's comparison table (table.md, table.json) and one-page report (report.md)."""
+
+import json
+from pathlib import Path
+
+from orchestrator.plots import LABELS
+
+ROWS = (  # (key, label, scale, format)
+    ("position_error_rms_m", "position error RMS, whole run [cm]", 100, ".2f"),
+    ("position_error_max_m", "position error max, whole run [cm]", 100, ".1f"),
+    ("position_error_rms_after_10s_m", "position error RMS after 10 s [cm]", 100, ".2f"),
+    ("position_error_max_after_10s_m", "position error max after 10 s [cm]", 100, ".2f"),
+    ("x_error_rms_after_10s_m", "x error RMS after 10 s [cm]", 100, ".2f"),
+    ("y_error_rms_after_10s_m", "y error RMS after 10 s [cm]", 100, ".2f"),
+    ("z_error_rms_after_10s_m", "z error RMS after 10 s [cm]", 100, ".2f"),
+    ("yaw_error_rms_rad", "yaw error RMS, whole run [rad]", 1, ".4f"),
+    ("yaw_error_rms_after_10s_rad", "yaw error RMS after 10 s [rad]", 1, ".4f"),
+    ("max_abs_phi_deg", "max abs(phi) [deg]", 1, ".1f"),
+    ("max_abs_theta_deg", "max abs(theta) [deg]", 1, ".1f"),
+    ("saturated_steps", "steps with a clamped rotor command", 1, "d"),
+    ("control_effort_rad2_per_s", "control effort, integral of sum Omega_i^2 [rad2/s]", 1, ".4g"),
+    ("wall_time_s", "wall time of the run [s]", 1, ".2f"),
+    ("real_time_factor", "real-time factor", 1, ".1f"),
+)
+
+
+def _cell(metrics: dict, key: str, scale: float, fmt: str) -> str:
+    value = metrics.get(key)
+    if value is None:
+        return "n/a"
+    return format(int(value) if fmt == "d" else value * scale, fmt)
+
+
+def table_markdown(table: dict[str, dict]) -> str:
+    controllers = list(table)
+    lines = ["| metric | " + " | ".join(LABELS.get(c, c) for c in controllers) + " |",
+             "|---|" + "---:|" * len(controllers)]
+    for key, label, scale, fmt in ROWS:
+        cells = [_cell(table[c], key, scale, fmt) for c in controllers]
+        lines.append(f"| {label} | " + " | ".join(cells) + " |")
+    return "\n".join(lines) + "\n"
+
+
+def write_table(table: dict[str, dict], out_dir: Path) -> None:
+    (Path(out_dir) / "table.md").write_text(table_markdown(table), encoding="utf-8")
+    (Path(out_dir) / "table.json").write_text(json.dumps(table, indent=2) + "\n",
+                                             encoding="utf-8")
+
+
+def _compare(table: dict[str, dict]) -> list[str]:
+    ida, bs = table.get("idapbc", {}), table.get("backstepping", {})
+    key = "position_error_rms_after_10s_m"
+    if key not in ida or key not in bs:
+        return ["One of the runs has no tracking metrics; see its summary.json."]
+    a, b = 100 * ida[key], 100 * bs[key]
+    ratio = a / b if b > 0 else float("inf")
+    verdict = ("tracks about as well as" if 0.67 <= ratio <= 1.5 else
+               "tracks better than" if ratio < 0.67 else "tracks less tightly than")
+    lines = [
+        f"- **IDA-PBC tracks the path with a single loop.** After the first 10 s (the transient "
+        f"from the start point (1, 1, 0) onto the path) its position error is {a:.2f} cm RMS "
+        f"(max {100 * ida['position_error_max_after_10s_m']:.2f} cm); roll and pitch are only "
+        f"stabilized, never commanded, and stay within {ida['max_abs_phi_deg']:.1f} deg and "
+        f"{ida['max_abs_theta_deg']:.1f} deg.",
+        f"- **Against backstepping**: the cascaded controller reaches {b:.2f} cm RMS (max "
+        f"{100 * bs['position_error_max_after_10s_m']:.2f} cm) after 10 s, so IDA-PBC "
+        f"{verdict} backstepping here (ratio {ratio:.2f}). Yaw error RMS after 10 s: "
+        f"{ida['yaw_error_rms_after_10s_rad']:.4f} rad (IDA-PBC) vs "
+        f"{bs['yaw_error_rms_after_10s_rad']:.4f} rad (backstepping).",
+        f"- **The transient** from (1, 1, 0) onto the path dominates the whole-run figures "
+        f"(RMS {100 * ida['position_error_rms_m']:.1f} cm for IDA-PBC, "
+        f"{100 * bs['position_error_rms_m']:.1f} cm for backstepping); the plant clamped a rotor "
+        f"command in {ida['saturated_steps']} steps of the IDA-PBC run and "
+        f"{bs['saturated_steps']} of the backstepping run.",
+    ]
+    for name, metrics in (("IDA-PBC", ida), ("backstepping", bs)):
+        lines += [_pulse_sentence(name, p) for p in metrics.get("pulses", [])]
+    return lines
+
+
+def _pulse_sentence(controller: str, p: dict) -> str:
+    recovery = (f"back within twice its pre-pulse error after {p['recovery_s']:.2f} s"
+                if p["recovery_s"] is not None else "not back within twice its pre-pulse "
+                "error in the 5 s after")
+    head = f"- **Pulse at {p['time_s']:g} s, {controller}**: "
+    before, peak = 100 * p["error_before_m"], 100 * p["peak_error_m"]
+    if peak <= 1.2 * before:
+        text = (f"{head}hidden in the larger error of the moment (up to {before:.2f} cm in the "
+                f"second before, at most {peak:.2f} cm in the 5 s after)")
+    else:
+        text = (f"{head}the position error rises from {before:.2f} cm to {peak:.2f} cm and is "
+                f"{recovery}")
+    if "H_d_peak" in p:
+        text += (f"; H_d goes from {p['H_d_at_pulse']:.3g} J to {p['H_d_peak']:.3g} J and is "
+                 f"{p['H_d_after_window']:.3g} J 5 s later")
+    return text + "."
+
+
+def write_report(table: dict[str, dict], scenario, out_dir: Path, figures) -> None:
+    captions = {
+        "fig3_path.png": "Fig. 3: the path in space",
+        "fig4_controlled_dof.png": "Fig. 4: x, y, z, psi and their errors",
+        "fig5_roll_pitch.png": "Fig. 5: roll, pitch and their rates",
+        "fig6_control.png": "Fig. 6: rotor commands",
+        "energy.png": "IDA-PBC desired energy H_d",
+    }
+    x = scenario.experiment
+    text = [
+        "# IDA-PBC vs. backstepping: the paper's study, co-simulated",
+        "",
+        f"Scenario `{scenario.name}`: {scenario.description}",
+        f"Run: {x.stop - x.start:g} s at a {1000 * x.step:g} ms communication step, "
+        f"{scenario.algorithm} master, four FMUs per loop (reference, controller, plant, "
+        "force pulses).",
+        "",
+        "## What the runs show",
+        "",
+        *_compare(table),
+        "",
+        "## Table",
+        "",
+        table_markdown(table),
+        "## Figures",
+        "",
+        *[f"![{captions.get(f, f)}]({f})" for f in figures],
+        "",
+        "## Interpretation choices of this product",
+        "",
+        "- **Damping.** Eq. (16) cannot be built as printed (six gains kv_1..kv_6 against a "
+        "four-entry passive output); the controller uses u_aa = -B_J(q)' diag(kv_1..kv_6) "
+        "q_dot_e, the dimensionally consistent reading that works with Table 2. The literal "
+        "readings are available as the `damping` parameter and diverge: see "
+        "[docs/damping.md](../../docs/damping.md).",
+        "- **Path.** Figure 3 gives no numbers; the 'paper' helix is a smooth climbing helix "
+        "from the origin (2 m radius, 25 s period, climbing to 2 m and then 2 m + 0.5 (1 - "
+        "cos(pi t / 100)), yaw 0.5 sin(2 pi t / 50)), defined in controllers/reference.py.",
+        "- **Backstepping gains** c_1..c_12 are assigned in Bouabdallah's order (phi, theta, "
+        "psi, z, x, y); in q order the inner loop is slower than the outer and the loop "
+        "diverges.",
+        "- **Noise** is white noise on the six accelerations, one draw per 1 ms step; the "
+        "pulses act at the rotation centre B in the world frame.",
+        "",
+        "Redraw the figures from these files with `quadcosim plot results/paper/idapbc "
+        "results/paper/backstepping`.",
+    ]
+    (Path(out_dir) / "report.md").write_text("\n".join(text) + "\n", encoding="utf-8")

@@ -1,0 +1,154 @@
+"""The paper study end to end: both controllers on the same scenario, then figures, table and
+report under results/paper/ (`quadcosim study`, `make demo`).
+
+The two runs go to separate processes when the machine has the cores; each writes its own
+results.csv and summary.json, and everything after the runs is drawn from those files.
+"""
+
+import json
+import multiprocessing
+import os
+import sys
+import time as clock
+from concurrent.futures import ProcessPoolExecutor
+from pathlib import Path
+
+import numpy as np
+
+from orchestrator.master import Observer
+from orchestrator.metrics import TrackingMetrics
+from orchestrator.plots import FIGURES, LABELS, draw_figures, pulse_instants
+from orchestrator.recorder import read_results
+from orchestrator.report import write_report, write_table
+from orchestrator.run import run_system
+from orchestrator.scenarios import CONTROLLERS, PAPER, closed_loop, load_scenario
+
+STUDY_CONTROLLERS = tuple(CONTROLLERS)
+
+
+class QueueProgress(Observer):
+    """Sends (label, simulated time) to the parent process about five times a second."""
+
+    def __init__(self, queue, label: str) -> None:
+        self.queue, self.label, self.last = queue, label, 0.0
+
+    def record(self, row: list) -> None:
+        now = clock.monotonic()
+        if now - self.last >= 0.2:
+            self.last = now
+            self.queue.put((self.label, row[0]))
+
+
+def ensure_fmus(fmu_dir: Path, echo=print) -> None:
+    """Build the FMUs that are missing or older than their sources."""
+    from fmu_wrappers.build import build, is_current
+    from fmu_wrappers.catalog import CATALOG
+
+    for spec in CATALOG:
+        path = Path(fmu_dir) / f"{spec.name}.fmu"
+        if not is_current(spec, path):
+            echo(f"building {path} ...")
+            build(spec, fmu_dir)
+
+
+def run_one(scenario_path: str, controller: str, fmu_dir: str, out_dir: str, overrides: dict,
+            stop: float | None, queue=None) -> dict:
+    """One controller's run (in a worker process); returns its summary."""
+    scenario = load_scenario(Path(scenario_path))
+    system = closed_loop(scenario, Path(fmu_dir), controller).with_parameters(overrides)
+    if stop is not None:
+        system = system.with_experiment(stop=stop)
+    observers = [QueueProgress(queue, controller)] if queue is not None else []
+    outcome = run_system(system, Path(out_dir) / controller, scenario.algorithm,
+                         scenario.output_interval, observers=observers)
+    return outcome.summary
+
+
+def _runs(scenario_path: Path, fmu_dir: Path, out_dir: Path, overrides: dict,
+          stop: float | None, progress: bool) -> dict[str, dict]:
+    workers = min(len(STUDY_CONTROLLERS), os.cpu_count() or 1)
+    args = [(str(scenario_path), c, str(fmu_dir), str(out_dir), overrides, stop)
+            for c in STUDY_CONTROLLERS]
+    if workers < 2:
+        return {a[1]: run_one(*a) for a in args}
+    context = multiprocessing.get_context("spawn")
+    with context.Manager() as manager, ProcessPoolExecutor(workers, mp_context=context) as pool:
+        queue = manager.Queue() if progress else None
+        futures = {a[1]: pool.submit(run_one, *a, queue) for a in args}
+        if progress:
+            _show_progress(queue, futures, stop)
+        return {c: f.result() for c, f in futures.items()}
+
+
+def _show_progress(queue, futures, stop: float | None) -> None:
+    latest = {c: 0.0 for c in futures}
+    while not all(f.done() for f in futures.values()):
+        try:
+            label, t = queue.get(timeout=0.3)
+            latest[label] = t
+        except Exception:  # queue.Empty from the manager proxy
+            pass
+        line = "  ".join(f"{LABELS[c]}: t = {t:6.1f} s" for c, t in latest.items())
+        sys.stderr.write(f"\r{line}   ")
+        sys.stderr.flush()
+    sys.stderr.write("\r" + " " * 80 + "\r")
+
+
+def metrics_from_csv(run_dir: Path) -> dict:
+    """The tracking metrics recomputed from a run's results.csv (plus wall time from its
+    summary.json), exactly as `quadcosim run` computes them during the run."""
+    data = read_results(Path(run_dir) / "results.csv")
+    observer = TrackingMetrics()
+    observer.start(None, list(data.dtype.names))
+    for row in data.tolist():
+        observer.record(list(row))
+    metrics = observer.summary() or {}
+    summary_path = Path(run_dir) / "summary.json"
+    if summary_path.exists():
+        summary = json.loads(summary_path.read_text())
+        metrics.update(status=summary["status"], wall_time_s=summary["wall_time_s"],
+                       real_time_factor=summary["real_time_factor"])
+    metrics["pulses"] = [pulse_response(data, t) for t in pulse_instants(data)]
+    return metrics
+
+
+def pulse_response(data, t_pulse: float, window: float = 5.0) -> dict:
+    """How one force pulse shows in a run: the peak position error in the `window` after it,
+    the error level just before, the time until the error is back within twice that level
+    (at least 1 cm), and the IDA-PBC energy H_d at the pulse, at its peak and after."""
+    t = data["time"]
+    error = np.sqrt(sum((data[f"plant.{a}"] - data[f"reference.{a}_ref"]) ** 2 for a in "xyz"))
+    before = error[(t >= t_pulse - 1.0) & (t < t_pulse)]
+    level = float(before.max()) if before.size else 0.0
+    after = (t >= t_pulse) & (t <= t_pulse + window)
+    peak_index = np.flatnonzero(after)[np.argmax(error[after])]
+    back = np.flatnonzero((t > t[peak_index]) & (error <= max(2 * level, 0.01)))
+    response = {"time_s": t_pulse, "error_before_m": level,
+                "peak_error_m": float(error[peak_index]),
+                "recovery_s": float(t[back[0]] - t_pulse) if back.size else None}
+    if "controller.H_d" in data.dtype.names:
+        h = data["controller.H_d"]
+        response.update(H_d_at_pulse=float(h[np.searchsorted(t, t_pulse)]),
+                        H_d_peak=float(h[after].max()),
+                        H_d_after_window=float(h[np.searchsorted(t, t_pulse + window)]))
+    return response
+
+
+def run_study(scenario_path: Path = PAPER, fmu_dir: Path = Path("fmus"),
+              out_dir: Path = Path("results/paper"), overrides: dict | None = None,
+              stop: float | None = None, progress: bool = True, echo=print) -> dict:
+    """Run both controllers, then write figures, table.md/json and report.md."""
+    wall0 = clock.perf_counter()
+    ensure_fmus(fmu_dir, echo)
+    out_dir = Path(out_dir)
+    summaries = _runs(scenario_path, fmu_dir, out_dir, overrides or {}, stop, progress)
+    run_dirs = {c: out_dir / c for c in STUDY_CONTROLLERS}
+    failed = {c: s["message"] for c, s in summaries.items() if s["status"] != "completed"}
+    draw_figures(run_dirs, out_dir)
+    table = {c: metrics_from_csv(d) for c, d in run_dirs.items()}
+    write_table(table, out_dir)
+    write_report(table, load_scenario(scenario_path), out_dir, FIGURES)
+    wall = clock.perf_counter() - wall0
+    echo(f"study written to {out_dir}/ (figures, table.md, table.json, report.md) in "
+         f"{wall:.1f} s wall time")
+    return {"table": table, "failed": failed, "wall_time_s": wall}
