@@ -7,11 +7,15 @@ STAMP  := $(VENV)/.installed
 .PHONY: help venv fmus test lint demo study ssp bench docs-figures clean
 
 help:
-	@echo "make venv    project-local .venv with quadcosim installed editable (+ dev extras)"
-	@echo "make fmus    build every FMU into fmus/ and validate it"
-	@echo "make test    venv + fmus, then the whole test suite"
-	@echo "make lint    ruff"
-	@echo "make clean   remove the venv, built FMUs and results"
+	@echo "make demo          the paper study: both controllers, figures, table, report in results/paper/"
+	@echo "make venv          project-local .venv with quadcosim installed editable (+ dev extras)"
+	@echo "make fmus          build every FMU into fmus/ and validate it"
+	@echo "make test          venv + fmus, then the whole test suite"
+	@echo "make ssp           fmus/paper_idapbc.ssp and fmus/paper_backstepping.ssp for other FMI tools"
+	@echo "make bench         the performance benchmark (benchmarks/results.md)"
+	@echo "make docs-figures  regenerate the figures and table committed under docs/"
+	@echo "make lint          ruff"
+	@echo "make clean         remove the venv, built FMUs and results"
 
 venv: $(STAMP)
 
@@ -28,6 +32,20 @@ test: $(STAMP) fmus
 
 lint: $(STAMP)
 	$(PY) -m ruff check .
+
+demo study: $(STAMP) fmus
+	$(PY) -m orchestrator study --output results/paper
+
+ssp: $(STAMP) fmus
+	$(PY) -m orchestrator export-ssp --controller idapbc -o fmus/paper_idapbc.ssp
+	$(PY) -m orchestrator export-ssp --controller backstepping -o fmus/paper_backstepping.ssp
+
+bench: $(STAMP) fmus ssp
+	$(PY) benchmarks/bench.py
+
+docs-figures: demo
+	mkdir -p docs/figures
+	cp results/paper/*.png results/paper/table.md docs/figures/
 
 clean:
 	rm -rf $(VENV) results build *.egg-info .pytest_cache .ruff_cache

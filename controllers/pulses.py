@@ -2,13 +2,18 @@
 the instants of section 4, to be fed to the plant's F_dist_x, F_dist_y, F_dist_z.
 
 A pulse is on for t in [t_i, t_i + width): a zero-order-hold loop that samples the force at the
-start of each step applies it during the steps that start inside that interval.
+start of each step applies it during the steps that start inside that interval. The edges are
+compared with a tolerance of TIME_TOLERANCE, far below any communication step: masters compute
+the same instant as k h, as a running sum or from integer nanoseconds, a few ulp apart, and a
+pulse must switch at the same step in all of them.
 """
 
 import math
 from dataclasses import dataclass
 
 from plant.quantity import positive, quantity
+
+TIME_TOLERANCE = 1e-9  # s
 
 
 @dataclass
@@ -35,12 +40,13 @@ class Pulses:
         problems = p.problems()
         if problems:
             raise ValueError("invalid pulse parameters: " + "; ".join(problems))
-        self.amplitude, self.width = p.amplitude, p.width
-        self.starts = (p.t_x, p.t_y, p.t_z)
+        self.amplitude = p.amplitude
+        self.windows = tuple((t - TIME_TOLERANCE, t + p.width - TIME_TOLERANCE)
+                             for t in (p.t_x, p.t_y, p.t_z))
 
     def force(self, t: float) -> tuple[float, float, float]:
         """(F_x, F_y, F_z) at time t: amplitude on an axis while its pulse is on, else 0."""
-        a, w = self.amplitude, self.width
-        tx, ty, tz = self.starts
-        return (a if tx <= t < tx + w else 0.0, a if ty <= t < ty + w else 0.0,
-                a if tz <= t < tz + w else 0.0)
+        a = self.amplitude
+        (x0, x1), (y0, y1), (z0, z1) = self.windows
+        return (a if x0 <= t < x1 else 0.0, a if y0 <= t < y1 else 0.0,
+                a if z0 <= t < z1 else 0.0)

@@ -5,7 +5,7 @@ from dataclasses import replace
 
 import pytest
 
-from controllers.pulses import PulseParameters, Pulses
+from controllers.pulses import TIME_TOLERANCE, PulseParameters, Pulses
 
 P = PulseParameters()
 
@@ -16,10 +16,25 @@ def test_each_pulse_is_on_exactly_on_its_half_open_interval(axis, start):
     end = start + 0.1
     on = [0.0, 0.0, 0.0]
     on[axis] = 10.0
-    assert pulses.force(math.nextafter(start, -math.inf)) == (0.0, 0.0, 0.0)
+    tol = TIME_TOLERANCE
+    assert pulses.force(start - 2 * tol) == (0.0, 0.0, 0.0)
+    assert pulses.force(math.nextafter(start, -math.inf)) == tuple(on)  # an ulp early is "at"
     assert pulses.force(start) == tuple(on)
-    assert pulses.force(math.nextafter(end, -math.inf)) == tuple(on)
+    assert pulses.force(end - 2 * tol) == tuple(on)
+    assert pulses.force(math.nextafter(end, -math.inf)) == (0.0, 0.0, 0.0)
     assert pulses.force(end) == (0.0, 0.0, 0.0)
+
+
+def test_every_way_of_counting_time_switches_at_the_same_step():
+    """k h, a running sum (fmpy.ssp), integer nanoseconds (libcosim), (k-1) h + h (an FMU)."""
+    pulses = Pulses(P)
+    running, ways = 0.0, []
+    for k in range(90_000):
+        ways.append((k * 1e-3, running, (k * 1_000_000) / 1e9, (k - 1) * 1e-3 + 1e-3))
+        running += 1e-3
+    for instants in zip(*ways):
+        pattern = [pulses.force(t) for t in instants]
+        assert pattern == [pulses.force(k * 1e-3) for k in range(90_000)]
 
 
 def test_a_1khz_loop_applies_each_pulse_for_100_steps_at_the_papers_instants():
