@@ -92,7 +92,7 @@ def _pulse_sentence(controller: str, p: dict) -> str:
                 f"{recovery}")
     if "H_d_peak" in p:
         text += (f"; H_d goes from {p['H_d_at_pulse']:.3g} J to {p['H_d_peak']:.3g} J and is "
-                 f"{p['H_d_after_window']:.3g} J 5 s later")
+                 f"{p['H_d_later']:.3g} J {p['later_s']:.3g} s after the pulse")
     return text + "."
 
 

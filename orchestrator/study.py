@@ -128,9 +128,10 @@ def pulse_response(data, t_pulse: float, window: float = 5.0) -> dict:
                 "recovery_s": float(t[back[0]] - t_pulse) if back.size else None}
     if "controller.H_d" in data.dtype.names:
         h = data["controller.H_d"]
+        later = min(int(np.searchsorted(t, t_pulse + window)), len(t) - 1)
         response.update(H_d_at_pulse=float(h[np.searchsorted(t, t_pulse)]),
-                        H_d_peak=float(h[after].max()),
-                        H_d_after_window=float(h[np.searchsorted(t, t_pulse + window)]))
+                        H_d_peak=float(h[after].max()), H_d_later=float(h[later]),
+                        later_s=float(t[later] - t_pulse))
     return response
 
 

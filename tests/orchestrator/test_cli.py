@@ -1,0 +1,117 @@
+"""The quadcosim command line, through a subprocess as a user runs it."""
+
+import json
+import subprocess
+import sys
+import zipfile
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from orchestrator.recorder import read_results
+from orchestrator.ssp import read_ssp
+
+REPO = Path(__file__).resolve().parents[2]
+
+
+def quadcosim(*args) -> subprocess.CompletedProcess:
+    return subprocess.run([sys.executable, "-m", "orchestrator", *map(str, args)], cwd=REPO,
+                          capture_output=True, text=True, timeout=300)
+
+
+@pytest.mark.parametrize("command", ["", "run", "export-ssp", "validate", "info", "study",
+                                     "plot"])
+def test_help_on_every_command_with_examples(command):
+    result = quadcosim(*([command] if command else []), "--help")
+    assert result.returncode == 0
+    assert "usage: quadcosim" in result.stdout
+    if command:
+        assert "examples:" in result.stdout
+
+
+def test_run_writes_results_and_prints_the_metrics_table(fmu_dir, tmp_path):
+    result = quadcosim("run", "--controller", "backstepping", "--stop-time", "12",
+                       "--fmu-dir", fmu_dir, "--output", tmp_path / "bs")
+    assert result.returncode == 0, result.stderr
+    assert "paper_backstepping: completed, 12 s simulated" in result.stdout
+    assert "position error RMS after 10 s" in result.stdout
+    summary = json.loads((tmp_path / "bs" / "summary.json").read_text())
+    assert summary["status"] == "completed" and summary["steps"] == 12_000
+    assert summary["settings"]["algorithm"] == "gauss-seidel"
+    assert set(summary["components"]) == {"reference", "controller", "plant", "disturbance"}
+    assert all(len(c["sha256"]) == 64 and c["guid"] for c in summary["components"].values())
+    assert summary["metrics"]["position_error_rms_after_10s_m"] < 0.03
+    assert {"python", "fmpy", "pythonfmu", "numpy"} <= set(summary["versions"])
+    header = (tmp_path / "bs" / "results.csv").read_text().splitlines()[0].split(",")
+    assert header[0] == "time" and "plant.x" in header and "controller.Omega2_1" in header
+
+
+def test_export_ssp_then_run_reproduces_the_built_in_loop_exactly(fmu_dir, tmp_path):
+    ssp = tmp_path / "loop.ssp"
+    exported = quadcosim("export-ssp", "--controller", "idapbc", "--set", "plant.noise_seed=7",
+                         "--fmu-dir", fmu_dir, "-o", ssp)
+    assert exported.returncode == 0, exported.stderr
+    assert read_ssp(ssp).component("plant").parameters["noise_seed"] == 7
+    direct = quadcosim("run", "--controller", "idapbc", "--set", "plant.noise_seed=7",
+                       "--stop-time", "3", "--fmu-dir", fmu_dir, "--output", tmp_path / "a",
+                       "--quiet")
+    via_ssp = quadcosim("run", ssp, "--stop-time", "3", "--output", tmp_path / "b", "--quiet")
+    assert direct.returncode == 0 and via_ssp.returncode == 0, via_ssp.stderr
+    a, b = read_results(tmp_path / "a" / "results.csv"), read_results(
+        tmp_path / "b" / "results.csv")
+    assert a.dtype.names == b.dtype.names and np.array_equal(a.tolist(), b.tolist())
+
+
+def test_validate_checks_fmus_and_the_paper_loops(fmu_dir):
+    result = quadcosim("validate", "--fmu-dir", fmu_dir)
+    assert result.returncode == 0, result.stdout
+    assert result.stdout.count("no problems found") == 7  # five FMUs, two loops
+
+
+def test_validate_reports_every_problem_of_a_hand_edited_system(fmu_dir, tmp_path):
+    ssp = tmp_path / "loop.ssp"
+    assert quadcosim("export-ssp", "--controller", "idapbc", "--fmu-dir", fmu_dir, "-o",
+                     ssp).returncode == 0
+    with zipfile.ZipFile(ssp) as archive:
+        archive.extractall(tmp_path / "unzipped")
+    ssd = tmp_path / "unzipped" / "SystemStructure.ssd"
+    text = ssd.read_text()
+    text = text.replace('endConnector="z_dot"', 'endConnector="zdot"', 1)
+    text = text.replace('<ssv:Parameter name="noise_seed">', '<ssv:Parameter name="seed">', 1)
+    ssd.write_text(text)
+    result = quadcosim("validate", ssd)
+    assert result.returncode == 1
+    assert "2 problem(s)" in result.stdout
+    assert "controller.zdot: no such variable (did you mean z_dot" in result.stdout
+    assert "plant.seed: no such variable" in result.stdout
+
+
+def test_info_prints_the_interface_table(fmu_dir):
+    result = quadcosim("info", fmu_dir / "IdaPbcController.fmu")
+    assert result.returncode == 0
+    assert "IdaPbcController" in result.stdout and "kv_6" in result.stdout
+    assert "direct feedthrough: outputs depend on inputs at the same instant" in result.stdout
+
+
+@pytest.mark.parametrize("args, message", [
+    (["run", "--set", "plant.mass=3", "--stop-time", "1"], "plant.mass: no such variable"),
+    (["run", "--set", "plantm=3"], "write instance.parameter=value"),
+    (["run", "--stop-time", "1", "--step", "0.0015"], "not a whole number"),
+    (["run", "--fmu-dir", "nowhere"], "run `make fmus`"),
+    (["run", "--scenario", "missing.json"], "scenario file missing.json does not exist"),
+    (["info", "nowhere.fmu"], "nowhere.fmu does not exist"),
+    (["plot", "nowhere"], "holds no results.csv"),
+])
+def test_bad_usage_is_one_clear_line_and_exit_code_2(fmu_dir, args, message):
+    if "--fmu-dir" not in args and args[0] == "run":
+        args = [*args, "--fmu-dir", str(fmu_dir)]
+    result = quadcosim(*args)
+    assert result.returncode == 2, result.stderr
+    assert message in result.stderr and "Traceback" not in result.stderr
+    assert result.stderr.startswith("error: ")
+
+
+def test_an_unknown_controller_is_refused_by_argparse():
+    result = quadcosim("run", "--controller", "pid")
+    assert result.returncode == 2 and "invalid choice: 'pid'" in result.stderr

@@ -1,0 +1,82 @@
+"""The paper study end to end: files, the paper's claims on the full scenario, repeatability."""
+
+import json
+import struct
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from orchestrator.plots import FIGURES
+from orchestrator.study import run_study
+
+REPO = Path(__file__).resolve().parents[2]
+OUTPUTS = (*FIGURES, "table.md", "table.json", "report.md")
+VOLATILE = ("wall_time_s", "real_time_factor")  # the only entries that may differ run to run
+
+
+def png_size(path: Path) -> tuple[int, int]:
+    header = path.read_bytes()[:24]
+    assert header[:8] == b"\x89PNG\r\n\x1a\n"
+    return struct.unpack(">II", header[16:24])
+
+
+def stable_part(table: dict) -> dict:
+    return {c: {k: v for k, v in m.items() if k not in VOLATILE} for c, m in table.items()}
+
+
+@pytest.fixture(scope="module")
+def short_study(fmu_dir, tmp_path_factory) -> Path:
+    out = tmp_path_factory.mktemp("study_8s")
+    run_study(fmu_dir=fmu_dir, out_dir=out, stop=8.0, progress=False, echo=lambda _: None)
+    return out
+
+
+def test_a_short_study_writes_every_file(short_study):
+    for name in OUTPUTS:
+        assert (short_study / name).stat().st_size > 0, name
+    for name in FIGURES:
+        assert png_size(short_study / name) == (1200, 900), name
+        assert (short_study / name).stat().st_size > 20_000, name  # drawn, not blank
+    table = json.loads((short_study / "table.json").read_text())
+    assert set(table) == {"idapbc", "backstepping"}
+    markdown = (short_study / "table.md").read_text()
+    assert "| metric | IDA-PBC | backstepping |" in markdown
+    report = (short_study / "report.md").read_text()
+    assert all(f"]({name})" in report for name in FIGURES)
+    assert "docs/damping.md" in report and "Bouabdallah" in report
+
+
+def test_figures_are_redrawn_from_results_csv_alone(short_study, tmp_path):
+    runs = []
+    for controller in ("idapbc", "backstepping"):
+        run = tmp_path / controller
+        run.mkdir()
+        (run / "results.csv").write_bytes((short_study / controller / "results.csv").read_bytes())
+        runs.append(run)
+    result = subprocess.run([sys.executable, "-m", "orchestrator", "plot", *map(str, runs),
+                             "--output", str(tmp_path / "figs")], cwd=REPO,
+                            capture_output=True, text=True, timeout=300)
+    assert result.returncode == 0, result.stderr
+    for name in FIGURES:
+        assert png_size(tmp_path / "figs" / name) == (1200, 900)
+
+
+@pytest.mark.slow
+def test_the_full_paper_scenario_with_noise_meets_the_papers_claims(fmu_dir, tmp_path):
+    first = run_study(fmu_dir=fmu_dir, out_dir=tmp_path / "a", progress=False,
+                      echo=lambda _: None)
+    for controller, m in first["table"].items():
+        assert m["status"] == "completed", controller
+        assert m["position_error_rms_after_10s_m"] < 0.03, controller
+        assert m["max_abs_phi_deg"] < 40 and m["max_abs_theta_deg"] < 40, controller
+    again = run_study(fmu_dir=fmu_dir, out_dir=tmp_path / "b", progress=False,
+                      echo=lambda _: None)
+    assert stable_part(again["table"]) == stable_part(first["table"])
+    other = run_study(fmu_dir=fmu_dir, out_dir=tmp_path / "c", overrides={"plant.noise_seed": 2},
+                      progress=False, echo=lambda _: None)
+    assert stable_part(other["table"]) != stable_part(first["table"])
+    for controller, m in other["table"].items():
+        assert m["position_error_rms_after_10s_m"] < 0.03, controller
+        assert m["max_abs_phi_deg"] < 40 and m["max_abs_theta_deg"] < 40, controller
