@@ -4,7 +4,7 @@ VENV   := .venv
 PY     := $(VENV)/bin/python
 STAMP  := $(VENV)/.installed
 
-.PHONY: help venv fmus test lint demo study ssp bench docs-figures clean
+.PHONY: help venv fmus test lint demo study ssp bench docs-figures readme clean
 
 help:
 	@echo "make demo          the paper study: both controllers, figures, table, report in results/paper/"
@@ -13,7 +13,8 @@ help:
 	@echo "make test          venv + fmus, then the whole test suite"
 	@echo "make ssp           fmus/paper_idapbc.ssp and fmus/paper_backstepping.ssp for other FMI tools"
 	@echo "make bench         the performance benchmark (benchmarks/results.md)"
-	@echo "make docs-figures  regenerate the figures and table committed under docs/"
+	@echo "make docs-figures  regenerate the figures and table committed under docs/ (and the README)"
+	@echo "make readme        regenerate the README's interface tables from the built FMUs"
 	@echo "make lint          ruff"
 	@echo "make clean         remove the venv, built FMUs and results"
 
@@ -46,6 +47,10 @@ bench: $(STAMP) fmus ssp
 docs-figures: demo
 	mkdir -p docs/figures
 	cp results/paper/*.png results/paper/table.md docs/figures/
+	$(MAKE) readme
+
+readme: $(STAMP) fmus
+	$(PY) -m orchestrator.docs README.md fmus docs/figures/table.md
 
 clean:
 	rm -rf $(VENV) results build *.egg-info .pytest_cache .ruff_cache

@@ -73,6 +73,8 @@ def complete(xml: bytes, variables, direct_feedthrough: bool, digest: str, versi
     for element in scalars:
         v = by_name[element.get("name")]
         typed = element[0]
+        if typed.tag == "Real" and typed.get("start") is not None:
+            typed.set("start", repr(float(typed.get("start"))))  # shortest exact form
         if typed.tag == "Real" and v.unit:
             typed.set("unit", v.unit)
             if v.display_unit:
