@@ -17,6 +17,7 @@ centre of mass; tests/plant checks the result against M, C and G built independe
 """
 
 import math
+from math import cos, sin
 
 
 class QuadrotorDynamics:
@@ -32,7 +33,9 @@ class QuadrotorDynamics:
         c11, c12, c13 = d * f - e * e, c * e - b_ * f, b_ * e - c * d
         c22, c23, c33 = a * f - c * c, b_ * c - a * e, a * d - b_ * b_
         det = a * c11 + b_ * c12 + c * c13
-        self.J = tuple(v / det for v in (c11, c12, c13, c22, c23, c33))
+        J = tuple(v / det for v in (c11, c12, c13, c22, c23, c33))
+        self.constants = (p.g, 1.0 / p.m, p.rx, p.ry, p.rz, p.m * p.rx, p.m * p.ry, p.m * p.rz,
+                          p.Ixx, p.Iyy, p.Izz, p.Ixy, p.Ixz, p.Iyz, *J)
         sa, ca = math.sin(p.alpha), math.cos(p.alpha)
         self.bs, self.bc = p.b * sa, p.b * ca
         self.lbc, self.kc = p.l * p.b * ca, p.k_tau * ca
@@ -55,56 +58,61 @@ class QuadrotorDynamics:
 
     def angular_state_accelerations(self, phi, theta, psi, phid, thd, psid, wrench, f_dist):
         """q_ddot from the attitude and its rates alone: position and linear velocity do not enter
-        (no aerodynamic drag in model (2)), which lets the RK4 stages carry 6 numbers, not 12."""
+        (no aerodynamic drag in model (2)), which lets the RK4 stages carry 6 numbers, not 12.
+
+        Written out in scalars: this is the innermost loop of every simulation (4 calls per
+        RK4 step)."""
         fx, fy, fz, tx, ty, tz = wrench
         Fx, Fy, Fz = f_dist
-        m, rx, ry, rz = self.m, self.rx, self.ry, self.rz
-        sf, cf = math.sin(phi), math.cos(phi)
-        st, ct = math.sin(theta), math.cos(theta)
-        sp, cp = math.sin(psi), math.cos(psi)
-        R11, R12, R13 = cp * ct, cp * st * sf - sp * cf, cp * st * cf + sp * sf
-        R21, R22, R23 = sp * ct, sp * st * sf + cp * cf, sp * st * cf - cp * sf
-        R31, R32, R33 = -st, ct * sf, ct * cf
+        (g, inv_m, rx, ry, rz, mrx, mry, mrz, Ixx, Iyy, Izz, Ixy, Ixz, Iyz,
+         J11, J12, J13, J22, J23, J33) = self.constants
+        sf, cf = sin(phi), cos(phi)
+        st, ct = sin(theta), cos(theta)
+        sp, cp = sin(psi), cos(psi)
+        cpst, spst = cp * st, sp * st
+        R11, R12, R13 = cp * ct, cpst * sf - sp * cf, cpst * cf + sp * sf
+        R21, R22, R23 = sp * ct, spst * sf + cp * cf, spst * cf - cp * sf
+        R32, R33 = ct * sf, ct * cf  # R31 = -st
         # Body angular velocity omega = W eta_dot.
+        ctpsid = ct * psid
         wx = phid - st * psid
-        wy = cf * thd + sf * ct * psid
-        wz = -sf * thd + cf * ct * psid
+        wy = cf * thd + sf * ctpsid
+        wz = cf * ctpsid - sf * thd
         # Non-gravitational force on the body, in body axes (thrust + disturbance R' F).
-        nx = fx + R11 * Fx + R21 * Fy + R31 * Fz
-        ny = fy + R12 * Fx + R22 * Fy + R32 * Fz
-        nz = fz + R13 * Fx + R23 * Fy + R33 * Fz
-        # omega x (omega x r) and I_B omega.
+        if Fx or Fy or Fz:
+            fx += R11 * Fx + R21 * Fy - st * Fz
+            fy += R12 * Fx + R22 * Fy + R32 * Fz
+            fz += R13 * Fx + R23 * Fy + R33 * Fz
+        # c = omega x (omega x r) and h = I_B omega.
         wr = wx * rx + wy * ry + wz * rz
         ww = wx * wx + wy * wy + wz * wz
         cx, cy, cz = wx * wr - rx * ww, wy * wr - ry * ww, wz * wr - rz * ww
-        hx = self.Ixx * wx + self.Ixy * wy + self.Ixz * wz
-        hy = self.Ixy * wx + self.Iyy * wy + self.Iyz * wz
-        hz = self.Ixz * wx + self.Iyz * wy + self.Izz * wz
-        # Moment balance about B: I_com alpha = tau - omega x I omega - r x n + m r x (w x (w x r)).
-        ex = tx - (wy * hz - wz * hy) - (ry * nz - rz * ny) + m * (ry * cz - rz * cy)
-        ey = ty - (wz * hx - wx * hz) - (rz * nx - rx * nz) + m * (rz * cx - rx * cz)
-        ez = tz - (wx * hy - wy * hx) - (rx * ny - ry * nx) + m * (rx * cy - ry * cx)
-        J11, J12, J13, J22, J23, J33 = self.J
+        hx = Ixx * wx + Ixy * wy + Ixz * wz
+        hy = Ixy * wx + Iyy * wy + Iyz * wz
+        hz = Ixz * wx + Iyz * wy + Izz * wz
+        # Moment balance about B: I_com alpha = tau - omega x I omega - r x n + m r x c.
+        ex = tx - (wy * hz - wz * hy) - (ry * fz - rz * fy) + (mry * cz - mrz * cy)
+        ey = ty - (wz * hx - wx * hz) - (rz * fx - rx * fz) + (mrz * cx - mrx * cz)
+        ez = tz - (wx * hy - wy * hx) - (rx * fy - ry * fx) + (mrx * cy - mry * cx)
         ax = J11 * ex + J12 * ey + J13 * ez
         ay = J12 * ex + J22 * ey + J23 * ez
         az = J13 * ex + J23 * ey + J33 * ez
         # Acceleration of B in body axes: a_com - alpha x r - omega x (omega x r), gravity in a_com.
-        g = self.g
-        bx = nx / m - g * R31 - (ay * rz - az * ry) - cx
-        by = ny / m - g * R32 - (az * rx - ax * rz) - cy
-        bz = nz / m - g * R33 - (ax * ry - ay * rx) - cz
+        bx = fx * inv_m + g * st - (ay * rz - az * ry) - cx
+        by = fy * inv_m - g * R32 - (az * rx - ax * rz) - cy
+        bz = fz * inv_m - g * R33 - (ax * ry - ay * rx) - cz
         # eta_ddot = W^-1 (alpha - W_dot eta_dot).
-        dx = ax + ct * thd * psid
-        dy = ay + sf * phid * thd - (cf * ct * phid - sf * st * thd) * psid
-        dz = az + cf * phid * thd + (sf * ct * phid + cf * st * thd) * psid
-        tt = st / ct
+        thpsid = thd * psid
+        dy = ay + sf * phid * thd - (cf * ctpsid * phid - sf * st * thpsid)
+        dz = az + cf * phid * thd + (sf * ctpsid * phid + cf * st * thpsid)
+        s_ = sf * dy + cf * dz
         return (
             R11 * bx + R12 * by + R13 * bz,
             R21 * bx + R22 * by + R23 * bz,
-            R31 * bx + R32 * by + R33 * bz,
-            dx + sf * tt * dy + cf * tt * dz,
+            R32 * by + R33 * bz - st * bx,
+            ax + ct * thpsid + st * s_ / ct,
             cf * dy - sf * dz,
-            (sf * dy + cf * dz) / ct,
+            s_ / ct,
         )
 
     def energy(self, s) -> float:
