@@ -63,9 +63,7 @@ def entry_point(method):
         try:
             return method(self, *args)
         except BaseException as error:
-            self._report(error)
-            for obj in (type(self), self, self.log_queue):
-                ctypes.pythonapi.Py_IncRef(ctypes.py_object(obj))
+            self._survive(error)
             raise
 
     return guarded
@@ -90,6 +88,7 @@ class TableSlave(Fmi2Slave):
         self.stale = True
         self.time = 0.0
         self._checked_sets: set = set()
+        self._last_checked = None
         for i, v in enumerate(self.VARIABLES):
             self.register_variable(self._scalar(i, v))
 
@@ -115,25 +114,33 @@ class TableSlave(Fmi2Slave):
         self.values[i] = x
         self.stale = True
 
-    # --- FMI entry points -----------------------------------------------------------------
-    @entry_point
+    # --- FMI entry points (the three hot ones guard themselves: no decorator frame) ----------
     def get_real(self, vrs):
-        if self.stale:
-            self.refresh()
-            self.stale = False
-        v = self.values
-        return [v[i] for i in vrs]
+        try:
+            if self.stale:
+                self.refresh()
+                self.stale = False
+            v = self.values
+            return [v[i] for i in vrs]
+        except BaseException as error:
+            self._survive(error)
+            raise
 
-    @entry_point
     def set_real(self, vrs, values) -> None:
-        key = (self.initialized, *vrs)
-        if key not in self._checked_sets:
-            self._check_settable(vrs)
-            self._checked_sets.add(key)
-        v = self.values
-        for i, x in zip(vrs, values):  # noqa: B905 (hot path; lengths set by FMI)
-            v[i] = x
-        self.stale = True
+        try:
+            if vrs != self._last_checked:
+                key = (self.initialized, *vrs)
+                if key not in self._checked_sets:
+                    self._check_settable(vrs)
+                    self._checked_sets.add(key)
+                self._last_checked = vrs
+            v = self.values
+            for i, x in zip(vrs, values):
+                v[i] = x
+            self.stale = True
+        except BaseException as error:
+            self._survive(error)
+            raise
 
     @entry_point
     def setup_experiment(self, start_time, stop_time=None, tolerance=None) -> None:
@@ -143,14 +150,18 @@ class TableSlave(Fmi2Slave):
     def exit_initialization_mode(self) -> None:
         self.start()
         self.initialized = True
+        self._last_checked = None
         self.stale = True
 
-    @entry_point
     def do_step(self, current_time: float, step_size: float) -> bool:
-        ok = self.advance(current_time, step_size)
-        self.time = current_time + step_size
-        self.stale = True
-        return ok
+        try:
+            ok = self.advance(current_time, step_size)
+            self.time = current_time + step_size
+            self.stale = True
+            return ok
+        except BaseException as error:
+            self._survive(error)
+            raise
 
     @entry_point
     def _get_fmu_state(self) -> dict:
@@ -181,6 +192,12 @@ class TableSlave(Fmi2Slave):
     @entry_point
     def terminate(self) -> None:
         pass
+
+    def _survive(self, error: BaseException) -> None:
+        """Report the error, then take the references pythonfmu is about to drop twice."""
+        self._report(error)
+        for obj in (type(self), self, self.log_queue):
+            ctypes.pythonapi.Py_IncRef(ctypes.py_object(obj))
 
     def _report(self, error: BaseException) -> None:
         """Log the error with status Error (pythonfmu then adds its own Fatal line, repr only)."""
@@ -217,7 +234,13 @@ class TableSlave(Fmi2Slave):
         raise FmuUsageError(f"{self.instance_name}: {message}")
 
     def check_finite(self, first: int, count: int) -> None:
-        """Raise a usage error naming the first non-finite value among values[first:first+count]."""
+        """Raise a usage error naming the first non-finite value among values[first:first+count].
+
+        One sum decides in the common case: it is finite when every term is (an overflow to
+        inf only costs the element-wise look)."""
+        total = sum(self.values[first:first + count])
+        if total - total == 0.0:
+            return
         for i in range(first, first + count):
             if not math.isfinite(self.values[i]):
                 self.fail(f"input {self.VARIABLES[i].name} = {self.values[i]!r} at "

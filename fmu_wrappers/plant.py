@@ -58,12 +58,18 @@ class QuadrotorPlant(Fmi2Slave):
     def __init__(self, **kwargs) -> None:
         super().__init__(**kwargs)
         self.vehicle: Quadrotor | None = None
+        self.energy_stale = False
+
+    def get_real(self, vrs):
+        # E costs as much as a tenth of a step: compute it only for a caller that asks for it.
+        if self.energy_stale and ENERGY in vrs:
+            self.values[ENERGY] = self.vehicle.energy()
+            self.energy_stale = False
+        return super().get_real(vrs)
 
     def refresh(self) -> None:
         if self.vehicle is None:
             self._show_initial_state()
-        else:
-            self.values[ENERGY] = self.vehicle.energy()
 
     def _show_initial_state(self) -> None:
         p = self.read(PlantParameters)
@@ -107,6 +113,7 @@ class QuadrotorPlant(Fmi2Slave):
         self._publish()
 
     def _publish(self) -> None:
+        self.energy_stale = True
         vehicle, v = self.vehicle, self.values
         v[FIRST_OUT:ENERGY] = vehicle.state
         v[ENERGY + 1:ENERGY + 5] = vehicle.applied

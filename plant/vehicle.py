@@ -86,7 +86,11 @@ class Quadrotor:
         self.rng.setstate((version, tuple(internal), gauss_next))
 
     def energy(self) -> float:
-        return self.dynamics.energy(self.state)
+        """Total mechanical energy; nan once the state is no longer finite."""
+        try:
+            return self.dynamics.energy(self.state)
+        except (ValueError, ArithmeticError):  # math.sin(inf) after a failed step
+            return math.nan
 
     def describe_failure(self, what: str, dt: float) -> str:
         q = ", ".join(f"{v:.6g}" for v in self.state[:6])
