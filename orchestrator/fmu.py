@@ -13,7 +13,7 @@ import shutil
 from collections import deque
 from pathlib import Path
 
-from fmpy import extract, fmi2
+from fmpy import extract, fmi2, freeLibrary
 from fmpy.fmi2 import FMU2Slave, fmi2CallbackFunctions, fmi2CallbackLoggerTYPE
 
 from orchestrator.interface import FmuInterface, Variable
@@ -62,8 +62,8 @@ class FmuInstance:
         self.time = 0.0
         self.failed_status: int | None = None
         self.slave.instantiate(callbacks=callbacks, loggingOn=True)
-        dll = self.slave.dll
         self.component = self.slave.component
+        dll = self._fast_library()
         self.raw = {
             "get": {"Real": dll.fmi2GetReal, "Integer": dll.fmi2GetInteger,
                     "Boolean": dll.fmi2GetBoolean, "Enumeration": dll.fmi2GetInteger},
@@ -71,6 +71,18 @@ class FmuInstance:
                     "Boolean": dll.fmi2SetBoolean, "Enumeration": dll.fmi2SetInteger},
         }
         self.do_step = dll.fmi2DoStep
+
+    def _fast_library(self) -> ctypes.PyDLL:
+        """The FMU's library once more, as a PyDLL: its calls keep the GIL instead of releasing
+        and re-acquiring it around every call (a Python FMU takes it straight back), with
+        fmpy's argument types."""
+        fast = ctypes.PyDLL(self.slave.dll._name)
+        for name in ("fmi2GetReal", "fmi2GetInteger", "fmi2GetBoolean", "fmi2SetReal",
+                     "fmi2SetInteger", "fmi2SetBoolean", "fmi2DoStep"):
+            source, target = getattr(self.slave.dll, name), getattr(fast, name)
+            target.argtypes, target.restype = source.argtypes, source.restype
+        self._fast = fast
+        return fast
 
     def _on_message(self, _env, _name, status, _category, message) -> None:
         text = message.decode("utf-8", "replace")
@@ -122,6 +134,7 @@ class FmuInstance:
             with contextlib.suppress(Exception):  # a Discarded instance may refuse
                 self.slave.terminate()
         self.slave.freeInstance()
+        freeLibrary(self._fast._handle)  # the second handle: now the library can unload
 
 
 class FmuPool:
