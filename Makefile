@@ -51,6 +51,7 @@ docs-figures: demo
 
 readme: $(STAMP) fmus
 	$(PY) -m orchestrator.docs README.md fmus docs/figures/table.md
+	$(PY) -m orchestrator.docs docs/importing.md fmus
 
 clean:
 	rm -rf $(VENV) results build *.egg-info .pytest_cache .ruff_cache
