@@ -12,6 +12,7 @@ from plant.dynamics import QuadrotorDynamics
 from plant.parameters import PlantParameters
 
 PITCH_LIMIT = math.radians(89.0)  # W(eta) is singular at |theta| = 90 deg
+QUIET = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
 
 
 class LeftDomain(Exception):
@@ -40,23 +41,25 @@ class Quadrotor:
         """Advance by h with Omega_i^2 = omega2 (clamped to [0, Omega2_max]) and the world force
         f_dist at B; raises LeftDomain, leaving the offending state in place."""
         top = self.p.Omega2_max
-        applied = [min(max(w, 0.0), top) for w in omega2]
+        applied = [w if 0.0 <= w <= top else (0.0 if w < 0.0 else top) for w in omega2]
         self.applied = applied
-        self.saturated = int(applied != list(omega2))
+        self.saturated = int(applied != list(omega2))  # omega2 may be a tuple
         self.saturated_steps += self.saturated
         wrench = self.dynamics.body_wrench(*applied)
-        noise = self.sample_noise() if self.noisy else (0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
-        n = self.p.n_substeps
-        dt = h / n
-        s = self.state
+        noise = self.sample_noise() if self.noisy else QUIET
+        s, n, rk4 = self.state, self.p.n_substeps, self.dynamics.rk4_step
         try:
-            for _ in range(n):
-                s = self.dynamics.rk4_step(s, wrench, f_dist, noise, dt)
+            if n == 1:
+                s = rk4(s, wrench, f_dist, noise, h)
+            else:
+                for _ in range(n):
+                    s = rk4(s, wrench, f_dist, noise, h / n)
         except (ArithmeticError, ValueError) as error:
             raise LeftDomain(self.describe_failure(f"arithmetic failure ({error})", h)) from None
         self.state = s
         self.time += h
-        if not abs(s[4]) < PITCH_LIMIT or not all(map(math.isfinite, s)):
+        total = sum(s)  # finite when every state is (overflowing needs states near 1e308)
+        if not abs(s[4]) < PITCH_LIMIT or total - total != 0.0:
             raise LeftDomain(self.describe_failure("left the model's domain", 0.0))
 
     def sample_noise(self) -> tuple[float, ...]:

@@ -171,3 +171,10 @@ def test_parameters_default_to_table_1():
         2.24, 0.332, 9.5e-6, 1.7e-7, 0.0363, 0.0615, -0.88307e-3, -0.0311)
     assert not p.problems()
     assert random.Random(p.noise_seed).random() == random.Random(1).random()
+
+
+def test_saturation_counts_the_same_for_a_tuple_or_a_list_command():
+    for command in ((1e5, 1e5, 1e5, 1e5), [1e5, 1e5, 1e5, 1e5]):
+        vehicle = Quadrotor(PlantParameters())
+        vehicle.step(command, ZERO3, H)
+        assert vehicle.saturated == 0 and vehicle.saturated_steps == 0
