@@ -14,7 +14,9 @@ from orchestrator.system import System
 
 class CsvRecorder(Observer):
     """Streams rows to results.csv (header `time,<instance>.<variable>,...`), flushed at least
-    every `flush_seconds` of wall time so that a crash keeps the data."""
+    every `flush_seconds` of wall time so that a crash keeps the data. Values are written with
+    17 significant digits (they read back exactly) through one preformatted template: repr()
+    per value costs twice as much."""
 
     def __init__(self, path: Path, flush_seconds: float = 1.0) -> None:
         self.path, self.flush_seconds = Path(path), flush_seconds
@@ -24,11 +26,12 @@ class CsvRecorder(Observer):
         self.path.parent.mkdir(parents=True, exist_ok=True)
         self.file = self.path.open("w", encoding="utf-8", newline="\n")
         self.file.write(",".join(["time", *columns]) + "\n")
+        self.line = ",".join(["%.17g"] * (len(columns) + 1)) + "\n"
         self.file.flush()
         self.last_flush = clock.monotonic()
 
     def record(self, row: list) -> None:
-        self.file.write(",".join(map(repr, row)) + "\n")
+        self.file.write(self.line % tuple(row))
         self.rows += 1
         now = clock.monotonic()
         if now - self.last_flush >= self.flush_seconds:
