@@ -17,7 +17,7 @@ import math
 from collections.abc import Sequence
 from dataclasses import dataclass
 
-from controllers.design_model import wrap_angle
+from controllers.design_model import DesignConstants, wrap_angle
 from plant.quantity import positive, quantity
 
 BOUABDALLAH_ORDER = ("phi", "theta", "psi", "z", "x", "y")
@@ -39,15 +39,7 @@ def _gain(i: int) -> float:
 
 
 @dataclass
-class BacksteppingParameters:
-    m: float = quantity(2.24, "kg", "Design mass (Table 1)")
-    l: float = quantity(0.332, "m", "Design arm length (Table 1)")
-    b: float = quantity(9.5e-6, "N.s2/rad2", "Design thrust coefficient (Table 1)")
-    k_tau: float = quantity(1.7e-7, "N.m.s2/rad2", "Design rotor drag coefficient (Table 1)")
-    g: float = quantity(9.81, "m/s2", "Design gravitational acceleration (Table 1)")
-    Ixx: float = quantity(0.0363, "kg.m2", "Design inertia about x_B (Table 1, diagonal model)")
-    Iyy: float = quantity(0.0363, "kg.m2", "Design inertia about y_B (Table 1, diagonal model)")
-    Izz: float = quantity(0.0615, "kg.m2", "Design inertia about z_B (Table 1, diagonal model)")
+class BacksteppingParameters(DesignConstants):
     c_1: float = _gain(1)
     c_2: float = _gain(2)
     c_3: float = _gain(3)
@@ -72,10 +64,8 @@ class BacksteppingParameters:
 
     def problems(self) -> list[str]:
         """Every reason these values cannot define the controller (empty when they can)."""
-        problems = positive(self, ("m", "l", "b", "k_tau", "Ixx", "Iyy", "Izz"))
+        problems = self.design_problems()
         problems += positive(self, tuple(f"c_{i}" for i in range(1, 13)))
-        if not (self.g >= 0 and math.isfinite(self.g)):
-            problems.append(f"g = {self.g!r} must be a finite number >= 0")
         if not 0.0 < self.max_tilt < math.pi / 2:
             problems.append(f"max_tilt = {self.max_tilt!r} rad must lie in (0, 90) deg "
                             "(exclusive)")

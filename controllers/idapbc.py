@@ -15,7 +15,7 @@ import math
 from collections.abc import Sequence
 from dataclasses import dataclass
 
-from controllers.design_model import DesignModel, attitude, wrap_angle
+from controllers.design_model import DesignConstants, DesignModel, attitude, wrap_angle
 from plant.quantity import non_negative, positive, quantity
 
 DAMPING_READINGS = {
@@ -28,15 +28,7 @@ KV_DESCRIPTION = ("Damping gain on the {} velocity error, Table 2 (SI values; th
 
 
 @dataclass
-class IdaPbcParameters:
-    m: float = quantity(2.24, "kg", "Design mass (Table 1)")
-    l: float = quantity(0.332, "m", "Design arm length (Table 1)")
-    b: float = quantity(9.5e-6, "N.s2/rad2", "Design thrust coefficient (Table 1)")
-    k_tau: float = quantity(1.7e-7, "N.m.s2/rad2", "Design rotor drag coefficient (Table 1)")
-    g: float = quantity(9.81, "m/s2", "Design gravitational acceleration (Table 1)")
-    Ixx: float = quantity(0.0363, "kg.m2", "Design inertia about x_B (Table 1, diagonal model)")
-    Iyy: float = quantity(0.0363, "kg.m2", "Design inertia about y_B (Table 1, diagonal model)")
-    Izz: float = quantity(0.0615, "kg.m2", "Design inertia about z_B (Table 1, diagonal model)")
+class IdaPbcParameters(DesignConstants):
     alpha_d: float = quantity(math.radians(4.0), "rad",
                               "Rotor tilt of the design model only (Table 2)", "deg")
     m_d: float = quantity(2.24, "kg", "Desired closed-loop mass, M_d (Table 2: m)")
@@ -63,9 +55,10 @@ class IdaPbcParameters:
 
     def problems(self) -> list[str]:
         """Every reason these values cannot define the controller (empty when they can)."""
-        problems = positive(self, ("m", "l", "b", "k_tau", "Ixx", "Iyy", "Izz", "m_d", "Ixx_d",
-                                   "Iyy_d", "Izz_d", "kp_1", "kp_2", "kp_3", "kp_4"))
-        problems += non_negative(self, ("g", "kv_1", "kv_2", "kv_3", "kv_4", "kv_5", "kv_6",
+        problems = self.design_problems()
+        problems += positive(self, ("m_d", "Ixx_d", "Iyy_d", "Izz_d", "kp_1", "kp_2", "kp_3",
+                                    "kp_4"))
+        problems += non_negative(self, ("kv_1", "kv_2", "kv_3", "kv_4", "kv_5", "kv_6",
                                         "kv_passive"))
         if not abs(self.alpha_d) < math.pi / 2:
             problems.append(f"alpha_d = {self.alpha_d!r} rad must lie in (-90, 90) deg")

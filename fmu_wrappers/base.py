@@ -78,6 +78,8 @@ class TableSlave(Fmi2Slave):
 
     VARIABLES: tuple[Var, ...] = ()
     DIRECT_FEEDTHROUGH = False  # do outputs depend on inputs at the same instant?
+    PARAMETERS: type | None = None  # the parameter dataclass (plant.quantity fields)
+    LAW: type | None = None  # the block's model, built from valid PARAMETERS at initialization
     default_experiment = DefaultExperiment(start_time=0.0, stop_time=10.0, step_size=1e-3)
 
     def __init__(self, **kwargs) -> None:
@@ -85,6 +87,7 @@ class TableSlave(Fmi2Slave):
         self.values = [v.start for v in self.VARIABLES]
         self.index = {v.name: i for i, v in enumerate(self.VARIABLES)}
         self.initialized = False
+        self.law = None
         self.stale = True
         self.time = 0.0
         self._checked_sets: set = set()
@@ -229,6 +232,24 @@ class TableSlave(Fmi2Slave):
             kwargs[f.name] = int(value) if isinstance(f.default, int) else float(value)
         return cls(**kwargs)
 
+    def valid_parameters(self):
+        """The PARAMETERS instance of the current values, or a usage error listing every
+        problem."""
+        p = self.read(self.PARAMETERS)
+        problems = p.problems()
+        if problems:
+            self.fail("invalid parameters: " + "; ".join(problems))
+        return p
+
+    def current_law(self):
+        """The law; before initialization ends, the one for the parameters set so far (None
+        while they are invalid), so that outputs read in initialization mode already mean
+        something."""
+        if self.law is not None:
+            return self.law
+        p = self.read(self.PARAMETERS)
+        return None if p.problems() else self.LAW(p)
+
     def fail(self, message: str) -> None:
         """Stop with a usage error that names this instance."""
         raise FmuUsageError(f"{self.instance_name}: {message}")
@@ -251,7 +272,8 @@ class TableSlave(Fmi2Slave):
         """Bring outputs up to date with the current inputs and parameters (called lazily)."""
 
     def start(self) -> None:
-        """Validate the parameters and build the model, at fmi2ExitInitializationMode."""
+        """Validate the parameters and build the law, at fmi2ExitInitializationMode."""
+        self.law = self.LAW(self.valid_parameters())
 
     def advance(self, current_time: float, step_size: float) -> bool:
         """One communication step; False means Discard."""

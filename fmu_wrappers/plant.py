@@ -53,6 +53,7 @@ class QuadrotorPlant(Fmi2Slave):
         "by alpha, actuator saturation, acceleration noise, disturbance forces at B. Inputs are "
         "held over each step; outputs after doStep(t, h) are the state at t + h."
     )
+    PARAMETERS = PlantParameters
     VARIABLES = INPUTS + OUTPUTS + parameters_of(PlantParameters)
 
     def __init__(self, **kwargs) -> None:
@@ -79,11 +80,7 @@ class QuadrotorPlant(Fmi2Slave):
             self.values[ENERGY] = Quadrotor(p).energy()
 
     def start(self) -> None:
-        p = self.read(PlantParameters)
-        problems = p.problems()
-        if problems:
-            self.fail("invalid parameters: " + "; ".join(problems))
-        self.vehicle = Quadrotor(p)
+        self.vehicle = Quadrotor(self.valid_parameters())
         self.vehicle.time = self.time
         self._publish()
 

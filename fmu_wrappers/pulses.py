@@ -24,25 +24,10 @@ class ForcePulses(Fmi2Slave):
         "[t_i, t_i + width). Outputs are the force at the FMU's current time: the start time "
         "after initialization, t + h after doStep(t, h)."
     )
+    PARAMETERS, LAW = PulseParameters, Pulses
     VARIABLES = OUTPUTS + parameters_of(PulseParameters)
 
-    def __init__(self, **kwargs) -> None:
-        super().__init__(**kwargs)
-        self.law: Pulses | None = None
-
-    def start(self) -> None:
-        p = self.read(PulseParameters)
-        problems = p.problems()
-        if problems:
-            self.fail("invalid parameters: " + "; ".join(problems))
-        self.law = Pulses(p)
-
     def refresh(self) -> None:
-        law = self.law if self.law is not None else self._preview_law()
+        law = self.current_law()
         if law is not None:
             self.values[0:3] = law.force(self.time)
-
-    def _preview_law(self) -> Pulses | None:
-        """Before initialization ends: the pulses for the parameters set so far, if valid."""
-        p = self.read(PulseParameters)
-        return None if p.problems() else Pulses(p)

@@ -30,25 +30,10 @@ class ReferenceTrajectory(Fmi2Slave):
         "helix, a hover point or a lemniscate. Outputs are the reference at the FMU's current "
         "time: the start time after initialization, t + h after doStep(t, h)."
     )
+    PARAMETERS, LAW = ReferenceParameters, Reference
     VARIABLES = OUTPUTS + parameters_of(ReferenceParameters)
 
-    def __init__(self, **kwargs) -> None:
-        super().__init__(**kwargs)
-        self.law: Reference | None = None
-
-    def start(self) -> None:
-        p = self.read(ReferenceParameters)
-        problems = p.problems()
-        if problems:
-            self.fail("invalid parameters: " + "; ".join(problems))
-        self.law = Reference(p)
-
     def refresh(self) -> None:
-        law = self.law if self.law is not None else self._preview_law()
+        law = self.current_law()
         if law is not None:
             self.values[0:len(OUTPUTS)] = law.at(self.time)
-
-    def _preview_law(self) -> Reference | None:
-        """Before initialization ends: the path for the parameters set so far, if valid."""
-        p = self.read(ReferenceParameters)
-        return None if p.problems() else Reference(p)
