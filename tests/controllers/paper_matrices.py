@@ -4,22 +4,10 @@ complex-step derivatives)."""
 
 import numpy as np
 
+from tests.plant.euler_lagrange import euler_matrix, rotation
+
 TILT = np.radians(4.0)
 m, l, b, k_tau, g, Ixx, Iyy, Izz = 2.24, 0.332, 9.5e-6, 1.7e-7, 9.81, 0.0363, 0.0363, 0.0615
-
-
-def rotation(phi, theta, psi):
-    c, s = np.cos, np.sin
-    rz = np.array([[c(psi), -s(psi), 0], [s(psi), c(psi), 0], [0, 0, 1]])
-    ry = np.array([[c(theta), 0, s(theta)], [0, 1, 0], [-s(theta), 0, c(theta)]])
-    rx = np.array([[1, 0, 0], [0, c(phi), -s(phi)], [0, s(phi), c(phi)]])
-    return rz @ ry @ rx
-
-
-def euler_matrix(phi, theta):
-    c, s = np.cos, np.sin
-    return np.array([[1, 0, -s(theta)], [0, c(phi), s(phi) * c(theta)],
-                     [0, -s(phi), c(phi) * c(theta)]])
 
 
 def paper_input_matrix(phi, theta, psi):
