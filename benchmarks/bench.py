@@ -1,0 +1,770 @@
+"""The performance benchmark of issue 7: quadcosim against its floor and its peers, in one run.
+
+    make bench                       # = .venv/bin/python benchmarks/bench.py (after fmus, ssp)
+    python benchmarks/bench.py --long yes         # always the two 1000 s memory runs
+    python benchmarks/bench.py --long no          # never (default auto: only if they fit)
+    python benchmarks/bench.py --reps 5 --peer-reps 3
+
+Sections (every figure a median over repetitions, with min and max):
+ 1. the paper closed loop (4 FMUs, 1 ms, 20 s) per controller, by (a) quadcosim's run_system,
+    (b) a raw-ctypes floor loop over the same FMUs, (c) the same blocks in-process, (d) fmpy.ssp
+    and (e) libcosim on the exported SSP; outputs checked equal where the algorithm is the same;
+ 2. per block, in-process and through FMI;
+ 3. growth with the stop time and with the number of vehicles in one system;
+ 4. peak memory of 100 s and 1000 s runs (streaming and in-memory), each in its own process;
+plus a cProfile of (a). Writes benchmarks/results.json and benchmarks/results.md.
+"""
+
+import argparse
+import dataclasses
+import datetime
+import gc
+import hashlib
+import json
+import os
+import platform
+import statistics
+import subprocess
+import sys
+import tempfile
+import time
+import zipfile
+from importlib import metadata
+from pathlib import Path
+
+HERE = Path(__file__).resolve().parent
+REPO = HERE.parent
+sys.path.insert(0, str(REPO))
+
+import blocks  # noqa: E402
+import loops  # noqa: E402
+
+from orchestrator.master import Master  # noqa: E402
+from orchestrator.scenarios import closed_loop, load_scenario  # noqa: E402
+from orchestrator.schedule import Get, Set  # noqa: E402
+from orchestrator.ssp import read_ssp, write_ssp  # noqa: E402
+from orchestrator.system import Component, Connection, Endpoint, System  # noqa: E402
+
+CONTROLLERS = ("idapbc", "backstepping")
+COLUMNS = {
+    "a": "quadcosim: run_system (= `quadcosim run`), Gauss-Seidel; records every output every "
+         "10 ms into results.csv, tracking metrics, summary.json",
+    "b": "floor: raw ctypes (PyDLL handle, fmpy's argtypes) over the same FMUs, same exchanges "
+         "and order, preallocated arrays, no recording, no status checks",
+    "c": "the same blocks in-process, no FMI, no recording",
+    "d": "fmpy.ssp.simulate_ssp on the exported .ssp (Jacobi, records every step itself)",
+    "e": "libcosimpy on the exported .ssp (Jacobi, last-value observer)",
+}
+# The floor (b) hard-codes quadcosim's Gauss-Seidel transfer order for the paper loop.
+FLOOR_ORDER = [Get("reference", "Real"), Get("plant", "Real"), Get("disturbance", "Real"),
+               Set("controller", "Real"), Get("controller", "Real"), Set("plant", "Real")]
+EQUAL = 1e-9  # a, b, c end states must agree to this
+LIBCOSIM_SETTLE = 2.0  # s idle after each libcosim run, before the next timed run
+PLANT_STEP = blocks.PLANT_STEP
+
+
+def summary(values: list[float]) -> dict:
+    return {"median": statistics.median(values), "min": min(values), "max": max(values),
+            "n": len(values)}
+
+
+def fmt(s: dict | None, digits: int = 1) -> str:
+    if not s:
+        return "-"
+    if s["n"] == 1:
+        return f"{s['median']:.{digits}f} (n=1)"
+    return f"{s['median']:.{digits}f} [{s['min']:.{digits}f}, {s['max']:.{digits}f}]"
+
+
+def scaled(s: dict, factor: float = 100.0) -> dict:
+    """A summary() in other units (default: fractions as %)."""
+    return {k: v * factor if k != "n" else v for k, v in s.items()}
+
+
+def log(text: str) -> None:
+    print(text, flush=True)
+
+
+def machine() -> dict:
+    cpu = "unknown"
+    try:
+        for line in Path("/proc/cpuinfo").read_text().splitlines():
+            if line.startswith("model name"):
+                cpu = line.split(":", 1)[1].strip()
+                break
+    except OSError:
+        pass
+    versions = {"python": platform.python_version()}
+    for package in ("fmpy", "pythonfmu", "libcosimpy", "numpy"):
+        try:
+            versions[package] = metadata.version(package)
+        except metadata.PackageNotFoundError:
+            versions[package] = "not installed"
+    commit = code_version()
+    return {"cpu": cpu, "cores": os.cpu_count(), "platform": platform.platform(),
+            "versions": versions, "commit": commit, "load_average_at_start": os.getloadavg()}
+
+
+def code_version() -> str:
+    """HEAD, and whether the project's sources differ from it."""
+    try:
+        commit = subprocess.run(["git", "-C", str(REPO), "rev-parse", "--short", "HEAD"],
+                                capture_output=True, text=True, check=True).stdout.strip()
+        dirty = subprocess.run(["git", "-C", str(REPO), "status", "--porcelain", "--",
+                                "plant", "controllers", "fmu_wrappers", "orchestrator"],
+                               capture_output=True, text=True, check=True).stdout.strip()
+        commit += " (with uncommitted changes)" if dirty else ""
+    except (OSError, subprocess.CalledProcessError):
+        commit = "unknown"
+    return commit
+
+
+def fmu_hashes(fmu_dir: Path) -> dict[str, str]:
+    """sha256 of every FMU and SSP file the benchmark uses."""
+    return {f.name: hashlib.sha256(f.read_bytes()).hexdigest()
+            for f in sorted([*fmu_dir.glob("*.fmu"), *fmu_dir.glob("*.ssp")])}
+
+
+def fmus_current(fmu_dir: Path) -> dict[str, bool]:
+    """Whether each FMU in fmu_dir was built from the current sources (as the tests check)."""
+    try:
+        from fmu_wrappers.build import is_current
+        from fmu_wrappers.catalog import CATALOG
+    except ImportError:
+        return {}
+    return {spec.name: is_current(spec, fmu_dir / f"{spec.name}.fmu") for spec in CATALOG}
+
+
+def max_diff(a: list[float], b: list[float]) -> float:
+    return max(abs(x - y) for x, y in zip(a, b, strict=True))
+
+
+# --- 1. the closed loop -------------------------------------------------------------------------
+
+
+def closed_loop_section(scenario, fmu_dir: Path, ssp_dir: Path, stop: float, reps: int,
+                        peer_reps: int) -> dict:
+    out = {}
+    systems = {c: closed_loop(scenario, fmu_dir, c).with_experiment(stop=stop)
+               for c in CONTROLLERS}
+    local = dataclasses.replace(scenario, experiment=systems["idapbc"].experiment)
+    order = Master(systems["idapbc"]).order
+    if order != FLOOR_ORDER:
+        raise RuntimeError(f"quadcosim's Gauss-Seidel order changed to {order}; update the "
+                           "floor loop (benchmarks/loops.py run_floor) to match")
+    ssps, ssp_notes = {}, {}
+    for c in CONTROLLERS:
+        ssps[c], ssp_notes[c] = paper_ssp(scenario, fmu_dir, ssp_dir, c)
+    runs = {c: {k: [] for k in COLUMNS} for c in CONTROLLERS}
+    runners = {
+        "a": lambda c: loops.run_quadcosim(systems[c]),
+        "b": lambda c: loops.run_floor(systems[c]),
+        "c": lambda c: loops.run_in_process(local, c),
+        "d": lambda c: loops.run_fmpy_ssp(ssps[c], systems[c]),
+        "e": lambda c: loops.run_libcosim(ssps[c], systems[c]),
+    }
+    for rep in range(max(reps, peer_reps)):
+        for c in CONTROLLERS:
+            for k, run in runners.items():
+                if rep >= (peer_reps if k in "de" else reps):
+                    continue
+                gc.collect()  # every run starts from a collected heap
+                r = run(c)
+                runs[c][k].append(r)
+                loop = f", loop {r.loop / r.steps * 1e6:7.1f}" if r.loop else ""
+                log(f"  rep {rep + 1} {c:12s} ({k}) {r.total / r.steps * 1e6:7.1f} us/step"
+                    f"{loop}  [{r.total:5.2f} s]")
+                if k == "e":
+                    # Measured: the first run after a libcosim execution is about 40 % slower
+                    # when it starts at once, normal after 2 s idle (libcosim's threads wind
+                    # down); without the pause, (a) of the next controller would pay for it.
+                    time.sleep(LIBCOSIM_SETTLE)
+    for c in CONTROLLERS:
+        res = {}
+        for k, rs in runs[c].items():
+            res[k] = {
+                "us_per_step": summary([r.total / r.steps * 1e6 for r in rs]),
+                "loop_us_per_step": (summary([r.loop / r.steps * 1e6 for r in rs])
+                                     if all(r.loop is not None for r in rs) else None),
+                "setup_s": (summary([r.total - r.loop for r in rs])
+                            if all(r.loop is not None for r in rs) else None),
+                "steps": rs[0].steps, "rows_recorded": rs[0].rows, "state": rs[0].state,
+            }
+        med = {k: res[k]["us_per_step"]["median"] for k in res}
+        loop_med = {k: res[k]["loop_us_per_step"]["median"] for k in "abc"}
+
+        def paired(x: str, y: str, loop: bool = False, c: str = c) -> dict:
+            """x/y of the runs of the same repetition (seconds apart), over repetitions: the
+            VM's speed drifts between repetitions, much less within one."""
+            pairs = zip(runs[c][x], runs[c][y])  # zip stops at the shorter (d, e)
+            return summary([(p.loop if loop else p.total) / p.steps
+                            / ((q.loop if loop else q.total) / q.steps) for p, q in pairs])
+
+        a_states = [r.state for r in runs[c]["a"]]
+        checks = {
+            "a_vs_b": max(max_diff(s, r.state) for s in a_states for r in runs[c]["b"]),
+            "a_vs_c": max(max_diff(s, r.state) for s in a_states for r in runs[c]["c"]),
+            "a_repeatable": max(max_diff(a_states[0], s) for s in a_states),
+            "d_repeatable": max(max_diff(runs[c]["d"][0].state, r.state) for r in runs[c]["d"]),
+            "e_repeatable": max(max_diff(runs[c]["e"][0].state, r.state) for r in runs[c]["e"]),
+        }
+        out[c] = {
+            "columns": res,
+            "ratios": {"a/b": paired("a", "b"), "a/c": paired("a", "c"),
+                       "d/a": paired("d", "a"), "e/a": paired("e", "a"),
+                       "a/b loop": paired("a", "b", True), "a/c loop": paired("a", "c", True)},
+            "ratios_of_medians": {"a/b": med["a"] / med["b"], "a/c": med["a"] / med["c"],
+                                  "d/a": med["d"] / med["a"], "e/a": med["e"] / med["a"],
+                                  "a/b loop": loop_med["a"] / loop_med["b"],
+                                  "a/c loop": loop_med["a"] / loop_med["c"]},
+            "checks": checks,
+            "real_time_factor": stop / (med["a"] * 1e-6 * res["a"]["steps"]),
+            "real_time_factor_100s_projected": 100.0 / (
+                res["a"]["setup_s"]["median"]
+                + 100.0 / systems[c].experiment.step * loop_med["a"] * 1e-6),
+        }
+        if checks["a_vs_b"] > EQUAL or checks["a_vs_c"] > EQUAL:
+            log(f"  WARNING {c}: (a), (b), (c) did not compute the same run: {checks} "
+                "(are the FMUs built from the current sources? make fmus)")
+    out["ssp"] = {c: {"path": str(p), "note": ssp_notes[c]} for c, p in ssps.items()}
+    return out
+
+
+def paper_ssp(scenario, fmu_dir: Path, ssp_dir: Path, controller: str) -> tuple[Path, str]:
+    """fmus/paper_<controller>.ssp (`make ssp`) if it holds the same FMUs (byte for byte) and
+    the same system as the scenario; else the same system exported afresh to a temporary file."""
+    system = closed_loop(scenario, fmu_dir, controller)
+    path = ssp_dir / f"paper_{controller}.ssp"
+    problem = None
+    if not path.exists():
+        problem = "missing"
+    else:
+        with zipfile.ZipFile(path) as archive:
+            names = set(archive.namelist())
+            for comp in system.components:
+                entry = f"resources/{Path(comp.fmu).name}"
+                if entry not in names or archive.read(entry) != Path(comp.fmu).read_bytes():
+                    problem = f"its {Path(comp.fmu).name} differs from {comp.fmu}"
+                    break
+        if problem is None:
+            theirs = read_ssp(path)
+            same = (theirs.connections == system.connections and
+                    {c.name: c.parameters for c in theirs.components}
+                    == {c.name: c.parameters for c in system.components})
+            problem = None if same else "its connections or parameters differ from the scenario"
+    if problem is None:
+        return path, f"{path} (make ssp): same FMUs and parameters as the scenario"
+    fresh = Path(tempfile.mkdtemp(prefix="qcs_bench_ssp_")) / path.name
+    write_ssp(system, fresh)
+    return fresh, f"{path}: {problem}; exported afresh to {fresh}"
+
+
+def breakdown_section(scenario, fmu_dir: Path, stop: float, reps: int) -> dict:
+    """Where (a) - (b) goes, loop only, IDA-PBC: the floor, the master with nothing recorded, the
+    master reading every output every 10 ms (rows handed to no one), run_system (CSV + metrics)."""
+    system = closed_loop(scenario, fmu_dir, "idapbc").with_experiment(stop=stop)
+    variants = {
+        "b  floor (PyDLL handle: calls keep the GIL)": lambda: loops.run_floor(system),
+        "b' floor through fmpy's CDLL handle (GIL released per call)":
+            lambda: loops.run_floor(system, keep_gil=False),
+        "a0 Master.run, record=[] (no recording)": lambda: loops.run_master(system, []),
+        "a1 Master.run, every output read every 10 ms, no observer":
+            lambda: loops.run_master(system, None),
+        "a  run_system (+ results.csv, metrics, summary)": lambda: loops.run_quadcosim(system),
+    }
+    runs = {k: [] for k in variants}
+    for _ in range(reps):
+        for k, run in variants.items():
+            gc.collect()
+            runs[k].append(run())
+    floor = runs[next(iter(variants))]
+    out = {k: {"loop_us_per_step": summary([r.loop / r.steps * 1e6 for r in rs]),
+               "minus_floor_us_per_step": summary([(r.loop / r.steps - f.loop / f.steps) * 1e6
+                                                   for r, f in zip(rs, floor)]),
+               "setup_s": summary([r.total - r.loop for r in rs])} for k, rs in runs.items()}
+    for k, v in out.items():
+        log(f"  {k:60s} loop {fmt(v['loop_us_per_step'])} us/step")
+    return {"stop_s": stop, "rows": out}
+
+
+# --- 2. per block -------------------------------------------------------------------------------
+
+
+def blocks_section(scenario, fmu_dir: Path, steps: int, reps: int) -> dict:
+    systems = {c: closed_loop(scenario, fmu_dir, c) for c in CONTROLLERS}
+    traces = {c: blocks.record_trace(scenario, c, steps) for c in CONTROLLERS}
+    inproc, fmi = [], []
+    for rep in range(reps):
+        inproc.append(blocks.in_process_costs(scenario, traces["idapbc"], traces))
+        fmi.append(blocks.fmi_costs(systems["idapbc"], traces["idapbc"], traces, systems))
+        plant_step = inproc[-1][PLANT_STEP]
+        log(f"  rep {rep + 1}: plant.step {plant_step:.1f} us in-process, "
+            f"{fmi[-1]['plant']['per step']:.1f} us via FMI")
+    result = {"steps_replayed": steps,
+              "in_process": {k: summary([r[k] for r in inproc]) for k in inproc[0]},
+              "fmi": {b: {k: summary([r[b][k] for r in fmi]) for k in fmi[0][b]}
+                      for b in fmi[0]}}
+    return result
+
+
+# --- 3. growth ----------------------------------------------------------------------------------
+
+
+def affine_fit(xs: list[float], ys: list[float]) -> dict:
+    """Least-squares y = intercept + slope x and the largest |residual| / y over the points:
+    'linear within 10 %' means that is <= 0.10 (a superlinear cost would leave the points)."""
+    n = len(xs)
+    mx, my = sum(xs) / n, sum(ys) / n
+    slope = (sum((x - mx) * (y - my) for x, y in zip(xs, ys))
+             / sum((x - mx) ** 2 for x in xs))
+    intercept = my - slope * mx
+    worst = max(abs(y - (intercept + slope * x)) / y for x, y in zip(xs, ys))
+    return {"slope": slope, "intercept": intercept, "max_relative_residual": worst}
+
+
+def vehicles_system(base: System, n: int) -> System:
+    """n copies of the paper loop in one system (each its own reference, controller, plant and
+    disturbance; copy i > 1 has its components renamed <name>_<i>)."""
+    def name(component: str, i: int) -> str:
+        return component if i == 1 else f"{component}_{i}"
+
+    components, connections = [], []
+    for i in range(1, n + 1):
+        components += [Component(name(c.name, i), c.fmu, dict(c.parameters))
+                       for c in base.components]
+        connections += [Connection(Endpoint(name(c.source.component, i), c.source.variable),
+                                   Endpoint(name(c.target.component, i), c.target.variable))
+                        for c in base.connections]
+    return System(components, connections, base.experiment, name=f"{base.name}_x{n}")
+
+
+def growth_section(scenario, fmu_dir: Path, stops: list[float], vehicles: list[int],
+                   vehicle_stop: float, reps: int) -> dict:
+    """Each repetition runs every stop time, then every vehicle count, back to back, and is
+    fitted on its own (the speed of this shared VM drifts by tens of % over minutes, much less
+    within one repetition); the verdict is the median over repetitions of the largest
+    residual."""
+    base = closed_loop(scenario, fmu_dir, "idapbc")
+    per_stop = {s: [] for s in stops}
+    per_n = {n: [] for n in vehicles}
+    stop_fits, n_fits = [], []
+    for rep in range(reps):
+        for s in stops:
+            gc.collect()
+            r = loops.run_quadcosim(base.with_experiment(stop=s))
+            per_stop[s].append(r)
+            log(f"  rep {rep + 1} stop {s:5.0f} s: {r.total:6.2f} s, loop "
+                f"{r.loop / r.steps * 1e6:6.1f} us/step")
+        stop_fits.append(affine_fit(stops, [per_stop[s][-1].total for s in stops]))
+        for n in vehicles:
+            gc.collect()
+            r = loops.run_quadcosim(vehicles_system(base.with_experiment(stop=vehicle_stop), n))
+            per_n[n].append(r)
+            log(f"  rep {rep + 1} {n} vehicle(s) ({4 * n} FMUs): loop "
+                f"{r.loop / r.steps * 1e6:7.1f} us/step, setup {r.total - r.loop:5.2f} s")
+        n_fits.append(affine_fit([4.0 * n for n in vehicles],
+                                 [per_n[n][-1].loop / per_n[n][-1].steps * 1e6
+                                  for n in vehicles]))
+    stop_rows = {s: {"wall_s": summary([r.total for r in rs]),
+                     "loop_us_per_step": summary([r.loop / r.steps * 1e6 for r in rs]),
+                     "setup_s": summary([r.total - r.loop for r in rs])}
+                 for s, rs in per_stop.items()}
+    loop_per_step = [stop_rows[s]["loop_us_per_step"]["median"] for s in stops]
+    n_rows = {}
+    for n, rs in per_n.items():
+        per_step = summary([r.loop / r.steps * 1e6 for r in rs])
+        n_rows[n] = {"fmus": 4 * n, "loop_us_per_step": per_step,
+                     "loop_us_per_step_per_fmu": per_step["median"] / (4 * n),
+                     "setup_s": summary([r.total - r.loop for r in rs])}
+    per_fmu = [n_rows[n]["loop_us_per_step_per_fmu"] for n in vehicles]
+
+    def fits(found: list[dict]) -> dict:
+        return {"per_repetition": found,
+                "max_relative_residual": summary([f["max_relative_residual"] for f in found]),
+                "slope": summary([f["slope"] for f in found]),
+                "intercept": summary([f["intercept"] for f in found])}
+
+    return {
+        "stop_time": {"rows": stop_rows, "fit_wall_s_vs_stop_s": fits(stop_fits),
+                      "loop_per_step_spread": max(loop_per_step) / min(loop_per_step) - 1.0},
+        "vehicles": {"stop_s": vehicle_stop, "rows": n_rows,
+                     "fit_loop_us_vs_fmus": fits(n_fits),
+                     "per_fmu_spread": max(per_fmu) / min(per_fmu) - 1.0},
+    }
+
+
+# --- 4. memory ----------------------------------------------------------------------------------
+
+
+def memory_section(fmu_dir: Path, long: bool, jacobi_stop: float) -> dict:
+    """All child processes at once (the 1000 s runs take one core each); peak RSS comes from the
+    child itself and from os.wait4's rusage of that child. The two Jacobi runs of the paper loop
+    (the reference for d and e) ride along: their outputs are used, not their timing."""
+    child = [sys.executable, str(HERE / "memory_child.py"), "--fmus", str(fmu_dir)]
+    jobs = {"stream_100": ["--stop", "100"], "memory_100": ["--stop", "100", "--in-memory"]}
+    if long:
+        jobs = {"stream_1000": ["--stop", "1000"], "memory_1000": ["--stop", "1000",
+                                                                    "--in-memory"], **jobs}
+    for c in CONTROLLERS:
+        jobs[f"jacobi_{c}"] = ["--stop", str(jacobi_stop), "--controller", c,
+                               "--algorithm", "jacobi"]
+    procs = {}
+    for label, extra in jobs.items():
+        p = subprocess.Popen(child + extra, stdout=subprocess.PIPE, text=True)
+        procs[p.pid] = (label, p)
+    results = {}
+    while procs:
+        pid, status, usage = os.wait4(-1, 0)
+        if pid not in procs:
+            continue
+        label, p = procs.pop(pid)
+        p.returncode = os.waitstatus_to_exitcode(status)
+        text = p.stdout.read()
+        p.stdout.close()
+        lines = [line for line in text.splitlines() if line.startswith("{")]
+        if not lines:
+            raise RuntimeError(f"memory child {label} exited with code {p.returncode} "
+                               "before reporting")
+        data = json.loads(lines[-1])
+        data["exit_code"] = p.returncode
+        data["wait4_ru_maxrss_kb"] = usage.ru_maxrss
+        results[label] = data
+        note = "" if p.returncode == 0 else f"  (exit code {p.returncode} after reporting)"
+        log(f"  {label}: peak RSS {data['peak_rss_run_kb'] / 1024:6.1f} MB "
+            f"(wait4 {usage.ru_maxrss / 1024:6.1f} MB), {data['wall_s']:6.1f} s wall{note}")
+    return results
+
+
+# --- profile ------------------------------------------------------------------------------------
+
+
+def profile_section(fmu_dir: Path, stop: float, top: int = 15) -> dict:
+    """cProfile of (a) in a fresh process (benchmarks/profile_child.py), as a user's first run."""
+    done = subprocess.run([sys.executable, str(HERE / "profile_child.py"), "--fmus",
+                           str(fmu_dir), "--stop", str(stop), "--top", str(top)],
+                          capture_output=True, text=True)
+    lines = [line for line in done.stdout.splitlines() if line.startswith("{")]
+    if not lines:
+        raise RuntimeError(f"profile run failed ({done.returncode}): {done.stderr[-2000:]}")
+    result = json.loads(lines[-1])
+    result["exit_code"] = done.returncode
+    return result
+
+
+# --- targets and output -------------------------------------------------------------------------
+
+
+def targets(r: dict) -> list[dict]:
+    out = []
+
+    def add(name, value, limit, ok, unit="", informational=False):
+        out.append({"target": name, "value": value, "limit": limit, "unit": unit,
+                    "pass": bool(ok), "informational": informational})
+
+    for c in CONTROLLERS:
+        ch = r["closed_loop"][c]["checks"]
+        worst = max(ch["a_vs_b"], ch["a_vs_c"])
+        add(f"{c}: same run in a, b, c (plant state at the stop time, max abs difference)",
+            worst, f"<= {EQUAL:g}", worst <= EQUAL)
+    for c in CONTROLLERS:
+        ratio = {k: v["median"] for k, v in r["closed_loop"][c]["ratios"].items()}
+        add(f"{c}: a <= 1.15 b (whole run per step, paired by repetition)", ratio["a/b"],
+            "<= 1.15", ratio["a/b"] <= 1.15)
+        add(f"{c}: d/a >= 3 (fmpy.ssp 3x slower)", ratio["d/a"], ">= 3", ratio["d/a"] >= 3)
+        add(f"{c}: e/a >= 3 (libcosim 3x slower)", ratio["e/a"], ">= 3", ratio["e/a"] >= 3)
+    ip = r["blocks"]["in_process"]
+    ida = ip["idapbc.command"]["median"]
+    plant = ip[PLANT_STEP]["median"]
+    add("IDA-PBC evaluation in-process", ida, "<= 15", ida <= 15, "us")
+    add("plant doStep (RK4, 1 substep) in-process", plant, "<= 12", plant <= 12, "us")
+    for c, limit in (("idapbc", 15), ("backstepping", 25)):
+        rtf = r["closed_loop"][c]["real_time_factor_100s_projected"]
+        add(f"{c}: real-time factor, 100 s at 1 kHz (projected from section 1)", rtf,
+            f">= {limit}", rtf >= limit, "x", informational=True)
+    g = r["growth"]
+    worst = g["stop_time"]["fit_wall_s_vs_stop_s"]["max_relative_residual"]["median"]
+    add("growth with stop time 10/20/40 s: wall time = a + b T (largest residual, median "
+        "over repetitions)", worst * 100, "<= 10", worst <= 0.10, "%")
+    worst = g["vehicles"]["fit_loop_us_vs_fmus"]["max_relative_residual"]["median"]
+    add("growth with vehicles 1/2/4/8: us/step = a + b FMUs (largest residual, median over "
+        "repetitions)", worst * 100, "<= 10", worst <= 0.10, "%")
+    m = r["memory"]
+    if "stream_1000" not in m:
+        add("peak RSS of the 1000 s run (streaming): not run (--long)", None, "< 200", False,
+            "MB", informational=True)
+    else:
+        peak = m["stream_1000"]["peak_rss_run_kb"] / 1024
+        add("peak RSS of the 1000 s run (streaming)", peak, "< 200", peak < 200, "MB")
+        growth = m["stream_1000"]["peak_rss_run_kb"] / m["stream_100"]["peak_rss_run_kb"] - 1
+        add("peak RSS growth 100 s -> 1000 s (streaming)", growth * 100, "<= 10",
+            growth <= 0.10, "%")
+    if "memory_1000" in m:
+        peak = m["memory_1000"]["peak_rss_run_kb"] / 1024
+        add("contrast: peak RSS of the 1000 s run, in-memory recorder", peak, "< 200",
+            peak < 200, "MB", informational=True)
+    return out
+
+
+def print_table(rows: list[list[str]], header: list[str]) -> str:
+    widths = [max(len(str(x)) for x in col) for col in zip(header, *rows)]
+    lines = ["| " + " | ".join(h.ljust(w) for h, w in zip(header, widths)) + " |",
+             "|" + "|".join("-" * (w + 2) for w in widths) + "|"]
+    lines += ["| " + " | ".join(str(x).ljust(w) for x, w in zip(row, widths)) + " |"
+              for row in rows]
+    return "\n".join(lines)
+
+
+def markdown(r: dict) -> str:
+    m, s = r["machine"], r["settings"]
+    lines = ["# quadcosim benchmark (issue 7)", "",
+             f"Run {r['date']}, {r['elapsed_s']:.0f} s in all ("
+             + ("a --quick smoke run: NOT benchmark figures" if s["quick"] else
+                f"`benchmarks/bench.py --long {s['long']}`; `make bench` runs --long auto")
+             + ").  ",
+             f"Machine: {m['cpu']}, {m['cores']} cores, {m['platform']}; load average at start "
+             f"{', '.join(f'{x:.2f}' for x in m['load_average_at_start'])}, at end "
+             f"{', '.join(f'{x:.2f}' for x in r['load_average_at_end'])} (a shared machine: "
+             "absolute numbers are noisy, ratios less so).  ",
+             "Versions: " + ", ".join(f"{k} {v}" for k, v in m["versions"].items())
+             + f"; quadcosim commit {m['commit']}; FMUs built from the current sources: "
+             + ("yes" if all(r["fmus_current"].values()) else
+                "NO: " + ", ".join(n for n, ok in r["fmus_current"].items() if not ok)) + ".",
+             "",
+             *([f"Note: the repository moved to {r['commit_at_end']} during the run. The FMU "
+                "and SSP files in use were "
+                + ("unchanged from start to end (the same bytes)" if
+                   r["fmu_sha256_at_end"] == r["fmu_sha256"] else "REPLACED during the run")
+                + "; the in-process blocks were imported at the start; child processes (profile,"
+                " memory) import the orchestrator when they start.", ""]
+               if r["commit_at_end"] != m["commit"]
+               or r["fmu_sha256_at_end"] != r["fmu_sha256"] else []),
+             "Figures: median [min, max] over the repetitions (n = count). "
+             f"Repetitions: a, b, c {s['reps']}; d, e {s['peer_reps']}; blocks {s['block_reps']};"
+             f" growth {s['growth_reps']}.", "", "## Targets", ""]
+    rows = [[t["target"], "-" if t["value"] is None else f"{t['value']:.3g} {t['unit']}".strip(),
+             t["limit"], "not run" if t["value"] is None else
+             ("PASS" if t["pass"] else "FAIL") + (" (info)" if t["informational"] else "")]
+            for t in r["targets"]]
+    lines += [print_table(rows, ["target", "value", "limit", "result"]), ""]
+    lines += [f"## 1. The paper closed loop: 4 FMUs, {s['stop']:g} s at 1 ms "
+              f"({int(s['stop'] * 1000)} macro steps)", ""]
+    lines += [f"- ({k}) {v}" for k, v in COLUMNS.items()]
+    lines += ["", "us per macro step: 'whole run' = wall time of the whole call (load, "
+              "instantiate, initialize, simulate, free) / steps; 'loop' = the stepping loop "
+              "alone (for (a) from the first to the last recorded row, recording included).", ""]
+    for c in CONTROLLERS:
+        cl = r["closed_loop"][c]
+        rows = []
+        for k in COLUMNS:
+            col = cl["columns"][k]
+            rows.append([f"({k})", fmt(col["us_per_step"]), fmt(col["loop_us_per_step"]),
+                         fmt(col["setup_s"], 3), col["steps"], col["rows_recorded"] or "-"])
+        lines += [f"### {c}", "", print_table(rows, ["column", "us/step, whole run",
+                                                     "us/step, loop", "setup + teardown [s]",
+                                                     "steps", "rows recorded"]), ""]
+        ra, rm, ch = cl["ratios"], cl["ratios_of_medians"], cl["checks"]
+        lines += ["Ratios, each repetition's runs paired (they run seconds apart), median "
+                  f"[min, max]: a/b = {fmt(ra['a/b'], 3)}, a/c = {fmt(ra['a/c'], 2)}, d/a = "
+                  f"{fmt(ra['d/a'], 2)}, e/a = {fmt(ra['e/a'], 2)}; loop only: a/b = "
+                  f"{fmt(ra['a/b loop'], 3)}, a/c = {fmt(ra['a/c loop'], 2)}. Ratios of the "
+                  f"medians: a/b = {rm['a/b']:.3f}, a/c = {rm['a/c']:.2f}, d/a = "
+                  f"{rm['d/a']:.2f}, e/a = {rm['e/a']:.2f}. Real-time factor of (a): "
+                  f"{cl['real_time_factor']:.1f}x at {s['stop']:g} s, "
+                  f"{cl['real_time_factor_100s_projected']:.1f}x projected for 100 s.  ",
+                  f"Checks (plant state at {s['stop']:g} s, max abs difference): a vs b "
+                  f"{ch['a_vs_b']:.3g}, a vs c {ch['a_vs_c']:.3g} (must be <= {EQUAL:g}); "
+                  f"d vs quadcosim Jacobi {ch['d_vs_jacobi']:.3g}, e vs quadcosim Jacobi "
+                  f"{ch['e_vs_jacobi']:.3g}; repeatability a {ch['a_repeatable']:.3g}, d "
+                  f"{ch['d_repeatable']:.3g}, e {ch['e_repeatable']:.3g}.", ""]
+    d_steps = r["closed_loop"]["idapbc"]["columns"]["d"]["steps"]
+    lines += ["(d) starts every connector at 0.0, so its first step sees zero inputs where "
+              "quadcosim's Jacobi and libcosim see the initialized outputs: that step is the "
+              "difference d vs Jacobi. (d) accumulates time by addition, so it may take one "
+              f"step more than stop/step (here {d_steps} steps); its per-step figure divides "
+              "by its own step count. (a) records every output (47 values) every 10 ms; the "
+              "issue defines (b) without recording; (d) records every connector at every step "
+              "(it cannot be turned off); (e) keeps a last-value observer (libcosim copies "
+              "every variable after every step into it).", ""]
+    bd = r["breakdown"]
+    lines += [f"### Where (a) - (b) goes (IDA-PBC, {bd['stop_s']:g} s, loop only)", ""]
+    rows = [[k, fmt(v["loop_us_per_step"]), fmt(v["minus_floor_us_per_step"]),
+             fmt(v["setup_s"], 3)] for k, v in bd["rows"].items()]
+    lines += [print_table(rows, ["variant", "loop us/step", "minus (b), same repetition",
+                                 "setup + teardown [s]"]), ""]
+    b = r["blocks"]
+    lines += [f"## 2. Per block (inputs replayed from {b['steps_replayed']} steps of the "
+              "closed loop)", "", "In-process, us per call:", ""]
+    lines += [print_table([[k, fmt(v, 2)] for k, v in b["in_process"].items()],
+                          ["block method", "us per call"]), ""]
+    lines += ["Through FMI (raw ctypes calls on one instance), us per call and per step:", ""]
+    rows = [[blk, k, fmt(v, 2)] for blk, calls in b["fmi"].items() for k, v in calls.items()]
+    lines += [print_table(rows, ["FMU", "call", "us"]), ""]
+    g = r["growth"]
+    lines += ["## 3. Growth (quadcosim, IDA-PBC)", "", "With the stop time:", ""]
+    rows = [[f"{float(stop):g} s", fmt(row["wall_s"], 2), fmt(row["loop_us_per_step"]),
+             fmt(row["setup_s"], 3)] for stop, row in g["stop_time"]["rows"].items()]
+    fit = g["stop_time"]["fit_wall_s_vs_stop_s"]
+    lines += [print_table(rows, ["stop time", "wall time [s]", "loop us/step", "setup [s]"]),
+              "",
+              f"Fit per repetition, wall = a + b T: a = {fmt(fit['intercept'], 3)} s, b = "
+              f"{fmt(scaled(fit['slope'], 1e3))} ms per "
+              f"simulated s; largest residual {fmt(scaled(fit['max_relative_residual']), 1)} %. "
+              "Spread of the median per-step cost across stop times: "
+              f"{g['stop_time']['loop_per_step_spread'] * 100:.1f} % (max/min - 1).", "",
+              f"With the number of vehicles in one system ({g['vehicles']['stop_s']:g} s each; "
+              "every vehicle its own reference, controller, plant, disturbance):", ""]
+    rows = [[n, row["fmus"], fmt(row["loop_us_per_step"]),
+             f"{row['loop_us_per_step_per_fmu']:.1f}", fmt(row["setup_s"], 3)]
+            for n, row in g["vehicles"]["rows"].items()]
+    lines += [print_table(rows, ["vehicles", "FMUs", "loop us/step", "us/step per FMU",
+                                 "setup [s]"]), "",
+              f"Fit per repetition, us/step = a + b FMUs: a = "
+              f"{fmt(g['vehicles']['fit_loop_us_vs_fmus']['intercept'])}, b = "
+              f"{fmt(g['vehicles']['fit_loop_us_vs_fmus']['slope'])} per FMU; largest residual "
+              f"{fmt(scaled(g['vehicles']['fit_loop_us_vs_fmus']['max_relative_residual']), 1)}"
+              f" %. Spread of the median per-FMU cost: "
+              f"{g['vehicles']['per_fmu_spread'] * 100:.1f} % (max/min - 1).", ""]
+    lines += ["## 4. Peak memory (IDA-PBC, recording every 10 ms, each run its own process)", "",
+              f"1000 s runs: {'included' if r['long_runs']['included'] else 'not run'} "
+              f"({r['long_runs']['why']}).", ""]
+    rows = []
+    for label in ("stream_100", "stream_1000", "memory_100", "memory_1000"):
+        d = r["memory"].get(label)
+        if not d:
+            continue
+        picks = d["rss_samples_kb"]
+        picks = [picks[0], picks[len(picks) // 2], picks[-1]] if len(picks) > 2 else picks
+        samples = ", ".join(f"{t:g} s: {kb / 1024:.1f}" for t, kb in picks)
+        rows.append([label.replace("_", " ") + " s", f"{d['rss_before_run_kb'] / 1024:.1f}",
+                     f"{d['peak_rss_run_kb'] / 1024:.1f}",
+                     (f"{d['peak_rss_with_array_kb'] / 1024:.1f}"
+                      if d["peak_rss_with_array_kb"] else "-"),
+                     d["rows"], f"{d['csv_bytes'] / 1e6:.1f}", samples,
+                     d["exit_code"]])
+    lines += [print_table(rows, ["run", "RSS before the run [MB]", "peak RSS (VmHWM) [MB]",
+                                 "peak after reading .data [MB]", "rows", "CSV [MB]",
+                                 "RSS along the run [MB]", "exit code"]), "",
+              "Peak RSS is the child's own VmHWM (/proc/self/status) after the run. "
+              "getrusage/wait4 ru_maxrss is in results.json but not used: it also counts the "
+              "benchmark's own pages the child held between fork and exec. The runs execute "
+              "concurrently (the 1000 s ones take about one core each), so their wall times "
+              "are not benchmark figures. A nonzero exit code means the child crashed at "
+              "interpreter exit after reporting (seen: glibc 'corrupted double-linked list' in "
+              "OpenBLAS' thread shutdown).", ""]
+    p = r["profile"]
+    lines += [f"## Profile of (a): cProfile, {p['controller']}, {p['stop_s']:g} s simulated "
+              f"({p['steps']} steps), top {len(p['top'])} by tottime", "",
+              f"Total under the profiler {p['total_s_under_profiler']:.2f} s.", ""]
+    rows = [[x["function"], x["ncalls"], f"{x['tottime_s']:.3f}", f"{x['tottime_share']:.1%}",
+             f"{x['tottime_us_per_step']:.2f}", f"{x['cumtime_s']:.3f}"] for x in p["top"]]
+    lines += [print_table(rows, ["function", "calls", "tottime [s]", "share", "us/step",
+                                 "cumtime [s]"]), ""]
+    return "\n".join(lines) + "\n"
+
+
+# Two CPU-bound processes at once run about 1.3x slower each than one alone on this 2-vCPU VM
+# (measured: 2.56 s alone, 3.3 s each side by side for the same 20 s run).
+PARALLEL_SLOWDOWN = 1.3
+
+
+def decide_long(args, r: dict, elapsed: float) -> tuple[bool, str]:
+    """Whether to run the 1000 s memory runs, and why."""
+    if args.long != "auto":
+        return args.long == "yes", f"--long {args.long}"
+    # 1000 s = 10^6 steps of (a), at the speed of the latest runs (the growth section's 40 s
+    # runs): the VM's speed drifts over minutes.
+    latest = r["growth"]["stop_time"]["rows"][max(r["growth"]["stop_time"]["rows"])]
+    estimate = 1e6 * latest["loop_us_per_step"]["median"] * 1e-6 * PARALLEL_SLOWDOWN
+    estimate += 20.0  # the 100 s and Jacobi runs that go along anyway
+    if elapsed + estimate <= args.budget:
+        return True, (f"fit the {args.budget:g} s budget: {elapsed:.0f} s so far + about "
+                      f"{estimate:.0f} s for them")
+    return False, (f"skipped: {elapsed:.0f} s so far + about {estimate:.0f} s for them would "
+                   f"exceed the {args.budget:g} s budget; run with --long yes")
+
+
+def main() -> int:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    parser.add_argument("--fmus", type=Path, default=REPO / "fmus")
+    parser.add_argument("--stop", type=float, default=20.0, help="section 1 horizon [s]")
+    parser.add_argument("--reps", type=int, default=3, help="repetitions of a, b, c")
+    parser.add_argument("--peer-reps", type=int, default=2, help="repetitions of d, e")
+    parser.add_argument("--breakdown-stop", type=float, default=5.0)
+    parser.add_argument("--block-reps", type=int, default=7)
+    parser.add_argument("--block-steps", type=int, default=1500)
+    parser.add_argument("--growth-reps", type=int, default=5)
+    parser.add_argument("--vehicle-stop", type=float, default=1.0)
+    parser.add_argument("--profile-stop", type=float, default=5.0)
+    parser.add_argument("--long", choices=("auto", "yes", "no"), default="auto",
+                        help="the 1000 s memory runs (streaming and in-memory, about 2-3 min "
+                             "on 2 cores): auto = only if the whole benchmark then stays within "
+                             "--budget, judged from the speed measured in section 1")
+    parser.add_argument("--budget", type=float, default=290.0,
+                        help="seconds the whole run may take when --long auto (default 290)")
+    parser.add_argument("--quick", action="store_true",
+                        help="a smoke run: 2 s horizon, one repetition, no 1000 s runs; its "
+                             "figures are not the benchmark's")
+    parser.add_argument("--out", type=Path, default=HERE)
+    args = parser.parse_args()
+    if args.quick:
+        args.stop, args.reps, args.peer_reps, args.block_reps, args.growth_reps = 2.0, 1, 1, 1, 1
+        args.block_steps, args.vehicle_stop, args.breakdown_stop, args.long = 300, 0.5, 1, "no"
+
+    wall0 = time.perf_counter()
+    fmu_dir = args.fmus.resolve()
+    scenario = load_scenario()
+    r = {"date": datetime.datetime.now().isoformat(timespec="seconds"), "machine": machine(),
+         "settings": {"stop": args.stop, "reps": args.reps, "peer_reps": args.peer_reps,
+                      "block_reps": args.block_reps, "block_steps": args.block_steps,
+                      "growth_reps": args.growth_reps, "vehicle_stop": args.vehicle_stop,
+                      "long": args.long, "quick": args.quick, "budget_s": args.budget,
+                      "fmus": str(fmu_dir)},
+         "columns": COLUMNS, "fmus_current": fmus_current(fmu_dir),
+         "fmu_sha256": fmu_hashes(fmu_dir)}
+    stale = [n for n, ok in r["fmus_current"].items() if not ok]
+    if stale:
+        log(f"WARNING: {', '.join(stale)} not built from the current sources (make fmus)")
+    log(f"quadcosim benchmark on {r['machine']['cpu']} ({r['machine']['cores']} cores)")
+    log(f"1. closed loop, {args.stop:g} s at 1 ms")
+    r["closed_loop"] = closed_loop_section(scenario, fmu_dir, fmu_dir, args.stop, args.reps,
+                                           args.peer_reps)
+    log("1b. breakdown of (a) - (b)")
+    r["breakdown"] = breakdown_section(scenario, fmu_dir, args.breakdown_stop, args.reps)
+    log("2. per block")
+    r["blocks"] = blocks_section(scenario, fmu_dir, args.block_steps, args.block_reps)
+    log("3. growth")
+    r["growth"] = growth_section(scenario, fmu_dir, [10.0, 20.0, 40.0], [1, 2, 4, 8],
+                                 args.vehicle_stop, args.growth_reps)
+    log("profile of (a)")
+    r["profile"] = profile_section(fmu_dir, args.profile_stop)
+    log("4. memory (and the Jacobi reference runs for d and e), concurrently")
+    long, why = decide_long(args, r, time.perf_counter() - wall0)
+    r["long_runs"] = {"included": long, "why": why}
+    log(f"  1000 s runs: {'yes' if long else 'no'} ({why})")
+    r["memory"] = memory_section(fmu_dir, long, args.stop)
+    for c in CONTROLLERS:
+        jacobi = r["memory"][f"jacobi_{c}"]["final_state"]
+        cl = r["closed_loop"][c]
+        cl["checks"]["d_vs_jacobi"] = max_diff(cl["columns"]["d"]["state"], jacobi)
+        cl["checks"]["e_vs_jacobi"] = max_diff(cl["columns"]["e"]["state"], jacobi)
+        cl["jacobi_state"] = jacobi
+    r["targets"] = targets(r)
+    r["load_average_at_end"] = os.getloadavg()
+    r["commit_at_end"] = code_version()
+    r["fmus_current_at_end"] = fmus_current(fmu_dir)
+    r["fmu_sha256_at_end"] = fmu_hashes(fmu_dir)
+    r["elapsed_s"] = time.perf_counter() - wall0
+    args.out.mkdir(parents=True, exist_ok=True)
+    (args.out / "results.json").write_text(json.dumps(r, indent=2) + "\n", encoding="utf-8")
+    text = markdown(r)
+    (args.out / "results.md").write_text(text, encoding="utf-8")
+    print()
+    print(text)
+    failed = [t["target"] for t in r["targets"]
+              if not t["pass"] and not t["informational"] and t["value"] is not None]
+    print(f"{len(failed)} target(s) not met" + (": " + "; ".join(failed) if failed else ""))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

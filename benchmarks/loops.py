@@ -1,0 +1,343 @@
+"""The five ways the benchmark runs the paper closed loop (columns a-e of benchmarks/bench.py).
+
+Each runner returns a `Run`: the wall time of the whole call (load, instantiate, initialize,
+simulate, free), the wall time of the stepping loop alone where it can be separated, the number
+of macro steps and the plant state at the stop time (for the equality checks).
+"""
+
+import ctypes
+import gc
+import shutil
+import tempfile
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+from controllers.backstepping import Backstepping, BacksteppingParameters
+from controllers.idapbc import IdaPbc, IdaPbcParameters
+from controllers.pulses import PulseParameters, Pulses
+from controllers.reference import Reference, ReferenceParameters
+from orchestrator.fmu import FmuPool
+from orchestrator.interface import read_interface
+from orchestrator.master import Observer
+from orchestrator.run import run_system
+from orchestrator.system import System
+from plant.parameters import PlantParameters
+from plant.signals import STATE
+from plant.vehicle import Quadrotor
+
+LAWS = {"idapbc": (IdaPbc, IdaPbcParameters), "backstepping": (Backstepping,
+                                                                 BacksteppingParameters)}
+
+
+@dataclass
+class Run:
+    total: float  # s, the whole call
+    loop: float | None  # s, the stepping loop alone (None: not separable)
+    steps: int
+    state: list[float]  # plant state at the stop time, plant.signals.STATE order
+    rows: int = 0  # rows recorded
+
+
+# --- (a) quadcosim ------------------------------------------------------------------------------
+
+
+class LoopClock(Observer):
+    """Notes the wall time of the first and the last recorded row: the first row is recorded
+    after initialization at t = start, the last one after the last step, so the difference is
+    the stepping loop (with its recording). Costs one perf_counter() per recorded row."""
+
+    def start(self, system, columns) -> None:
+        self.first = self.last = None
+
+    def record(self, row) -> None:
+        now = time.perf_counter()
+        if self.first is None:
+            self.first = now
+        self.last = now
+
+
+def run_quadcosim(system: System, algorithm: str = "gauss-seidel",
+                  output_interval: float = 0.01, keep_in_memory: bool = False) -> Run:
+    """What `quadcosim run` does: run_system, results.csv + summary.json into a folder."""
+    out = Path(tempfile.mkdtemp(prefix="qcs_bench_"))
+    try:
+        clock = LoopClock()
+        t0 = time.perf_counter()
+        outcome = run_system(system, out, algorithm, output_interval, observers=[clock],
+                             keep_in_memory=keep_in_memory)
+        total = time.perf_counter() - t0
+        if not outcome.result.ok:
+            raise RuntimeError(f"quadcosim run failed: {outcome.result.message}")
+        data = outcome.data
+        last = data[-1]
+        return Run(total, clock.last - clock.first, outcome.result.steps,
+                   [float(last[f"plant.{n}"]) for n in STATE], len(data))
+    finally:
+        shutil.rmtree(out, ignore_errors=True)
+
+
+def run_master(system: System, record: list[str] | None) -> Run:
+    """Master.run alone, without run_system's checks, files and metrics: `record=[]` records
+    nothing (the loop's machinery only), `record=None` reads every output every 10 ms and hands
+    the rows to no one (diagnostics of where (a) - (b) goes)."""
+    from orchestrator.master import Master
+
+    clock = LoopClock()
+    t0 = time.perf_counter()
+    result = Master(system, "gauss-seidel", 0.01, record).run([clock])
+    total = time.perf_counter() - t0
+    if not result.ok:
+        raise RuntimeError(f"master run failed: {result.message}")
+    return Run(total, clock.last - clock.first, result.steps, [])
+
+
+# --- (b) the floor: raw ctypes over the same FMUs ------------------------------------------------
+
+
+def _pointer(array, offset: int):
+    """A double* to array[offset]: an FMU writes or reads a slice in place."""
+    return ctypes.cast(ctypes.addressof(array) + offset * ctypes.sizeof(ctypes.c_double),
+                       ctypes.POINTER(ctypes.c_double))
+
+
+def _vrs(names, interface) -> ctypes.Array:
+    return (ctypes.c_uint * len(names))(*(interface.variables[n].value_reference
+                                          for n in names))
+
+
+def open_slave(component, pool: FmuPool, start: float):
+    """fmpy loads and instantiates the component's FMU, sets up the experiment, sets the
+    component's parameters and enters initialization mode."""
+    from fmpy.fmi2 import FMU2Slave
+
+    face = read_interface(component.fmu)
+    slave = FMU2Slave(guid=face.guid, unzipDirectory=str(pool.unzip(component.fmu)),
+                      modelIdentifier=face.model_identifier, instanceName=component.name)
+    slave.instantiate()
+    slave.setupExperiment(startTime=start)
+    for key, value in component.parameters.items():
+        v = face.variables[key]
+        if v.type == "Real":
+            slave.setReal([v.value_reference], [float(value)])
+        else:
+            slave.setInteger([v.value_reference], [int(value)])
+    slave.enterInitializationMode()
+    return slave
+
+
+RAW = ("fmi2GetReal", "fmi2SetReal", "fmi2DoStep")
+
+
+def raw_library(slave, keep_gil: bool = True):
+    """The FMI functions of an fmpy-loaded slave for direct calls, with fmpy's argument types.
+    keep_gil: through a second handle opened as ctypes.PyDLL, whose calls keep the GIL (a
+    Python FMU takes it straight back anyway); otherwise fmpy's own CDLL handle, whose every
+    call releases and re-acquires it."""
+    if not keep_gil:
+        return slave.dll
+    fast = ctypes.PyDLL(slave.dll._name)
+    for name in RAW:
+        source, target = getattr(slave.dll, name), getattr(fast, name)
+        target.argtypes, target.restype = source.argtypes, source.restype
+    return fast
+
+
+def release_library(library, slave) -> None:
+    """Close the second handle of raw_library (after fmi2FreeInstance)."""
+    if library is not slave.dll:
+        from fmpy import freeLibrary
+
+        freeLibrary(library._handle)
+
+
+def run_floor(system: System, keep_gil: bool = True) -> Run:
+    """A hand-written Gauss-Seidel loop: fmpy loads and instantiates, then the FMI functions
+    straight from the shared libraries (see raw_library; quadcosim's master also calls through a
+    PyDLL handle) with preallocated arrays, no status checks, no recording.
+    Per step, in quadcosim's Gauss-Seidel order (orchestrator.schedule): get reference (12) and
+    plant (12) into the controller's input array, get disturbance (3) into the plant's input
+    array, set controller (24), get controller (4) into the plant's input array, set plant (7),
+    doStep reference, controller, plant, disturbance."""
+    comps = {c.name: c for c in system.components}
+    faces = {name: read_interface(c.fmu) for name, c in comps.items()}
+    wires = {}  # (source, target) -> [(source variable, target variable)]
+    for c in system.connections:
+        wires.setdefault((c.source.component, c.target.component), []).append(
+            (c.source.variable, c.target.variable))
+    ref_ctrl, plant_ctrl = wires["reference", "controller"], wires["plant", "controller"]
+    ctrl_plant, dist_plant = wires["controller", "plant"], wires["disturbance", "plant"]
+    if len(wires) != 4:
+        raise ValueError(f"the floor loop is written for the paper's 4 links, got {sorted(wires)}")
+
+    x = system.experiment
+    pool = FmuPool()
+    t0 = time.perf_counter()
+    slaves, libraries = {}, {}
+    try:
+        for name in ("reference", "controller", "plant", "disturbance"):
+            slaves[name] = open_slave(comps[name], pool, x.start)
+            libraries[name] = raw_library(slaves[name], keep_gil)
+        ctrl_in = (ctypes.c_double * (len(ref_ctrl) + len(plant_ctrl)))()
+        plant_in = (ctypes.c_double * (len(ctrl_plant) + len(dist_plant)))()
+        ref_vr = _vrs([s for s, _ in ref_ctrl], faces["reference"])
+        plant_vr = _vrs([s for s, _ in plant_ctrl], faces["plant"])
+        dist_vr = _vrs([s for s, _ in dist_plant], faces["disturbance"])
+        ctrl_in_vr = _vrs([t for _, t in ref_ctrl + plant_ctrl], faces["controller"])
+        ctrl_out_vr = _vrs([s for s, _ in ctrl_plant], faces["controller"])
+        plant_in_vr = _vrs([t for _, t in ctrl_plant + dist_plant], faces["plant"])
+        n_ref, n_pl, n_di = len(ref_vr), len(plant_vr), len(dist_vr)
+        n_ci, n_co, n_pi = len(ctrl_in_vr), len(ctrl_out_vr), len(plant_in_vr)
+        ref_dst, plant_dst = _pointer(ctrl_in, 0), _pointer(ctrl_in, n_ref)
+        ctrl_dst, dist_dst = _pointer(plant_in, 0), _pointer(plant_in, len(ctrl_plant))
+        r, c, p, d = (slaves[n].component for n in ("reference", "controller", "plant",
+                                                      "disturbance"))
+        dll = libraries
+        get_r, get_c = dll["reference"].fmi2GetReal, dll["controller"].fmi2GetReal
+        get_p, get_d = dll["plant"].fmi2GetReal, dll["disturbance"].fmi2GetReal
+        set_c, set_p = dll["controller"].fmi2SetReal, dll["plant"].fmi2SetReal
+        step_r, step_c = dll["reference"].fmi2DoStep, dll["controller"].fmi2DoStep
+        step_p, step_d = dll["plant"].fmi2DoStep, dll["disturbance"].fmi2DoStep
+
+        def exchange() -> None:
+            get_r(r, ref_vr, n_ref, ref_dst)
+            get_p(p, plant_vr, n_pl, plant_dst)
+            get_d(d, dist_vr, n_di, dist_dst)
+            set_c(c, ctrl_in_vr, n_ci, ctrl_in)
+            get_c(c, ctrl_out_vr, n_co, ctrl_dst)
+            set_p(p, plant_in_vr, n_pi, plant_in)
+
+        exchange()  # start values along the connections, as the master's initialization does
+        for slave in slaves.values():
+            slave.exitInitializationMode()
+        start, h, steps = x.start, x.step, x.steps
+        t1 = time.perf_counter()
+        for k in range(steps):
+            t = start + k * h
+            get_r(r, ref_vr, n_ref, ref_dst)
+            get_p(p, plant_vr, n_pl, plant_dst)
+            get_d(d, dist_vr, n_di, dist_dst)
+            set_c(c, ctrl_in_vr, n_ci, ctrl_in)
+            get_c(c, ctrl_out_vr, n_co, ctrl_dst)
+            set_p(p, plant_in_vr, n_pi, plant_in)
+            step_r(r, t, h, 1)
+            step_c(c, t, h, 1)
+            step_p(p, t, h, 1)
+            step_d(d, t, h, 1)
+        loop = time.perf_counter() - t1
+        state_vr = _vrs(list(STATE), faces["plant"])
+        state = (ctypes.c_double * len(STATE))()
+        if get_p(p, state_vr, len(STATE), state) != 0:
+            raise RuntimeError("floor loop: the plant refused fmi2GetReal at the end")
+        state = list(state)
+    finally:
+        for name, slave in slaves.items():
+            slave.terminate()
+            slave.freeInstance()
+            if name in libraries:
+                release_library(libraries[name], slave)
+        pool.close()
+    return Run(time.perf_counter() - t0, loop, steps, state)
+
+
+# --- (c) the same blocks in-process -------------------------------------------------------------
+
+
+def in_process_blocks(scenario, controller: str):
+    """Fresh blocks with the scenario's parameters: vehicle, law, reference, pulses."""
+    params = scenario.parameters
+    law_class, law_parameters = LAWS[controller]
+    return (Quadrotor(PlantParameters(**params.get("plant", {}))),
+            law_class(law_parameters(**params.get("controller", {}))),
+            Reference(ReferenceParameters(**params.get("reference", {}))),
+            Pulses(PulseParameters(**params.get("disturbance", {}))))
+
+
+def run_in_process(scenario, controller: str) -> Run:
+    """tests/orchestrator/test_master.py's zero-order-hold loop (what Gauss-Seidel computes),
+    without rows: each block's time after a step is t + h, as inside the FMU."""
+    x = scenario.experiment
+    t0 = time.perf_counter()
+    vehicle, law, reference, pulses = in_process_blocks(scenario, controller)
+    step, command, at, force = vehicle.step, law.command, reference.at, pulses.force
+    start, h, steps = x.start, x.step, x.steps
+    block_time = start
+    t1 = time.perf_counter()
+    for k in range(steps):
+        step(command(vehicle.state, at(block_time)), force(block_time), h)
+        block_time = start + k * h + h
+    loop = time.perf_counter() - t1
+    return Run(time.perf_counter() - t0, loop, steps, list(vehicle.state))
+
+
+# --- (d) fmpy.ssp, (e) libcosim on the exported SSP ----------------------------------------------
+
+
+def fmpy_parameter_set(system: System):
+    """The scenario's parameter values as fmpy.ssp's own parameter_set (it ignores the SSD's
+    bindings), names `<component>.<variable>`."""
+    from fmpy.ssp.ssd import Parameter, ParameterSet
+
+    parameters = []
+    for c in system.components:
+        face = read_interface(c.fmu)
+        for name, value in c.parameters.items():
+            kind = face.variables[name].type
+            kind = "Integer" if kind == "Enumeration" else kind
+            parameters.append(Parameter(name=f"{c.name}.{name}", type=kind, value=str(value)))
+    return ParameterSet(parameters=parameters)
+
+
+def run_fmpy_ssp(ssp: Path, system: System) -> Run:
+    """fmpy.ssp.simulate_ssp: fixed-step Jacobi, one scalar per get/set, one row per step with
+    every connector (its own recording); time accumulated by addition, so it takes one step
+    more than stop / step. Row k holds the outputs after the step that starts at row k's time."""
+    from fmpy.ssp.simulation import simulate_ssp
+
+    x = system.experiment
+    parameter_set = fmpy_parameter_set(system)
+    gc.collect()
+    t0 = time.perf_counter()
+    result = simulate_ssp(str(ssp), start_time=x.start, stop_time=x.stop, step_size=x.step,
+                          parameter_set=parameter_set)
+    total = time.perf_counter() - t0
+    at_stop = result[x.steps - 1]  # after the step starting at (steps - 1) h: state at stop
+    if abs(float(at_stop["time"]) + x.step - x.stop) > 1e-6:
+        raise RuntimeError(f"fmpy.ssp row {x.steps - 1} is at t = {at_stop['time']}")
+    return Run(total, None, len(result), [float(at_stop[f"plant.{n}"]) for n in STATE],
+               len(result))
+
+
+def run_libcosim(ssp: Path, system: System) -> Run:
+    """libcosimpy: CosimExecution.from_ssp_file (applies the SSD's parameter bindings), a
+    last-value observer (to read the final state), step to the stop time, destroy."""
+    from libcosimpy import _internal
+    from libcosimpy.CosimExecution import CosimExecution
+    from libcosimpy.CosimLogging import CosimLogLevel, log_output_level
+    from libcosimpy.CosimObserver import CosimObserver
+
+    log_output_level(CosimLogLevel.WARNING)
+    x = system.experiment
+    step_ns = round(x.step * 1e9)
+    gc.collect()
+    t0 = time.perf_counter()
+    try:
+        execution = CosimExecution.from_ssp_file(str(ssp), step_size=step_ns)
+    except AssertionError:
+        raise RuntimeError("libcosim refused the SSP: "
+                           f"{_internal.get_last_error_message()}") from None
+    observer = CosimObserver.create_last_value()
+    execution.add_observer(observer)
+    t1 = time.perf_counter()
+    if not execution.step(x.steps):
+        raise RuntimeError(f"libcosim failed: {_internal.get_last_error_message()}")
+    loop = time.perf_counter() - t1
+    now = execution.status().current_time
+    if now != round(x.stop * 1e9):
+        raise RuntimeError(f"libcosim stopped at {now} ns")
+    plant = execution.slave_index_from_instance_name("plant")
+    refs = {v.name.decode(): v.reference for v in execution.slave_variables(plant)}
+    state = observer.last_real_values(plant, [refs[n] for n in STATE])
+    del observer, execution
+    gc.collect()
+    return Run(time.perf_counter() - t0, loop, x.steps, [float(v) for v in state])

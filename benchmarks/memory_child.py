@@ -1,0 +1,99 @@
+"""One quadcosim run in a fresh process, for the peak-memory measurement of benchmarks/bench.py.
+
+    python benchmarks/memory_child.py --fmus fmus --controller idapbc --stop 1000 [--in-memory]
+                                      [--algorithm jacobi]
+
+Runs the paper scenario with run_system (results.csv streamed into a temporary folder, or also
+kept in memory with --in-memory) and prints one JSON line: peak RSS (ru_maxrss and VmHWM), RSS
+before the run, RSS sampled along the run, wall time, steps, rows and the plant state at the
+stop time. Imports only what the run needs, so the baseline is quadcosim's own.
+"""
+
+import argparse
+import json
+import resource
+import shutil
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+
+from orchestrator.master import Observer  # noqa: E402
+from orchestrator.run import run_system  # noqa: E402
+from orchestrator.scenarios import closed_loop, load_scenario  # noqa: E402
+from plant.signals import STATE  # noqa: E402
+
+
+def status_kb(field: str) -> int:
+    """A 'VmRSS'/'VmHWM' line of /proc/self/status, in kB."""
+    for line in Path("/proc/self/status").read_text().splitlines():
+        if line.startswith(field + ":"):
+            return int(line.split()[1])
+    return -1
+
+
+class RssSampler(Observer):
+    """VmRSS every `every` recorded rows (one /proc read per 10 s simulated by default)."""
+
+    def __init__(self, every: int = 1000) -> None:
+        self.every, self.samples, self.n = every, [], 0
+
+    def record(self, row) -> None:
+        if self.n % self.every == 0:
+            self.samples.append((row[0], status_kb("VmRSS")))
+        self.n += 1
+
+
+def last_state(csv: Path) -> list[float]:
+    """The plant state in the last row of results.csv (reads the header and the tail only)."""
+    with csv.open("rb") as f:
+        header = f.readline().decode().strip().split(",")
+        f.seek(max(0, csv.stat().st_size - 65536))
+        last = f.read().decode().strip().splitlines()[-1].split(",")
+    return [float(last[header.index(f"plant.{n}")]) for n in STATE]
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser()
+    parser.add_argument("--fmus", type=Path, required=True)
+    parser.add_argument("--controller", default="idapbc")
+    parser.add_argument("--stop", type=float, required=True)
+    parser.add_argument("--in-memory", action="store_true")
+    parser.add_argument("--algorithm", default="gauss-seidel")
+    args = parser.parse_args()
+    system = closed_loop(load_scenario(), args.fmus, args.controller).with_experiment(
+        stop=args.stop)
+    out = Path(tempfile.mkdtemp(prefix="qcs_bench_mem_"))
+    try:
+        before = status_kb("VmRSS")
+        sampler = RssSampler()
+        t0 = time.perf_counter()
+        outcome = run_system(system, out, args.algorithm, 0.01, keep_in_memory=args.in_memory,
+                             observers=[sampler])
+        wall = time.perf_counter() - t0
+        peak_run = status_kb("VmHWM")
+        csv_bytes = (out / "results.csv").stat().st_size
+        final_state = last_state(out / "results.csv")
+        rows = len(outcome.memory.rows) if outcome.memory else sampler.n
+        peak_array = None
+        if args.in_memory:
+            data = outcome.data  # what a user of keep_in_memory reads: the structured array
+            peak_array = status_kb("VmHWM")
+            del data
+    finally:
+        shutil.rmtree(out, ignore_errors=True)
+    print(json.dumps({
+        "status": outcome.result.status, "stop": args.stop, "in_memory": args.in_memory,
+        "controller": args.controller, "steps": outcome.result.steps, "rows": rows,
+        "wall_s": wall, "rss_before_run_kb": before, "peak_rss_run_kb": peak_run,
+        "peak_rss_with_array_kb": peak_array,
+        "ru_maxrss_kb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss,
+        "rss_samples_kb": sampler.samples, "csv_bytes": csv_bytes, "algorithm": args.algorithm,
+        "final_state": final_state,
+    }))
+
+
+if __name__ == "__main__":
+    main()
