@@ -272,8 +272,10 @@ class TableSlave(Fmi2Slave):
         """Bring outputs up to date with the current inputs and parameters (called lazily)."""
 
     def start(self) -> None:
-        """Validate the parameters and build the law, at fmi2ExitInitializationMode."""
-        self.law = self.LAW(self.valid_parameters())
+        """Validate the parameters and build the law (if the block has one), at
+        fmi2ExitInitializationMode."""
+        if self.LAW is not None:
+            self.law = self.LAW(self.valid_parameters())
 
     def advance(self, current_time: float, step_size: float) -> bool:
         """One communication step; False means Discard."""
