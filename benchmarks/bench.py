@@ -34,6 +34,12 @@ from pathlib import Path
 
 HERE = Path(__file__).resolve().parent
 REPO = HERE.parent
+
+
+def shown(path: Path) -> str:
+    """A path as the results files show it: relative to the repository (no machine paths)."""
+    path = Path(path).resolve()
+    return str(path.relative_to(REPO)) if path.is_relative_to(REPO) else path.name
 sys.path.insert(0, str(REPO))
 
 import blocks  # noqa: E402
@@ -226,7 +232,7 @@ def closed_loop_section(scenario, fmu_dir: Path, ssp_dir: Path, stop: float, rep
         if checks["a_vs_b"] > EQUAL or checks["a_vs_c"] > EQUAL:
             log(f"  WARNING {c}: (a), (b), (c) did not compute the same run: {checks} "
                 "(are the FMUs built from the current sources? make fmus)")
-    out["ssp"] = {c: {"path": str(p), "note": ssp_notes[c]} for c, p in ssps.items()}
+    out["ssp"] = {c: {"path": shown(p), "note": ssp_notes[c]} for c, p in ssps.items()}
     return out
 
 
@@ -253,7 +259,7 @@ def paper_ssp(scenario, fmu_dir: Path, ssp_dir: Path, controller: str) -> tuple[
                     == {c.name: c.parameters for c in system.components})
             problem = None if same else "its connections or parameters differ from the scenario"
     if problem is None:
-        return path, f"{path} (make ssp): same FMUs and parameters as the scenario"
+        return path, f"{shown(path)} (make ssp): same FMUs and parameters as the scenario"
     fresh = Path(tempfile.mkdtemp(prefix="qcs_bench_ssp_")) / path.name
     write_ssp(system, fresh)
     return fresh, f"{path}: {problem}; exported afresh to {fresh}"
@@ -718,7 +724,7 @@ def main() -> int:
                       "block_reps": args.block_reps, "block_steps": args.block_steps,
                       "growth_reps": args.growth_reps, "vehicle_stop": args.vehicle_stop,
                       "long": args.long, "quick": args.quick, "budget_s": args.budget,
-                      "fmus": str(fmu_dir)},
+                      "fmus": shown(fmu_dir)},
          "columns": COLUMNS, "fmus_current": fmus_current(fmu_dir),
          "fmu_sha256": fmu_hashes(fmu_dir)}
     stale = [n for n, ok in r["fmus_current"].items() if not ok]
