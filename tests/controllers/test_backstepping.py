@@ -9,6 +9,7 @@ import pytest
 from controllers.backstepping import Backstepping, BacksteppingParameters, backstep
 from plant.dynamics import QuadrotorDynamics
 from plant.parameters import PlantParameters
+from tests.controllers.named_problems import assert_one_named_problem
 
 P = BacksteppingParameters()
 SYMMETRIC = dict(rx=0.0, ry=0.0, rz=0.0, Ixy=0.0, Ixz=0.0, Iyz=0.0)
@@ -99,9 +100,4 @@ def test_defaults_are_the_papers_tables():
     (dict(m=-2.24), ("m = -2.24",)),
 ])
 def test_bad_parameters_are_named(change, names):
-    problems = replace(P, **change).problems()
-    assert len(problems) == 1
-    for text in names:
-        assert text in problems[0]
-    with pytest.raises(ValueError, match=names[0].split()[0]):
-        Backstepping(replace(P, **change))
+    assert_one_named_problem(Backstepping, P, change, names)

@@ -9,6 +9,7 @@ import pytest
 from controllers.idapbc import IdaPbc, IdaPbcParameters
 from plant.dynamics import QuadrotorDynamics
 from plant.parameters import PlantParameters
+from tests.controllers.named_problems import assert_one_named_problem
 from tests.controllers.paper_matrices import paper_input_matrix
 
 P = IdaPbcParameters()
@@ -103,12 +104,7 @@ def test_defaults_are_the_papers_tables():
     (dict(Izz=math.nan), ("Izz", "nan")),
 ])
 def test_bad_parameters_are_named(change, names):
-    problems = replace(P, **change).problems()
-    assert len(problems) == 1
-    for text in names:
-        assert text in problems[0]
-    with pytest.raises(ValueError, match=names[0].split()[0]):
-        IdaPbc(replace(P, **change))
+    assert_one_named_problem(IdaPbc, P, change, names)
 
 
 def test_every_problem_is_reported():

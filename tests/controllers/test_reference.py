@@ -7,6 +7,7 @@ import numpy as np
 import pytest
 
 from controllers.reference import Reference, ReferenceParameters, smoothstep
+from tests.controllers.named_problems import assert_one_named_problem
 
 P = ReferenceParameters()
 PATHS = (0, 1, 2)
@@ -82,9 +83,4 @@ def test_lemniscate_is_a_figure_eight_of_the_given_size_height_and_period():
     (dict(z_hover=math.inf), ("z_hover = inf",)),
 ])
 def test_bad_parameters_are_named(change, names):
-    problems = replace(P, **change).problems()
-    assert len(problems) == 1
-    for text in names:
-        assert text in problems[0]
-    with pytest.raises(ValueError, match=names[0].split()[0]):
-        Reference(replace(P, **change))
+    assert_one_named_problem(Reference, P, change, names)
