@@ -1,42 +1,25 @@
 """The paper study end to end: both controllers on the same scenario, then figures, table and
 report under results/paper/ (`quadcosim study`, `make demo`).
 
-The two runs go to separate processes when the machine has the cores; each writes its own
-results.csv and summary.json, and everything after the runs is drawn from those files.
+The two runs go to separate processes when the machine has the cores (orchestrator.batch); each
+writes its own results.csv and summary.json, and everything after the runs is drawn from those
+files.
 """
 
 import json
-import multiprocessing
-import os
-import sys
 import time as clock
-from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 
 import numpy as np
 
-from orchestrator.master import Observer
+from orchestrator.batch import run_controllers
 from orchestrator.metrics import TrackingMetrics
 from orchestrator.plots import FIGURES, LABELS, draw_figures, pulse_instants
 from orchestrator.recorder import read_results
 from orchestrator.report import write_report, write_table
-from orchestrator.run import run_system
-from orchestrator.scenarios import CONTROLLERS, PAPER, closed_loop, load_scenario
+from orchestrator.scenarios import CONTROLLERS, PAPER, load_scenario
 
 STUDY_CONTROLLERS = tuple(CONTROLLERS)
-
-
-class QueueProgress(Observer):
-    """Sends (label, simulated time) to the parent process about five times a second."""
-
-    def __init__(self, queue, label: str) -> None:
-        self.queue, self.label, self.last = queue, label, 0.0
-
-    def record(self, row: list) -> None:
-        now = clock.monotonic()
-        if now - self.last >= 0.2:
-            self.last = now
-            self.queue.put((self.label, row[0]))
 
 
 def ensure_fmus(fmu_dir: Path, echo=print) -> None:
@@ -49,49 +32,6 @@ def ensure_fmus(fmu_dir: Path, echo=print) -> None:
         if not is_current(spec, path):
             echo(f"building {path} ...")
             build(spec, fmu_dir)
-
-
-def run_one(scenario_path: str, controller: str, fmu_dir: str, out_dir: str, overrides: dict,
-            stop: float | None, queue=None) -> dict:
-    """One controller's run (in a worker process); returns its summary."""
-    scenario = load_scenario(Path(scenario_path))
-    system = closed_loop(scenario, Path(fmu_dir), controller).with_parameters(overrides)
-    if stop is not None:
-        system = system.with_experiment(stop=stop)
-    observers = [QueueProgress(queue, controller)] if queue is not None else []
-    outcome = run_system(system, Path(out_dir) / controller, scenario.algorithm,
-                         scenario.output_interval, observers=observers)
-    return outcome.summary
-
-
-def _runs(scenario_path: Path, fmu_dir: Path, out_dir: Path, overrides: dict,
-          stop: float | None, progress: bool) -> dict[str, dict]:
-    workers = min(len(STUDY_CONTROLLERS), os.cpu_count() or 1)
-    args = [(str(scenario_path), c, str(fmu_dir), str(out_dir), overrides, stop)
-            for c in STUDY_CONTROLLERS]
-    if workers < 2:
-        return {a[1]: run_one(*a) for a in args}
-    context = multiprocessing.get_context("spawn")
-    with context.Manager() as manager, ProcessPoolExecutor(workers, mp_context=context) as pool:
-        queue = manager.Queue() if progress else None
-        futures = {a[1]: pool.submit(run_one, *a, queue) for a in args}
-        if progress:
-            _show_progress(queue, futures, stop)
-        return {c: f.result() for c, f in futures.items()}
-
-
-def _show_progress(queue, futures, stop: float | None) -> None:
-    latest = {c: 0.0 for c in futures}
-    while not all(f.done() for f in futures.values()):
-        try:
-            label, t = queue.get(timeout=0.3)
-            latest[label] = t
-        except Exception:  # queue.Empty from the manager proxy
-            pass
-        line = "  ".join(f"{LABELS[c]}: t = {t:6.1f} s" for c, t in latest.items())
-        sys.stderr.write(f"\r{line}   ")
-        sys.stderr.flush()
-    sys.stderr.write("\r" + " " * 80 + "\r")
 
 
 def metrics_from_csv(run_dir: Path) -> dict:
@@ -142,7 +82,8 @@ def run_study(scenario_path: Path = PAPER, fmu_dir: Path = Path("fmus"),
     wall0 = clock.perf_counter()
     ensure_fmus(fmu_dir, echo)
     out_dir = Path(out_dir)
-    summaries = _runs(scenario_path, fmu_dir, out_dir, overrides or {}, stop, progress)
+    summaries = run_controllers(scenario_path, STUDY_CONTROLLERS, fmu_dir, out_dir,
+                                overrides or {}, stop, LABELS if progress else None)
     run_dirs = {c: out_dir / c for c in STUDY_CONTROLLERS}
     failed = {c: s["message"] for c, s in summaries.items() if s["status"] != "completed"}
     draw_figures(run_dirs, out_dir)
