@@ -2,7 +2,8 @@
 
 Per communication point t_k: the transfers of `schedule.transfer_order` (each one raw
 fmi2Get*/fmi2Set* call on preallocated buffers; a destination reads its values straight out of
-the source's buffer), then the observers at output instants, then fmi2DoStep(t_k, h) on every
+the source's buffer), then the observers at output instants (a recorded output the exchange
+has just read is taken from its buffer, not asked again), then fmi2DoStep(t_k, h) on every
 component. Time is t_k = start + k h, never accumulated. A Discard/Error/Fatal, a failing
 observer or Ctrl-C stop the run cleanly: the observers are finished with what they have.
 """
@@ -27,6 +28,17 @@ def _copy(dst, src, nbytes: int, _unused) -> int:
     """A transfer step that duplicates a fanned-out source's values (status OK)."""
     ctypes.memmove(dst, src, nbytes)
     return 0
+
+
+def _coalesce(spots: list[tuple[ctypes.Array, int]]) -> list[tuple[ctypes.Array, int, int]]:
+    """(buffer, index) per column -> (buffer, start, stop) slices, neighbours merged."""
+    pieces: list[list] = []
+    for buffer, index in spots:
+        if pieces and pieces[-1][0] is buffer and pieces[-1][2] == index:
+            pieces[-1][2] = index + 1
+        else:
+            pieces.append([buffer, index, index + 1])
+    return [tuple(p) for p in pieces]
 
 
 class RunError(RuntimeError):
@@ -130,7 +142,8 @@ class Master:
                 segments.setdefault(Get(source, node.kind), []).append(
                     (node.component, conns.index(run[0]), run))
         self.ops, self._keep = [], []
-        for node in self.order:
+        self.landing: dict[Endpoint, tuple[ctypes.Array, int]] = {}  # where a read output sits
+        for position_in_order, node in enumerate(self.order):
             inst = instances[node.component]
             if isinstance(node, Set):
                 refs, values = inputs[node]
@@ -140,16 +153,19 @@ class Master:
             runs = segments[node]
             wanted = [self._variable(c.source) for _, _, run in runs for c in run]
             refs, own = inst.buffer(wanted)
+            fresh = self._fresh_after(position_in_order)
             if len(runs) == 1:
-                target, offset, _ = runs[0]
-                values = self._offset(inputs[Set(target, node.kind)][1], offset)
+                target, offset, run = runs[0]
+                buffer = inputs[Set(target, node.kind)][1]
+                self._land(run, buffer, offset, fresh)
                 self.ops.append((inst.raw["get"][node.kind], inst.component, refs, len(refs),
-                                 values, inst.name))
+                                 self._offset(buffer, offset), inst.name))
                 continue
             self.ops.append((inst.raw["get"][node.kind], inst.component, refs, len(refs), own,
                              inst.name))
             position = 0
             for target, offset, run in runs:
+                self._land(run, own, position, fresh)
                 dst = self._offset(inputs[Set(target, node.kind)][1], offset)
                 src = self._offset(own, position)
                 self.ops.append((_copy, dst, src, len(run) * ctypes.sizeof(own._type_), None,
@@ -159,6 +175,21 @@ class Master:
         self.steppers = [(inst.do_step, inst.component, inst.name) for inst in instances.values()]
         self._compile_recorder(instances)
 
+    def _fresh_after(self, position: int):
+        """Whether an output read at `position` of the transfer order still holds at the end of
+        the exchange: no input it depends on directly is set later in the order."""
+        node = self.order[position]
+        later = {c.target.variable for c in self.system.connections
+                 if c.target.component == node.component and Set(node.component, self.kinds[c])
+                 in self.order[position + 1:]}
+        feedthrough = self.interfaces[node.component].feedthrough
+        return lambda variable: not later.intersection(feedthrough.get(variable, ()))
+
+    def _land(self, run: list[Connection], buffer, offset: int, fresh) -> None:
+        for j, c in enumerate(run):
+            if fresh(c.source.variable):
+                self.landing.setdefault(c.source, (buffer, offset + j))
+
     def _offset(self, array, index: int):
         """A pointer to array[index], for FMI calls that fill or read a slice in place."""
         ctype = array._type_
@@ -167,17 +198,30 @@ class Master:
                            ctypes.POINTER(ctype))
 
     def _compile_recorder(self, instances: dict[str, FmuInstance]) -> None:
-        reads = []
+        """Two plans for the same columns: `reads` asks every recorded output of its FMU (the
+        row after a failure), `extra_reads` + `pieces` take what the exchange has just read
+        from its buffers and ask the FMUs only for the rest (every other row)."""
+        reads, extra_reads, pieces = [], [], []
         for name, inst in instances.items():
             mine = [e for e in self.recorded if e.component == name]
             for kind in ("Real", "Integer", "Boolean"):
                 chosen = [e for e in mine if self._variable(e).type in
                           ((kind, "Enumeration") if kind == "Integer" else (kind,))]
-                if chosen:
-                    refs, values = inst.buffer([self._variable(e) for e in chosen])
-                    reads.append((inst.raw["get"][kind], inst.component, refs, len(refs),
-                                  values, name, chosen))
-        self.reads = reads
+                if not chosen:
+                    continue
+                get = inst.raw["get"][kind]
+                refs, values = inst.buffer([self._variable(e) for e in chosen])
+                reads.append((get, inst.component, refs, len(refs), values, name, chosen))
+                extra = [e for e in chosen if e not in self.landing]
+                spot = {}
+                if extra:
+                    refs, values = inst.buffer([self._variable(e) for e in extra])
+                    extra_reads.append((get, inst.component, refs, len(refs), values, name))
+                    self._keep.append(values)
+                    spot = {e: (values, i) for i, e in enumerate(extra)}
+                pieces += [self.landing.get(e) or spot[e] for e in chosen]
+        self.reads, self.extra_reads = reads, extra_reads
+        self.pieces = _coalesce(pieces)
         self.columns = [str(e) for *_, chosen in reads for e in chosen]
 
     def _initialize(self, instances: dict[str, FmuInstance]) -> None:
@@ -207,16 +251,14 @@ class Master:
         inst.time = t
         inst.fail(function, status)
 
-    def _record(self, t: float, observers, skip: frozenset = frozenset()) -> None:
-        row = [t]
-        for f, c, refs, n, values, name, _ in self.reads:
-            if name in skip:
-                row += [float("nan")] * n
-                continue
+    def _record(self, t: float, observers) -> None:
+        for f, c, refs, n, values, name in self.extra_reads:
             status = f(c, refs, n, values)
             if status > 1:
                 self._fail(name, f.__name__, status, t)
-            row += values
+        row = [t]
+        for values, lo, hi in self.pieces:
+            row += values[lo:hi]
         for observer in observers:
             observer.record(row)
 
@@ -295,6 +337,16 @@ class Master:
         at t + h, after a failed transfer at t (best effort; an instance that returned Error or
         Fatal is not asked again)."""
         t = error.time + (self.system.experiment.step if error.function == "fmi2DoStep" else 0)
-        broken = frozenset(n for n, i in self._instances.items() if (i.failed_status or 0) > 2)
+        broken = {n for n, i in self._instances.items() if (i.failed_status or 0) > 2}
+        row = [t]
         with contextlib.suppress(FmuCallError):
-            self._record(t, observers, broken)
+            for f, c, refs, n, values, name, _ in self.reads:
+                if name in broken:
+                    row += [float("nan")] * n
+                    continue
+                status = f(c, refs, n, values)
+                if status > 1:
+                    self._fail(name, f.__name__, status, t)
+                row += values
+            for observer in observers:
+                observer.record(row)

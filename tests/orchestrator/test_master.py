@@ -80,6 +80,34 @@ def test_gauss_seidel_reads_the_controller_after_writing_its_inputs(fmu_dir):
         isinstance(n, Set) for n in jacobi[4:])
 
 
+class AskingMaster(Master):
+    """Asks every FMU for every recorded output at every row (no reuse of the exchange)."""
+
+    def _compile_recorder(self, instances) -> None:
+        self.landing = {}
+        super()._compile_recorder(instances)
+
+
+@pytest.mark.parametrize("algorithm, controller_asked", [("gauss-seidel", 9), ("jacobi", 13)])
+def test_recorded_rows_reusing_the_exchange_equal_asking_every_fmu(fmu_dir, algorithm,
+                                                                  controller_asked):
+    system = closed_loop(load_scenario(), fmu_dir, "idapbc").with_experiment(stop=4.2)
+    rows, masters = {}, {}
+    for kind in (Master, AskingMaster):
+        memory = MemoryRecorder()
+        masters[kind] = kind(system, algorithm, output_interval=H)
+        assert masters[kind].run([memory]).ok
+        rows[kind] = np.array(memory.rows)
+    assert np.array_equal(rows[Master], rows[AskingMaster])  # bit for bit, the 4 s pulse too
+    asked = sorted((name, n) for _, _, _, n, _, name in masters[Master].extra_reads)
+    # The reference and the disturbance are read whole by the exchange, so never asked again.
+    # Gauss-Seidel reads the controller after setting its inputs: its 4 commands are reused;
+    # Jacobi reads it before (they depend on the new inputs), so all 13 outputs are asked.
+    # The plant: its 12 states are reused, E, Omega2_applied_1..4 (Real) and 2 Integers asked.
+    assert asked == [("controller", controller_asked), ("plant", 2), ("plant", 5)]
+    assert len(masters[AskingMaster].extra_reads) == 5
+
+
 def test_time_is_not_accumulated_and_the_last_instant_is_recorded(fmu_dir):
     system = closed_loop(load_scenario(), fmu_dir, "backstepping").with_experiment(stop=2.0)
     memory = MemoryRecorder()
