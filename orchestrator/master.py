@@ -30,6 +30,14 @@ def _copy(dst, src, nbytes: int, _unused) -> int:
     return 0
 
 
+def _hand(observers, row: list) -> None:
+    for observer in observers:
+        try:
+            observer.record(row)
+        except Exception as error:
+            raise ObserverError(observer, f"at t = {row[0]:.6g} s", error) from error
+
+
 def _coalesce(spots: list[tuple[ctypes.Array, int]]) -> list[tuple[ctypes.Array, int, int]]:
     """(buffer, index) per column -> (buffer, start, stop) slices, neighbours merged."""
     pieces: list[list] = []
@@ -71,6 +79,14 @@ class Observer:
 
     def finish(self, result: RunResult) -> None:
         """Called once at the end, whatever the outcome."""
+
+
+class ObserverError(RuntimeError):
+    """An observer failed (a full disk, a dead writer): the run stops as failed."""
+
+    def __init__(self, observer: Observer, action: str, error: Exception) -> None:
+        super().__init__(f"{type(observer).__name__} failed {action}: "
+                         f"{type(error).__name__}: {error}")
 
 
 def record_selection(system: System, interfaces: dict[str, FmuInterface],
@@ -259,8 +275,7 @@ class Master:
         row = [t]
         for values, lo, hi in self.pieces:
             row += values[lo:hi]
-        for observer in observers:
-            observer.record(row)
+        _hand(observers, row)
 
     def _simulate(self, observers) -> int:
         """Step to the stop time; returns the number of completed steps."""
@@ -299,12 +314,17 @@ class Master:
             self._instances = self._instantiate(pool)
             self._compile(self._instances)
             for observer in observers:
-                observer.start(self.system, self.columns)
+                try:
+                    observer.start(self.system, self.columns)
+                except Exception as error:
+                    raise ObserverError(observer, "to start", error) from error
             self._initialize(self._instances)
             self._simulate(observers)
         except FmuCallError as error:
             status, message = "failed", str(error)
             self._record_failure_state(observers, error)
+        except ObserverError as error:
+            status, message = "failed", str(error)
         except KeyboardInterrupt:
             status, message = "interrupted", "interrupted by the user (Ctrl-C)"
         finally:
@@ -317,7 +337,12 @@ class Master:
                            clock.perf_counter() - wall0, ["time", *self.columns],
                            {n: i.guid for n, i in self.interfaces.items()})
         for observer in observers:
-            observer.finish(result)
+            try:
+                observer.finish(result)
+            except Exception as error:  # every observer is finished, the first failure told
+                if result.ok:
+                    result.status = "failed"
+                    result.message = str(ObserverError(observer, "to finish", error))
         return result
 
     def _catch_interrupts(self):
@@ -348,5 +373,5 @@ class Master:
                 if status > 1:
                     self._fail(name, f.__name__, status, t)
                 row += values
-            for observer in observers:
-                observer.record(row)
+        with contextlib.suppress(ObserverError):
+            _hand(observers, row)

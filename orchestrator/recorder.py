@@ -2,8 +2,10 @@
 line. Each sees only the rows the master hands it (libcosim's observer idea)."""
 
 import math
+import subprocess
 import sys
 import time as clock
+from array import array
 from pathlib import Path
 
 import numpy as np
@@ -11,36 +13,62 @@ import numpy as np
 from orchestrator.master import Observer, RunResult
 from orchestrator.system import System
 
+WRITER = Path(__file__).with_name("csv_writer.py")
+
 
 class CsvRecorder(Observer):
-    """Streams rows to results.csv (header `time,<instance>.<variable>,...`), flushed at least
-    every `flush_seconds` of wall time so that a crash keeps the data. Values are written with
-    17 significant digits (they read back exactly) through one preformatted template: repr()
-    per value costs twice as much."""
+    """Streams rows to results.csv (header `time,<instance>.<variable>,...`), values with 17
+    significant digits (they read back exactly).
 
-    def __init__(self, path: Path, flush_seconds: float = 1.0) -> None:
-        self.path, self.flush_seconds = Path(path), flush_seconds
+    The formatting runs in a child process (csv_writer.py) fed with the raw float64 rows at
+    least every `flush_seconds` of wall time, which writes and flushes each batch: a crash of
+    the run keeps what was sent, the master's own cost per row is an array append."""
+
+    def __init__(self, path: Path, flush_seconds: float = 1.0, batch_rows: int = 256) -> None:
+        self.path, self.flush_seconds, self.batch_rows = Path(path), flush_seconds, batch_rows
         self.rows = 0
+        self.writer: subprocess.Popen | None = None
 
     def start(self, system: System, columns: list[str]) -> None:
         self.path.parent.mkdir(parents=True, exist_ok=True)
-        self.file = self.path.open("w", encoding="utf-8", newline="\n")
-        self.file.write(",".join(["time", *columns]) + "\n")
-        self.line = ",".join(["%.17g"] * (len(columns) + 1)) + "\n"
-        self.file.flush()
-        self.last_flush = clock.monotonic()
+        self.path.write_text(",".join(["time", *columns]) + "\n", encoding="utf-8")
+        self.batch_values = self.batch_rows * (len(columns) + 1)
+        self.batch = array("d")
+        self.last_send = clock.monotonic()
+        # Its own session: a Ctrl-C meant for the run does not stop the writer mid-batch.
+        self.writer = subprocess.Popen(
+            [sys.executable, "-I", "-S", str(WRITER), str(self.path), str(len(columns) + 1)],
+            stdin=subprocess.PIPE, stderr=subprocess.PIPE, start_new_session=True)
 
     def record(self, row: list) -> None:
-        self.file.write(self.line % tuple(row))
+        self.batch.extend(row)
         self.rows += 1
-        now = clock.monotonic()
-        if now - self.last_flush >= self.flush_seconds:
-            self.file.flush()
-            self.last_flush = now
+        if (len(self.batch) >= self.batch_values
+                or clock.monotonic() - self.last_send >= self.flush_seconds):
+            self._send()
+
+    def _send(self) -> None:
+        try:
+            self.writer.stdin.write(self.batch)
+            self.writer.stdin.flush()
+        except BrokenPipeError:
+            raise OSError(f"writing {self.path} failed: {self._writer_error()}") from None
+        del self.batch[:]
+        self.last_send = clock.monotonic()
 
     def finish(self, result: RunResult) -> None:
-        if hasattr(self, "file"):
-            self.file.close()
+        if self.writer is None:
+            return
+        if self.writer.poll() is None:
+            self._send()
+        self.writer.stdin.close()
+        if self.writer.wait() != 0:
+            raise OSError(f"writing {self.path} failed: {self._writer_error()}")
+
+    def _writer_error(self) -> str:
+        self.writer.wait()
+        text = self.writer.stderr.read().decode("utf-8", "replace").strip()
+        return text.splitlines()[-1] if text else f"writer exit status {self.writer.returncode}"
 
 
 class MemoryRecorder(Observer):

@@ -12,6 +12,7 @@ import json
 import platform
 import sys
 from dataclasses import dataclass
+from functools import cache
 from importlib import metadata
 from pathlib import Path
 
@@ -48,6 +49,7 @@ class Outcome:
         return read_results(self.output_dir / "results.csv")
 
 
+@cache  # importlib.metadata scans site-packages: ~20 ms, once per process is enough
 def _versions() -> dict[str, str]:
     versions = {"python": platform.python_version()}
     for package in ("quadcosim", "fmpy", "pythonfmu", "numpy"):
@@ -79,7 +81,7 @@ def summarize(system: System, result: RunResult, metrics: dict | None, algorithm
         "steps": result.steps,
         "wall_time_s": result.wall_time,
         "real_time_factor": simulated / result.wall_time if result.wall_time > 0 else None,
-        "versions": _versions(),
+        "versions": dict(_versions()),
         "platform": f"{platform.system()} {platform.machine()}",
         "metrics": metrics,
     }

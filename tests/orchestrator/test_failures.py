@@ -1,7 +1,9 @@
 """A failing run stops cleanly: a clear message, a non-zero exit, every row so far on disk."""
 
 import json
+import math
 import os
+import random
 import signal
 import subprocess
 import sys
@@ -9,11 +11,13 @@ import time
 from dataclasses import replace
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from fmu_wrappers.build import build
 from fmu_wrappers.catalog import FmuSpec
-from orchestrator.recorder import read_results
+from orchestrator.master import Master, Observer
+from orchestrator.recorder import CsvRecorder, read_results
 from orchestrator.run import run_system
 from orchestrator.scenarios import closed_loop, load_scenario
 
@@ -82,3 +86,72 @@ def test_ctrl_c_stops_cleanly_and_keeps_results(fmu_dir, tmp_path):
     assert summary["status"] == "interrupted"
     data = read_results(csv)
     assert 0 < data["time"][-1] < 100 and len(data) == round(data["time"][-1] / 0.01) + 1
+
+
+def test_a_killed_run_keeps_every_row_it_had_sent(fmu_dir, tmp_path):
+    # SIGKILL gives the run no chance to clean up; the CSV writer process then writes what it
+    # had received (at most flush_seconds = 1 s behind) and every line on disk is whole.
+    out = tmp_path / "run"
+    command = [sys.executable, "-m", "orchestrator", "run", "--fmu-dir", str(fmu_dir),
+               "--output", str(out), "--quiet"]
+    process = subprocess.Popen(command, cwd=REPO, stdout=subprocess.DEVNULL,
+                               stderr=subprocess.DEVNULL)
+    csv = out / "results.csv"
+    deadline = time.monotonic() + 60
+    while time.monotonic() < deadline and (not csv.exists() or csv.stat().st_size < 20_000):
+        time.sleep(0.05)
+    process.kill()
+    process.wait(timeout=30)
+    size, still = -1, 0
+    while still < 5 and time.monotonic() < deadline:  # the writer drains its pipe, then exits
+        time.sleep(0.1)
+        still, size = (still + 1, size) if csv.stat().st_size == size else (0, csv.stat().st_size)
+    assert csv.read_bytes().endswith(b"\n")
+    data = read_results(csv)
+    assert len(data) >= 20
+    assert np.array_equal(data["time"], np.arange(len(data)) * 10 * 1e-3)  # t_k = k h
+    assert not (out / "summary.json").exists()
+
+
+class KillWriterAt(Observer):
+    """Kills the CSV recorder's writer process at a given simulated time (a disk gone bad)."""
+
+    def __init__(self, recorder: CsvRecorder, t_kill: float) -> None:
+        self.recorder, self.t_kill = recorder, t_kill
+
+    def record(self, row: list) -> None:
+        if row[0] == self.t_kill:
+            self.recorder.writer.kill()
+
+
+def test_a_dead_results_writer_fails_the_run_and_keeps_the_rows_so_far(fmu_dir, tmp_path):
+    system = closed_loop(load_scenario(), fmu_dir, "backstepping").with_experiment(stop=10.0)
+    csv = CsvRecorder(tmp_path / "results.csv", batch_rows=50)
+    result = Master(system).run([csv, KillWriterAt(csv, 2.0)])
+    assert result.status == "failed" and result.end_time < 10.0
+    assert result.message.startswith("CsvRecorder failed at t = ")
+    assert "OSError: writing " in result.message and "results.csv failed" in result.message
+    data = read_results(tmp_path / "results.csv")
+    # Whole rows: what the writer had taken from its pipe when it died (batches of 50 rows).
+    assert round(data["time"][-1] * 100) in (49, 99, 149, 199)
+    assert np.array_equal(data["time"], np.arange(len(data)) * 10 * 1e-3)  # t_k = k h
+
+
+def test_results_csv_reads_back_every_value_exactly(tmp_path):
+    special = [0.0, -0.0, 5e-324, 1.7976931348623157e308, math.pi, -1e-300, 373, math.inf,
+               -math.inf, math.nan]
+    rng = random.Random(7)
+    rows = [[k * 0.01, *special, *(rng.uniform(-1e6, 1e6) for _ in range(30))]
+            for k in range(700)]  # several batches
+    csv = CsvRecorder(tmp_path / "results.csv", batch_rows=64)
+    columns = [f"c.v{i}" for i in range(len(rows[0]) - 1)]
+    csv.start(None, columns)
+    for row in rows:
+        csv.record(row)
+    csv.finish(None)
+    data = read_results(tmp_path / "results.csv")
+    assert list(data.dtype.names) == ["time", *columns]
+    back = data.view("f8").reshape(len(rows), -1)
+    assert back.shape == (700, 41)
+    assert np.array_equal(back, np.array(rows), equal_nan=True)
+    assert np.array_equal(np.signbit(back[:, 2]), np.ones(700, bool))  # -0.0 stays -0.0
