@@ -6,6 +6,7 @@ that does not pass the static checks, 130 interrupted.
 
 import argparse
 import logging
+import os
 import sys
 import traceback
 from pathlib import Path
@@ -161,13 +162,17 @@ def print_metrics(outcome) -> None:
           f"{result.wall_time:.2f} s ({rtf:.1f}x real time)")
     m = outcome.metrics
     if m:
+        def settled(key: str, scale: float, unit: str, digits: int) -> str:
+            value = m[key]
+            return "n/a (run < 10 s)" if value is None else f"{scale * value:.{digits}f} {unit}"
+
         rows = [
-            ("position error RMS after 10 s",
-             f"{100 * m['position_error_rms_after_10s_m']:.2f} cm"),
-            ("position error max after 10 s",
-             f"{100 * m['position_error_max_after_10s_m']:.2f} cm"),
+            ("position error RMS after 10 s", settled("position_error_rms_after_10s_m", 100,
+                                                      "cm", 2)),
+            ("position error max after 10 s", settled("position_error_max_after_10s_m", 100,
+                                                      "cm", 2)),
             ("position error RMS overall", f"{100 * m['position_error_rms_m']:.2f} cm"),
-            ("yaw error RMS after 10 s", f"{m['yaw_error_rms_after_10s_rad']:.4f} rad"),
+            ("yaw error RMS after 10 s", settled("yaw_error_rms_after_10s_rad", 1, "rad", 4)),
             ("max |phi|, |theta|", f"{m['max_abs_phi_deg']:.1f}, {m['max_abs_theta_deg']:.1f} deg"),
             ("saturated steps", f"{m['saturated_steps']}"),
         ]
@@ -309,6 +314,9 @@ def main(argv: list[str] | None = None) -> int:
     except KeyboardInterrupt:
         print("interrupted", file=sys.stderr)
         return 130
+    except BrokenPipeError:  # `quadcosim info X | head`: the reader left, nothing to report
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        return 1
     except Exception as error:  # an unexpected failure: one line unless --verbose
         if args.verbose:
             traceback.print_exc()

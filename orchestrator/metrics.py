@@ -88,22 +88,25 @@ class TrackingMetrics(Observer):
         """The metrics as plain data (None when the system has no reference)."""
         if not self.active or self.n == 0:
             return None
-        late = max(self.n_late, 1)
-        return {
+        late = self.n_late or math.nan  # no row after settled_after: those figures are None
+        after = f"after_{self.settled_after:g}s"
+        figures = {
             "position_error_rms_m": math.sqrt(self.sq / self.n),
             "position_error_max_m": math.sqrt(self.peak),
-            f"position_error_rms_after_{self.settled_after:g}s_m": math.sqrt(self.sq_late / late),
-            f"position_error_max_after_{self.settled_after:g}s_m": math.sqrt(self.peak_late),
-            **{f"{axis}_error_rms_after_{self.settled_after:g}s_m": math.sqrt(s / late)
+            f"position_error_rms_{after}_m": math.sqrt(self.sq_late / late),
+            f"position_error_max_{after}_m": math.sqrt(self.peak_late) if self.n_late else None,
+            **{f"{axis}_error_rms_{after}_m": math.sqrt(s / late)
                for axis, s in zip("xyz", self.axis_sq_late)},
             "yaw_error_rms_rad": math.sqrt(self.yaw_sq / self.n),
-            f"yaw_error_rms_after_{self.settled_after:g}s_rad": math.sqrt(self.yaw_sq_late / late),
+            f"yaw_error_rms_{after}_rad": math.sqrt(self.yaw_sq_late / late),
             "max_abs_phi_deg": math.degrees(self.max_phi),
             "max_abs_theta_deg": math.degrees(self.max_theta),
             "saturated_steps": self.saturated_steps,
             "control_effort_rad2_per_s": self.effort,
             "samples": self.n,
         }
+        return {k: None if isinstance(v, float) and math.isnan(v) else v
+                for k, v in figures.items()}
 
     def finish(self, result: RunResult) -> None:
         """Nothing to release; `summary()` stays available."""

@@ -52,6 +52,9 @@ def _compare(table: dict[str, dict]) -> list[str]:
     key = "position_error_rms_after_10s_m"
     if key not in ida or key not in bs:
         return ["One of the runs has no tracking metrics; see its summary.json."]
+    if ida[key] is None or bs[key] is None:
+        return ["The runs end before 10 s, inside the transient from (1, 1, 0) onto the path: "
+                "the settled figures need a longer run; the table gives the whole-run ones."]
     a, b = 100 * ida[key], 100 * bs[key]
     ratio = a / b if b > 0 else float("inf")
     verdict = ("tracks about as well as" if 0.67 <= ratio <= 1.5 else
@@ -96,7 +99,10 @@ def _pulse_sentence(controller: str, p: dict) -> str:
     return text + "."
 
 
-def write_report(table: dict[str, dict], scenario, out_dir: Path, figures) -> None:
+def write_report(table: dict[str, dict], scenario, out_dir: Path, figures,
+                 overrides: dict[str, str] | None = None) -> None:
+    """report.md: `scenario` as run (its stop time already the one used), `overrides` the
+    `--set` changes to its parameters."""
     captions = {
         "fig3_path.png": "Fig. 3: the path in space",
         "fig4_controlled_dof.png": "Fig. 4: x, y, z, psi and their errors",
@@ -105,6 +111,7 @@ def write_report(table: dict[str, dict], scenario, out_dir: Path, figures) -> No
         "energy.png": "IDA-PBC desired energy H_d",
     }
     x = scenario.experiment
+    changes = ", ".join(f"`{k} = {v}`" for k, v in (overrides or {}).items())
     text = [
         "# IDA-PBC vs. backstepping: the paper's study, co-simulated",
         "",
@@ -112,6 +119,7 @@ def write_report(table: dict[str, dict], scenario, out_dir: Path, figures) -> No
         f"Run: {x.stop - x.start:g} s at a {1000 * x.step:g} ms communication step, "
         f"{scenario.algorithm} master, four FMUs per loop (reference, controller, plant, "
         "force pulses).",
+        *([f"Changed from the scenario file: {changes}."] if changes else []),
         "",
         "## What the runs show",
         "",

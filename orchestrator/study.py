@@ -8,6 +8,7 @@ files.
 
 import json
 import time as clock
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -89,7 +90,10 @@ def run_study(scenario_path: Path = PAPER, fmu_dir: Path = Path("fmus"),
     draw_figures(run_dirs, out_dir)
     table = {c: metrics_from_csv(d) for c, d in run_dirs.items()}
     write_table(table, out_dir)
-    write_report(table, load_scenario(scenario_path), out_dir, FIGURES)
+    scenario = load_scenario(scenario_path)
+    if stop is not None:
+        scenario = replace(scenario, experiment=replace(scenario.experiment, stop=stop))
+    write_report(table, scenario, out_dir, FIGURES, overrides or {})
     wall = clock.perf_counter() - wall0
     echo(f"study written to {out_dir}/ (figures, table.md, table.json, report.md) in "
          f"{wall:.1f} s wall time")
