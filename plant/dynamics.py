@@ -97,10 +97,10 @@ class QuadrotorDynamics:
         ax = J11 * ex + J12 * ey + J13 * ez
         ay = J12 * ex + J22 * ey + J23 * ez
         az = J13 * ex + J23 * ey + J33 * ez
-        # Acceleration of B in body axes: a_com - alpha x r - omega x (omega x r), gravity in a_com.
-        bx = fx * inv_m + g * st - (ay * rz - az * ry) - cx
-        by = fy * inv_m - g * R32 - (az * rx - ax * rz) - cy
-        bz = fz * inv_m - g * R33 - (ax * ry - ay * rx) - cz
+        # Acceleration of B in body axes, gravity aside: a_com - alpha x r - omega x (omega x r).
+        bx = fx * inv_m - (ay * rz - az * ry) - cx
+        by = fy * inv_m - (az * rx - ax * rz) - cy
+        bz = fz * inv_m - (ax * ry - ay * rx) - cz
         # eta_ddot = W^-1 (alpha - W_dot eta_dot).
         thpsid = thd * psid
         dy = ay + sf * phid * thd - (cf * ctpsid * phid - sf * st * thpsid)
@@ -109,7 +109,7 @@ class QuadrotorDynamics:
         return (
             R11 * bx + R12 * by + R13 * bz,
             R21 * bx + R22 * by + R23 * bz,
-            R32 * by + R33 * bz - st * bx,
+            R32 * by + R33 * bz - st * bx - g,
             ax + ct * thpsid + st * s_ / ct,
             cf * dy - sf * dz,
             s_ / ct,
