@@ -170,8 +170,11 @@ def closed_loop_section(scenario, fmu_dir: Path, ssp_dir: Path, stop: float, rep
         "e": lambda c: loops.run_libcosim(ssps[c], systems[c]),
     }
     for rep in range(max(reps, peer_reps)):
+        # (a) and (b) swap places every repetition: a steady drift of the VM's speed then
+        # favours each of them equally often in the paired ratios.
+        order = "abcde" if rep % 2 == 0 else "bacde"
         for c in CONTROLLERS:
-            for k, run in runners.items():
+            for k, run in ((k, runners[k]) for k in order):
                 if rep >= (peer_reps if k in "de" else reps):
                     continue
                 gc.collect()  # every run starts from a collected heap
@@ -693,7 +696,7 @@ def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     parser.add_argument("--fmus", type=Path, default=REPO / "fmus")
     parser.add_argument("--stop", type=float, default=20.0, help="section 1 horizon [s]")
-    parser.add_argument("--reps", type=int, default=3, help="repetitions of a, b, c")
+    parser.add_argument("--reps", type=int, default=4, help="repetitions of a, b, c")
     parser.add_argument("--peer-reps", type=int, default=2, help="repetitions of d, e")
     parser.add_argument("--breakdown-stop", type=float, default=5.0)
     parser.add_argument("--block-reps", type=int, default=7)
