@@ -54,7 +54,8 @@ from orchestrator.system import Component, Connection, Endpoint, System  # noqa:
 CONTROLLERS = ("idapbc", "backstepping")
 COLUMNS = {
     "a": "quadcosim: run_system (= `quadcosim run`), Gauss-Seidel; records every output every "
-         "10 ms into results.csv, tracking metrics, summary.json",
+         "10 ms into results.csv (formatted by its writer process, the machine's other core), "
+         "tracking metrics, summary.json",
     "b": "floor: raw ctypes (PyDLL handle, fmpy's argtypes) over the same FMUs, same exchanges "
          "and order, preallocated arrays, no recording, no status checks",
     "c": "the same blocks in-process, no FMI, no recording",
@@ -590,7 +591,9 @@ def markdown(r: dict) -> str:
               "quadcosim's Jacobi and libcosim see the initialized outputs: that step is the "
               "difference d vs Jacobi. (d) accumulates time by addition, so it may take one "
               f"step more than stop/step (here {d_steps} steps); its per-step figure divides "
-              "by its own step count. (a) records every output (47 values) every 10 ms; the "
+              "by its own step count. (a) records every output (47 values) every 10 ms, 31 of "
+              "them taken from the exchange's buffers, and hands the rows to a writer process "
+              "that formats results.csv on the other core (about 0.8 us per value); the "
               "issue defines (b) without recording; (d) records every connector at every step "
               "(it cannot be turned off); (e) keeps a last-value observer (libcosim copies "
               "every variable after every step into it).", ""]
