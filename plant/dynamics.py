@@ -19,6 +19,8 @@ centre of mass; tests/plant checks the result against M, C and G built independe
 import math
 from math import cos, sin
 
+QUIET = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0)  # no process noise
+
 
 class QuadrotorDynamics:
     """Accelerations, energy and the RK4 step for one parameter set (validated by the caller)."""
@@ -51,12 +53,13 @@ class QuadrotorDynamics:
             self.kc * (w1 - w2 + w3 - w4),
         )
 
-    def accelerations(self, s, wrench, f_dist) -> tuple[float, ...]:
-        """q_ddot for state s = (q, q_dot), body wrench (fx, fy, fz, tx, ty, tz) and a world force
-        f_dist acting at B."""
-        return self.angular_state_accelerations(*s[3:6], *s[9:12], wrench, f_dist)
+    def accelerations(self, s, wrench, f_dist, noise=QUIET) -> tuple[float, ...]:
+        """q_ddot for state s = (q, q_dot), body wrench (fx, fy, fz, tx, ty, tz), a world force
+        f_dist acting at B and process noise (6 accelerations added to q_ddot)."""
+        return self.angular_state_accelerations(*s[3:6], *s[9:12], wrench, f_dist, noise)
 
-    def angular_state_accelerations(self, phi, theta, psi, phid, thd, psid, wrench, f_dist):
+    def angular_state_accelerations(self, phi, theta, psi, phid, thd, psid, wrench, f_dist,
+                                    noise):
         """q_ddot from the attitude and its rates alone: position and linear velocity do not enter
         (no aerodynamic drag in model (2)), which lets the RK4 stages carry 6 numbers, not 12.
 
@@ -64,6 +67,7 @@ class QuadrotorDynamics:
         RK4 step)."""
         fx, fy, fz, tx, ty, tz = wrench
         Fx, Fy, Fz = f_dist
+        n0, n1, n2, n3, n4, n5 = noise
         (g, inv_m, rx, ry, rz, mrx, mry, mrz, Ixx, Iyy, Izz, Ixy, Ixz, Iyz,
          J11, J12, J13, J22, J23, J33) = self.constants
         sf, cf = sin(phi), cos(phi)
@@ -107,12 +111,12 @@ class QuadrotorDynamics:
         dz = az + cf * phid * thd + (sf * ctpsid * phid + cf * st * thpsid)
         s_ = sf * dy + cf * dz
         return (
-            R11 * bx + R12 * by + R13 * bz,
-            R21 * bx + R22 * by + R23 * bz,
-            R32 * by + R33 * bz - st * bx - g,
-            ax + ct * thpsid + st * s_ / ct,
-            cf * dy - sf * dz,
-            s_ / ct,
+            R11 * bx + R12 * by + R13 * bz + n0,
+            R21 * bx + R22 * by + R23 * bz + n1,
+            R32 * by + R33 * bz - st * bx - g + n2,
+            ax + ct * thpsid + st * s_ / ct + n3,
+            cf * dy - sf * dz + n4,
+            s_ / ct + n5,
         )
 
     def energy(self, s) -> float:
@@ -145,19 +149,17 @@ class QuadrotorDynamics:
         xi + h xi_dot + h^2/6 (a1 + a2 + a3), exactly what the 12-state scheme computes."""
         acc = self.angular_state_accelerations
         x, y, z, f, t, p, xd, yd, zd, fd, td, pd = s
-        n0, n1, n2, n3, n4, n5 = noise
         hh = 0.5 * h
-        a = acc(f, t, p, fd, td, pd, wrench, f_dist)
-        a0, a1, a2, a3, a4, a5 = a[0] + n0, a[1] + n1, a[2] + n2, a[3] + n3, a[4] + n4, a[5] + n5
+        a0, a1, a2, a3, a4, a5 = acc(f, t, p, fd, td, pd, wrench, f_dist, noise)
         fd2, td2, pd2 = fd + hh * a3, td + hh * a4, pd + hh * a5
-        a = acc(f + hh * fd, t + hh * td, p + hh * pd, fd2, td2, pd2, wrench, f_dist)
-        b0, b1, b2, b3, b4, b5 = a[0] + n0, a[1] + n1, a[2] + n2, a[3] + n3, a[4] + n4, a[5] + n5
+        b0, b1, b2, b3, b4, b5 = acc(f + hh * fd, t + hh * td, p + hh * pd, fd2, td2, pd2,
+                                     wrench, f_dist, noise)
         fd3, td3, pd3 = fd + hh * b3, td + hh * b4, pd + hh * b5
-        a = acc(f + hh * fd2, t + hh * td2, p + hh * pd2, fd3, td3, pd3, wrench, f_dist)
-        c0, c1, c2, c3, c4, c5 = a[0] + n0, a[1] + n1, a[2] + n2, a[3] + n3, a[4] + n4, a[5] + n5
+        c0, c1, c2, c3, c4, c5 = acc(f + hh * fd2, t + hh * td2, p + hh * pd2, fd3, td3, pd3,
+                                     wrench, f_dist, noise)
         fd4, td4, pd4 = fd + h * c3, td + h * c4, pd + h * c5
-        a = acc(f + h * fd3, t + h * td3, p + h * pd3, fd4, td4, pd4, wrench, f_dist)
-        d0, d1, d2, d3, d4, d5 = a[0] + n0, a[1] + n1, a[2] + n2, a[3] + n3, a[4] + n4, a[5] + n5
+        d0, d1, d2, d3, d4, d5 = acc(f + h * fd3, t + h * td3, p + h * pd3, fd4, td4, pd4,
+                                     wrench, f_dist, noise)
         h6, hq = h / 6.0, h * h / 6.0
         return [
             x + h * xd + hq * (a0 + b0 + c0),

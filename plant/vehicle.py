@@ -8,11 +8,10 @@ state at t + h and `saturated` / `applied` describe the inputs used during that 
 import math
 import random
 
-from plant.dynamics import QuadrotorDynamics
+from plant.dynamics import QUIET, QuadrotorDynamics
 from plant.parameters import PlantParameters
 
 PITCH_LIMIT = math.radians(89.0)  # W(eta) is singular at |theta| = 90 deg
-QUIET = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
 
 
 class LeftDomain(Exception):
