@@ -40,11 +40,15 @@ class Quadrotor:
         """Advance by h with Omega_i^2 = omega2 (clamped to [0, Omega2_max]) and the world force
         f_dist at B; raises LeftDomain, leaving the offending state in place."""
         top = self.p.Omega2_max
-        applied = [w if 0.0 <= w <= top else (0.0 if w < 0.0 else top) for w in omega2]
-        self.applied = applied
-        self.saturated = int(applied != list(omega2))  # omega2 may be a tuple
-        self.saturated_steps += self.saturated
-        wrench = self.dynamics.body_wrench(*applied)
+        w1, w2, w3, w4 = omega2
+        if 0.0 <= w1 <= top and 0.0 <= w2 <= top and 0.0 <= w3 <= top and 0.0 <= w4 <= top:
+            self.saturated = 0
+        else:
+            w1, w2, w3, w4 = (min(max(w, 0.0), top) for w in omega2)
+            self.saturated = 1
+            self.saturated_steps += 1
+        self.applied = [w1, w2, w3, w4]
+        wrench = self.dynamics.body_wrench(w1, w2, w3, w4)
         noise = self.sample_noise() if self.noisy else QUIET
         s, n, rk4 = self.state, self.p.n_substeps, self.dynamics.rk4_step
         try:
