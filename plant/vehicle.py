@@ -12,6 +12,7 @@ from plant.dynamics import QUIET, QuadrotorDynamics
 from plant.parameters import PlantParameters
 
 PITCH_LIMIT = math.radians(89.0)  # W(eta) is singular at |theta| = 90 deg
+NOISE_BATCH = 250  # steps of noise drawn at once
 
 
 class LeftDomain(Exception):
@@ -34,6 +35,7 @@ class Quadrotor:
         self.saturated = 0
         self.saturated_steps = 0
         self.rng = random.Random(p.noise_seed)
+        self.noise_ahead: list[tuple[float, ...]] = []  # drawn, not yet used (last first)
         self.noisy = p.noise_std_lin > 0.0 or p.noise_std_ang > 0.0
 
     def step(self, omega2, f_dist, h: float) -> None:
@@ -68,19 +70,30 @@ class Quadrotor:
     def sample_noise(self) -> tuple[float, ...]:
         """Six Gaussian accelerations (Box-Muller on the instance's own generator), one draw per
         step whatever the number of sub-steps, so the run is set by the seed alone."""
+        if not self.noise_ahead:
+            self.noise_ahead = self._draw_noise(NOISE_BATCH)
+        return self.noise_ahead.pop()
+
+    def _draw_noise(self, steps: int) -> list[tuple[float, ...]]:
+        """The next `steps` draws, last one first (sample_noise pops them): the same numbers in
+        the same order as drawing at every step, without a call and a list per step."""
         rand, lin, ang = self.rng.random, self.p.noise_std_lin, self.p.noise_std_ang
-        out = []
-        for _ in range(3):
-            radius = math.sqrt(-2.0 * math.log(1.0 - rand()))
-            angle = 2.0 * math.pi * rand()
-            out += (radius * math.cos(angle), radius * math.sin(angle))
-        return (lin * out[0], lin * out[1], lin * out[2], ang * out[3], ang * out[4], ang * out[5])
+        log, sqrt, cos, sin, tau = math.log, math.sqrt, math.cos, math.sin, math.tau
+        z = []
+        for _ in range(3 * steps):
+            radius = sqrt(-2.0 * log(1.0 - rand()))
+            angle = tau * rand()
+            z += (radius * cos(angle), radius * sin(angle))
+        draws = [(lin * z[i], lin * z[i + 1], lin * z[i + 2], ang * z[i + 3], ang * z[i + 4],
+                  ang * z[i + 5]) for i in range(0, len(z), 6)]
+        draws.reverse()
+        return draws
 
     def snapshot(self) -> dict:
         """Everything that evolves, as JSON-able data (FMU state get/set/serialize)."""
         return {"state": list(self.state), "time": self.time, "applied": list(self.applied),
                 "saturated": self.saturated, "saturated_steps": self.saturated_steps,
-                "rng": self.rng.getstate()}
+                "rng": self.rng.getstate(), "noise_ahead": [list(n) for n in self.noise_ahead]}
 
     def restore(self, snapshot: dict) -> None:
         self.state = list(snapshot["state"])
@@ -90,6 +103,7 @@ class Quadrotor:
         self.saturated_steps = snapshot["saturated_steps"]
         version, internal, gauss_next = snapshot["rng"]
         self.rng.setstate((version, tuple(internal), gauss_next))
+        self.noise_ahead = [tuple(n) for n in snapshot["noise_ahead"]]
 
     def energy(self) -> float:
         """Total mechanical energy; nan once the state is no longer finite."""

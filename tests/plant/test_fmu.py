@@ -188,8 +188,8 @@ def test_saved_state_restores_and_repeats_the_step_exactly(plant_fmu):
     saved = slave.fmu.getFMUstate()
     serialized = slave.fmu.serializeFMUstate(saved)
 
-    def run_on():
-        for k in range(50, 150):
+    def run_on():  # past step 250, where the plant draws its next batch of noise
+        for k in range(50, 300):
             slave.set(Omega2_1=7e5)
             slave.fmu.doStep(k * H, H)
         return slave.get(*STATE, "E", "saturated_steps")
