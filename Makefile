@@ -8,7 +8,7 @@ STAMP  := $(VENV)/.installed
 
 help:
 	@echo "make demo          the paper study: both controllers, figures, table, report in results/paper/"
-	@echo "make venv          project-local .venv with quadcosim installed editable (+ dev extras)"
+	@echo "make venv          project-local .venv (uv) with quadcosim installed editable + dev extras"
 	@echo "make fmus          build every FMU into fmus/ and validate it"
 	@echo "make test          venv + fmus, then the whole test suite"
 	@echo "make ssp           fmus/paper_idapbc.ssp and fmus/paper_backstepping.ssp for other FMI tools"
