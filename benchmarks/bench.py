@@ -56,8 +56,9 @@ COLUMNS = {
     "a": "quadcosim: run_system (= `quadcosim run`), Gauss-Seidel; records every output every "
          "10 ms into results.csv (formatted by its writer process, the machine's other core), "
          "tracking metrics, summary.json",
-    "b": "floor: raw ctypes (PyDLL handle, fmpy's argtypes) over the same FMUs, same exchanges "
-         "and order, preallocated arrays, no recording, no status checks",
+    "b": "floor: raw ctypes (PyDLL handle, ready C arguments, as the master calls) over the "
+         "same FMUs, same exchanges and order, preallocated arrays, no recording, no status "
+         "checks",
     "c": "the same blocks in-process, no FMI, no recording",
     "d": "fmpy.ssp.simulate_ssp on the exported .ssp (Jacobi, records every step itself)",
     "e": "libcosimpy on the exported .ssp (Jacobi, last-value observer)",
@@ -275,7 +276,7 @@ def breakdown_section(scenario, fmu_dir: Path, stop: float, reps: int) -> dict:
     system = closed_loop(scenario, fmu_dir, "idapbc").with_experiment(stop=stop)
     variants = {
         "b  floor (PyDLL handle: calls keep the GIL)": lambda: loops.run_floor(system),
-        "b' floor through fmpy's CDLL handle (GIL released per call)":
+        "b' floor through fmpy's CDLL handle (argtypes, GIL released per call)":
             lambda: loops.run_floor(system, keep_gil=False),
         "a0 Master.run, record=[] (no recording)": lambda: loops.run_master(system, []),
         "a1 Master.run, every output read every 10 ms, no observer":

@@ -8,7 +8,7 @@ Through FMI a block costs, per co-simulation step, the calls the master makes fo
   reference:  doStep, get 12 outputs (the path is evaluated here)
   pulses:     doStep, get 3 outputs
 Each call is timed by running the loop with and without it (perf_counter around the loop); the
-calls go through a PyDLL handle with fmpy's argument types, as quadcosim's master makes them.
+calls go through a PyDLL handle with ready ctypes arguments, as quadcosim's master makes them.
 """
 
 import ctypes
@@ -56,6 +56,7 @@ def record_trace(scenario, controller: str, steps: int) -> Trace:
 
 
 CHUNK = 50  # steps per timed slice; the variants of a block alternate slice by slice
+N4, N7, N12, N24 = (ctypes.c_size_t(n) for n in (4, 7, 12, 24))  # value counts of the calls
 
 
 def _interleaved(variants: dict, n: int) -> dict[str, float]:
@@ -149,7 +150,7 @@ class _Block:
         self.slave.exitInitializationMode()
         self.face = read_interface(component.fmu)
         self.library = dll = raw_library(self.slave)
-        self.c = self.slave.component
+        self.c = ctypes.c_void_p(self.slave.component)
         self.get, self.set, self.step = dll.fmi2GetReal, dll.fmi2SetReal, dll.fmi2DoStep
 
     def free(self) -> None:
@@ -165,6 +166,7 @@ def fmi_costs(system, trace: Trace, law_trace: dict[str, Trace], systems: dict) 
     comps = {c.name: c for c in system.components}
     n, h = len(trace.times), trace.h
     start = system.experiment.start
+    H, ONE = ctypes.c_double(h), ctypes.c_int(1)  # ready C arguments, as the master passes
     pool = FmuPool()
     out = {}
     blocks = []
@@ -187,19 +189,19 @@ def fmi_costs(system, trace: Trace, law_trace: dict[str, Trace], systems: dict) 
             if variant == "set":
                 def run(k0, k1, c=c, fset=fset, vr_in=vr_in):
                     for k in range(k0, k1):
-                        fset(c, vr_in, 7, plant_in[k])
+                        fset(c, vr_in, N7, plant_in[k])
             elif variant == "set+doStep":
                 def run(k0, k1, c=c, fset=fset, fstep=fstep, vr_in=vr_in):
                     for k in range(k0, k1):
-                        fset(c, vr_in, 7, plant_in[k])
-                        fstep(c, start + k * h, h, 1)
+                        fset(c, vr_in, N7, plant_in[k])
+                        fstep(c, ctypes.c_double(start + k * h), H, ONE)
             else:
                 def run(k0, k1, c=c, fset=fset, fstep=fstep, fget=fget, vr_in=vr_in,
                         vr_out=vr_out, buf=buf):
                     for k in range(k0, k1):
-                        fset(c, vr_in, 7, plant_in[k])
-                        fstep(c, start + k * h, h, 1)
-                        fget(c, vr_out, 12, buf)
+                        fset(c, vr_in, N7, plant_in[k])
+                        fstep(c, ctypes.c_double(start + k * h), H, ONE)
+                        fget(c, vr_out, N12, buf)
             variants[variant] = run
         measured = _interleaved(variants, n)
         out["plant"] = {"set(7)": measured["set"],
@@ -220,20 +222,20 @@ def fmi_costs(system, trace: Trace, law_trace: dict[str, Trace], systems: dict) 
 
             def only_set(k0, k1, c=c, fset=fset, ins=ins, vr_in=vr_in):
                 for k in range(k0, k1):
-                    fset(c, vr_in, 24, ins[k])
+                    fset(c, vr_in, N24, ins[k])
 
             def set_get(k0, k1, c=c, fset=fset, fget=fget, ins=ins, vr_in=vr_in,
                         vr_out=vr_out, cmd=cmd):
                 for k in range(k0, k1):
-                    fset(c, vr_in, 24, ins[k])
-                    fget(c, vr_out, 4, cmd)
+                    fset(c, vr_in, N24, ins[k])
+                    fget(c, vr_out, N4, cmd)
 
             def set_get_step(k0, k1, c=c, fset=fset, fget=fget, fstep=fstep, ins=ins,
                              vr_in=vr_in, vr_out=vr_out, cmd=cmd):
                 for k in range(k0, k1):
-                    fset(c, vr_in, 24, ins[k])
-                    fget(c, vr_out, 4, cmd)
-                    fstep(c, start + k * h, h, 1)
+                    fset(c, vr_in, N24, ins[k])
+                    fget(c, vr_out, N4, cmd)
+                    fstep(c, ctypes.c_double(start + k * h), H, ONE)
 
             measured = _interleaved({"set": only_set, "set+get": set_get,
                                      "set+get+doStep": set_get_step}, n)
@@ -246,17 +248,17 @@ def fmi_costs(system, trace: Trace, law_trace: dict[str, Trace], systems: dict) 
                                    ("disturbance", 3, tuple(f"F_{a}" for a in "xyz"))):
             src = block(comps[name])
             vr = _vrs(src.face, names)
-            buf = (ctypes.c_double * width)()
+            buf, size = (ctypes.c_double * width)(), ctypes.c_size_t(width)
             c, fstep, fget = src.c, src.step, src.get
 
             def step_only(k0, k1, c=c, fstep=fstep):
                 for k in range(k0, k1):
-                    fstep(c, start + k * h, h, 1)
+                    fstep(c, ctypes.c_double(start + k * h), H, ONE)
 
-            def step_get(k0, k1, c=c, fstep=fstep, fget=fget, vr=vr, buf=buf, width=width):
+            def step_get(k0, k1, c=c, fstep=fstep, fget=fget, vr=vr, buf=buf, size=size):
                 for k in range(k0, k1):
-                    fstep(c, start + k * h, h, 1)
-                    fget(c, vr, width, buf)
+                    fstep(c, ctypes.c_double(start + k * h), H, ONE)
+                    fget(c, vr, size, buf)
 
             measured = _interleaved({"doStep": step_only, "doStep+get": step_get}, n)
             label = "pulses" if name == "disturbance" else name

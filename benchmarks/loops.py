@@ -130,16 +130,16 @@ RAW = ("fmi2GetReal", "fmi2SetReal", "fmi2DoStep")
 
 
 def raw_library(slave, keep_gil: bool = True):
-    """The FMI functions of an fmpy-loaded slave for direct calls, with fmpy's argument types.
-    keep_gil: through a second handle opened as ctypes.PyDLL, whose calls keep the GIL (a
-    Python FMU takes it straight back anyway); otherwise fmpy's own CDLL handle, whose every
-    call releases and re-acquires it."""
+    """The FMI functions of an fmpy-loaded slave for direct calls with ready ctypes arguments
+    (c_void_p, arrays, c_size_t, c_double, c_int). keep_gil: through a second handle opened as
+    ctypes.PyDLL without argument types, as quadcosim's master calls (its calls keep the GIL, a
+    Python FMU takes it straight back anyway; no per-argument conversion); otherwise fmpy's own
+    CDLL handle with its argument types, whose every call releases and re-acquires the GIL."""
     if not keep_gil:
         return slave.dll
     fast = ctypes.PyDLL(slave.dll._name)
     for name in RAW:
-        source, target = getattr(slave.dll, name), getattr(fast, name)
-        target.argtypes, target.restype = source.argtypes, source.restype
+        getattr(fast, name).restype = ctypes.c_int
     return fast
 
 
@@ -153,8 +153,8 @@ def release_library(library, slave) -> None:
 
 def run_floor(system: System, keep_gil: bool = True) -> Run:
     """A hand-written Gauss-Seidel loop: fmpy loads and instantiates, then the FMI functions
-    straight from the shared libraries (see raw_library; quadcosim's master also calls through a
-    PyDLL handle) with preallocated arrays, no status checks, no recording.
+    straight from the shared libraries (see raw_library; quadcosim's master calls the same way)
+    with preallocated arrays and arguments, no status checks, no recording.
     Per step, in quadcosim's Gauss-Seidel order (orchestrator.schedule): get reference (12) and
     plant (12) into the controller's input array, get disturbance (3) into the plant's input
     array, set controller (24), get controller (4) into the plant's input array, set plant (7),
@@ -186,12 +186,14 @@ def run_floor(system: System, keep_gil: bool = True) -> Run:
         ctrl_in_vr = _vrs([t for _, t in ref_ctrl + plant_ctrl], faces["controller"])
         ctrl_out_vr = _vrs([s for s, _ in ctrl_plant], faces["controller"])
         plant_in_vr = _vrs([t for _, t in ctrl_plant + dist_plant], faces["plant"])
-        n_ref, n_pl, n_di = len(ref_vr), len(plant_vr), len(dist_vr)
-        n_ci, n_co, n_pi = len(ctrl_in_vr), len(ctrl_out_vr), len(plant_in_vr)
-        ref_dst, plant_dst = _pointer(ctrl_in, 0), _pointer(ctrl_in, n_ref)
+        size = ctypes.c_size_t
+        n_ref, n_pl, n_di = size(len(ref_vr)), size(len(plant_vr)), size(len(dist_vr))
+        n_ci, n_co = size(len(ctrl_in_vr)), size(len(ctrl_out_vr))
+        n_pi = size(len(plant_in_vr))
+        ref_dst, plant_dst = _pointer(ctrl_in, 0), _pointer(ctrl_in, len(ref_vr))
         ctrl_dst, dist_dst = _pointer(plant_in, 0), _pointer(plant_in, len(ctrl_plant))
-        r, c, p, d = (slaves[n].component for n in ("reference", "controller", "plant",
-                                                      "disturbance"))
+        r, c, p, d = (ctypes.c_void_p(slaves[n].component)
+                      for n in ("reference", "controller", "plant", "disturbance"))
         dll = libraries
         get_r, get_c = dll["reference"].fmi2GetReal, dll["controller"].fmi2GetReal
         get_p, get_d = dll["plant"].fmi2GetReal, dll["disturbance"].fmi2GetReal
@@ -211,23 +213,24 @@ def run_floor(system: System, keep_gil: bool = True) -> Run:
         for slave in slaves.values():
             slave.exitInitializationMode()
         start, h, steps = x.start, x.step, x.steps
+        step, one = ctypes.c_double(h), ctypes.c_int(1)
         t1 = time.perf_counter()
         for k in range(steps):
-            t = start + k * h
+            t = ctypes.c_double(start + k * h)
             get_r(r, ref_vr, n_ref, ref_dst)
             get_p(p, plant_vr, n_pl, plant_dst)
             get_d(d, dist_vr, n_di, dist_dst)
             set_c(c, ctrl_in_vr, n_ci, ctrl_in)
             get_c(c, ctrl_out_vr, n_co, ctrl_dst)
             set_p(p, plant_in_vr, n_pi, plant_in)
-            step_r(r, t, h, 1)
-            step_c(c, t, h, 1)
-            step_p(p, t, h, 1)
-            step_d(d, t, h, 1)
+            step_r(r, t, step, one)
+            step_c(c, t, step, one)
+            step_p(p, t, step, one)
+            step_d(d, t, step, one)
         loop = time.perf_counter() - t1
         state_vr = _vrs(list(STATE), faces["plant"])
         state = (ctypes.c_double * len(STATE))()
-        if get_p(p, state_vr, len(STATE), state) != 0:
+        if get_p(p, state_vr, size(len(STATE)), state) != 0:
             raise RuntimeError("floor loop: the plant refused fmi2GetReal at the end")
         state = list(state)
     finally:

@@ -24,9 +24,9 @@ from orchestrator.system import Connection, Endpoint, System
 RECORDABLE = ("Real", "Integer", "Boolean", "Enumeration")
 
 
-def _copy(dst, src, nbytes: int, _unused) -> int:
+def _copy(dst, src, nbytes: ctypes.c_size_t, _unused) -> int:
     """A transfer step that duplicates a fanned-out source's values (status OK)."""
-    ctypes.memmove(dst, src, nbytes)
+    ctypes.memmove(dst, src, nbytes.value)
     return 0
 
 
@@ -163,8 +163,8 @@ class Master:
             inst = instances[node.component]
             if isinstance(node, Set):
                 refs, values = inputs[node]
-                self.ops.append((inst.raw["set"][node.kind], inst.component, refs, len(refs),
-                                 values, inst.name))
+                self.ops.append((inst.raw["set"][node.kind], inst.handle, refs,
+                                 ctypes.c_size_t(len(refs)), values, inst.name))
                 continue
             runs = segments[node]
             wanted = [self._variable(c.source) for _, _, run in runs for c in run]
@@ -174,21 +174,22 @@ class Master:
                 target, offset, run = runs[0]
                 buffer = inputs[Set(target, node.kind)][1]
                 self._land(run, buffer, offset, fresh)
-                self.ops.append((inst.raw["get"][node.kind], inst.component, refs, len(refs),
-                                 self._offset(buffer, offset), inst.name))
+                self.ops.append((inst.raw["get"][node.kind], inst.handle, refs,
+                                 ctypes.c_size_t(len(refs)), self._offset(buffer, offset),
+                                 inst.name))
                 continue
-            self.ops.append((inst.raw["get"][node.kind], inst.component, refs, len(refs), own,
-                             inst.name))
+            self.ops.append((inst.raw["get"][node.kind], inst.handle, refs,
+                             ctypes.c_size_t(len(refs)), own, inst.name))
             position = 0
             for target, offset, run in runs:
                 self._land(run, own, position, fresh)
                 dst = self._offset(inputs[Set(target, node.kind)][1], offset)
                 src = self._offset(own, position)
-                self.ops.append((_copy, dst, src, len(run) * ctypes.sizeof(own._type_), None,
-                                 inst.name))
+                nbytes = ctypes.c_size_t(len(run) * ctypes.sizeof(own._type_))
+                self.ops.append((_copy, dst, src, nbytes, None, inst.name))
                 position += len(run)
         self._keep.append(inputs)
-        self.steppers = [(inst.do_step, inst.component, inst.name) for inst in instances.values()]
+        self.steppers = [(inst.do_step, inst.handle, inst.name) for inst in instances.values()]
         self._compile_recorder(instances)
 
     def _fresh_after(self, position: int):
@@ -227,12 +228,14 @@ class Master:
                     continue
                 get = inst.raw["get"][kind]
                 refs, values = inst.buffer([self._variable(e) for e in chosen])
-                reads.append((get, inst.component, refs, len(refs), values, name, chosen))
+                reads.append((get, inst.handle, refs, ctypes.c_size_t(len(refs)), values, name,
+                              chosen))
                 extra = [e for e in chosen if e not in self.landing]
                 spot = {}
                 if extra:
                     refs, values = inst.buffer([self._variable(e) for e in extra])
-                    extra_reads.append((get, inst.component, refs, len(refs), values, name))
+                    extra_reads.append((get, inst.handle, refs, ctypes.c_size_t(len(refs)),
+                                        values, name))
                     self._keep.append(values)
                     spot = {e: (values, i) for i, e in enumerate(extra)}
                 pieces += [self.landing.get(e) or spot[e] for e in chosen]
@@ -282,6 +285,7 @@ class Master:
         x = self.system.experiment
         start, h, every = x.start, x.step, self.every
         ops, steppers = self.ops, self.steppers
+        step_size, no_rejection = ctypes.c_double(h), ctypes.c_int(1)
         self.completed = 0
         for k in range(x.steps):
             t = start + k * h
@@ -293,8 +297,9 @@ class Master:
                 if self.stop_requested:
                     raise KeyboardInterrupt
                 self._record(t, observers)
+            now = ctypes.c_double(t)
             for do_step, c, name in steppers:
-                status = do_step(c, t, h, 1)
+                status = do_step(c, now, step_size, no_rejection)
                 if status > 1:
                     self._fail(name, "fmi2DoStep", status, t)
             self.completed = k + 1
@@ -367,7 +372,7 @@ class Master:
         with contextlib.suppress(FmuCallError):
             for f, c, refs, n, values, name, _ in self.reads:
                 if name in broken:
-                    row += [float("nan")] * n
+                    row += [float("nan")] * n.value
                     continue
                 status = f(c, refs, n, values)
                 if status > 1:

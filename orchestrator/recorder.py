@@ -24,7 +24,7 @@ class CsvRecorder(Observer):
     least every `flush_seconds` of wall time, which writes and flushes each batch: a crash of
     the run keeps what was sent, the master's own cost per row is an array append."""
 
-    def __init__(self, path: Path, flush_seconds: float = 1.0, batch_rows: int = 256) -> None:
+    def __init__(self, path: Path, flush_seconds: float = 1.0, batch_rows: int = 64) -> None:
         self.path, self.flush_seconds, self.batch_rows = Path(path), flush_seconds, batch_rows
         self.rows = 0
         self.writer: subprocess.Popen | None = None

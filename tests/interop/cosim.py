@@ -134,7 +134,7 @@ class ReplicaMaster(Master):
 
         def transfer(c, refs, n, values):
             if self.first_step:
-                ctypes.memset(values, 0, n * ctypes.sizeof(values._type_))
+                ctypes.memset(values, 0, n.value * ctypes.sizeof(values._type_))
                 return 0
             return get(c, refs, n, values)
 
@@ -144,14 +144,14 @@ class ReplicaMaster(Master):
     def _clocked(self, do_step):
         x, times = self.system.experiment, self.times
 
-        def step(c, t, h, flag):
+        def step(c, t, h, flag):  # t, h: ctypes.c_double, as the master passes them
             self.first_step = False
             if times is not None:
-                k = round((t - x.start) / x.step)
-                t = times[k]
+                k = round((t.value - x.start) / x.step)
+                t = ctypes.c_double(times[k])
                 if self.step_from_times:
-                    h = times[k + 1] - times[k]
-            return do_step(c, float(t), float(h), flag)
+                    h = ctypes.c_double(times[k + 1] - times[k])
+            return do_step(c, t, h, flag)
 
         step.__name__ = "fmi2DoStep"
         return step

@@ -99,7 +99,7 @@ def test_recorded_rows_reusing_the_exchange_equal_asking_every_fmu(fmu_dir, algo
         assert masters[kind].run([memory]).ok
         rows[kind] = np.array(memory.rows)
     assert np.array_equal(rows[Master], rows[AskingMaster])  # bit for bit, the 4 s pulse too
-    asked = sorted((name, n) for _, _, _, n, _, name in masters[Master].extra_reads)
+    asked = sorted((name, n.value) for _, _, _, n, _, name in masters[Master].extra_reads)
     # The reference and the disturbance are read whole by the exchange, so never asked again.
     # Gauss-Seidel reads the controller after setting its inputs: its 4 commands are reused;
     # Jacobi reads it before (they depend on the new inputs), so all 13 outputs are asked.
