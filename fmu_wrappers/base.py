@@ -92,6 +92,7 @@ class TableSlave(Fmi2Slave):
         self.time = 0.0
         self._checked_sets: set = set()
         self._last_checked = None
+        self._last_run: tuple[int, int] | None = None  # _last_checked as a slice, if it is one
         for i, v in enumerate(self.VARIABLES):
             self.register_variable(self._scalar(i, v))
 
@@ -137,9 +138,16 @@ class TableSlave(Fmi2Slave):
                     self._check_settable(vrs)
                     self._checked_sets.add(key)
                 self._last_checked = vrs
-            v = self.values
-            for i, x in zip(vrs, values):
-                v[i] = x
+                # A master sets the same run of inputs every step: one slice assignment then.
+                lo = vrs[0] if vrs else 0
+                hi = lo + len(vrs)
+                self._last_run = (lo, hi) if vrs == list(range(lo, hi)) else None
+            if self._last_run:
+                self.values[self._last_run[0]:self._last_run[1]] = values
+            else:
+                v = self.values
+                for i, x in zip(vrs, values):
+                    v[i] = x
             self.stale = True
         except BaseException as error:
             self._survive(error)

@@ -101,6 +101,27 @@ def test_controller_fmu_gives_the_in_process_commands(fmu_paths, name, parameter
     slave.close()
 
 
+@pytest.mark.parametrize("name", CONTROLLERS)
+def test_inputs_set_in_one_call_in_any_order_give_the_same_commands(fmu_paths, name):
+    # A master sets all 24 inputs in one call (in order: one slice assignment inside the FMU);
+    # another order or a different run of inputs must land every value all the same.
+    law_class, parameter_class, *_ = CONTROLLERS[name]
+    law = law_class(parameter_class())
+    slave = Slave(fmu_paths[name]).start()
+    vr = [slave.vr[n] for n in (*STATE, *REFERENCE_SIGNALS)]
+    commands = [slave.vr[n] for n in ROTOR_COMMANDS]
+    orders = (list(range(24)), list(range(23, -1, -1)), [*range(0, 24, 2), *range(1, 24, 2)])
+    for row in closed_loop_inputs(law_class(parameter_class()), 30):
+        expected = law.command(row[:12], row[12:])
+        for order in orders:
+            slave.fmu.setReal(vr, [0.0] * 24)
+            slave.fmu.setReal([vr[i] for i in order], [row[i] for i in order])
+            assert same(slave.fmu.getReal(commands), expected)
+        slave.fmu.setReal(vr[12:], row[12:])  # a shorter run after the full one
+        assert same(slave.fmu.getReal(commands), expected)
+    slave.close()
+
+
 def test_reference_fmu_gives_the_in_process_path_at_its_current_time(fmu_paths):
     for parameters in ({}, {"path": 2, "lemniscate_size": 1.5, "ramp_time": 3.0}):
         reference = Reference(ReferenceParameters(**parameters))
