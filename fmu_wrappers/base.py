@@ -2,9 +2,9 @@
 
 A wrapper declares its interface once, as a tuple of `Var` (name, causality, unit, description,
 start); the build reads the same table to write units, display units and dependencies into
-modelDescription.xml. Values live in one flat list indexed by value reference, and `get_real` /
-`set_real` are overridden so that one fmi2GetReal/fmi2SetReal call costs one list comprehension
-instead of pythonfmu's per-variable getter calls (this is the per-step hot path).
+modelDescription.xml. Values live in one flat list indexed by value reference, and `get_real`,
+`set_real` and `get_integer` are overridden so that one call costs one list comprehension (or
+slice) instead of pythonfmu's per-variable getter calls (this is the per-step hot path).
 """
 
 import ctypes
@@ -93,6 +93,7 @@ class TableSlave(Fmi2Slave):
         self._checked_sets: set = set()
         self._last_checked = None
         self._last_run: tuple[int, int] | None = None  # _last_checked as a slice, if it is one
+        self._last_integers = None  # the last value references read by fmi2GetInteger, checked
         for i, v in enumerate(self.VARIABLES):
             self.register_variable(self._scalar(i, v))
 
@@ -188,9 +189,19 @@ class TableSlave(Fmi2Slave):
         self.restore(state["model"])
         self.stale = True
 
-    @entry_point
     def get_integer(self, vrs):
-        return super().get_integer(vrs)
+        try:
+            if vrs != self._last_integers:
+                self._check_integers(vrs)
+                self._last_integers = vrs
+            if self.stale:
+                self.refresh()
+                self.stale = False
+            v = self.values
+            return [int(v[i]) for i in vrs]
+        except BaseException as error:
+            self._survive(error)
+            raise
 
     @entry_point
     def set_integer(self, vrs, values) -> None:
@@ -218,6 +229,14 @@ class TableSlave(Fmi2Slave):
             text = "".join(traceback.format_exception(error)).rstrip()
             self.log(f"{self.instance_name}: internal error at t = {self.time:.6g} s: "
                      f"{type(error).__name__}: {error}\n{text}", Fmi2Status.error)
+
+    def _check_integers(self, vrs) -> None:
+        for i in vrs:
+            if not 0 <= i < len(self.VARIABLES):
+                raise FmuUsageError(f"{self.instance_name}: no variable has valueReference {i}")
+            if not self.VARIABLES[i].integer:
+                raise FmuUsageError(f"{self.instance_name}: {self.VARIABLES[i].name} is a Real; "
+                                    "read it with fmi2GetReal")
 
     def _check_settable(self, vrs) -> None:
         for i in vrs:

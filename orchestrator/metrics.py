@@ -6,6 +6,7 @@ and, fed the rows of results.csv, for the study.
 """
 
 import math
+from operator import itemgetter
 
 from orchestrator.master import Observer, RunResult
 from orchestrator.system import System
@@ -42,10 +43,11 @@ class TrackingMetrics(Observer):
         if not self.active:
             return
         at = {name: i + 1 for i, name in enumerate(columns)}
-        self.pose = [at[f"{plant}.{n}"] for n in POSE]
-        self.ref = [at[f"{ref}.{n}"] for n in REFERENCE]
+        self.pose = itemgetter(*(at[f"{plant}.{n}"] for n in POSE))  # row -> the 6 values
+        self.ref = itemgetter(*(at[f"{ref}.{n}"] for n in REFERENCE))
         applied = [f"{plant}.Omega2_applied_{i}" for i in range(1, 5)]
-        self.applied = [at[n] for n in applied] if all(n in at for n in applied) else []
+        self.applied = (itemgetter(*(at[n] for n in applied)) if all(n in at for n in applied)
+                        else None)
         self.saturation = at.get(f"{plant}.saturated_steps")
         self.n = self.n_late = 0
         self.sq = self.sq_late = self.peak = self.peak_late = 0.0
@@ -60,8 +62,8 @@ class TrackingMetrics(Observer):
         if not self.active:
             return
         t = row[0]
-        x, y, z, phi, theta, psi = (row[i] for i in self.pose)
-        xr, yr, zr, psir = (row[i] for i in self.ref)
+        x, y, z, phi, theta, psi = self.pose(row)
+        xr, yr, zr, psir = self.ref(row)
         ex, ey, ez = x - xr, y - yr, z - zr
         e2 = ex * ex + ey * ey + ez * ez
         yaw2 = wrap(psi - psir) ** 2
@@ -79,7 +81,7 @@ class TrackingMetrics(Observer):
             for k, e in enumerate((ex, ey, ez)):
                 self.axis_sq_late[k] += e * e
         if self.applied and self.last_time is not None:
-            self.effort += sum(row[i] for i in self.applied) * (t - self.last_time)
+            self.effort += sum(self.applied(row)) * (t - self.last_time)
         self.last_time = t
         if self.saturation is not None:
             self.saturated_steps = int(row[self.saturation])

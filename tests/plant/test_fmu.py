@@ -163,6 +163,20 @@ def test_setting_an_output_is_refused(plant_fmu):
     slave.fmu.freeInstance()
 
 
+def test_integers_read_as_integers_and_a_real_read_as_one_is_refused(plant_fmu):
+    slave = Slave(plant_fmu, "p").start(noise_seed=7)
+    for k in range(3):
+        slave.set(Omega2_1=3.0e6)  # above Omega2_max = 2.5e6: clamped every step
+        slave.fmu.doStep(k * H, H)
+    counts = slave.fmu.getInteger([slave.vr["saturated"], slave.vr["saturated_steps"],
+                                   slave.vr["noise_seed"]])
+    assert counts == [1, 3, 7] and all(type(n) is int for n in counts)
+    with pytest.raises(FMICallException):
+        slave.fmu.getInteger([slave.vr["saturated_steps"], slave.vr["x"]])
+    assert "x is a Real; read it with fmi2GetReal" in slave.text()
+    slave.fmu.freeInstance()
+
+
 def test_leaving_the_domain_discards_the_step_with_time_and_state(plant_fmu):
     slave = Slave(plant_fmu, "p").start(**SYMMETRIC)
     with pytest.raises(FMICallException) as failure:
