@@ -56,16 +56,26 @@ class QuadrotorDynamics:
     def accelerations(self, s, wrench, f_dist, noise=QUIET) -> tuple[float, ...]:
         """q_ddot for state s = (q, q_dot), body wrench (fx, fy, fz, tx, ty, tz), a world force
         f_dist acting at B and process noise (6 accelerations added to q_ddot)."""
-        return self.angular_state_accelerations(*s[3:6], *s[9:12], wrench, f_dist, noise)
+        return self.angular_state_accelerations(*s[3:6], *s[9:12], self.load(wrench), f_dist,
+                                                noise)
 
-    def angular_state_accelerations(self, phi, theta, psi, phid, thd, psid, wrench, f_dist,
+    def load(self, wrench) -> tuple[float, ...]:
+        """The body wrench about B as the equations of motion use it: specific force f/m and
+        torque about the centre of mass tau - r x f (body axes); constant over an RK4 step."""
+        fx, fy, fz, tx, ty, tz = wrench
+        _, inv_m, rx, ry, rz = self.constants[:5]
+        return (fx * inv_m, fy * inv_m, fz * inv_m,
+                tx - (ry * fz - rz * fy), ty - (rz * fx - rx * fz), tz - (rx * fy - ry * fx))
+
+    def angular_state_accelerations(self, phi, theta, psi, phid, thd, psid, load, f_dist,
                                     noise):
         """q_ddot from the attitude and its rates alone: position and linear velocity do not enter
         (no aerodynamic drag in model (2)), which lets the RK4 stages carry 6 numbers, not 12.
+        `load` is `self.load(wrench)`.
 
         Written out in scalars: this is the innermost loop of every simulation (4 calls per
         RK4 step)."""
-        fx, fy, fz, tx, ty, tz = wrench
+        ax_f, ay_f, az_f, tcx, tcy, tcz = load
         Fx, Fy, Fz = f_dist
         n0, n1, n2, n3, n4, n5 = noise
         (g, inv_m, rx, ry, rz, mrx, mry, mrz, Ixx, Iyy, Izz, Ixy, Ixz, Iyz,
@@ -82,11 +92,15 @@ class QuadrotorDynamics:
         wx = phid - st * psid
         wy = cf * thd + sf * ctpsid
         wz = cf * ctpsid - sf * thd
-        # Non-gravitational force on the body, in body axes (thrust + disturbance R' F).
+        # The disturbance at B, in body axes (R' F), joins the load.
         if Fx or Fy or Fz:
-            fx += R11 * Fx + R21 * Fy - st * Fz
-            fy += R12 * Fx + R22 * Fy + R32 * Fz
-            fz += R13 * Fx + R23 * Fy + R33 * Fz
+            gx = R11 * Fx + R21 * Fy - st * Fz
+            gy = R12 * Fx + R22 * Fy + R32 * Fz
+            gz = R13 * Fx + R23 * Fy + R33 * Fz
+            ax_f, ay_f, az_f = ax_f + gx * inv_m, ay_f + gy * inv_m, az_f + gz * inv_m
+            tcx -= ry * gz - rz * gy
+            tcy -= rz * gx - rx * gz
+            tcz -= rx * gy - ry * gx
         # c = omega x (omega x r) and h = I_B omega.
         wr = wx * rx + wy * ry + wz * rz
         ww = wx * wx + wy * wy + wz * wz
@@ -94,17 +108,17 @@ class QuadrotorDynamics:
         hx = Ixx * wx + Ixy * wy + Ixz * wz
         hy = Ixy * wx + Iyy * wy + Iyz * wz
         hz = Ixz * wx + Iyz * wy + Izz * wz
-        # Moment balance about B: I_com alpha = tau - omega x I omega - r x n + m r x c.
-        ex = tx - (wy * hz - wz * hy) - (ry * fz - rz * fy) + (mry * cz - mrz * cy)
-        ey = ty - (wz * hx - wx * hz) - (rz * fx - rx * fz) + (mrz * cx - mrx * cz)
-        ez = tz - (wx * hy - wy * hx) - (rx * fy - ry * fx) + (mrx * cy - mry * cx)
+        # Moment balance: I_com alpha = (tau - r x n) - omega x I omega + m r x c.
+        ex = tcx - (wy * hz - wz * hy) + (mry * cz - mrz * cy)
+        ey = tcy - (wz * hx - wx * hz) + (mrz * cx - mrx * cz)
+        ez = tcz - (wx * hy - wy * hx) + (mrx * cy - mry * cx)
         ax = J11 * ex + J12 * ey + J13 * ez
         ay = J12 * ex + J22 * ey + J23 * ez
         az = J13 * ex + J23 * ey + J33 * ez
         # Acceleration of B in body axes, gravity aside: a_com - alpha x r - omega x (omega x r).
-        bx = fx * inv_m - (ay * rz - az * ry) - cx
-        by = fy * inv_m - (az * rx - ax * rz) - cy
-        bz = fz * inv_m - (ax * ry - ay * rx) - cz
+        bx = ax_f - (ay * rz - az * ry) - cx
+        by = ay_f - (az * rx - ax * rz) - cy
+        bz = az_f - (ax * ry - ay * rx) - cz
         # eta_ddot = W^-1 (alpha - W_dot eta_dot).
         thpsid = thd * psid
         dy = ay + sf * phid * thd - (cf * ctpsid * phid - sf * st * thpsid)
@@ -147,19 +161,19 @@ class QuadrotorDynamics:
 
         The stages only need the attitude and its rates; the position update of RK4 is then
         xi + h xi_dot + h^2/6 (a1 + a2 + a3), exactly what the 12-state scheme computes."""
-        acc = self.angular_state_accelerations
+        acc, load = self.angular_state_accelerations, self.load(wrench)
         x, y, z, f, t, p, xd, yd, zd, fd, td, pd = s
         hh = 0.5 * h
-        a0, a1, a2, a3, a4, a5 = acc(f, t, p, fd, td, pd, wrench, f_dist, noise)
+        a0, a1, a2, a3, a4, a5 = acc(f, t, p, fd, td, pd, load, f_dist, noise)
         fd2, td2, pd2 = fd + hh * a3, td + hh * a4, pd + hh * a5
         b0, b1, b2, b3, b4, b5 = acc(f + hh * fd, t + hh * td, p + hh * pd, fd2, td2, pd2,
-                                     wrench, f_dist, noise)
+                                     load, f_dist, noise)
         fd3, td3, pd3 = fd + hh * b3, td + hh * b4, pd + hh * b5
         c0, c1, c2, c3, c4, c5 = acc(f + hh * fd2, t + hh * td2, p + hh * pd2, fd3, td3, pd3,
-                                     wrench, f_dist, noise)
+                                     load, f_dist, noise)
         fd4, td4, pd4 = fd + h * c3, td + h * c4, pd + h * c5
         d0, d1, d2, d3, d4, d5 = acc(f + h * fd3, t + h * td3, p + h * pd3, fd4, td4, pd4,
-                                     wrench, f_dist, noise)
+                                     load, f_dist, noise)
         h6, hq = h / 6.0, h * h / 6.0
         return [
             x + h * xd + hq * (a0 + b0 + c0),
