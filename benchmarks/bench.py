@@ -700,7 +700,7 @@ def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     parser.add_argument("--fmus", type=Path, default=REPO / "fmus")
     parser.add_argument("--stop", type=float, default=20.0, help="section 1 horizon [s]")
-    parser.add_argument("--reps", type=int, default=4, help="repetitions of a, b, c")
+    parser.add_argument("--reps", type=int, default=3, help="repetitions of a, b, c")
     parser.add_argument("--peer-reps", type=int, default=2, help="repetitions of d, e")
     parser.add_argument("--breakdown-stop", type=float, default=5.0)
     parser.add_argument("--block-reps", type=int, default=7)
