@@ -83,10 +83,9 @@ class QuadrotorDynamics:
         sf, cf = sin(phi), cos(phi)
         st, ct = sin(theta), cos(theta)
         sp, cp = sin(psi), cos(psi)
-        cpst, spst = cp * st, sp * st
-        R11, R12, R13 = cp * ct, cpst * sf - sp * cf, cpst * cf + sp * sf
-        R21, R22, R23 = sp * ct, spst * sf + cp * cf, spst * cf - cp * sf
-        R32, R33 = ct * sf, ct * cf  # R31 = -st
+        # R = Rz(psi) Ryx with Ryx = Ry(theta) Rx(phi) = [[ct, stsf, stcf], [0, cf, -sf],
+        # [-st, ctsf, ctcf]]: yaw is applied last, to two components only.
+        stsf, stcf, ctsf, ctcf = st * sf, st * cf, ct * sf, ct * cf
         # Body angular velocity omega = W eta_dot.
         ctpsid = ct * psid
         wx = phid - st * psid
@@ -94,9 +93,10 @@ class QuadrotorDynamics:
         wz = cf * ctpsid - sf * thd
         # The disturbance at B, in body axes (R' F), joins the load.
         if Fx or Fy or Fz:
-            gx = R11 * Fx + R21 * Fy - st * Fz
-            gy = R12 * Fx + R22 * Fy + R32 * Fz
-            gz = R13 * Fx + R23 * Fy + R33 * Fz
+            f1, f2 = cp * Fx + sp * Fy, cp * Fy - sp * Fx  # Rz' F
+            gx = ct * f1 - st * Fz
+            gy = stsf * f1 + cf * f2 + ctsf * Fz
+            gz = stcf * f1 - sf * f2 + ctcf * Fz
             ax_f, ay_f, az_f = ax_f + gx * inv_m, ay_f + gy * inv_m, az_f + gz * inv_m
             tcx -= ry * gz - rz * gy
             tcy -= rz * gx - rx * gz
@@ -121,13 +121,15 @@ class QuadrotorDynamics:
         bz = az_f - (ax * ry - ay * rx) - cz
         # eta_ddot = W^-1 (alpha - W_dot eta_dot).
         thpsid = thd * psid
-        dy = ay + sf * phid * thd - (cf * ctpsid * phid - sf * st * thpsid)
-        dz = az + cf * phid * thd + (sf * ctpsid * phid + cf * st * thpsid)
+        dy = ay + sf * phid * thd - (cf * ctpsid * phid - stsf * thpsid)
+        dz = az + cf * phid * thd + (sf * ctpsid * phid + stcf * thpsid)
         s_ = sf * dy + cf * dz
+        u = ct * bx + stsf * by + stcf * bz  # Ryx b
+        v = cf * by - sf * bz
         return (
-            R11 * bx + R12 * by + R13 * bz + n0,
-            R21 * bx + R22 * by + R23 * bz + n1,
-            R32 * by + R33 * bz - st * bx - g + n2,
+            cp * u - sp * v + n0,
+            sp * u + cp * v + n1,
+            ctsf * by + ctcf * bz - st * bx - g + n2,
             ax + ct * thpsid + st * s_ / ct + n3,
             cf * dy - sf * dz + n4,
             s_ / ct + n5,
