@@ -350,24 +350,26 @@ def vehicles_system(base: System, n: int) -> System:
 
 
 def growth_section(scenario, fmu_dir: Path, stops: list[float], vehicles: list[int],
-                   vehicle_stop: float, reps: int) -> dict:
-    """Each repetition runs every stop time, then every vehicle count, back to back, and is
-    fitted on its own (the speed of this shared VM drifts by tens of % over minutes, much less
-    within one repetition); the verdict is the median over repetitions of the largest
-    residual."""
+                   vehicle_stop: float, reps: int, stop_reps: int) -> dict:
+    """Each repetition runs every stop time (the first `stop_reps` repetitions), then every
+    vehicle count, back to back, and is fitted on its own (the speed of this shared VM drifts by
+    tens of % over minutes, much less within one repetition); the vehicle counts run in
+    ascending order, then descending, so that a drift within a repetition does not bend every
+    fit the same way. The verdict is the median over repetitions of the largest residual."""
     base = closed_loop(scenario, fmu_dir, "idapbc")
     per_stop = {s: [] for s in stops}
     per_n = {n: [] for n in vehicles}
     stop_fits, n_fits = [], []
     for rep in range(reps):
-        for s in stops:
+        for s in stops if rep < stop_reps else ():
             gc.collect()
             r = loops.run_quadcosim(base.with_experiment(stop=s))
             per_stop[s].append(r)
             log(f"  rep {rep + 1} stop {s:5.0f} s: {r.total:6.2f} s, loop "
                 f"{r.loop / r.steps * 1e6:6.1f} us/step")
-        stop_fits.append(affine_fit(stops, [per_stop[s][-1].total for s in stops]))
-        for n in vehicles:
+        if rep < stop_reps:
+            stop_fits.append(affine_fit(stops, [per_stop[s][-1].total for s in stops]))
+        for n in vehicles if rep % 2 == 0 else vehicles[::-1]:
             gc.collect()
             r = loops.run_quadcosim(vehicles_system(base.with_experiment(stop=vehicle_stop), n))
             per_n[n].append(r)
@@ -551,7 +553,8 @@ def markdown(r: dict) -> str:
                or r["fmu_sha256_at_end"] != r["fmu_sha256"] else []),
              "Figures: median [min, max] over the repetitions (n = count). "
              f"Repetitions: a, b, c {s['reps']}; d, e {s['peer_reps']}; blocks {s['block_reps']};"
-             f" growth {s['growth_reps']}.", "", "## Targets", ""]
+             f" growth: stop times {s.get('stop_growth_reps', s['growth_reps'])}, vehicles "
+             f"{s['growth_reps']}.", "", "## Targets", ""]
     rows = [[t["target"], "-" if t["value"] is None else f"{t['value']:.3g} {t['unit']}".strip(),
              t["limit"], "not run" if t["value"] is None else
              ("PASS" if t["pass"] else "FAIL") + (" (info)" if t["informational"] else "")]
@@ -705,15 +708,19 @@ def main() -> int:
     parser.add_argument("--breakdown-stop", type=float, default=5.0)
     parser.add_argument("--block-reps", type=int, default=7)
     parser.add_argument("--block-steps", type=int, default=1500)
-    parser.add_argument("--growth-reps", type=int, default=5)
+    parser.add_argument("--growth-reps", type=int, default=5, help="repetitions of the vehicles")
+    parser.add_argument("--stop-growth-reps", type=int, default=3,
+                        help="repetitions of the stop times (steadier, and 70 s simulated each)")
     parser.add_argument("--vehicle-stop", type=float, default=1.0)
     parser.add_argument("--profile-stop", type=float, default=5.0)
     parser.add_argument("--long", choices=("auto", "yes", "no"), default="auto",
                         help="the 1000 s memory runs (streaming and in-memory, about 2-3 min "
                              "on 2 cores): auto = only if the whole benchmark then stays within "
                              "--budget, judged from the speed measured in section 1")
-    parser.add_argument("--budget", type=float, default=290.0,
-                        help="seconds the whole run may take when --long auto (default 290)")
+    parser.add_argument("--budget", type=float, default=275.0,
+                        help="seconds the script may take when --long auto (default 275: with "
+                             "the venv and the FMU builds, `make bench` from a fresh clone then "
+                             "stays under 5 minutes)")
     parser.add_argument("--quick", action="store_true",
                         help="a smoke run: 2 s horizon, one repetition, no 1000 s runs; its "
                              "figures are not the benchmark's")
@@ -721,6 +728,7 @@ def main() -> int:
     args = parser.parse_args()
     if args.quick:
         args.stop, args.reps, args.peer_reps, args.block_reps, args.growth_reps = 2.0, 1, 1, 1, 1
+        args.stop_growth_reps = 1
         args.block_steps, args.vehicle_stop, args.breakdown_stop, args.long = 300, 0.5, 1, "no"
 
     wall0 = time.perf_counter()
@@ -729,7 +737,8 @@ def main() -> int:
     r = {"date": datetime.datetime.now().isoformat(timespec="seconds"), "machine": machine(),
          "settings": {"stop": args.stop, "reps": args.reps, "peer_reps": args.peer_reps,
                       "block_reps": args.block_reps, "block_steps": args.block_steps,
-                      "growth_reps": args.growth_reps, "vehicle_stop": args.vehicle_stop,
+                      "growth_reps": args.growth_reps,
+                      "stop_growth_reps": args.stop_growth_reps, "vehicle_stop": args.vehicle_stop,
                       "long": args.long, "quick": args.quick, "budget_s": args.budget,
                       "fmus": shown(fmu_dir)},
          "columns": COLUMNS, "fmus_current": fmus_current(fmu_dir),
@@ -747,7 +756,7 @@ def main() -> int:
     r["blocks"] = blocks_section(scenario, fmu_dir, args.block_steps, args.block_reps)
     log("3. growth")
     r["growth"] = growth_section(scenario, fmu_dir, [10.0, 20.0, 40.0], [1, 2, 4, 8],
-                                 args.vehicle_stop, args.growth_reps)
+                                 args.vehicle_stop, args.growth_reps, args.stop_growth_reps)
     log("profile of (a)")
     r["profile"] = profile_section(fmu_dir, args.profile_stop)
     log("4. memory (and the Jacobi reference runs for d and e), concurrently")
