@@ -20,6 +20,7 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
+from orchestrator.fmu import end_process  # noqa: E402
 from orchestrator.master import Observer  # noqa: E402
 from orchestrator.run import run_system  # noqa: E402
 from orchestrator.scenarios import closed_loop, load_scenario  # noqa: E402
@@ -97,3 +98,4 @@ def main() -> None:
 
 if __name__ == "__main__":
     main()
+    end_process(0)  # the report is out; skip the teardown (orchestrator.fmu.end_process)

@@ -14,6 +14,7 @@ from pathlib import Path
 from fmpy.validation import validate_fmu
 
 from orchestrator.checks import check_system
+from orchestrator.fmu import end_process, fmu_libraries_loaded
 from orchestrator.interface import read_interface
 from orchestrator.master import RunError
 from orchestrator.run import SystemCheckError, interactive, run_system
@@ -295,6 +296,15 @@ COMMANDS = {"run": cmd_run, "export-ssp": cmd_export, "validate": cmd_validate,
 
 
 def main(argv: list[str] | None = None) -> int:
+    """The `quadcosim` command; its exit code (the process ends here once an FMU was loaded,
+    see orchestrator.fmu.end_process)."""
+    code = run_command(argv)
+    if fmu_libraries_loaded():
+        end_process(code)
+    return code
+
+
+def run_command(argv: list[str] | None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
     logging.basicConfig(level=logging.DEBUG if args.verbose else logging.WARNING,

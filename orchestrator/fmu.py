@@ -9,7 +9,9 @@ error report can quote the FMU's own words.
 import contextlib
 import ctypes
 import logging
+import os
 import shutil
+import sys
 from collections import deque
 from pathlib import Path
 
@@ -25,6 +27,28 @@ RAW_FUNCTIONS = ("fmi2GetReal", "fmi2GetInteger", "fmi2GetBoolean", "fmi2SetReal
                  "fmi2SetInteger", "fmi2SetBoolean", "fmi2DoStep")
 C_TYPE = {"Real": ctypes.c_double, "Integer": ctypes.c_int, "Boolean": ctypes.c_int,
           "Enumeration": ctypes.c_int}
+
+
+_loaded_here = False  # whether an FMU library was ever loaded into this process
+
+
+def fmu_libraries_loaded() -> bool:
+    return _loaded_here
+
+
+def end_process(code: int) -> None:
+    """Flush what the process wrote and end it without the interpreter's teardown.
+
+    For processes that loaded FMUs: on this project's machine a process that had run pythonfmu
+    FMUs aborted in its teardown, after all its output was written, with glibc's "corrupted
+    double-linked list" (exit -6), a few times in several hundred runs; it never reproduced
+    under Python's debug allocator or glibc's malloc checks. Skipping the teardown keeps the
+    exit code the run earned."""
+    logging.shutdown()
+    for stream in (sys.stdout, sys.stderr):
+        with contextlib.suppress(Exception):
+            stream.flush()
+    os._exit(code)
 
 
 class FmuCallError(RuntimeError):
@@ -59,6 +83,8 @@ class FmuInstance:
         callbacks.allocateMemory = fmi2.defaultCallbacks.allocateMemory
         callbacks.freeMemory = fmi2.defaultCallbacks.freeMemory
         self._callbacks = callbacks
+        global _loaded_here
+        _loaded_here = True
         self.slave = FMU2Slave(guid=interface.guid, unzipDirectory=str(unzip_dir),
                                modelIdentifier=interface.model_identifier, instanceName=name)
         self.time = 0.0

@@ -59,11 +59,14 @@ class CsvRecorder(Observer):
     def finish(self, result: RunResult) -> None:
         if self.writer is None:
             return
-        if self.writer.poll() is None:
-            self._send()
-        self.writer.stdin.close()
-        if self.writer.wait() != 0:
-            raise OSError(f"writing {self.path} failed: {self._writer_error()}")
+        try:
+            if self.writer.poll() is None:
+                self._send()
+            self.writer.stdin.close()
+            if self.writer.wait() != 0:
+                raise OSError(f"writing {self.path} failed: {self._writer_error()}")
+        finally:
+            self.writer.stderr.close()
 
     def _writer_error(self) -> str:
         self.writer.wait()
