@@ -193,8 +193,8 @@ class Master:
         self._compile_recorder(instances)
 
     def _fresh_after(self, position: int):
-        """Whether an output read at `position` of the transfer order still holds at the end of
-        the exchange: no input it depends on directly is set later in the order."""
+        """A test of an output's name: does its value, read at `position` of the transfer order,
+        still hold at the end of the exchange (no input it depends on directly is set later)?"""
         node = self.order[position]
         later = {c.target.variable for c in self.system.connections
                  if c.target.component == node.component and Set(node.component, self.kinds[c])
