@@ -217,6 +217,7 @@ def run_floor(system: System, keep_gil: bool = True) -> Run:
         t1 = time.perf_counter()
         for k in range(steps):
             t = ctypes.c_double(start + k * h)
+            # exchange() written out again: the floor pays no Python call per step for it.
             get_r(r, ref_vr, n_ref, ref_dst)
             get_p(p, plant_vr, n_pl, plant_dst)
             get_d(d, dist_vr, n_di, dist_dst)
