@@ -23,6 +23,7 @@ from orchestrator.interface import read_interface
 from plant.signals import DISTURBANCE_FORCES, ROTOR_COMMANDS, STATE
 
 PLANT_STEP = "plant.step (saturation, noise, RK4 1 substep)"
+SPEED_PROBE = "speed probe: 1000 float updates, no model (the machine's pace)"
 
 
 @dataclass
@@ -76,12 +77,21 @@ def _interleaved(variants: dict, n: int) -> dict[str, float]:
 # --- in-process ---------------------------------------------------------------------------------
 
 
+def speed_probe(k0: int, k1: int) -> None:
+    """A fixed pure-Python float loop timed beside the blocks: on a shared VM whose speed moves
+    by up to 2x within minutes, it tells at what pace the absolute figures were taken."""
+    for _ in range(k0, k1):
+        x = 0.1
+        for _ in range(1000):
+            x = x * 1.0000001 + 0.5 - x * 0.3
+
+
 def in_process_costs(scenario, trace: Trace, law_trace: dict[str, Trace]) -> dict[str, float]:
     """One repetition: us per call of each block method (interleaved slice by slice)."""
     n, h = len(trace.times), trace.h
     vehicle, _, reference, pulses = in_process_blocks(scenario, "idapbc")
     dyn = in_process_blocks(scenario, "idapbc")[0].dynamics
-    wrench = dyn.body_wrench(*trace.commands[0])
+    load = dyn.rotor_load(*trace.commands[0])
     noise = (0.0,) * 6
     commands, forces, states, times = trace.commands, trace.forces, trace.states, trace.times
 
@@ -93,7 +103,7 @@ def in_process_costs(scenario, trace: Trace, law_trace: dict[str, Trace]) -> dic
     def rk4_only(k0, k1):
         rk4 = dyn.rk4_step
         for k in range(k0, k1):
-            rk4(states[k], wrench, forces[k], noise, h)
+            rk4(states[k], load, forces[k], noise, h)
 
     def energy(k0, k1):
         e = dyn.energy
@@ -123,6 +133,7 @@ def in_process_costs(scenario, trace: Trace, law_trace: dict[str, Trace]) -> dic
 
     variants["reference.at"] = ref_at
     variants["pulses.force"] = pulse_force
+    variants[SPEED_PROBE] = speed_probe
     out = _interleaved(variants, n)
     drift = max(abs(a - b) for a, b in zip(vehicle.state, trace.final))
     if drift > 1e-9:

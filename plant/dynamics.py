@@ -26,8 +26,8 @@ class QuadrotorDynamics:
     """Accelerations, energy and the RK4 step for one parameter set (validated by the caller)."""
 
     def __init__(self, p: "PlantParameters") -> None:  # noqa: F821 (documented type)
-        self.m, self.g = p.m, p.g
-        self.rx, self.ry, self.rz = p.rx, p.ry, p.rz
+        self.m, self.g, self.inv_m = p.m, p.g, 1.0 / p.m
+        self.rx, self.ry, self.rz = rx, ry, rz = p.rx, p.ry, p.rz
         self.Ixx, self.Iyy, self.Izz = p.Ixx, p.Iyy, p.Izz
         self.Ixy, self.Ixz, self.Iyz = p.Ixy, p.Ixz, p.Iyz
         (a, b_, c), (_, d, e), (_, _, f) = p.inertia_about_com()
@@ -36,11 +36,16 @@ class QuadrotorDynamics:
         c22, c23, c33 = a * f - c * c, b_ * c - a * e, a * d - b_ * b_
         det = a * c11 + b_ * c12 + c * c13
         J = tuple(v / det for v in (c11, c12, c13, c22, c23, c33))
-        self.constants = (p.g, 1.0 / p.m, p.rx, p.ry, p.rz, p.m * p.rx, p.m * p.ry, p.m * p.rz,
-                          p.Ixx, p.Iyy, p.Izz, p.Ixy, p.Ixz, p.Iyz, *J)
+        m = p.m
+        K = (p.Ixx + m * rx * rx, p.Iyy + m * ry * ry, p.Izz + m * rz * rz,
+             p.Ixy + m * rx * ry, p.Ixz + m * rx * rz, p.Iyz + m * ry * rz)  # I_B + m r r'
+        self.stage_terms = (rx, ry, rz, *K, *J)
         sa, ca = math.sin(p.alpha), math.cos(p.alpha)
-        self.bs, self.bc = p.b * sa, p.b * ca
-        self.lbc, self.kc = p.l * p.b * ca, p.k_tau * ca
+        self.bs, self.bc = bs, bc = p.b * sa, p.b * ca
+        self.lbc, self.kc = lbc, kc = p.l * p.b * ca, p.k_tau * ca
+        # load(body_wrench(w)) is linear in w: rotor_load's coefficients.
+        self.rotor_coefficients = (bs / m, bc / m, rz * bs - lbc, ry * bc, lbc - rz * bs, rx * bc,
+                                   kc, rx * bs, ry * bs)
 
     def body_wrench(self, w1: float, w2: float, w3: float, w4: float) -> tuple[float, ...]:
         """Force and torque on the body, in body axes, for Omega^2 = (w1..w4): B_M(alpha) u_M."""
@@ -56,30 +61,39 @@ class QuadrotorDynamics:
     def accelerations(self, s, wrench, f_dist, noise=QUIET) -> tuple[float, ...]:
         """q_ddot for state s = (q, q_dot), body wrench (fx, fy, fz, tx, ty, tz), a world force
         f_dist acting at B and process noise (6 accelerations added to q_ddot)."""
-        return self.angular_state_accelerations(*s[3:6], *s[9:12], self.load(wrench), f_dist,
-                                                noise)
+        n0, n1, n2, n3, n4, n5 = noise
+        xdd, ydd, zdd, *eta_ddot = self.stage_accelerations(
+            *s[3:6], *s[9:12], self.load(wrench), f_dist, (n3, n4, n5))
+        return (xdd + n0, ydd + n1, zdd + n2 - self.g, *eta_ddot)
 
     def load(self, wrench) -> tuple[float, ...]:
         """The body wrench about B as the equations of motion use it: specific force f/m and
         torque about the centre of mass tau - r x f (body axes); constant over an RK4 step."""
         fx, fy, fz, tx, ty, tz = wrench
-        _, inv_m, rx, ry, rz = self.constants[:5]
+        inv_m, rx, ry, rz = self.inv_m, self.rx, self.ry, self.rz
         return (fx * inv_m, fy * inv_m, fz * inv_m,
                 tx - (ry * fz - rz * fy), ty - (rz * fx - rx * fz), tz - (rx * fy - ry * fx))
 
-    def angular_state_accelerations(self, phi, theta, psi, phid, thd, psid, load, f_dist,
-                                    noise):
-        """q_ddot from the attitude and its rates alone: position and linear velocity do not enter
-        (no aerodynamic drag in model (2)), which lets the RK4 stages carry 6 numbers, not 12.
-        `load` is `self.load(wrench)`.
+    def rotor_load(self, w1: float, w2: float, w3: float, w4: float) -> tuple[float, ...]:
+        """`load(body_wrench(w1, w2, w3, w4))` in one pass, for the step of every simulation."""
+        bs_m, bc_m, x24, x_all, y13, y_all, kc, z24, z13 = self.rotor_coefficients
+        d13, d24, total = w3 - w1, w4 - w2, w1 + w2 + w3 + w4
+        return (bs_m * d13, bs_m * d24, bc_m * total, x24 * d24 - x_all * total,
+                y13 * d13 + y_all * total, kc * (w1 - w2 + w3 - w4) - z24 * d24 + z13 * d13)
+
+    def stage_accelerations(self, phi, theta, psi, phid, thd, psid, load, f_dist, spin_noise):
+        """q_ddot without gravity and linear noise, from the attitude and its rates alone:
+        position and linear velocity do not enter (no aerodynamic drag in model (2)), which lets
+        the RK4 stages carry 6 numbers, not 12, and the accelerations held over a step (gravity,
+        linear noise) join once per step. `load` is `self.load(wrench)`, `spin_noise` the noise
+        on (phi, theta, psi)_ddot.
 
         Written out in scalars: this is the innermost loop of every simulation (4 calls per
         RK4 step)."""
         ax_f, ay_f, az_f, tcx, tcy, tcz = load
         Fx, Fy, Fz = f_dist
-        n0, n1, n2, n3, n4, n5 = noise
-        (g, inv_m, rx, ry, rz, mrx, mry, mrz, Ixx, Iyy, Izz, Ixy, Ixz, Iyz,
-         J11, J12, J13, J22, J23, J33) = self.constants
+        n3, n4, n5 = spin_noise
+        rx, ry, rz, Kxx, Kyy, Kzz, Kxy, Kxz, Kyz, J11, J12, J13, J22, J23, J33 = self.stage_terms
         sf, cf = sin(phi), cos(phi)
         st, ct = sin(theta), cos(theta)
         sp, cp = sin(psi), cos(psi)
@@ -91,49 +105,55 @@ class QuadrotorDynamics:
         wx = phid - st * psid
         wy = cf * thd + sf * ctpsid
         wz = cf * ctpsid - sf * thd
-        # The disturbance at B, in body axes (R' F), joins the load.
         if Fx or Fy or Fz:
-            f1, f2 = cp * Fx + sp * Fy, cp * Fy - sp * Fx  # Rz' F
-            gx = ct * f1 - st * Fz
-            gy = stsf * f1 + cf * f2 + ctsf * Fz
-            gz = stcf * f1 - sf * f2 + ctcf * Fz
-            ax_f, ay_f, az_f = ax_f + gx * inv_m, ay_f + gy * inv_m, az_f + gz * inv_m
-            tcx -= ry * gz - rz * gy
-            tcy -= rz * gx - rx * gz
-            tcz -= rx * gy - ry * gx
-        # c = omega x (omega x r) and h = I_B omega.
-        wr = wx * rx + wy * ry + wz * rz
-        ww = wx * wx + wy * wy + wz * wz
-        cx, cy, cz = wx * wr - rx * ww, wy * wr - ry * ww, wz * wr - rz * ww
-        hx = Ixx * wx + Ixy * wy + Ixz * wz
-        hy = Ixy * wx + Iyy * wy + Iyz * wz
-        hz = Ixz * wx + Iyz * wy + Izz * wz
-        # Moment balance: I_com alpha = (tau - r x n) - omega x I omega + m r x c.
-        ex = tcx - (wy * hz - wz * hy) + (mry * cz - mrz * cy)
-        ey = tcy - (wz * hx - wx * hz) + (mrz * cx - mrx * cz)
-        ez = tcz - (wx * hy - wy * hx) + (mrx * cy - mry * cx)
+            ax_f, ay_f, az_f, tcx, tcy, tcz = self._with_disturbance(
+                sp, cp, st, ct, sf, cf, load, f_dist)
+        # Moment balance about the centre of mass, I_com alpha = tau_com - omega x I_B omega
+        # + m r x (omega x (omega x r)); the last two terms are -omega x K omega with the
+        # constant K = I_B + m r r'.
+        kx = Kxx * wx + Kxy * wy + Kxz * wz
+        ky = Kxy * wx + Kyy * wy + Kyz * wz
+        kz = Kxz * wx + Kyz * wy + Kzz * wz
+        ex = tcx - (wy * kz - wz * ky)
+        ey = tcy - (wz * kx - wx * kz)
+        ez = tcz - (wx * ky - wy * kx)
         ax = J11 * ex + J12 * ey + J13 * ez
         ay = J12 * ex + J22 * ey + J23 * ez
         az = J13 * ex + J23 * ey + J33 * ez
         # Acceleration of B in body axes, gravity aside: a_com - alpha x r - omega x (omega x r).
-        bx = ax_f - (ay * rz - az * ry) - cx
-        by = ay_f - (az * rx - ax * rz) - cy
-        bz = az_f - (ax * ry - ay * rx) - cz
-        # eta_ddot = W^-1 (alpha - W_dot eta_dot).
-        thpsid = thd * psid
-        dy = ay + sf * phid * thd - (cf * ctpsid * phid - stsf * thpsid)
-        dz = az + cf * phid * thd + (sf * ctpsid * phid + stcf * thpsid)
-        s_ = sf * dy + cf * dz
+        wr = wx * rx + wy * ry + wz * rz
+        ww = wx * wx + wy * wy + wz * wz
+        bx = ax_f - (ay * rz - az * ry) - wx * wr + rx * ww
+        by = ay_f - (az * rx - ax * rz) - wy * wr + ry * ww
+        bz = az_f - (ax * ry - ay * rx) - wz * wr + rz * ww
         u = ct * bx + stsf * by + stcf * bz  # Ryx b
         v = cf * by - sf * bz
+        # eta_ddot = W^-1 (alpha - W_dot eta_dot), with sf^2 + cf^2 = 1 used to shorten it.
+        thpsid = thd * psid
+        turn = ctpsid * phid
+        lift = phid * thd + st * thpsid
+        psi_dd = (sf * ay + cf * az + lift) / ct
         return (
-            cp * u - sp * v + n0,
-            sp * u + cp * v + n1,
-            ctsf * by + ctcf * bz - st * bx - g + n2,
-            ax + ct * thpsid + st * s_ / ct + n3,
-            cf * dy - sf * dz + n4,
-            s_ / ct + n5,
+            cp * u - sp * v,
+            sp * u + cp * v,
+            ctsf * by + ctcf * bz - st * bx,
+            ax + ct * thpsid + st * psi_dd + n3,
+            cf * ay - sf * az - turn + n4,
+            psi_dd + n5,
         )
+
+    def _with_disturbance(self, sp, cp, st, ct, sf, cf, load, f_dist) -> tuple[float, ...]:
+        """`load` with the world force f_dist at B added: R' F joins the specific force, and its
+        moment about the centre of mass the torque."""
+        ax_f, ay_f, az_f, tcx, tcy, tcz = load
+        Fx, Fy, Fz = f_dist
+        inv_m, rx, ry, rz = self.inv_m, self.rx, self.ry, self.rz
+        f1, f2 = cp * Fx + sp * Fy, cp * Fy - sp * Fx  # Rz' F
+        gx = ct * f1 - st * Fz
+        gy = st * sf * f1 + cf * f2 + ct * sf * Fz
+        gz = st * cf * f1 - sf * f2 + ct * cf * Fz
+        return (ax_f + gx * inv_m, ay_f + gy * inv_m, az_f + gz * inv_m,
+                tcx - (ry * gz - rz * gy), tcy - (rz * gx - rx * gz), tcz - (rx * gy - ry * gx))
 
     def energy(self, s) -> float:
         """Total mechanical energy: kinetic (about B, with the CoM offset) + m g (z + e3' R r)."""
@@ -158,35 +178,40 @@ class QuadrotorDynamics:
         height = z - st * rx + ct * sf * ry + ct * cf * rz
         return kinetic + self.m * self.g * height
 
-    def rk4_step(self, s, wrench, f_dist, noise, h: float) -> list[float]:
-        """One classical RK4 step of length h; noise (6 accelerations) is held over the step.
+    def rk4_step(self, s, load, f_dist, noise, h: float) -> list[float]:
+        """One classical RK4 step of length h under `load` (see `load`) and the world force
+        f_dist, both held over the step like the noise (6 accelerations).
 
         The stages only need the attitude and its rates; the position update of RK4 is then
-        xi + h xi_dot + h^2/6 (a1 + a2 + a3), exactly what the 12-state scheme computes."""
-        acc, load = self.angular_state_accelerations, self.load(wrench)
+        xi + h xi_dot + h^2/6 (a1 + a2 + a3), exactly what the 12-state scheme computes, and an
+        acceleration g_c constant over the step (gravity, linear noise) adds h^2/2 g_c to the
+        position and h g_c to the velocity."""
+        acc = self.stage_accelerations
         x, y, z, f, t, p, xd, yd, zd, fd, td, pd = s
+        n0, n1, n2, n3, n4, n5 = noise
+        spin, gz = (n3, n4, n5), n2 - self.g
         hh = 0.5 * h
-        a0, a1, a2, a3, a4, a5 = acc(f, t, p, fd, td, pd, load, f_dist, noise)
+        a0, a1, a2, a3, a4, a5 = acc(f, t, p, fd, td, pd, load, f_dist, spin)
         fd2, td2, pd2 = fd + hh * a3, td + hh * a4, pd + hh * a5
         b0, b1, b2, b3, b4, b5 = acc(f + hh * fd, t + hh * td, p + hh * pd, fd2, td2, pd2,
-                                     load, f_dist, noise)
+                                     load, f_dist, spin)
         fd3, td3, pd3 = fd + hh * b3, td + hh * b4, pd + hh * b5
         c0, c1, c2, c3, c4, c5 = acc(f + hh * fd2, t + hh * td2, p + hh * pd2, fd3, td3, pd3,
-                                     load, f_dist, noise)
+                                     load, f_dist, spin)
         fd4, td4, pd4 = fd + h * c3, td + h * c4, pd + h * c5
         d0, d1, d2, d3, d4, d5 = acc(f + h * fd3, t + h * td3, p + h * pd3, fd4, td4, pd4,
-                                     load, f_dist, noise)
-        h6, hq = h / 6.0, h * h / 6.0
+                                     load, f_dist, spin)
+        h6, hq, h2 = h / 6.0, h * h / 6.0, hh * h
         return [
-            x + h * xd + hq * (a0 + b0 + c0),
-            y + h * yd + hq * (a1 + b1 + c1),
-            z + h * zd + hq * (a2 + b2 + c2),
+            x + h * xd + hq * (a0 + b0 + c0) + h2 * n0,
+            y + h * yd + hq * (a1 + b1 + c1) + h2 * n1,
+            z + h * zd + hq * (a2 + b2 + c2) + h2 * gz,
             f + h6 * (fd + 2.0 * (fd2 + fd3) + fd4),
             t + h6 * (td + 2.0 * (td2 + td3) + td4),
             p + h6 * (pd + 2.0 * (pd2 + pd3) + pd4),
-            xd + h6 * (a0 + 2.0 * (b0 + c0) + d0),
-            yd + h6 * (a1 + 2.0 * (b1 + c1) + d1),
-            zd + h6 * (a2 + 2.0 * (b2 + c2) + d2),
+            xd + h6 * (a0 + 2.0 * (b0 + c0) + d0) + h * n0,
+            yd + h6 * (a1 + 2.0 * (b1 + c1) + d1) + h * n1,
+            zd + h6 * (a2 + 2.0 * (b2 + c2) + d2) + h * gz,
             fd + h6 * (a3 + 2.0 * (b3 + c3) + d3),
             td + h6 * (a4 + 2.0 * (b4 + c4) + d4),
             pd + h6 * (a5 + 2.0 * (b5 + c5) + d5),

@@ -28,6 +28,7 @@ class Quadrotor:
             raise ValueError("invalid plant parameters: " + "; ".join(problems))
         self.p = p
         self.dynamics = QuadrotorDynamics(p)
+        self.omega2_max, self.n_substeps = p.Omega2_max, p.n_substeps
         self.state = [p.x0, p.y0, p.z0, p.phi0, p.theta0, p.psi0,
                       p.x_dot0, p.y_dot0, p.z_dot0, p.phi_dot0, p.theta_dot0, p.psi_dot0]
         self.time = 0.0
@@ -41,7 +42,7 @@ class Quadrotor:
     def step(self, omega2, f_dist, h: float) -> None:
         """Advance by h with Omega_i^2 = omega2 (clamped to [0, Omega2_max]) and the world force
         f_dist at B; raises LeftDomain, leaving the offending state in place."""
-        top = self.p.Omega2_max
+        top = self.omega2_max
         w1, w2, w3, w4 = omega2
         if 0.0 <= w1 <= top and 0.0 <= w2 <= top and 0.0 <= w3 <= top and 0.0 <= w4 <= top:
             self.saturated = 0
@@ -50,15 +51,15 @@ class Quadrotor:
             self.saturated = 1
             self.saturated_steps += 1
         self.applied = [w1, w2, w3, w4]
-        wrench = self.dynamics.body_wrench(w1, w2, w3, w4)
+        load = self.dynamics.rotor_load(w1, w2, w3, w4)
         noise = self.sample_noise() if self.noisy else QUIET
-        s, n, rk4 = self.state, self.p.n_substeps, self.dynamics.rk4_step
+        s, n, rk4 = self.state, self.n_substeps, self.dynamics.rk4_step
         try:
             if n == 1:
-                s = rk4(s, wrench, f_dist, noise, h)
+                s = rk4(s, load, f_dist, noise, h)
             else:
                 for _ in range(n):
-                    s = rk4(s, wrench, f_dist, noise, h / n)
+                    s = rk4(s, load, f_dist, noise, h / n)
         except (ArithmeticError, ValueError) as error:
             raise LeftDomain(self.describe_failure(f"arithmetic failure ({error})", h)) from None
         self.state = s
@@ -79,13 +80,16 @@ class Quadrotor:
         the same order as drawing at every step, without a call and a list per step."""
         rand, lin, ang = self.rng.random, self.p.noise_std_lin, self.p.noise_std_ang
         log, sqrt, cos, sin, tau = math.log, math.sqrt, math.cos, math.sin, math.tau
-        z = []
-        for _ in range(3 * steps):
-            radius = sqrt(-2.0 * log(1.0 - rand()))
-            angle = tau * rand()
-            z += (radius * cos(angle), radius * sin(angle))
-        draws = [(lin * z[i], lin * z[i + 1], lin * z[i + 2], ang * z[i + 3], ang * z[i + 4],
-                  ang * z[i + 5]) for i in range(0, len(z), 6)]
+        draws = []
+        for _ in range(steps):
+            r1 = sqrt(-2.0 * log(1.0 - rand()))
+            a1 = tau * rand()
+            r2 = sqrt(-2.0 * log(1.0 - rand()))
+            a2 = tau * rand()
+            r3 = sqrt(-2.0 * log(1.0 - rand()))
+            a3 = tau * rand()
+            draws.append((lin * (r1 * cos(a1)), lin * (r1 * sin(a1)), lin * (r2 * cos(a2)),
+                          ang * (r2 * sin(a2)), ang * (r3 * cos(a3)), ang * (r3 * sin(a3))))
         draws.reverse()
         return draws
 

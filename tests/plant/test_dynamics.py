@@ -96,6 +96,50 @@ def test_accelerations_match_an_independent_euler_lagrange_formulation():
     assert worst < 1e-10
 
 
+def textbook_rk4(dynamics, s, wrench, force, noise, h):
+    """Classical RK4 on the 12-state ODE s_dot = (q_dot, q_ddot)."""
+    def f(x):
+        return np.concatenate([x[6:], dynamics.accelerations(list(x), wrench, force, noise)])
+    k1 = f(s)
+    k2 = f(s + 0.5 * h * k1)
+    k3 = f(s + 0.5 * h * k2)
+    k4 = f(s + h * k3)
+    return s + h / 6.0 * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
+
+
+def test_rk4_step_is_the_textbook_12_state_scheme():
+    """rk4_step integrates only the attitude in its stages and joins gravity and the linear noise
+    once per step; the result must be classical RK4 on the full state, disturbance and noise on."""
+    rng = np.random.default_rng(7)
+    worst = 0.0
+    for trial in range(100):
+        p = PlantParameters(alpha=rng.uniform(-0.2, 0.2)) if trial % 2 else PlantParameters()
+        dynamics = QuadrotorDynamics(p)
+        state = rng.uniform(-1.5, 1.5, 12)
+        state[4] = rng.uniform(-1.3, 1.3)
+        omega2 = rng.uniform(0.0, 2.5e6, 4)
+        force = tuple(rng.uniform(-20.0, 20.0, 3)) if trial % 3 else ZERO3
+        noise = tuple(rng.normal(0.0, 0.5, 6))
+        wrench = dynamics.body_wrench(*omega2)
+        h = rng.choice([1e-3, 1e-2])
+        ours = np.array(dynamics.rk4_step(list(state), dynamics.load(wrench), force, noise, h))
+        reference = textbook_rk4(dynamics, state, wrench, force, noise, h)
+        worst = max(worst, np.max(np.abs(ours - reference) / np.maximum(1.0, np.abs(reference))))
+    assert worst < 1e-13
+
+
+def test_rotor_load_is_the_load_of_the_body_wrench():
+    rng = np.random.default_rng(11)
+    for alpha in (0.0, 0.15):
+        dynamics = QuadrotorDynamics(PlantParameters(alpha=alpha))
+        for _ in range(50):
+            omega2 = rng.uniform(0.0, 2.5e6, 4)
+            fused = dynamics.rotor_load(*omega2)
+            expected = dynamics.load(dynamics.body_wrench(*omega2))
+            scale = max(map(abs, expected))
+            assert max(abs(a - b) for a, b in zip(fused, expected)) < 1e-14 * scale
+
+
 def test_mass_matrix_lower_left_block_is_the_transpose_of_the_upper_right():
     """The paper prints M21 = -m W' S(r)' R'; with S(r)' = -S(r) that is m W' S(r) R' = M12'."""
     p = PlantParameters()
