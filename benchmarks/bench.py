@@ -355,7 +355,10 @@ def growth_section(scenario, fmu_dir: Path, stops: list[float], vehicles: list[i
     vehicle count, back to back, and is fitted on its own (the speed of this shared VM drifts by
     tens of % over minutes, much less within one repetition); the vehicle counts run in
     ascending order, then descending, so that a drift within a repetition does not bend every
-    fit the same way. The verdict is the median over repetitions of the largest residual."""
+    fit the same way. A vehicle count's cost is its run's steady cost (the median over its
+    10 ms recording intervals): these runs last 0.1-0.7 s, and a burst of load from elsewhere
+    lasting a fraction of that would otherwise decide a point. The verdict is the median over
+    repetitions of the largest residual."""
     base = closed_loop(scenario, fmu_dir, "idapbc")
     per_stop = {s: [] for s in stops}
     per_n = {n: [] for n in vehicles}
@@ -373,11 +376,11 @@ def growth_section(scenario, fmu_dir: Path, stops: list[float], vehicles: list[i
             gc.collect()
             r = loops.run_quadcosim(vehicles_system(base.with_experiment(stop=vehicle_stop), n))
             per_n[n].append(r)
-            log(f"  rep {rep + 1} {n} vehicle(s) ({4 * n} FMUs): loop "
-                f"{r.loop / r.steps * 1e6:7.1f} us/step, setup {r.total - r.loop:5.2f} s")
+            log(f"  rep {rep + 1} {n} vehicle(s) ({4 * n} FMUs): steady "
+                f"{r.steady * 1e6:7.1f} us/step (loop {r.loop / r.steps * 1e6:7.1f}), setup "
+                f"{r.total - r.loop:5.2f} s")
         n_fits.append(affine_fit([4.0 * n for n in vehicles],
-                                 [per_n[n][-1].loop / per_n[n][-1].steps * 1e6
-                                  for n in vehicles]))
+                                 [per_n[n][-1].steady * 1e6 for n in vehicles]))
     stop_rows = {s: {"wall_s": summary([r.total for r in rs]),
                      "loop_us_per_step": summary([r.loop / r.steps * 1e6 for r in rs]),
                      "setup_s": summary([r.total - r.loop for r in rs])}
@@ -385,11 +388,12 @@ def growth_section(scenario, fmu_dir: Path, stops: list[float], vehicles: list[i
     loop_per_step = [stop_rows[s]["loop_us_per_step"]["median"] for s in stops]
     n_rows = {}
     for n, rs in per_n.items():
-        per_step = summary([r.loop / r.steps * 1e6 for r in rs])
-        n_rows[n] = {"fmus": 4 * n, "loop_us_per_step": per_step,
-                     "loop_us_per_step_per_fmu": per_step["median"] / (4 * n),
+        per_step = summary([r.steady * 1e6 for r in rs])
+        n_rows[n] = {"fmus": 4 * n, "steady_us_per_step": per_step,
+                     "loop_us_per_step": summary([r.loop / r.steps * 1e6 for r in rs]),
+                     "steady_us_per_step_per_fmu": per_step["median"] / (4 * n),
                      "setup_s": summary([r.total - r.loop for r in rs])}
-    per_fmu = [n_rows[n]["loop_us_per_step_per_fmu"] for n in vehicles]
+    per_fmu = [n_rows[n]["steady_us_per_step_per_fmu"] for n in vehicles]
 
     def fits(found: list[dict]) -> dict:
         return {"per_repetition": found,
@@ -401,7 +405,7 @@ def growth_section(scenario, fmu_dir: Path, stops: list[float], vehicles: list[i
         "stop_time": {"rows": stop_rows, "fit_wall_s_vs_stop_s": fits(stop_fits),
                       "loop_per_step_spread": max(loop_per_step) / min(loop_per_step) - 1.0},
         "vehicles": {"stop_s": vehicle_stop, "rows": n_rows,
-                     "fit_loop_us_vs_fmus": fits(n_fits),
+                     "fit_steady_us_vs_fmus": fits(n_fits),
                      "per_fmu_spread": max(per_fmu) / min(per_fmu) - 1.0},
     }
 
@@ -498,9 +502,9 @@ def targets(r: dict) -> list[dict]:
     worst = g["stop_time"]["fit_wall_s_vs_stop_s"]["max_relative_residual"]["median"]
     add("growth with stop time 10/20/40 s: wall time = a + b T (largest residual, median "
         "over repetitions)", worst * 100, "<= 10", worst <= 0.10, "%")
-    worst = g["vehicles"]["fit_loop_us_vs_fmus"]["max_relative_residual"]["median"]
-    add("growth with vehicles 1/2/4/8: us/step = a + b FMUs (largest residual, median over "
-        "repetitions)", worst * 100, "<= 10", worst <= 0.10, "%")
+    worst = g["vehicles"]["fit_steady_us_vs_fmus"]["max_relative_residual"]["median"]
+    add("growth with vehicles 1/2/4/8: steady us/step = a + b FMUs (largest residual, median "
+        "over repetitions)", worst * 100, "<= 10", worst <= 0.10, "%")
     m = r["memory"]
     if "stream_1000" not in m:
         add("peak RSS of the 1000 s run (streaming): not run (--long)", None, "< 200", False,
@@ -628,16 +632,18 @@ def markdown(r: dict) -> str:
               "Spread of the median per-step cost across stop times: "
               f"{g['stop_time']['loop_per_step_spread'] * 100:.1f} % (max/min - 1).", "",
               f"With the number of vehicles in one system ({g['vehicles']['stop_s']:g} s each; "
-              "every vehicle its own reference, controller, plant, disturbance):", ""]
-    rows = [[n, row["fmus"], fmt(row["loop_us_per_step"]),
-             f"{row['loop_us_per_step_per_fmu']:.1f}", fmt(row["setup_s"], 3)]
+              "every vehicle its own reference, controller, plant, disturbance; 'steady' = the "
+              "median over the run's 10 ms recording intervals, 'loop' = the whole loop over its "
+              "steps):", ""]
+    rows = [[n, row["fmus"], fmt(row["steady_us_per_step"]), fmt(row["loop_us_per_step"]),
+             f"{row['steady_us_per_step_per_fmu']:.1f}", fmt(row["setup_s"], 3)]
             for n, row in g["vehicles"]["rows"].items()]
-    lines += [print_table(rows, ["vehicles", "FMUs", "loop us/step", "us/step per FMU",
-                                 "setup [s]"]), "",
-              f"Fit per repetition, us/step = a + b FMUs: a = "
-              f"{fmt(g['vehicles']['fit_loop_us_vs_fmus']['intercept'])}, b = "
-              f"{fmt(g['vehicles']['fit_loop_us_vs_fmus']['slope'])} per FMU; largest residual "
-              f"{fmt(scaled(g['vehicles']['fit_loop_us_vs_fmus']['max_relative_residual']), 1)}"
+    lines += [print_table(rows, ["vehicles", "FMUs", "steady us/step", "loop us/step",
+                                 "steady us/step per FMU", "setup [s]"]), "",
+              f"Fit per repetition, steady us/step = a + b FMUs: a = "
+              f"{fmt(g['vehicles']['fit_steady_us_vs_fmus']['intercept'])}, b = "
+              f"{fmt(g['vehicles']['fit_steady_us_vs_fmus']['slope'])} per FMU; largest residual "
+              f"{fmt(scaled(g['vehicles']['fit_steady_us_vs_fmus']['max_relative_residual']), 1)}"
               f" %. Spread of the median per-FMU cost: "
               f"{g['vehicles']['per_fmu_spread'] * 100:.1f} % (max/min - 1).", ""]
     lines += ["## 4. Peak memory (IDA-PBC, recording every 10 ms, each run its own process)", "",
@@ -708,7 +714,7 @@ def main() -> int:
     parser.add_argument("--breakdown-stop", type=float, default=5.0)
     parser.add_argument("--block-reps", type=int, default=7)
     parser.add_argument("--block-steps", type=int, default=1500)
-    parser.add_argument("--growth-reps", type=int, default=5, help="repetitions of the vehicles")
+    parser.add_argument("--growth-reps", type=int, default=7, help="repetitions of the vehicles")
     parser.add_argument("--stop-growth-reps", type=int, default=3,
                         help="repetitions of the stop times (steadier, and 70 s simulated each)")
     parser.add_argument("--vehicle-stop", type=float, default=1.0)

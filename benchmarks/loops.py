@@ -8,6 +8,7 @@ of macro steps and the plant state at the stop time (for the equality checks).
 import ctypes
 import gc
 import shutil
+import statistics
 import tempfile
 import time
 from dataclasses import dataclass
@@ -37,24 +38,33 @@ class Run:
     steps: int
     state: list[float]  # plant state at the stop time, plant.signals.STATE order
     rows: int = 0  # rows recorded
+    steady: float | None = None  # s per step, median over the recorded intervals (see LoopClock)
 
 
 # --- (a) quadcosim ------------------------------------------------------------------------------
 
 
 class LoopClock(Observer):
-    """Notes the wall time of the first and the last recorded row: the first row is recorded
-    after initialization at t = start, the last one after the last step, so the difference is
-    the stepping loop (with its recording). Costs one perf_counter() per recorded row."""
+    """Notes the wall time of every recorded row: the first row is recorded after
+    initialization at t = start, the last one after the last step, so last - first is the
+    stepping loop (with its recording). The median interval between rows is the loop's steady
+    cost, which a burst of load from elsewhere during part of the run does not move. Costs one
+    perf_counter() and one append per recorded row."""
 
     def start(self, system, columns) -> None:
-        self.first = self.last = None
+        self.times = []
 
     def record(self, row) -> None:
-        now = time.perf_counter()
-        if self.first is None:
-            self.first = now
-        self.last = now
+        self.times.append(time.perf_counter())
+
+    @property
+    def loop(self) -> float:
+        return self.times[-1] - self.times[0]
+
+    def steady(self, steps: int) -> float | None:
+        """s per step: the median interval between rows over the steps per interval."""
+        gaps = [b - a for a, b in zip(self.times, self.times[1:])]
+        return statistics.median(gaps) * len(gaps) / steps if gaps else None
 
 
 def run_quadcosim(system: System, algorithm: str = "gauss-seidel",
@@ -71,8 +81,9 @@ def run_quadcosim(system: System, algorithm: str = "gauss-seidel",
             raise RuntimeError(f"quadcosim run failed: {outcome.result.message}")
         data = outcome.data
         last = data[-1]
-        return Run(total, clock.last - clock.first, outcome.result.steps,
-                   [float(last[f"plant.{n}"]) for n in STATE], len(data))
+        steps = outcome.result.steps
+        return Run(total, clock.loop, steps, [float(last[f"plant.{n}"]) for n in STATE],
+                   len(data), clock.steady(steps))
     finally:
         shutil.rmtree(out, ignore_errors=True)
 
@@ -89,7 +100,7 @@ def run_master(system: System, record: list[str] | None) -> Run:
     total = time.perf_counter() - t0
     if not result.ok:
         raise RuntimeError(f"master run failed: {result.message}")
-    return Run(total, clock.last - clock.first, result.steps, [])
+    return Run(total, clock.loop, result.steps, [], steady=clock.steady(result.steps))
 
 
 # --- (b) the floor: raw ctypes over the same FMUs ------------------------------------------------
