@@ -14,6 +14,9 @@ from orchestrator.master import Observer, RunResult
 from orchestrator.system import System
 
 WRITER = Path(__file__).with_name("csv_writer.py")
+# Bytes per send by default: half of a Linux pipe's 64 KiB, so that a send fits beside what the
+# writer has not read yet instead of waiting for it to format (a 8-vehicle row is 3 KB).
+SEND_BYTES = 1 << 15
 
 
 class CsvRecorder(Observer):
@@ -24,7 +27,9 @@ class CsvRecorder(Observer):
     least every `flush_seconds` of wall time, which writes and flushes each batch: a crash of
     the run keeps what was sent, the master's own cost per row is an array append."""
 
-    def __init__(self, path: Path, flush_seconds: float = 1.0, batch_rows: int = 64) -> None:
+    def __init__(self, path: Path, flush_seconds: float = 1.0,
+                 batch_rows: int | None = None) -> None:
+        """batch_rows: rows per send (default: as many as fit in SEND_BYTES)."""
         self.path, self.flush_seconds, self.batch_rows = Path(path), flush_seconds, batch_rows
         self.rows = 0
         self.writer: subprocess.Popen | None = None
@@ -32,7 +37,8 @@ class CsvRecorder(Observer):
     def start(self, system: System, columns: list[str]) -> None:
         self.path.parent.mkdir(parents=True, exist_ok=True)
         self.path.write_text(",".join(["time", *columns]) + "\n", encoding="utf-8")
-        self.batch_values = self.batch_rows * (len(columns) + 1)
+        width = len(columns) + 1
+        self.batch_values = width * (self.batch_rows or max(1, SEND_BYTES // (8 * width)))
         self.batch = array("d")
         self.last_send = clock.monotonic()
         # Its own session: a Ctrl-C meant for the run does not stop the writer mid-batch.

@@ -17,7 +17,7 @@ import pytest
 from fmu_wrappers.build import build
 from fmu_wrappers.catalog import FmuSpec
 from orchestrator.master import Master, Observer
-from orchestrator.recorder import CsvRecorder, read_results
+from orchestrator.recorder import SEND_BYTES, CsvRecorder, read_results
 from orchestrator.run import run_system
 from orchestrator.scenarios import closed_loop, load_scenario
 
@@ -155,3 +155,16 @@ def test_results_csv_reads_back_every_value_exactly(tmp_path):
     assert back.shape == (700, 41)
     assert np.array_equal(back, np.array(rows), equal_nan=True)
     assert np.array_equal(np.signbit(back[:, 2]), np.ones(700, bool))  # -0.0 stays -0.0
+
+
+def test_rows_wider_than_a_send_read_back_exactly(tmp_path):
+    """The default send holds as many rows as fit in SEND_BYTES, and at least one row."""
+    width = SEND_BYTES // 8 + 100  # one row is more than a send
+    rows = [[k * 0.01, *(float(k * width + i) for i in range(width - 1))] for k in range(5)]
+    csv = CsvRecorder(tmp_path / "results.csv")
+    csv.start(None, [f"c.v{i}" for i in range(width - 1)])
+    for row in rows:
+        csv.record(row)
+    csv.finish(None)
+    back = read_results(tmp_path / "results.csv").view("f8").reshape(len(rows), -1)
+    assert np.array_equal(back, np.array(rows))
