@@ -80,15 +80,20 @@ def test_yaw_torque_pattern_spins_only_psi():
     assert max(map(abs, others)) < 1e-9
 
 
+def random_case(rng, trial: int):
+    """Table 1 (odd trials: a random rotor tilt), a random state with the pitch within +-75 deg,
+    random rotor speeds."""
+    p = PlantParameters(alpha=rng.uniform(-0.2, 0.2)) if trial % 2 else PlantParameters()
+    state = rng.uniform(-1.5, 1.5, 12)
+    state[4] = rng.uniform(-1.3, 1.3)
+    return p, QuadrotorDynamics(p), state, rng.uniform(0.0, 2.5e6, 4)
+
+
 def test_accelerations_match_an_independent_euler_lagrange_formulation():
     rng = np.random.default_rng(2024)
     worst = 0.0
     for trial in range(200):
-        p = PlantParameters(alpha=rng.uniform(-0.2, 0.2)) if trial % 2 else PlantParameters()
-        dynamics = QuadrotorDynamics(p)
-        state = rng.uniform(-1.5, 1.5, 12)
-        state[4] = rng.uniform(-1.3, 1.3)  # pitch within +-75 deg
-        omega2 = rng.uniform(0.0, 2.5e6, 4)
+        p, dynamics, state, omega2 = random_case(rng, trial)
         force = rng.uniform(-20.0, 20.0, 3)
         ours = np.array(dynamics.accelerations(list(state), dynamics.body_wrench(*omega2), force))
         reference = euler_lagrange.accelerations(p, state, omega2, force)
@@ -113,11 +118,7 @@ def test_rk4_step_is_the_textbook_12_state_scheme():
     rng = np.random.default_rng(7)
     worst = 0.0
     for trial in range(100):
-        p = PlantParameters(alpha=rng.uniform(-0.2, 0.2)) if trial % 2 else PlantParameters()
-        dynamics = QuadrotorDynamics(p)
-        state = rng.uniform(-1.5, 1.5, 12)
-        state[4] = rng.uniform(-1.3, 1.3)
-        omega2 = rng.uniform(0.0, 2.5e6, 4)
+        _, dynamics, state, omega2 = random_case(rng, trial)
         force = tuple(rng.uniform(-20.0, 20.0, 3)) if trial % 3 else ZERO3
         noise = tuple(rng.normal(0.0, 0.5, 6))
         wrench = dynamics.body_wrench(*omega2)
