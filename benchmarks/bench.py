@@ -3,7 +3,7 @@
     make bench                       # = .venv/bin/python benchmarks/bench.py (after fmus, ssp)
     python benchmarks/bench.py --long yes         # always the two 1000 s memory runs
     python benchmarks/bench.py --long no          # never (default auto: only if they fit)
-    python benchmarks/bench.py --reps 5 --peer-reps 3
+    python benchmarks/bench.py --reps 7 --peer-reps 3
 
 Sections (every figure a median over repetitions, with min and max):
  1. the paper closed loop (4 FMUs, 1 ms, 20 s) per controller, by (a) quadcosim's run_system,
@@ -709,7 +709,7 @@ def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     parser.add_argument("--fmus", type=Path, default=REPO / "fmus")
     parser.add_argument("--stop", type=float, default=20.0, help="section 1 horizon [s]")
-    parser.add_argument("--reps", type=int, default=3, help="repetitions of a, b, c")
+    parser.add_argument("--reps", type=int, default=5, help="repetitions of a, b, c")
     parser.add_argument("--peer-reps", type=int, default=2, help="repetitions of d, e")
     parser.add_argument("--breakdown-stop", type=float, default=5.0)
     parser.add_argument("--block-reps", type=int, default=7)
