@@ -97,9 +97,6 @@ class QuadrotorDynamics:
         sf, cf = sin(phi), cos(phi)
         st, ct = sin(theta), cos(theta)
         sp, cp = sin(psi), cos(psi)
-        # R = Rz(psi) Ryx with Ryx = Ry(theta) Rx(phi) = [[ct, stsf, stcf], [0, cf, -sf],
-        # [-st, ctsf, ctcf]]: yaw is applied last, to two components only.
-        stsf, stcf, ctsf, ctcf = st * sf, st * cf, ct * sf, ct * cf
         # Body angular velocity omega = W eta_dot.
         ctpsid = ct * psid
         wx = phid - st * psid
@@ -126,8 +123,9 @@ class QuadrotorDynamics:
         bx = ax_f - (ay * rz - az * ry) - wx * wr + rx * ww
         by = ay_f - (az * rx - ax * rz) - wy * wr + ry * ww
         bz = az_f - (ax * ry - ay * rx) - wz * wr + rz * ww
-        u = ct * bx + stsf * by + stcf * bz  # Ryx b
-        v = cf * by - sf * bz
+        # R b = Rz(psi) Ry(theta) Rx(phi) b, one plane rotation after the other.
+        v, w = cf * by - sf * bz, sf * by + cf * bz
+        u, up = ct * bx + st * w, ct * w - st * bx
         # eta_ddot = W^-1 (alpha - W_dot eta_dot), with sf^2 + cf^2 = 1 used to shorten it.
         thpsid = thd * psid
         turn = ctpsid * phid
@@ -136,7 +134,7 @@ class QuadrotorDynamics:
         return (
             cp * u - sp * v,
             sp * u + cp * v,
-            ctsf * by + ctcf * bz - st * bx,
+            up,
             ax + ct * thpsid + st * psi_dd + n3,
             cf * ay - sf * az - turn + n4,
             psi_dd + n5,
@@ -148,10 +146,10 @@ class QuadrotorDynamics:
         ax_f, ay_f, az_f, tcx, tcy, tcz = load
         Fx, Fy, Fz = f_dist
         inv_m, rx, ry, rz = self.inv_m, self.rx, self.ry, self.rz
-        f1, f2 = cp * Fx + sp * Fy, cp * Fy - sp * Fx  # Rz' F
-        gx = ct * f1 - st * Fz
-        gy = st * sf * f1 + cf * f2 + ct * sf * Fz
-        gz = st * cf * f1 - sf * f2 + ct * cf * Fz
+        # R' F = Rx(phi)' Ry(theta)' Rz(psi)' F, one plane rotation after the other.
+        f1, f2 = cp * Fx + sp * Fy, cp * Fy - sp * Fx
+        gx, g3 = ct * f1 - st * Fz, st * f1 + ct * Fz
+        gy, gz = cf * f2 + sf * g3, cf * g3 - sf * f2
         return (ax_f + gx * inv_m, ay_f + gy * inv_m, az_f + gz * inv_m,
                 tcx - (ry * gz - rz * gy), tcy - (rz * gx - rx * gz), tcz - (rx * gy - ry * gx))
 
