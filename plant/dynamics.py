@@ -12,8 +12,9 @@ Conventions shared by every block of the project:
 
 The Euler-Lagrange form M(q) q_ddot + C q_dot + G = B_J(q) u_M + [F_dist; 0] with
 M = [[m I3, -m R S(r) W], [m W' S(r) R', W' I W]] is solved here through the equivalent
-Newton-Euler equations about B, which need only the constant inverse of the inertia about the
-centre of mass; tests/plant checks the result against M, C and G built independently.
+Newton-Euler equations (Euler's equation about the centre of mass, then the acceleration of B
+from that of the centre of mass), which need only the constant inertia about the centre of mass
+and its inverse; tests/plant checks the result against M, C and G built independently.
 """
 
 import math
@@ -36,16 +37,13 @@ class QuadrotorDynamics:
         c22, c23, c33 = a * f - c * c, b_ * c - a * e, a * d - b_ * b_
         det = a * c11 + b_ * c12 + c * c13
         J = tuple(v / det for v in (c11, c12, c13, c22, c23, c33))
-        m = p.m
-        K = (p.Ixx + m * rx * rx, p.Iyy + m * ry * ry, p.Izz + m * rz * rz,
-             p.Ixy + m * rx * ry, p.Ixz + m * rx * rz, p.Iyz + m * ry * rz)  # I_B + m r r'
-        self.stage_terms = (rx, ry, rz, *K, *J)
+        self.stage_terms = (rx, ry, rz, a, d, f, b_, c, e, *J)
         sa, ca = math.sin(p.alpha), math.cos(p.alpha)
         self.bs, self.bc = bs, bc = p.b * sa, p.b * ca
         self.lbc, self.kc = lbc, kc = p.l * p.b * ca, p.k_tau * ca
         # load(body_wrench(w)) is linear in w: rotor_load's coefficients.
-        self.rotor_coefficients = (bs / m, bc / m, rz * bs - lbc, ry * bc, lbc - rz * bs, rx * bc,
-                                   kc, rx * bs, ry * bs)
+        self.rotor_coefficients = (bs / p.m, bc / p.m, rz * bs - lbc, ry * bc, lbc - rz * bs,
+                                   rx * bc, kc, rx * bs, ry * bs)
 
     def body_wrench(self, w1: float, w2: float, w3: float, w4: float) -> tuple[float, ...]:
         """Force and torque on the body, in body axes, for Omega^2 = (w1..w4): B_M(alpha) u_M."""
@@ -93,7 +91,7 @@ class QuadrotorDynamics:
         ax_f, ay_f, az_f, tcx, tcy, tcz = load
         Fx, Fy, Fz = f_dist
         n3, n4, n5 = spin_noise
-        rx, ry, rz, Kxx, Kyy, Kzz, Kxy, Kxz, Kyz, J11, J12, J13, J22, J23, J33 = self.stage_terms
+        rx, ry, rz, Cxx, Cyy, Czz, Cxy, Cxz, Cyz, J11, J12, J13, J22, J23, J33 = self.stage_terms
         sf, cf = sin(phi), cos(phi)
         st, ct = sin(theta), cos(theta)
         sp, cp = sin(psi), cos(psi)
@@ -105,15 +103,13 @@ class QuadrotorDynamics:
         if Fx or Fy or Fz:
             ax_f, ay_f, az_f, tcx, tcy, tcz = self._with_disturbance(
                 sp, cp, st, ct, sf, cf, load, f_dist)
-        # Moment balance about the centre of mass, I_com alpha = tau_com - omega x I_B omega
-        # + m r x (omega x (omega x r)); the last two terms are -omega x K omega with the
-        # constant K = I_B + m r r'.
-        kx = Kxx * wx + Kxy * wy + Kxz * wz
-        ky = Kxy * wx + Kyy * wy + Kyz * wz
-        kz = Kxz * wx + Kyz * wy + Kzz * wz
-        ex = tcx - (wy * kz - wz * ky)
-        ey = tcy - (wz * kx - wx * kz)
-        ez = tcz - (wx * ky - wy * kx)
+        # Euler's equation about the centre of mass: I_com alpha = tau_com - omega x I_com omega.
+        hx = Cxx * wx + Cxy * wy + Cxz * wz
+        hy = Cxy * wx + Cyy * wy + Cyz * wz
+        hz = Cxz * wx + Cyz * wy + Czz * wz
+        ex = tcx - (wy * hz - wz * hy)
+        ey = tcy - (wz * hx - wx * hz)
+        ez = tcz - (wx * hy - wy * hx)
         ax = J11 * ex + J12 * ey + J13 * ez
         ay = J12 * ex + J22 * ey + J23 * ez
         az = J13 * ex + J23 * ey + J33 * ez
@@ -123,20 +119,22 @@ class QuadrotorDynamics:
         bx = ax_f - (ay * rz - az * ry) - wx * wr + rx * ww
         by = ay_f - (az * rx - ax * rz) - wy * wr + ry * ww
         bz = az_f - (ax * ry - ay * rx) - wz * wr + rz * ww
-        # R b = Rz(psi) Ry(theta) Rx(phi) b, one plane rotation after the other.
-        v, w = cf * by - sf * bz, sf * by + cf * bz
-        u, up = ct * bx + st * w, ct * w - st * bx
-        # eta_ddot = W^-1 (alpha - W_dot eta_dot), with sf^2 + cf^2 = 1 used to shorten it.
+        # R b = Rz(psi) Ry(theta) Rx(phi) b, one plane rotation after the other (1: after Rx,
+        # 2: after Ry).
+        by1, bz1 = cf * by - sf * bz, sf * by + cf * bz
+        bx2, bz2 = ct * bx + st * bz1, ct * bz1 - st * bx
+        # eta_ddot = W^-1 (alpha - W_dot eta_dot); with sf^2 + cf^2 = 1, W_dot eta_dot enters
+        # through the two products wdot_1 and wdot_2.
         thpsid = thd * psid
-        turn = ctpsid * phid
-        lift = phid * thd + st * thpsid
-        psi_dd = (sf * ay + cf * az + lift) / ct
+        wdot_1 = phid * thd + st * thpsid
+        wdot_2 = ctpsid * phid
+        psi_dd = (sf * ay + cf * az + wdot_1) / ct
         return (
-            cp * u - sp * v,
-            sp * u + cp * v,
-            up,
+            cp * bx2 - sp * by1,
+            sp * bx2 + cp * by1,
+            bz2,
             ax + ct * thpsid + st * psi_dd + n3,
-            cf * ay - sf * az - turn + n4,
+            cf * ay - sf * az - wdot_2 + n4,
             psi_dd + n5,
         )
 
@@ -177,8 +175,8 @@ class QuadrotorDynamics:
         return kinetic + self.m * self.g * height
 
     def rk4_step(self, s, load, f_dist, noise, h: float) -> list[float]:
-        """One classical RK4 step of length h under `load` (see `load`) and the world force
-        f_dist, both held over the step like the noise (6 accelerations).
+        """One classical RK4 step of length h under `load` (what `load` or `rotor_load` return)
+        and the world force f_dist, both held over the step like the noise (6 accelerations).
 
         The stages only need the attitude and its rates; the position update of RK4 is then
         xi + h xi_dot + h^2/6 (a1 + a2 + a3), exactly what the 12-state scheme computes, and an

@@ -122,7 +122,7 @@ def test_rk4_step_is_the_textbook_12_state_scheme():
         force = tuple(rng.uniform(-20.0, 20.0, 3)) if trial % 3 else ZERO3
         noise = tuple(rng.normal(0.0, 0.5, 6))
         wrench = dynamics.body_wrench(*omega2)
-        h = rng.choice([1e-3, 1e-2])
+        h = float(rng.choice([1e-3, 1e-2]))
         ours = np.array(dynamics.rk4_step(list(state), dynamics.load(wrench), force, noise, h))
         reference = textbook_rk4(dynamics, state, wrench, force, noise, h)
         worst = max(worst, np.max(np.abs(ours - reference) / np.maximum(1.0, np.abs(reference))))
