@@ -46,6 +46,7 @@ import blocks  # noqa: E402
 import loops  # noqa: E402
 
 from orchestrator.master import Master  # noqa: E402
+from orchestrator.recorder import SEND_BYTES  # noqa: E402
 from orchestrator.scenarios import closed_loop, load_scenario  # noqa: E402
 from orchestrator.schedule import Get, Set  # noqa: E402
 from orchestrator.ssp import read_ssp, write_ssp  # noqa: E402
@@ -362,7 +363,7 @@ def growth_section(scenario, fmu_dir: Path, stops: list[float], vehicles: list[i
     base = closed_loop(scenario, fmu_dir, "idapbc")
     per_stop = {s: [] for s in stops}
     per_n = {n: [] for n in vehicles}
-    stop_fits, n_fits = [], []
+    stop_fits, n_fits, n_loop_fits = [], [], []
     for rep in range(reps):
         for s in stops if rep < stop_reps else ():
             gc.collect()
@@ -379,8 +380,10 @@ def growth_section(scenario, fmu_dir: Path, stops: list[float], vehicles: list[i
             log(f"  rep {rep + 1} {n} vehicle(s) ({4 * n} FMUs): steady "
                 f"{r.steady * 1e6:7.1f} us/step (loop {r.loop / r.steps * 1e6:7.1f}), setup "
                 f"{r.total - r.loop:5.2f} s")
-        n_fits.append(affine_fit([4.0 * n for n in vehicles],
-                                 [per_n[n][-1].steady * 1e6 for n in vehicles]))
+        fmus = [4.0 * n for n in vehicles]
+        n_fits.append(affine_fit(fmus, [per_n[n][-1].steady * 1e6 for n in vehicles]))
+        n_loop_fits.append(affine_fit(fmus, [per_n[n][-1].loop / per_n[n][-1].steps * 1e6
+                                             for n in vehicles]))
     stop_rows = {s: {"wall_s": summary([r.total for r in rs]),
                      "loop_us_per_step": summary([r.loop / r.steps * 1e6 for r in rs]),
                      "setup_s": summary([r.total - r.loop for r in rs])}
@@ -406,6 +409,7 @@ def growth_section(scenario, fmu_dir: Path, stops: list[float], vehicles: list[i
                       "loop_per_step_spread": max(loop_per_step) / min(loop_per_step) - 1.0},
         "vehicles": {"stop_s": vehicle_stop, "rows": n_rows,
                      "fit_steady_us_vs_fmus": fits(n_fits),
+                     "fit_loop_us_vs_fmus": fits(n_loop_fits),
                      "per_fmu_spread": max(per_fmu) / min(per_fmu) - 1.0},
     }
 
@@ -505,6 +509,9 @@ def targets(r: dict) -> list[dict]:
     worst = g["vehicles"]["fit_steady_us_vs_fmus"]["max_relative_residual"]["median"]
     add("growth with vehicles 1/2/4/8: steady us/step = a + b FMUs (largest residual, median "
         "over repetitions)", worst * 100, "<= 10", worst <= 0.10, "%")
+    worst = g["vehicles"]["fit_loop_us_vs_fmus"]["max_relative_residual"]["median"]
+    add("contrast: the same fit on the whole loop (bursts of load from elsewhere included)",
+        worst * 100, "<= 10", worst <= 0.10, "%", informational=True)
     m = r["memory"]
     if "stream_1000" not in m:
         add("peak RSS of the 1000 s run (streaming): not run (--long)", None, "< 200", False,
@@ -645,7 +652,13 @@ def markdown(r: dict) -> str:
               f"{fmt(g['vehicles']['fit_steady_us_vs_fmus']['slope'])} per FMU; largest residual "
               f"{fmt(scaled(g['vehicles']['fit_steady_us_vs_fmus']['max_relative_residual']), 1)}"
               f" %. Spread of the median per-FMU cost: "
-              f"{g['vehicles']['per_fmu_spread'] * 100:.1f} % (max/min - 1).", ""]
+              f"{g['vehicles']['per_fmu_spread'] * 100:.1f} % (max/min - 1). The same fit on the "
+              "whole loop: largest residual "
+              f"{fmt(scaled(g['vehicles']['fit_loop_us_vs_fmus']['max_relative_residual']), 1)}"
+              " %. The verdict uses the steady cost because these runs last 0.1-0.7 s and a burst "
+              "of load from elsewhere during part of one run decides the whole-loop figure; the "
+              "median interval leaves out costs paid on fewer than half of the intervals (a "
+              f"results.csv send, once per {SEND_BYTES // 1024} KiB of rows).", ""]
     lines += ["## 4. Peak memory (IDA-PBC, recording every 10 ms, each run its own process)", "",
               f"1000 s runs: {'included' if r['long_runs']['included'] else 'not run'} "
               f"({r['long_runs']['why']}).", ""]

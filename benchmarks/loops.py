@@ -61,10 +61,11 @@ class LoopClock(Observer):
     def loop(self) -> float:
         return self.times[-1] - self.times[0]
 
-    def steady(self, steps: int) -> float | None:
-        """s per step: the median interval between rows over the steps per interval."""
+    def steady(self, steps_per_row: int) -> float | None:
+        """s per step: the median interval between rows over the steps per interval (all
+        intervals but the last are that long; the last may be shorter)."""
         gaps = [b - a for a, b in zip(self.times, self.times[1:])]
-        return statistics.median(gaps) * len(gaps) / steps if gaps else None
+        return statistics.median(gaps) / steps_per_row if gaps else None
 
 
 def run_quadcosim(system: System, algorithm: str = "gauss-seidel",
@@ -83,7 +84,7 @@ def run_quadcosim(system: System, algorithm: str = "gauss-seidel",
         last = data[-1]
         steps = outcome.result.steps
         return Run(total, clock.loop, steps, [float(last[f"plant.{n}"]) for n in STATE],
-                   len(data), clock.steady(steps))
+                   len(data), clock.steady(round(output_interval / system.experiment.step)))
     finally:
         shutil.rmtree(out, ignore_errors=True)
 
@@ -100,7 +101,8 @@ def run_master(system: System, record: list[str] | None) -> Run:
     total = time.perf_counter() - t0
     if not result.ok:
         raise RuntimeError(f"master run failed: {result.message}")
-    return Run(total, clock.loop, result.steps, [], steady=clock.steady(result.steps))
+    every = round(0.01 / system.experiment.step)
+    return Run(total, clock.loop, result.steps, [], steady=clock.steady(every))
 
 
 # --- (b) the floor: raw ctypes over the same FMUs ------------------------------------------------

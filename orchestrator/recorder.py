@@ -15,7 +15,7 @@ from orchestrator.system import System
 
 WRITER = Path(__file__).with_name("csv_writer.py")
 # Bytes per send by default: half of a Linux pipe's 64 KiB, so that a send fits beside what the
-# writer has not read yet instead of waiting for it to format (a 8-vehicle row is 3 KB).
+# writer has not read yet instead of waiting for it to format (an 8-vehicle row is 3 KB).
 SEND_BYTES = 1 << 15
 
 
@@ -38,7 +38,8 @@ class CsvRecorder(Observer):
         self.path.parent.mkdir(parents=True, exist_ok=True)
         self.path.write_text(",".join(["time", *columns]) + "\n", encoding="utf-8")
         width = len(columns) + 1
-        self.batch_values = width * (self.batch_rows or max(1, SEND_BYTES // (8 * width)))
+        rows = self.batch_rows if self.batch_rows is not None else SEND_BYTES // (8 * width)
+        self.batch_values = width * max(1, rows)
         self.batch = array("d")
         self.last_send = clock.monotonic()
         # Its own session: a Ctrl-C meant for the run does not stop the writer mid-batch.

@@ -157,14 +157,28 @@ def test_results_csv_reads_back_every_value_exactly(tmp_path):
     assert np.array_equal(np.signbit(back[:, 2]), np.ones(700, bool))  # -0.0 stays -0.0
 
 
-def test_rows_wider_than_a_send_read_back_exactly(tmp_path):
-    """The default send holds as many rows as fit in SEND_BYTES, and at least one row."""
-    width = SEND_BYTES // 8 + 100  # one row is more than a send
-    rows = [[k * 0.01, *(float(k * width + i) for i in range(width - 1))] for k in range(5)]
-    csv = CsvRecorder(tmp_path / "results.csv")
+class CountingRecorder(CsvRecorder):
+    """A CsvRecorder that notes how many rows each send carries."""
+
+    def start(self, system, columns) -> None:
+        super().start(system, columns)
+        self.sends, self.width = [], len(columns) + 1
+
+    def _send(self) -> None:
+        self.sends.append(len(self.batch) // self.width)
+        super()._send()
+
+
+@pytest.mark.parametrize("width", [48, SEND_BYTES // 8 + 100])  # the paper loop's; one row > a send
+def test_sends_hold_what_fits_in_send_bytes_and_rows_read_back(tmp_path, width):
+    rows = [[k * 0.01, *(float(k * width + i) for i in range(width - 1))] for k in range(200)]
+    csv = CountingRecorder(tmp_path / "results.csv")
     csv.start(None, [f"c.v{i}" for i in range(width - 1)])
     for row in rows:
         csv.record(row)
     csv.finish(None)
+    per_send = max(1, SEND_BYTES // (8 * width))
+    assert csv.sends[:-1] == [per_send] * (len(csv.sends) - 1)  # the last one: what is left
+    assert sum(csv.sends) == len(rows)
     back = read_results(tmp_path / "results.csv").view("f8").reshape(len(rows), -1)
     assert np.array_equal(back, np.array(rows))
