@@ -354,18 +354,18 @@ def growth_section(scenario, fmu_dir: Path, stops: list[float], vehicles: list[i
                    vehicle_stop: float, reps: int, stop_reps: int) -> dict:
     """Each repetition runs every stop time (the first `stop_reps` repetitions), then every
     vehicle count, back to back, and is fitted on its own (the speed of this shared VM drifts by
-    tens of % over minutes, much less within one repetition); the vehicle counts run in
-    ascending order, then descending, so that a drift within a repetition does not bend every
-    fit the same way. A vehicle count's cost is its run's steady cost (the median over its
-    10 ms recording intervals): these runs last 0.1-0.7 s, and a burst of load from elsewhere
-    lasting a fraction of that would otherwise decide a point. The verdict is the median over
-    repetitions of the largest residual."""
+    tens of % over minutes, much less within one repetition); the stop times and the vehicle
+    counts run in ascending order, then descending, so that a drift within a repetition does
+    not bend every fit the same way. A vehicle count's cost is its run's steady cost (the
+    median over its 10 ms recording intervals): these runs last 0.1-0.7 s, and a burst of load
+    from elsewhere lasting a fraction of that would otherwise decide a point. The verdict is
+    the median over repetitions of the largest residual."""
     base = closed_loop(scenario, fmu_dir, "idapbc")
     per_stop = {s: [] for s in stops}
     per_n = {n: [] for n in vehicles}
     stop_fits, n_fits, n_loop_fits = [], [], []
     for rep in range(reps):
-        for s in stops if rep < stop_reps else ():
+        for s in (stops if rep % 2 == 0 else stops[::-1]) if rep < stop_reps else ():
             gc.collect()
             r = loops.run_quadcosim(base.with_experiment(stop=s))
             per_stop[s].append(r)
