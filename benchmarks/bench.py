@@ -497,7 +497,10 @@ def targets(r: dict) -> list[dict]:
     ida = ip["idapbc.command"]["median"]
     plant = ip[PLANT_STEP]["median"]
     add("IDA-PBC evaluation in-process", ida, "<= 15", ida <= 15, "us")
-    add("plant doStep (RK4, 1 substep) in-process", plant, "<= 12", plant <= 12, "us")
+    add("plant doStep (RK4, 1 substep) in-process, noise on (the paper scenario)", plant,
+        "<= 12", plant <= 12, "us")
+    quiet = ip[blocks.QUIET_PLANT_STEP]["median"]
+    add("contrast: the same, noise off", quiet, "<= 12", quiet <= 12, "us", informational=True)
     for c, limit in (("idapbc", 15), ("backstepping", 25)):
         rtf = r["closed_loop"][c]["real_time_factor_100s_projected"]
         add(f"{c}: real-time factor, 100 s at 1 kHz (projected from section 1)", rtf,

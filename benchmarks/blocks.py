@@ -13,7 +13,7 @@ calls go through a PyDLL handle with ready ctypes arguments, as quadcosim's mast
 
 import ctypes
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 from loops import in_process_blocks, open_slave, raw_library, release_library
 
@@ -21,8 +21,10 @@ from controllers.signals import CONTROLLER_INPUTS, REFERENCE_SIGNALS
 from orchestrator.fmu import FmuPool
 from orchestrator.interface import read_interface
 from plant.signals import DISTURBANCE_FORCES, ROTOR_COMMANDS, STATE
+from plant.vehicle import Quadrotor
 
 PLANT_STEP = "plant.step (saturation, noise, RK4 1 substep)"
+QUIET_PLANT_STEP = "plant.step, noise off (saturation, RK4 1 substep)"
 SPEED_PROBE = "speed probe: 1000 float updates, no model (the machine's pace)"
 
 
@@ -90,6 +92,7 @@ def in_process_costs(scenario, trace: Trace, law_trace: dict[str, Trace]) -> dic
     """One repetition: us per call of each block method (interleaved slice by slice)."""
     n, h = len(trace.times), trace.h
     vehicle, _, reference, pulses = in_process_blocks(scenario, "idapbc")
+    quiet = Quadrotor(replace(vehicle.p, noise_std_lin=0.0, noise_std_ang=0.0))
     dyn = in_process_blocks(scenario, "idapbc")[0].dynamics
     load = dyn.rotor_load(*trace.commands[0])
     noise = (0.0,) * 6
@@ -97,6 +100,11 @@ def in_process_costs(scenario, trace: Trace, law_trace: dict[str, Trace]) -> dic
 
     def plant_step(k0, k1):
         step = vehicle.step
+        for k in range(k0, k1):
+            step(commands[k], forces[k], h)
+
+    def quiet_step(k0, k1):
+        step = quiet.step
         for k in range(k0, k1):
             step(commands[k], forces[k], h)
 
@@ -110,7 +118,8 @@ def in_process_costs(scenario, trace: Trace, law_trace: dict[str, Trace]) -> dic
         for k in range(k0, k1):
             e(states[k])
 
-    variants = {PLANT_STEP: plant_step, "plant RK4 step alone (dynamics.rk4_step)": rk4_only,
+    variants = {PLANT_STEP: plant_step, QUIET_PLANT_STEP: quiet_step,
+                "plant RK4 step alone (dynamics.rk4_step)": rk4_only,
                 "plant energy()": energy}
     for name, tr in law_trace.items():
         law = in_process_blocks(scenario, name)[1]
