@@ -90,8 +90,12 @@ def scaled(s: dict, factor: float = 100.0) -> dict:
     return {k: v * factor if k != "n" else v for k, v in s.items()}
 
 
+STARTED = time.perf_counter()
+
+
 def log(text: str) -> None:
-    print(text, flush=True)
+    """A progress line, with the seconds since the benchmark started."""
+    print(f"[{time.perf_counter() - STARTED:4.0f} s] {text}", flush=True)
 
 
 def machine() -> dict:
