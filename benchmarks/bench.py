@@ -187,7 +187,7 @@ def closed_loop_section(scenario, fmu_dir: Path, ssp_dir: Path, stop: float, rep
                 gc.collect()  # every run starts from a collected heap
                 r = run(c)
                 runs[c][k].append(r)
-                loop = f", loop {r.loop / r.steps * 1e6:7.1f}" if r.loop else ""
+                loop = f", loop {r.loop_us:7.1f}" if r.loop else ""
                 log(f"  rep {rep + 1} {c:12s} ({k}) {r.total / r.steps * 1e6:7.1f} us/step"
                     f"{loop}  [{r.total:5.2f} s]")
                 if k == "e":
@@ -200,7 +200,7 @@ def closed_loop_section(scenario, fmu_dir: Path, ssp_dir: Path, stop: float, rep
         for k, rs in runs[c].items():
             res[k] = {
                 "us_per_step": summary([r.total / r.steps * 1e6 for r in rs]),
-                "loop_us_per_step": (summary([r.loop / r.steps * 1e6 for r in rs])
+                "loop_us_per_step": (summary([r.loop_us for r in rs])
                                      if all(r.loop is not None for r in rs) else None),
                 "setup_s": (summary([r.total - r.loop for r in rs])
                             if all(r.loop is not None for r in rs) else None),
@@ -294,7 +294,7 @@ def breakdown_section(scenario, fmu_dir: Path, stop: float, reps: int) -> dict:
             gc.collect()
             runs[k].append(run())
     floor = runs[next(iter(variants))]
-    out = {k: {"loop_us_per_step": summary([r.loop / r.steps * 1e6 for r in rs]),
+    out = {k: {"loop_us_per_step": summary([r.loop_us for r in rs]),
                "minus_floor_us_per_step": summary([(r.loop / r.steps - f.loop / f.steps) * 1e6
                                                    for r, f in zip(rs, floor)]),
                "setup_s": summary([r.total - r.loop for r in rs])} for k, rs in runs.items()}
@@ -374,7 +374,7 @@ def growth_section(scenario, fmu_dir: Path, stops: list[float], vehicles: list[i
             r = loops.run_quadcosim(base.with_experiment(stop=s))
             per_stop[s].append(r)
             log(f"  rep {rep + 1} stop {s:5.0f} s: {r.total:6.2f} s, loop "
-                f"{r.loop / r.steps * 1e6:6.1f} us/step")
+                f"{r.loop_us:6.1f} us/step")
         if rep < stop_reps:
             stop_fits.append(affine_fit(stops, [per_stop[s][-1].total for s in stops]))
         for n in vehicles if rep % 2 == 0 else vehicles[::-1]:
@@ -382,14 +382,13 @@ def growth_section(scenario, fmu_dir: Path, stops: list[float], vehicles: list[i
             r = loops.run_quadcosim(vehicles_system(base.with_experiment(stop=vehicle_stop), n))
             per_n[n].append(r)
             log(f"  rep {rep + 1} {n} vehicle(s) ({4 * n} FMUs): steady "
-                f"{r.steady * 1e6:7.1f} us/step (loop {r.loop / r.steps * 1e6:7.1f}), setup "
+                f"{r.steady * 1e6:7.1f} us/step (loop {r.loop_us:7.1f}), setup "
                 f"{r.total - r.loop:5.2f} s")
         fmus = [4.0 * n for n in vehicles]
         n_fits.append(affine_fit(fmus, [per_n[n][-1].steady * 1e6 for n in vehicles]))
-        n_loop_fits.append(affine_fit(fmus, [per_n[n][-1].loop / per_n[n][-1].steps * 1e6
-                                             for n in vehicles]))
+        n_loop_fits.append(affine_fit(fmus, [per_n[n][-1].loop_us for n in vehicles]))
     stop_rows = {s: {"wall_s": summary([r.total for r in rs]),
-                     "loop_us_per_step": summary([r.loop / r.steps * 1e6 for r in rs]),
+                     "loop_us_per_step": summary([r.loop_us for r in rs]),
                      "setup_s": summary([r.total - r.loop for r in rs])}
                  for s, rs in per_stop.items()}
     loop_per_step = [stop_rows[s]["loop_us_per_step"]["median"] for s in stops]
@@ -397,7 +396,7 @@ def growth_section(scenario, fmu_dir: Path, stops: list[float], vehicles: list[i
     for n, rs in per_n.items():
         per_step = summary([r.steady * 1e6 for r in rs])
         n_rows[n] = {"fmus": 4 * n, "steady_us_per_step": per_step,
-                     "loop_us_per_step": summary([r.loop / r.steps * 1e6 for r in rs]),
+                     "loop_us_per_step": summary([r.loop_us for r in rs]),
                      "steady_us_per_step_per_fmu": per_step["median"] / (4 * n),
                      "setup_s": summary([r.total - r.loop for r in rs])}
     per_fmu = [n_rows[n]["steady_us_per_step_per_fmu"] for n in vehicles]

@@ -93,7 +93,7 @@ def in_process_costs(scenario, trace: Trace, law_trace: dict[str, Trace]) -> dic
     n, h = len(trace.times), trace.h
     vehicle, _, reference, pulses = in_process_blocks(scenario, "idapbc")
     quiet = Quadrotor(replace(vehicle.p, noise_std_lin=0.0, noise_std_ang=0.0))
-    dyn = in_process_blocks(scenario, "idapbc")[0].dynamics
+    dyn = vehicle.dynamics  # constants only: sharing it leaves the vehicle's run untouched
     load = dyn.rotor_load(*trace.commands[0])
     noise = (0.0,) * 6
     commands, forces, states, times = trace.commands, trace.forces, trace.states, trace.times

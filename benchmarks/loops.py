@@ -40,6 +40,11 @@ class Run:
     rows: int = 0  # rows recorded
     steady: float | None = None  # s per step, median over the recorded intervals (see LoopClock)
 
+    @property
+    def loop_us(self) -> float | None:
+        """us per step of the stepping loop."""
+        return None if self.loop is None else self.loop / self.steps * 1e6
+
 
 # --- (a) quadcosim ------------------------------------------------------------------------------
 
@@ -95,13 +100,14 @@ def run_master(system: System, record: list[str] | None) -> Run:
     the rows to no one (diagnostics of where (a) - (b) goes)."""
     from orchestrator.master import Master
 
+    interval = 0.01
     clock = LoopClock()
     t0 = time.perf_counter()
-    result = Master(system, "gauss-seidel", 0.01, record).run([clock])
+    result = Master(system, "gauss-seidel", interval, record).run([clock])
     total = time.perf_counter() - t0
     if not result.ok:
         raise RuntimeError(f"master run failed: {result.message}")
-    every = round(0.01 / system.experiment.step)
+    every = round(interval / system.experiment.step)
     return Run(total, clock.loop, result.steps, [], steady=clock.steady(every))
 
 
