@@ -316,8 +316,10 @@ def blocks_section(scenario, fmu_dir: Path, steps: int, reps: int) -> dict:
         plant_step = inproc[-1][PLANT_STEP]
         log(f"  rep {rep + 1}: plant.step {plant_step:.1f} us in-process, "
             f"{fmi[-1]['plant']['per step']:.1f} us via FMI")
+    probe = blocks.SPEED_PROBE
     result = {"steps_replayed": steps,
               "in_process": {k: summary([r[k] for r in inproc]) for k in inproc[0]},
+              "in_probes": {k: summary([r[k] / r[probe] for r in inproc]) for k in inproc[0]},
               "fmi": {b: {k: summary([r[b][k] for r in fmi]) for k in fmi[0][b]}
                       for b in fmi[0]}}
     return result
@@ -544,6 +546,17 @@ def print_table(rows: list[list[str]], header: list[str]) -> str:
     return "\n".join(lines)
 
 
+def absolute_targets_pace(b: dict) -> str:
+    """Where the absolute in-process targets would be met: a block's cost in units of the
+    speed probe timed beside it holds across the VM's pace (seen: probe 45-165 us)."""
+    probe = b["in_process"][blocks.SPEED_PROBE]["median"]
+    parts = [f"{name} <= {limit} us needs a probe <= {limit / b['in_probes'][key]['median']:.0f}"
+             " us" for name, key, limit in (("IDA-PBC", "idapbc.command", 15),
+                                            ("plant doStep", PLANT_STEP, 12))]
+    return (f"The cost in speed probes is the machine-free figure: at the ratios of this run, "
+            f"{'; '.join(parts)} (this run's probe: {probe:.0f} us).")
+
+
 def markdown(r: dict) -> str:
     m, s = r["machine"], r["settings"]
     lines = ["# quadcosim benchmark (issue 7)", "",
@@ -627,8 +640,10 @@ def markdown(r: dict) -> str:
     b = r["blocks"]
     lines += [f"## 2. Per block (inputs replayed from {b['steps_replayed']} steps of the "
               "closed loop)", "", "In-process, us per call:", ""]
-    lines += [print_table([[k, fmt(v, 2)] for k, v in b["in_process"].items()],
-                          ["block method", "us per call"]), ""]
+    lines += [print_table([[k, fmt(v, 2), fmt(b["in_probes"][k], 3)]
+                           for k, v in b["in_process"].items()],
+                          ["block method", "us per call", "in speed probes (same slice)"]), ""]
+    lines += [absolute_targets_pace(b), ""]
     lines += ["Through FMI (raw ctypes calls on one instance), us per call and per step:", ""]
     rows = [[blk, k, fmt(v, 2)] for blk, calls in b["fmi"].items() for k, v in calls.items()]
     lines += [print_table(rows, ["FMU", "call", "us"]), ""]
