@@ -1,0 +1,64 @@
+"""`benchmarks/bench.py --quick` end to end: every section runs, every column computes the same
+run, and the report names every target of issue 7. Its timings are not checked (a smoke run on
+a shared machine); `make bench` is where speed is measured."""
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+REPO = Path(__file__).resolve().parents[2]
+ISSUE_TARGETS = ("a <= 1.15 b", "d/a >= 3", "e/a >= 3", "IDA-PBC evaluation in-process",
+                 "plant doStep (RK4, 1 substep)", "growth with stop time",
+                 "growth with vehicles", "peak RSS of the 1000 s run")
+
+
+@pytest.fixture(scope="module")
+def quick_run(fmu_dir: Path, tmp_path_factory) -> tuple[dict, str]:
+    out = tmp_path_factory.mktemp("bench")
+    done = subprocess.run([sys.executable, str(REPO / "benchmarks" / "bench.py"), "--quick",
+                           "--fmus", str(fmu_dir), "--out", str(out)],
+                          capture_output=True, text=True, timeout=600)
+    assert done.returncode == 0, done.stderr[-3000:]
+    return (json.loads((out / "results.json").read_text(encoding="utf-8")),
+            (out / "results.md").read_text(encoding="utf-8"))
+
+
+@pytest.mark.parametrize("controller", ["idapbc", "backstepping"])
+def test_every_column_runs_the_same_simulation(quick_run, controller: str) -> None:
+    loop = quick_run[0]["closed_loop"][controller]
+    checks, columns = loop["checks"], loop["columns"]
+    # quadcosim, the floor and the in-process blocks compute bit for bit the same run.
+    assert checks["a_vs_b"] == 0.0 and checks["a_vs_c"] == 0.0
+    # libcosim runs the exported .ssp with quadcosim's Jacobi order: rounding only.
+    assert checks["e_vs_jacobi"] <= 1e-9
+    # fmpy.ssp differs by its first step only (zero inputs for 1 ms), which the loop absorbs.
+    assert checks["d_vs_jacobi"] <= 0.05
+    steps = {k: c["steps"] for k, c in columns.items()}
+    assert steps["a"] == steps["b"] == steps["c"] == steps["e"] == 2000
+    assert steps["d"] in (2000, 2001)  # it accumulates time by addition
+
+
+def test_report_names_every_target_and_section(quick_run) -> None:
+    results, text = quick_run
+    names = [t["target"] for t in results["targets"]]
+    for target in ISSUE_TARGETS:
+        assert any(target in name for name in names), target
+    measured = [t for t in results["targets"] if "not run" not in t["target"]]
+    assert all(t["value"] is not None for t in measured)
+    assert all(results["fmus_current"].values())
+    for heading in ("## Targets", "## 1. ", "## 2. ", "## 3. ", "## 4. ", "## Profile"):
+        assert heading in text
+    assert "NOT benchmark figures" in text  # a smoke run is never mistaken for the benchmark
+
+
+def test_costs_in_speed_probes_are_the_ratio_of_the_same_slices(quick_run) -> None:
+    blocks = quick_run[0]["blocks"]
+    probe = "speed probe: 1000 float updates, no model (the machine's pace)"
+    assert blocks["in_probes"][probe]["median"] == 1.0
+    for name, cost in blocks["in_process"].items():
+        ratio = blocks["in_probes"][name]["median"]
+        # one repetition: the ratio is exactly the cost over the probe of that repetition
+        assert ratio == pytest.approx(cost["median"] / blocks["in_process"][probe]["median"])
