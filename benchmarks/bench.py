@@ -53,6 +53,7 @@ from orchestrator.ssp import read_ssp, write_ssp  # noqa: E402
 from orchestrator.system import Component, Connection, Endpoint, System  # noqa: E402
 
 CONTROLLERS = ("idapbc", "backstepping")
+IDA_PBC_US, PLANT_STEP_US = 15.0, 12.0  # issue 7's absolute in-process targets
 COLUMNS = {
     "a": "quadcosim: run_system (= `quadcosim run`), Gauss-Seidel; records every output every "
          "10 ms into results.csv (formatted by its writer process, the machine's other core), "
@@ -501,11 +502,12 @@ def targets(r: dict) -> list[dict]:
     ip = r["blocks"]["in_process"]
     ida = ip["idapbc.command"]["median"]
     plant = ip[PLANT_STEP]["median"]
-    add("IDA-PBC evaluation in-process", ida, "<= 15", ida <= 15, "us")
+    add("IDA-PBC evaluation in-process", ida, f"<= {IDA_PBC_US:g}", ida <= IDA_PBC_US, "us")
     add("plant doStep (RK4, 1 substep) in-process, noise on (the paper scenario)", plant,
-        "<= 12", plant <= 12, "us")
+        f"<= {PLANT_STEP_US:g}", plant <= PLANT_STEP_US, "us")
     quiet = ip[blocks.QUIET_PLANT_STEP]["median"]
-    add("contrast: the same, noise off", quiet, "<= 12", quiet <= 12, "us", informational=True)
+    add("contrast: the same, noise off", quiet, f"<= {PLANT_STEP_US:g}", quiet <= PLANT_STEP_US,
+        "us", informational=True)
     for c, limit in (("idapbc", 15), ("backstepping", 25)):
         rtf = r["closed_loop"][c]["real_time_factor_100s_projected"]
         add(f"{c}: real-time factor, 100 s at 1 kHz (projected from section 1)", rtf,
@@ -548,13 +550,15 @@ def print_table(rows: list[list[str]], header: list[str]) -> str:
 
 def absolute_targets_pace(b: dict) -> str:
     """Where the absolute in-process targets would be met: a block's cost in units of the
-    speed probe timed beside it holds across the VM's pace (seen: probe 45-165 us)."""
+    speed probe timed beside it moves far less than microseconds with the VM's pace (seen:
+    probe 45-180 us, the plant step 0.19-0.23 probes)."""
     probe = b["in_process"][blocks.SPEED_PROBE]["median"]
-    parts = [f"{name} <= {limit} us needs a probe <= {limit / b['in_probes'][key]['median']:.0f}"
-             " us" for name, key, limit in (("IDA-PBC", "idapbc.command", 15),
-                                            ("plant doStep", PLANT_STEP, 12))]
-    return (f"The cost in speed probes is the machine-free figure: at the ratios of this run, "
-            f"{'; '.join(parts)} (this run's probe: {probe:.0f} us).")
+    parts = [f"{name} <= {limit:g} us needs a probe <= "
+             f"{limit / b['in_probes'][key]['median']:.0f} us"
+             for name, key, limit in (("IDA-PBC", "idapbc.command", IDA_PBC_US),
+                                      ("plant doStep", PLANT_STEP, PLANT_STEP_US))]
+    return ("Costs in speed probes hold across the machine's pace where microseconds do not: "
+            f"at this run's ratios, {'; '.join(parts)} (this run's probe: {probe:.0f} us).")
 
 
 def markdown(r: dict) -> str:
@@ -642,7 +646,7 @@ def markdown(r: dict) -> str:
               "closed loop)", "", "In-process, us per call:", ""]
     lines += [print_table([[k, fmt(v, 2), fmt(b["in_probes"][k], 3)]
                            for k, v in b["in_process"].items()],
-                          ["block method", "us per call", "in speed probes (same slice)"]), ""]
+                          ["block method", "us per call", "in speed probes (same repetition)"]), ""]
     lines += [absolute_targets_pace(b), ""]
     lines += ["Through FMI (raw ctypes calls on one instance), us per call and per step:", ""]
     rows = [[blk, k, fmt(v, 2)] for blk, calls in b["fmi"].items() for k, v in calls.items()]
