@@ -318,7 +318,7 @@ def blocks_section(scenario, fmu_dir: Path, steps: int, reps: int) -> dict:
         log(f"  rep {rep + 1}: plant.step {plant_step:.1f} us in-process, "
             f"{fmi[-1]['plant']['per step']:.1f} us via FMI")
     probe = blocks.SPEED_PROBE
-    result = {"steps_replayed": steps,
+    result = {"steps_replayed": steps, "speed_probe": probe,
               "in_process": {k: summary([r[k] for r in inproc]) for k in inproc[0]},
               "in_probes": {k: summary([r[k] / r[probe] for r in inproc]) for k in inproc[0]},
               "fmi": {b: {k: summary([r[b][k] for r in fmi]) for k in fmi[0][b]}

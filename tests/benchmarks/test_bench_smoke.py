@@ -54,9 +54,9 @@ def test_report_names_every_target_and_section(quick_run) -> None:
     assert "NOT benchmark figures" in text  # a smoke run is never mistaken for the benchmark
 
 
-def test_costs_in_speed_probes_are_the_ratio_of_the_same_slices(quick_run) -> None:
+def test_costs_in_speed_probes_are_the_ratio_of_the_same_repetition(quick_run) -> None:
     blocks = quick_run[0]["blocks"]
-    probe = "speed probe: 1000 float updates, no model (the machine's pace)"
+    probe = blocks["speed_probe"]
     assert blocks["in_probes"][probe]["median"] == 1.0
     for name, cost in blocks["in_process"].items():
         ratio = blocks["in_probes"][name]["median"]
