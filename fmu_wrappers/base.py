@@ -136,7 +136,7 @@ class TableSlave(Fmi2Slave):
             if vrs != self._last_checked:
                 key = (self.initialized, *vrs)
                 if key not in self._checked_sets:
-                    self._check_settable(vrs)
+                    self._check_settable(vrs, real=True)
                     self._checked_sets.add(key)
                 self._last_checked = vrs
                 # A master sets the same run of inputs every step: one slice assignment then.
@@ -238,11 +238,15 @@ class TableSlave(Fmi2Slave):
                 raise FmuUsageError(f"{self.instance_name}: {self.VARIABLES[i].name} is a Real; "
                                     "read it with fmi2GetReal")
 
-    def _check_settable(self, vrs) -> None:
+    def _check_settable(self, vrs, real: bool = False) -> None:
+        """`real`: for fmi2SetReal, which must not truncate a value into an Integer."""
         for i in vrs:
             if not 0 <= i < len(self.VARIABLES):
                 raise FmuUsageError(f"{self.instance_name}: no variable has valueReference {i}")
             v = self.VARIABLES[i]
+            if real and v.integer:
+                raise FmuUsageError(f"{self.instance_name}: {v.name} is an Integer; set it with "
+                                    "fmi2SetInteger")
             if v.causality == "output":
                 raise FmuUsageError(f"{self.instance_name}: {v.name} is an output; only inputs "
                                     "and parameters can be set")

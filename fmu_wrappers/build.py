@@ -14,6 +14,7 @@ import pythonfmu
 from fmpy.validation import validate_fmu
 from pythonfmu import FmuBuilder
 
+from fmu_wrappers import model_description
 from fmu_wrappers.bundle import bundle
 from fmu_wrappers.catalog import CATALOG, FmuSpec
 from fmu_wrappers.model_description import complete, stable_guid
@@ -36,8 +37,16 @@ def expected_guid(spec: FmuSpec) -> str:
     return stable_guid(_bundle(spec).digest)
 
 
+def _build_code() -> str:
+    """The sources that shape an archive without being bundled into it (this module and the
+    modelDescription completion): a change to them makes every FMU stale."""
+    return "".join(Path(m.__file__).read_text(encoding="utf-8")
+                   for m in (sys.modules[__name__], model_description))
+
+
 def _bundle(spec: FmuSpec):
-    extra = f"{pythonfmu.__version__}|{FMU_VERSION}|{sorted(_options(spec).items())}"
+    extra = (f"{pythonfmu.__version__}|{FMU_VERSION}|{sorted(_options(spec).items())}|"
+             f"{_build_code()}")
     return bundle(spec.module, extra)
 
 

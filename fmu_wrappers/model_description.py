@@ -10,6 +10,9 @@ gives the same GUID.
 import math
 import uuid
 import xml.etree.ElementTree as ET
+from collections.abc import Sequence
+
+from fmu_wrappers.base import Var
 
 # SI base-unit exponents of every unit the wrappers use (FMI 2.0 BaseUnit attributes).
 BASE_UNITS: dict[str, dict[str, int]] = {
@@ -59,7 +62,8 @@ def _unit_definitions(variables) -> ET.Element:
     return node
 
 
-def complete(xml: bytes, variables, direct_feedthrough: bool, digest: str, version: str) -> bytes:
+def complete(xml: bytes, variables: Sequence[Var], direct_feedthrough: bool, digest: str,
+             version: str) -> bytes:
     """The modelDescription with units, dependencies, InitialUnknowns and a stable GUID."""
     root = ET.fromstring(xml)
     root.set("guid", stable_guid(digest))

@@ -16,7 +16,8 @@ from fmpy import extract, fmi2, read_model_description
 from fmpy.fmi2 import FMU2Slave, fmi2CallbackFunctions
 from fmpy.validation import validate_fmu
 
-from fmu_wrappers.build import build, expected_guid
+from fmu_wrappers import model_description
+from fmu_wrappers.build import build, expected_guid, is_current
 from fmu_wrappers.catalog import CATALOG
 from orchestrator.master import Master
 from orchestrator.recorder import MemoryRecorder
@@ -317,6 +318,16 @@ def test_a_rebuild_gives_the_same_guid_and_the_same_bytes(rebuilt, fmu_dir, name
     spec = next(s for s in CATALOG if s.name == name)
     assert guid_of(first) == guid_of(second) == expected_guid(spec) == guid_of(
         fmu_dir / f"{name}.fmu")
+
+
+def test_editing_the_modeldescription_completion_makes_every_fmu_stale(fmu_dir, monkeypatch):
+    # model_description.py is build code, not bundled into the FMUs: its changes must still
+    # reach the GUID, or `make fmus` and the tests would keep archives it no longer writes.
+    assert all(is_current(spec, fmu_dir / f"{spec.name}.fmu") for spec in CATALOG)
+    edited, read_text = Path(model_description.__file__), Path.read_text
+    monkeypatch.setattr(Path, "read_text", lambda self, *args, **kwargs: read_text(
+        self, *args, **kwargs) + ("# edited\n" if self == edited else ""))
+    assert not any(is_current(spec, fmu_dir / f"{spec.name}.fmu") for spec in CATALOG)
 
 
 def plant_states(system) -> np.ndarray:

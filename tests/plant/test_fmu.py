@@ -177,6 +177,16 @@ def test_integers_read_as_integers_and_a_real_read_as_one_is_refused(plant_fmu):
     slave.fmu.freeInstance()
 
 
+def test_an_integer_set_as_a_real_is_refused_not_truncated(plant_fmu):
+    slave = Slave(plant_fmu, "p")
+    slave.fmu.setupExperiment(startTime=0.0)
+    slave.fmu.enterInitializationMode()
+    with pytest.raises(FMICallException):
+        slave.fmu.setReal([slave.vr["noise_std_lin"], slave.vr["noise_seed"]], [0.1, 2.7])
+    assert "noise_seed is an Integer; set it with fmi2SetInteger" in slave.text()
+    slave.fmu.freeInstance()
+
+
 def test_leaving_the_domain_discards_the_step_with_time_and_state(plant_fmu):
     slave = Slave(plant_fmu, "p").start(**SYMMETRIC)
     with pytest.raises(FMICallException) as failure:
