@@ -13,6 +13,7 @@ from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 
 from orchestrator.master import Observer
+from orchestrator.recorder import Progress
 from orchestrator.run import run_system
 from orchestrator.scenarios import closed_loop, load_scenario
 
@@ -38,13 +39,15 @@ def _init_worker(queue) -> None:
 
 
 def run_one(scenario_path: str, controller: str, fmu_dir: str, out_dir: str, overrides: dict,
-            stop: float | None) -> dict:
-    """One controller's run into out_dir/<controller>/; returns its summary."""
+            stop: float | None, label: str | None = None) -> dict:
+    """One controller's run into out_dir/<controller>/; returns its summary. In a worker the
+    progress goes to the parent's queue; `label` shows it here instead."""
     scenario = load_scenario(Path(scenario_path))
     system = closed_loop(scenario, Path(fmu_dir), controller).with_parameters(overrides)
     if stop is not None:
         system = system.with_experiment(stop=stop)
     observers = [QueueProgress(_progress_queue, controller)] if _progress_queue else []
+    observers += [Progress(label)] if label else []
     outcome = run_system(system, Path(out_dir) / controller, scenario.algorithm,
                          scenario.output_interval, observers=observers)
     return outcome.summary
@@ -58,7 +61,7 @@ def run_controllers(scenario_path: Path, controllers: tuple[str, ...], fmu_dir: 
             for c in controllers]
     workers = min(len(controllers), os.cpu_count() or 1)
     if workers < 2:
-        return {a[1]: run_one(*a) for a in args}
+        return {a[1]: run_one(*a, labels.get(a[1], a[1]) if labels else None) for a in args}
     context = multiprocessing.get_context("spawn")  # no FMU or interpreter state inherited
     progress = context.Queue() if labels else None
     with ProcessPoolExecutor(workers, mp_context=context, initializer=_init_worker,

@@ -4,11 +4,17 @@ and what would be valid."""
 
 import difflib
 import math
+import zipfile
 from pathlib import Path
+
+import fmpy
 
 from orchestrator.interface import FmuInterface, read_interface
 from orchestrator.schedule import AlgebraicLoopError, transfer_order
 from orchestrator.system import Endpoint, System
+
+SLAVE_MODULE = "resources/slavemodule.txt"  # where PythonFMU names the slave script
+INT32 = (-2**31, 2**31 - 1)
 
 
 def _suggest(name: str, valid) -> str:
@@ -33,7 +39,37 @@ def _load(system: System) -> tuple[dict[str, FmuInterface], list[str]]:
             interfaces[c.name] = read_interface(path)
         except Exception as error:  # fmpy raises many kinds for a broken archive
             problems.append(f"{c.name}: {path} is not a readable FMU ({error})")
+            continue
+        problems += [f"{c.name}: {path} {p}" for p in archive_problems(interfaces[c.name])]
     return interfaces, problems
+
+
+def archive_problems(interface: FmuInterface) -> list[str]:
+    """What the archive lacks to be instantiated here: a binary for this platform and, in a
+    PythonFMU archive, the slave script (pythonfmu 0.7 crashes the host process, fmpy's too,
+    when it cannot load its slave)."""
+    with zipfile.ZipFile(interface.path) as archive:
+        names = set(archive.namelist())
+        if not interface.generation_tool.startswith("PythonFMU"):
+            script = None
+        elif SLAVE_MODULE in names:
+            script = archive.read(SLAVE_MODULE).decode("utf-8", "replace").strip()
+        else:
+            script = ""
+    problems = []
+    binary = f"binaries/{fmpy.platform}/{interface.model_identifier}{fmpy.sharedLibraryExtension}"
+    if binary not in names:
+        found = sorted({n.split("/")[1] for n in names
+                        if n.startswith("binaries/") and n.count("/") >= 2})
+        problems.append(f"has no binary for this platform ({binary}; it has binaries for: "
+                        f"{', '.join(found) or 'none'}): rebuild it here or use the one built "
+                        "for this platform")
+    if script == "":
+        problems.append(f"is a PythonFMU archive without {SLAVE_MODULE}: rebuild it")
+    elif script and f"resources/{script}.py" not in names:
+        problems.append(f"is a PythonFMU archive whose slave script resources/{script}.py is "
+                        "missing: rebuild it")
+    return problems
 
 
 def _parse_problem(value, kind: str) -> str | None:
@@ -44,11 +80,16 @@ def _parse_problem(value, kind: str) -> str | None:
             if isinstance(value, bool) or not math.isfinite(number):
                 return "is not a finite number"
         elif kind in ("Integer", "Enumeration"):
-            if isinstance(value, bool) or float(value) != int(float(value)):
+            if isinstance(value, bool) or not isinstance(value, (int, float, str)):
                 return "is not an integer"
+            number = int(value) if isinstance(value, str) else value
+            if number != int(number):
+                return "is not an integer"
+            if not INT32[0] <= number <= INT32[1]:
+                return f"is outside the 32-bit range of fmi2Integer [{INT32[0]}, {INT32[1]}]"
         elif kind == "Boolean" and not isinstance(value, bool) and value not in (0, 1):
             return "is not a Boolean (true/false)"
-    except (TypeError, ValueError):
+    except (TypeError, ValueError, OverflowError):
         return f"does not parse as {kind}"
     return None
 
@@ -127,10 +168,8 @@ def check_system(system: System) -> list[str]:
     interfaces, problems = _load(system)
     problems += _check_parameters(system, interfaces)
     problems += _check_connections(system, interfaces)
-    x = system.experiment
-    if not (x.step > 0 and x.stop > x.start):
-        problems.append(f"experiment: need step > 0 and stop > start (start {x.start}, stop "
-                        f"{x.stop}, step {x.step})")
+    if why := system.experiment.problem():
+        problems.append(why)
     problems += _check_loops(system, interfaces)
     return problems
 

@@ -13,15 +13,22 @@ from pathlib import Path
 
 from fmpy.validation import validate_fmu
 
-from orchestrator.checks import check_system
+from orchestrator.checks import archive_problems, check_system
 from orchestrator.fmu import end_process, fmu_libraries_loaded
 from orchestrator.interface import read_interface
 from orchestrator.master import RunError
-from orchestrator.run import SystemCheckError, interactive, run_system
-from orchestrator.scenarios import CONTROLLERS, PAPER, ScenarioError, closed_loop, load_scenario
+from orchestrator.run import Outcome, SystemCheckError, interactive, run_system
+from orchestrator.scenarios import (
+    CONTROLLERS,
+    PAPER,
+    Scenario,
+    ScenarioError,
+    closed_loop,
+    load_scenario,
+)
 from orchestrator.schedule import ALGORITHMS
-from orchestrator.ssp import SspError, read_ssp, write_ssp
-from orchestrator.system import System, SystemDefinitionError
+from orchestrator.ssp import SspError, read_algorithm, read_ssp, write_ssp
+from orchestrator.system import ParameterValue, System, SystemDefinitionError
 
 EXAMPLES = {
     "run": """examples:
@@ -37,7 +44,8 @@ EXAMPLES = {
   quadcosim validate                       # every FMU in fmus/ and both paper loops
   quadcosim validate fmus/QuadrotorPlant.fmu fmus/paper_idapbc.ssp""",
     "info": """examples:
-  quadcosim info fmus/IdaPbcController.fmu""",
+  quadcosim info fmus/IdaPbcController.fmu
+  quadcosim info fmus/paper_idapbc.ssp     # components, parameters, connection table""",
     "study": """examples:
   quadcosim study                          # both controllers, 100 s, results/paper/
   quadcosim study --stop-time 20 --set plant.noise_seed=2 --output results/seed2""",
@@ -51,7 +59,7 @@ class UsageError(Exception):
     """A mistake on the command line (exit code 2)."""
 
 
-def parse_value(text: str):
+def parse_value(text: str) -> ParameterValue:
     """'1' -> 1, '0.5' -> 0.5, 'true' -> True, anything else stays a string."""
     lowered = text.strip().lower()
     if lowered in ("true", "false"):
@@ -106,7 +114,8 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument("--stop-time", type=float, help="stop time in s (default: scenario's, 100)")
     run.add_argument("--step", type=float, help="communication step in s (default 1e-3)")
     run.add_argument("--algorithm", choices=ALGORITHMS, default=None,
-                     help="master algorithm (default gauss-seidel)")
+                     help="master algorithm (default: the one an .ssp written by quadcosim "
+                     "records, else the scenario's, gauss-seidel)")
     run.add_argument("--output-interval", type=float, default=None,
                      help="recording interval in s, a multiple of the step (default 0.01)")
     run.add_argument("--output", type=Path, help="output folder (default results/<system>)")
@@ -115,13 +124,17 @@ def build_parser() -> argparse.ArgumentParser:
     export = command("export-ssp", "write a paper loop as an SSP archive")
     _add_system_options(export)
     export.add_argument("-o", "--output", type=Path, required=True, help="the .ssp to write")
+    export.add_argument("--algorithm", choices=ALGORITHMS, default=None,
+                        help="master algorithm recorded for `quadcosim run` (default: the "
+                        "scenario's, gauss-seidel)")
 
     validate = command("validate", "validate FMUs and systems (fmpy + static checks)")
     validate.add_argument("files", nargs="*", type=Path, help=".fmu / .ssp / .ssd files")
     validate.add_argument("--fmu-dir", type=Path, default=Path("fmus"))
 
-    info = command("info", "print the interface table of an FMU")
-    info.add_argument("fmu", type=Path)
+    info = command("info", "print the interface table of an FMU, or the components and "
+                   "wiring of a system")
+    info.add_argument("file", type=Path, help="an .fmu, or an .ssp / .ssd file")
 
     study = command("study", "run the paper study with both controllers: figures, table, report")
     study.add_argument("--scenario", type=Path, default=PAPER, help="scenario JSON")
@@ -140,10 +153,14 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
-def system_from_args(args) -> tuple[System, object]:
+def system_from_args(args: argparse.Namespace) -> tuple[System, Scenario]:
     """The System to run and its scenario (for the default algorithm and interval)."""
     scenario = load_scenario(args.scenario)
     if getattr(args, "system", None):
+        if args.controller:
+            raise UsageError(f"--controller chooses the controller of the paper loop; "
+                             f"{args.system} runs the components it holds (leave out one "
+                             "or the other)")
         system = read_ssp(args.system)
     else:
         system = closed_loop(scenario, args.fmu_dir, args.controller)
@@ -156,7 +173,7 @@ def system_from_args(args) -> tuple[System, object]:
     return (system.with_experiment(**changes) if changes else system), scenario
 
 
-def print_metrics(outcome) -> None:
+def print_metrics(outcome: Outcome) -> None:
     result, summary = outcome.result, outcome.summary
     rtf = summary["real_time_factor"]
     print(f"{summary['system']}: {result.status}, {result.end_time:g} s simulated in "
@@ -182,11 +199,12 @@ def print_metrics(outcome) -> None:
     print(f"  results: {outcome.output_dir / 'results.csv'}, summary.json")
 
 
-def cmd_run(args) -> int:
+def cmd_run(args: argparse.Namespace) -> int:
     system, scenario = system_from_args(args)
     output = args.output or Path("results") / (args.controller or (
         system.name if args.system else scenario.controller))
-    outcome = run_system(system, output, args.algorithm or scenario.algorithm,
+    recorded = read_algorithm(args.system) if args.system else None
+    outcome = run_system(system, output, args.algorithm or recorded or scenario.algorithm,
                          args.output_interval or scenario.output_interval,
                          progress=not args.quiet and interactive())
     if outcome.result.ok and not args.quiet:
@@ -196,25 +214,26 @@ def cmd_run(args) -> int:
               file=sys.stderr)
         return 130
     if not outcome.result.ok:
-        print(f"error: run failed: {outcome.result.message}\n  results up to "
-              f"t = {outcome.result.end_time:g} s are in {output / 'results.csv'}",
-              file=sys.stderr)
+        csv = output / "results.csv"
+        kept = (f"\n  results up to t = {outcome.result.end_time:g} s are in {csv}"
+                if csv.exists() else "")
+        print(f"error: run failed: {outcome.result.message}{kept}", file=sys.stderr)
         return 1
     return 0
 
 
-def cmd_export(args) -> int:
-    system, _ = system_from_args(args)
+def cmd_export(args: argparse.Namespace) -> int:
+    system, scenario = system_from_args(args)
     problems = check_system(system)
     if problems:
         raise SystemCheckError(problems)
-    path = write_ssp(system, args.output)
+    path = write_ssp(system, args.output, algorithm=args.algorithm or scenario.algorithm)
     print(f"wrote {path} ({len(system.components)} components, "
           f"{len(system.connections)} connections)")
     return 0
 
 
-def cmd_validate(args) -> int:
+def cmd_validate(args: argparse.Namespace) -> int:
     files = list(args.files)
     systems: list[tuple[str, System]] = []
     if not files:
@@ -230,6 +249,7 @@ def cmd_validate(args) -> int:
             raise UsageError(f"{path} does not exist")
         if path.suffix == ".fmu":
             problems = validate_fmu(str(path))
+            problems = problems or archive_problems(read_interface(path))
             failed |= _report(str(path), problems)
         else:
             systems.append((str(path), read_ssp(path)))
@@ -248,10 +268,16 @@ def _report(label: str, problems: list[str]) -> bool:
     return bool(problems)
 
 
-def cmd_info(args) -> int:
-    if not args.fmu.exists():
-        raise UsageError(f"{args.fmu} does not exist (run `make fmus`)")
-    interface = read_interface(args.fmu)
+def cmd_info(args: argparse.Namespace) -> int:
+    if not args.file.exists():
+        raise UsageError(f"{args.file} does not exist (run `make fmus`, or `make ssp` for the "
+                         "paper loops' .ssp)")
+    if args.file.suffix in (".ssp", ".ssd"):
+        print_system(read_ssp(args.file))
+        return 0
+    if args.file.suffix != ".fmu":
+        raise UsageError(f"{args.file}: info reads an .fmu, .ssp or .ssd file")
+    interface = read_interface(args.file)
     print(f"{interface.model_identifier}  guid {interface.guid}")
     print(interface.description)
     for causality in ("input", "output", "parameter"):
@@ -268,7 +294,19 @@ def cmd_info(args) -> int:
     return 0
 
 
-def cmd_study(args) -> int:
+def print_system(system: System) -> None:
+    """Components, experiment and the wiring, as `quadcosim info loop.ssp` shows them."""
+    x = system.experiment
+    print(f"{system.name}: {len(system.components)} components, {len(system.connections)} "
+          f"connections, {x.start:g} to {x.stop:g} s in steps of {x.step:g} s")
+    for c in system.components:
+        values = ", ".join(f"{k}={v}" for k, v in c.parameters.items())
+        print(f"  {c.name:<14}{Path(c.fmu).name:<30}{values}".rstrip())
+    print()
+    print(system.connection_table())
+
+
+def cmd_study(args: argparse.Namespace) -> int:
     from orchestrator.study import run_study
 
     outcome = run_study(args.scenario, args.fmu_dir, args.output, parse_assignments(args.set),
@@ -279,7 +317,7 @@ def cmd_study(args) -> int:
     return 1 if outcome["failed"] else 0
 
 
-def cmd_plot(args) -> int:
+def cmd_plot(args: argparse.Namespace) -> int:
     from orchestrator.plots import draw_figures
 
     for run in args.runs:

@@ -52,12 +52,13 @@ def end_process(code: int) -> None:
 
 
 class FmuCallError(RuntimeError):
-    """An FMI call returned Discard, Error or Fatal."""
+    """An FMI call returned Discard, Error or Fatal (status None: fmi2Instantiate failed)."""
 
-    def __init__(self, instance: str, function: str, status: int, time: float, message: str):
+    def __init__(self, instance: str, function: str, status: int | None, time: float,
+                 message: str):
         self.instance, self.function, self.status, self.time = instance, function, status, time
-        self.fmu_message = message  # in full (an internal error carries its traceback)
-        text = f"{instance}: {function} returned {STATUS[status]} at t = {time:.6g} s"
+        text = (f"{instance}: {function} failed" if status is None else
+                f"{instance}: {function} returned {STATUS[status]} at t = {time:.6g} s")
         first_line = message.split("\n", 1)[0]
         super().__init__(f"{text}: {first_line}" if message else text)
 
@@ -89,7 +90,12 @@ class FmuInstance:
                                modelIdentifier=interface.model_identifier, instanceName=name)
         self.time = 0.0
         self.failed_status: int | None = None
-        self.slave.instantiate(callbacks=callbacks, loggingOn=True)
+        try:
+            self.slave.instantiate(callbacks=callbacks, loggingOn=True)
+        except Exception:  # fmpy's "Failed to instantiate model": the FMU returned NULL
+            self.slave.freeLibrary()
+            raise FmuCallError(name, "fmi2Instantiate", None, 0.0, self.last_message()
+                               or "the FMU returned no instance") from None
         self.component = self.slave.component
         self.handle = ctypes.c_void_p(self.component)  # the raw calls' first argument
         dll = self._fast_library()
@@ -150,7 +156,7 @@ class FmuInstance:
             else:
                 self.call("setString", vr, [str(value)])
 
-    def buffer(self, variables: list[Variable]):
+    def buffer(self, variables: list[Variable]) -> tuple[ctypes.Array, ctypes.Array]:
         """(value references, values) ctypes arrays for one transfer of same-typed variables."""
         kind = variables[0].type
         refs = (ctypes.c_uint * len(variables))(*(v.value_reference for v in variables))

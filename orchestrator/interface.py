@@ -32,6 +32,7 @@ class FmuInterface:
     variables: dict[str, Variable]
     feedthrough: dict[str, tuple[str, ...]]  # output -> inputs it depends on directly
     default_step: float | None
+    generation_tool: str = ""
 
     def of_causality(self, causality: str) -> list[Variable]:
         return [v for v in self.variables.values() if v.causality == causality]
@@ -67,7 +68,8 @@ def _read(path: str, mtime: float) -> FmuInterface:
     experiment = md.defaultExperiment
     step = float(experiment.stepSize) if experiment and experiment.stepSize else None
     return FmuInterface(Path(path), md.coSimulation.modelIdentifier, md.guid,
-                        md.description or "", variables, feedthrough, step)
+                        md.description or "", variables, feedthrough, step,
+                        md.generationTool or "")
 
 
 def read_interface(path: Path) -> FmuInterface:

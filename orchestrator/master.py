@@ -10,6 +10,7 @@ observer or Ctrl-C stop the run cleanly: the observers are finished with what th
 
 import contextlib
 import ctypes
+import math
 import signal
 import threading
 import time as clock
@@ -22,6 +23,7 @@ from orchestrator.schedule import ALGORITHMS, Get, Set, transfer_order
 from orchestrator.system import Connection, Endpoint, System
 
 RECORDABLE = ("Real", "Integer", "Boolean", "Enumeration")
+POLL_STEPS = 100  # Ctrl-C waits at most this many steps (0.1 s of the paper loop at 1 kHz)
 
 
 def _copy(dst, src, nbytes: ctypes.c_size_t, _unused) -> int:
@@ -91,11 +93,29 @@ class ObserverError(RuntimeError):
 
 def record_selection(system: System, interfaces: dict[str, FmuInterface],
                      names: list[str] | None) -> list[Endpoint]:
-    """The recorded variables: the given 'instance.variable' names, or every output."""
-    if names is not None:
-        return [Endpoint.parse(n) for n in names]
-    return [Endpoint(c.name, v.name) for c in system.components
-            for v in interfaces[c.name].of_causality("output") if v.type in RECORDABLE]
+    """The recorded variables: the given 'instance.variable' names, or every output; raises
+    RunError naming every name that is not a recordable variable of the system."""
+    if names is None:
+        return [Endpoint(c.name, v.name) for c in system.components
+                for v in interfaces[c.name].of_causality("output") if v.type in RECORDABLE]
+    chosen, problems = [], []
+    for name in names:
+        end = Endpoint.parse(name)
+        interface = interfaces.get(end.component)
+        variable = interface.variables.get(end.variable) if interface else None
+        if interface is None:
+            problems.append(f"{name}: no component {end.component!r} (components: "
+                            f"{', '.join(interfaces)})")
+        elif variable is None:
+            problems.append(f"{name}: {end.component} has no variable {end.variable!r}")
+        elif variable.type not in RECORDABLE:
+            problems.append(f"{name} is a {variable.type}; recordable types: "
+                            f"{', '.join(RECORDABLE)}")
+        else:
+            chosen.append(end)
+    if problems:
+        raise RunError("cannot record " + "; ".join(problems))
+    return chosen
 
 
 class Master:
@@ -108,18 +128,16 @@ class Master:
             raise RunError(f"unknown algorithm {algorithm!r}; valid: {', '.join(ALGORITHMS)}")
         self.system, self.algorithm = system, algorithm
         x = system.experiment
-        if not (x.step > 0 and x.stop > x.start):
-            raise RunError(f"experiment needs step > 0 and stop > start (got start {x.start}, "
-                           f"stop {x.stop}, step {x.step})")
-        if abs(x.start + x.steps * x.step - x.stop) > 1e-9 * max(1.0, abs(x.stop)):
-            raise RunError(f"stop time {x.stop} s is not a whole number of {x.step} s steps "
-                           f"from {x.start} s")
+        if why := x.problem():
+            raise RunError(why)
         self.every = round(output_interval / x.step)
         if self.every < 1 or abs(self.every * x.step - output_interval) > 1e-9 * output_interval:
             raise RunError(f"output interval {output_interval} s must be a positive multiple of "
                            f"the step {x.step} s")
         self.interfaces = {c.name: read_interface(c.fmu) for c in system.components}
         self.recorded = record_selection(system, self.interfaces, record)
+        self.record_groups = self._record_groups()
+        self.columns = [str(e) for *_, chosen in self.record_groups for e in chosen]
         self.kinds = {c: self._variable(c.source).type for c in system.connections}
         self.order = transfer_order([c.name for c in system.components], system.connections,
                                     self.interfaces, self.kinds, algorithm)
@@ -127,13 +145,25 @@ class Master:
     def _variable(self, end: Endpoint) -> Variable:
         return self.interfaces[end.component].variables[end.variable]
 
+    def _record_groups(self) -> list[tuple[str, str, list[Endpoint]]]:
+        """The recorded variables as (component, FMI call type, endpoints), in column order:
+        one fmi2Get* call each."""
+        groups = []
+        for c in self.system.components:
+            mine = [e for e in self.recorded if e.component == c.name]
+            for kind in ("Real", "Integer", "Boolean"):
+                chosen = [e for e in mine if self._variable(e).type in
+                          ((kind, "Enumeration") if kind == "Integer" else (kind,))]
+                if chosen:
+                    groups.append((c.name, kind, chosen))
+        return groups
+
     # --- set-up -----------------------------------------------------------------------------
-    def _instantiate(self, pool: FmuPool) -> dict[str, FmuInstance]:
-        instances = {}
+    def _instantiate(self, pool: FmuPool) -> None:
+        """Into self._instances one by one, so that those made before a failure are freed."""
         for c in self.system.components:
             interface = self.interfaces[c.name]
-            instances[c.name] = FmuInstance(c.name, interface, pool.unzip(Path(c.fmu)))
-        return instances
+            self._instances[c.name] = FmuInstance(c.name, interface, pool.unzip(Path(c.fmu)))
 
     def _compile(self, instances: dict[str, FmuInstance]) -> None:
         """Resolve every transfer to (function, component, refs, n, values, name).
@@ -219,29 +249,22 @@ class Master:
         row after a failure), `extra_reads` + `pieces` take what the exchange has just read
         from its buffers and ask the FMUs only for the rest (every other row)."""
         reads, extra_reads, pieces = [], [], []
-        for name, inst in instances.items():
-            mine = [e for e in self.recorded if e.component == name]
-            for kind in ("Real", "Integer", "Boolean"):
-                chosen = [e for e in mine if self._variable(e).type in
-                          ((kind, "Enumeration") if kind == "Integer" else (kind,))]
-                if not chosen:
-                    continue
-                get = inst.raw["get"][kind]
-                refs, values = inst.buffer([self._variable(e) for e in chosen])
-                reads.append((get, inst.handle, refs, ctypes.c_size_t(len(refs)), values, name,
-                              chosen))
-                extra = [e for e in chosen if e not in self.landing]
-                spot = {}
-                if extra:
-                    refs, values = inst.buffer([self._variable(e) for e in extra])
-                    extra_reads.append((get, inst.handle, refs, ctypes.c_size_t(len(refs)),
-                                        values, name))
-                    self._keep.append(values)
-                    spot = {e: (values, i) for i, e in enumerate(extra)}
-                pieces += [self.landing.get(e) or spot[e] for e in chosen]
+        for name, kind, chosen in self.record_groups:
+            inst = instances[name]
+            get = inst.raw["get"][kind]
+            refs, values = inst.buffer([self._variable(e) for e in chosen])
+            reads.append((get, inst.handle, refs, ctypes.c_size_t(len(refs)), values, name))
+            extra = [e for e in chosen if e not in self.landing]
+            spot = {}
+            if extra:
+                refs, values = inst.buffer([self._variable(e) for e in extra])
+                extra_reads.append((get, inst.handle, refs, ctypes.c_size_t(len(refs)),
+                                    values, name))
+                self._keep.append(values)
+                spot = {e: (values, i) for i, e in enumerate(extra)}
+            pieces += [self.landing.get(e) or spot[e] for e in chosen]
         self.reads, self.extra_reads = reads, extra_reads
         self.pieces = _coalesce(pieces)
-        self.columns = [str(e) for *_, chosen in reads for e in chosen]
 
     def _initialize(self, instances: dict[str, FmuInstance]) -> None:
         """Parameters, then initialization mode with start values propagated along the
@@ -280,12 +303,15 @@ class Master:
             row += values[lo:hi]
         _hand(observers, row)
 
-    def _simulate(self, observers) -> int:
-        """Step to the stop time; returns the number of completed steps."""
+    def _simulate(self, observers) -> None:
+        """Step to the stop time (self.completed counts the steps done)."""
         x = self.system.experiment
         start, h, every = x.start, x.step, self.every
         ops, steppers = self.ops, self.steppers
         step_size, no_rejection = ctypes.c_double(h), ctypes.c_int(1)
+        # Ctrl-C is looked at every `poll` steps, a divisor of `every` (one test per step
+        # covers both), at least every POLL_STEPS steps whatever the output interval.
+        poll = math.gcd(every, POLL_STEPS)
         self.completed = 0
         for k in range(x.steps):
             t = start + k * h
@@ -293,10 +319,11 @@ class Master:
                 status = f(c, refs, n, values)
                 if status > 1:
                     self._fail(name, f.__name__, status, t)
-            if k % every == 0:
+            if k % poll == 0:
                 if self.stop_requested:
                     raise KeyboardInterrupt
-                self._record(t, observers)
+                if k % every == 0:
+                    self._record(t, observers)
             now = ctypes.c_double(t)
             for do_step, c, name in steppers:
                 status = do_step(c, now, step_size, no_rejection)
@@ -306,28 +333,29 @@ class Master:
         t_end = start + x.steps * h
         self._exchange(t_end)
         self._record(t_end, observers)
-        return x.steps
 
     def run(self, observers: list[Observer] = ()) -> RunResult:
         """Instantiate, initialize, simulate, free; observers see every recorded row."""
         x = self.system.experiment
         pool, self._instances = FmuPool(), {}
         wall0 = clock.perf_counter()
-        status, message, self.completed = "completed", "", 0
+        status, message, self.completed, self._started = "completed", "", 0, False
         previous_handler = self._catch_interrupts()
         try:
-            self._instances = self._instantiate(pool)
+            self._instantiate(pool)
             self._compile(self._instances)
             for observer in observers:
                 try:
                     observer.start(self.system, self.columns)
                 except Exception as error:
                     raise ObserverError(observer, "to start", error) from error
+            self._started = True
             self._initialize(self._instances)
             self._simulate(observers)
         except FmuCallError as error:
             status, message = "failed", str(error)
-            self._record_failure_state(observers, error)
+            if self._started:
+                self._record_failure_state(observers, error)
         except ObserverError as error:
             status, message = "failed", str(error)
         except KeyboardInterrupt:
@@ -351,13 +379,16 @@ class Master:
         return result
 
     def _catch_interrupts(self):
-        """Ctrl-C sets a flag the loop checks at output instants, so the interrupt never lands
-        inside an FMU's Python code (where pythonfmu would turn it into fmi2Fatal)."""
+        """The first Ctrl-C sets a flag the loop checks between steps, so the interrupt never
+        lands inside an FMU's Python code (where pythonfmu would turn it into fmi2Fatal); a
+        second one interrupts at once, for a step that never returns."""
         self.stop_requested = False
         if threading.current_thread() is not threading.main_thread():
             return None
 
         def request_stop(_signum, _frame) -> None:
+            if self.stop_requested:
+                raise KeyboardInterrupt
             self.stop_requested = True
 
         return signal.signal(signal.SIGINT, request_stop)
@@ -370,7 +401,7 @@ class Master:
         broken = {n for n, i in self._instances.items() if (i.failed_status or 0) > 2}
         row = [t]
         with contextlib.suppress(FmuCallError):
-            for f, c, refs, n, values, name, _ in self.reads:
+            for f, c, refs, n, values, name in self.reads:
                 if name in broken:
                     row += [float("nan")] * n.value
                     continue
@@ -378,5 +409,6 @@ class Master:
                 if status > 1:
                     self._fail(name, f.__name__, status, t)
                 row += values
+        row += [float("nan")] * (1 + len(self.columns) - len(row))  # what a failed read left
         with contextlib.suppress(ObserverError):
             _hand(observers, row)

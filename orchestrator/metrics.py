@@ -66,6 +66,8 @@ class TrackingMetrics(Observer):
         xr, yr, zr, psir = self.ref(row)
         ex, ey, ez = x - xr, y - yr, z - zr
         e2 = ex * ex + ey * ey + ez * ez
+        if not math.isfinite(e2 + psi + psir):  # the row after a failure: NaN where unread
+            return
         yaw2 = wrap(psi - psir) ** 2
         self.n += 1
         self.sq += e2

@@ -1,7 +1,7 @@
 """The system description: components, connections, experiment. Plain data, no FMU loaded.
 
-A `System` is what an SSP file holds and what the master runs; `connection_table()` prints it the
-way python-control prints an interconnection.
+A `System` is what an SSP file holds and what the master runs; `connection_table()` prints its
+wiring the way python-control prints an interconnection (`quadcosim info loop.ssp`).
 """
 
 from dataclasses import dataclass, field, replace
@@ -58,6 +58,16 @@ class Experiment:
         """Number of communication steps; the stop time must be a whole number of steps."""
         return round((self.stop - self.start) / self.step)
 
+    def problem(self) -> str | None:
+        """Why a fixed-step master cannot run this experiment (None: it can)."""
+        if not (self.step > 0 and self.stop > self.start):
+            return (f"experiment needs step > 0 and stop > start (got start {self.start}, "
+                    f"stop {self.stop}, step {self.step})")
+        if abs(self.start + self.steps * self.step - self.stop) > 1e-9 * max(1.0, abs(self.stop)):
+            return (f"stop time {self.stop} s is not a whole number of {self.step} s steps "
+                    f"from {self.start} s")
+        return None
+
 
 @dataclass
 class System:
@@ -95,8 +105,3 @@ class System:
         lines = [f"{'source':<{width}}    target", f"{'-' * width}    {'-' * 6}"]
         lines += [f"{a:<{width}} -> {b}" for a, b in rows]
         return "\n".join(lines)
-
-
-def connect_by_name(source: str, target: str, names) -> list[Connection]:
-    """Connections source.n -> target.n for every name n, like a Simulink bus of equal names."""
-    return [Connection(Endpoint(source, n), Endpoint(target, n)) for n in names]

@@ -1,6 +1,7 @@
 """Static checks: every mistake is reported, named, with what would be valid."""
 
 import dataclasses
+import zipfile
 from pathlib import Path
 
 import pytest
@@ -32,6 +33,33 @@ def test_missing_fmu_file_hints_at_make_fmus(loop):
     loop.components[0] = dataclasses.replace(loop.components[0], fmu=Path("nowhere/X.fmu"))
     problems = check_system(loop)
     assert any("nowhere/X.fmu does not exist (run `make fmus`" in p for p in problems)
+
+
+def without(fmu: Path, out: Path, drop) -> Path:
+    """A copy of the archive `fmu` without the members for which drop(name) is true."""
+    with zipfile.ZipFile(fmu) as src, zipfile.ZipFile(out, "w") as dst:
+        for info in src.infolist():
+            if not drop(info.filename):
+                dst.writestr(info, src.read(info))
+    return out
+
+
+@pytest.mark.parametrize("drop, why", [
+    (lambda n: n.startswith("binaries/linux64/"),
+     "has no binary for this platform (binaries/linux64/ForcePulses.so; it has binaries for: "
+     "win64)"),
+    (lambda n: n == "resources/slavemodule.txt",
+     "is a PythonFMU archive without resources/slavemodule.txt"),
+    (lambda n: n.startswith("resources/qcs_") and n.endswith("_fmu_wrappers_pulses.py"),
+     "is a PythonFMU archive whose slave script resources/qcs_"),
+])
+def test_an_archive_that_cannot_be_instantiated_here_is_refused(loop, tmp_path, drop, why):
+    # Each of these crashes the process in fmi2Instantiate or raises inside fmpy: reported
+    # before anything is loaded, by `quadcosim validate` too.
+    broken = without(loop.component("disturbance").fmu, tmp_path / "ForcePulses.fmu", drop)
+    loop.components[-1] = dataclasses.replace(loop.component("disturbance"), fmu=broken)
+    problems = check_system(loop)
+    assert len(problems) == 1 and problems[0].startswith(f"disturbance: {broken} {why}")
 
 
 def test_unknown_variable_lists_valid_names(loop):
@@ -88,6 +116,9 @@ def test_unknown_parameter_suggests_the_close_one(loop):
     ("plant.m", "heavy", "plant.m = 'heavy' does not parse as Real"),
     ("plant.noise_seed", 1.5, "plant.noise_seed = 1.5 is not an integer"),
     ("plant.m", float("nan"), "plant.m = nan is not a finite number"),
+    ("plant.noise_seed", float("inf"), "plant.noise_seed = inf does not parse as Integer"),
+    ("plant.noise_seed", "3.0", "plant.noise_seed = '3.0' does not parse as Integer"),
+    ("plant.noise_seed", 2**31, "plant.noise_seed = 2147483648 is outside the 32-bit range"),
 ])
 def test_value_that_does_not_parse(loop, key, value, why):
     problems = check_system(loop.with_parameters({key: value}))
@@ -111,3 +142,15 @@ def test_every_problem_is_reported_not_just_the_first(loop):
     bad = rewired(loop.with_parameters({"plant.E": 1.0, "plant.m": "x"}),
                   add=("plant.zz", "controller.z"))
     assert len(check_system(bad)) >= 3
+
+
+@pytest.mark.parametrize("changes, why", [
+    (dict(stop=1.0005), "stop time 1.0005 s is not a whole number of 0.001 s steps from 0.0 s"),
+    (dict(step=0.0), "experiment needs step > 0 and stop > start"),
+    (dict(start=2.0, stop=1.0), "experiment needs step > 0 and stop > start"),
+])
+def test_an_experiment_the_master_refuses_is_a_problem_here_too(loop, changes, why):
+    # `export-ssp` checks a system with check_system alone: it must not write one that
+    # `quadcosim run` then refuses.
+    problems = check_system(loop.with_experiment(**changes))
+    assert len(problems) == 1 and problems[0].startswith(why)

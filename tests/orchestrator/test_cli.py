@@ -63,6 +63,35 @@ def test_export_ssp_then_run_reproduces_the_built_in_loop_exactly(fmu_dir, tmp_p
     assert a.dtype.names == b.dtype.names and np.array_equal(a.tolist(), b.tolist())
 
 
+def test_an_exported_algorithm_is_the_default_of_a_run_of_the_ssp(fmu_dir, tmp_path):
+    ssp = tmp_path / "jacobi.ssp"
+    exported = quadcosim("export-ssp", "--controller", "backstepping", "--algorithm", "jacobi",
+                         "--fmu-dir", fmu_dir, "-o", ssp)
+    assert exported.returncode == 0, exported.stderr
+    for extra, algorithm in ([], "jacobi"), (["--algorithm", "gauss-seidel"], "gauss-seidel"):
+        out = tmp_path / algorithm
+        run = quadcosim("run", ssp, "--stop-time", "0.1", "--output", out, "--quiet", *extra)
+        assert run.returncode == 0, run.stderr
+        summary = json.loads((out / "summary.json").read_text())
+        assert summary["settings"]["algorithm"] == algorithm
+
+
+def test_info_of_a_system_prints_its_components_and_connection_table(fmu_dir, tmp_path):
+    ssp = tmp_path / "loop.ssp"
+    assert quadcosim("export-ssp", "--controller", "idapbc", "--set", "plant.noise_seed=3",
+                     "--fmu-dir", fmu_dir, "-o", ssp).returncode == 0
+    result = quadcosim("info", ssp)
+    assert result.returncode == 0, result.stderr
+    lines = result.stdout.splitlines()
+    assert lines[0].startswith("paper_idapbc: 4 components, 31 connections, 0 to 100 s")
+    assert any(line.split()[:2] == ["plant", "QuadrotorPlant.fmu"] and "noise_seed=3" in line
+               for line in lines)
+    wiring = [line.split(" -> ") for line in lines if " -> " in line]
+    assert len(wiring) == 31
+    assert ["plant.theta", "controller.theta"] in [[a.strip(), b] for a, b in wiring]
+    assert ["controller.Omega2_1", "plant.Omega2_1"] in [[a.strip(), b] for a, b in wiring]
+
+
 def test_validate_checks_fmus_and_the_paper_loops(fmu_dir):
     result = quadcosim("validate", "--fmu-dir", fmu_dir)
     assert result.returncode == 0, result.stdout
@@ -102,6 +131,9 @@ def test_info_prints_the_interface_table(fmu_dir):
     (["run", "--scenario", "missing.json"], "scenario file missing.json does not exist"),
     (["info", "nowhere.fmu"], "nowhere.fmu does not exist"),
     (["plot", "nowhere"], "holds no results.csv"),
+    (["info", "README.md"], "README.md: info reads an .fmu, .ssp or .ssd file"),
+    (["run", "fmus/paper_idapbc.ssp", "--controller", "backstepping"],
+     "--controller chooses the controller of the paper loop"),
 ])
 def test_bad_usage_is_one_clear_line_and_exit_code_2(fmu_dir, args, message):
     if "--fmu-dir" not in args and args[0] == "run":

@@ -182,3 +182,58 @@ def test_sends_hold_what_fits_in_send_bytes_and_rows_read_back(tmp_path, width):
     assert sum(csv.sends) == len(rows)
     back = read_results(tmp_path / "results.csv").view("f8").reshape(len(rows), -1)
     assert np.array_equal(back, np.array(rows))
+
+
+def test_an_fmu_that_fails_to_instantiate_fails_the_run_and_frees_the_others(fmu_dir, tmp_path,
+                                                                             monkeypatch):
+    from fmpy.fmi2 import FMU2Slave
+
+    freed, instantiate = [], FMU2Slave.instantiate
+
+    def refuse_the_plant(self, **kwargs):
+        if self.instanceName == "plant":
+            raise Exception("Failed to instantiate model")  # what fmpy raises for NULL
+        instantiate(self, **kwargs)
+
+    def count_frees(self):
+        freed.append(self.instanceName)
+        self.fmi2FreeInstance(self.component)
+        self.freeLibrary()
+
+    monkeypatch.setattr(FMU2Slave, "instantiate", refuse_the_plant)
+    monkeypatch.setattr(FMU2Slave, "freeInstance", count_frees)
+    system = closed_loop(load_scenario(), fmu_dir, "idapbc").with_experiment(stop=0.1)
+    outcome = run_system(system, tmp_path)
+    assert outcome.result.status == "failed" and outcome.result.steps == 0
+    assert outcome.result.message.startswith("plant: fmi2Instantiate failed")
+    before = [c.name for c in system.components][:[c.name for c in system.components]
+                                                   .index("plant")]
+    assert freed == before  # made before the plant, freed; nothing else was made
+    assert json.loads((tmp_path / "summary.json").read_text())["status"] == "failed"
+
+
+class InterruptAt(Observer):
+    """Sends this process `presses` SIGINTs when it sees its first row (Ctrl-C pressed)."""
+
+    def __init__(self, presses: int) -> None:
+        self.presses, self.rows = presses, 0
+
+    def record(self, row: list) -> None:
+        self.rows += 1
+        for _ in range(self.presses if self.rows == 1 else 0):
+            signal.raise_signal(signal.SIGINT)
+
+
+def test_ctrl_c_stops_within_poll_steps_whatever_the_output_interval(fmu_dir):
+    from orchestrator.master import POLL_STEPS
+
+    system = closed_loop(load_scenario(), fmu_dir, "backstepping").with_experiment(stop=5.0)
+    result = Master(system, output_interval=5.0).run([InterruptAt(1)])  # rows at 0 and 5 s
+    assert result.status == "interrupted"
+    assert 0 < result.steps <= POLL_STEPS
+
+
+def test_a_second_ctrl_c_interrupts_at_once(fmu_dir):
+    system = closed_loop(load_scenario(), fmu_dir, "backstepping").with_experiment(stop=5.0)
+    result = Master(system).run([InterruptAt(2)])
+    assert result.status == "interrupted" and result.steps == 0

@@ -120,6 +120,10 @@ def test_time_is_not_accumulated_and_the_last_instant_is_recorded(fmu_dir):
 @pytest.mark.parametrize("settings, message", [
     (dict(algorithm="newton"), "unknown algorithm 'newton'; valid: gauss-seidel, jacobi"),
     (dict(output_interval=0.0015), "must be a positive multiple of the step"),
+    (dict(record=["plant.z", "plant.nope"]), r"cannot record plant\.nope: plant has no "
+                                            "variable 'nope'$"),
+    (dict(record=["plnt.z"]), r"plnt\.z: no component 'plnt' \(components: reference, "
+                              r"controller, plant, disturbance\)"),
 ])
 def test_bad_master_settings_are_refused(fmu_dir, settings, message):
     system = closed_loop(load_scenario(), fmu_dir, "idapbc").with_experiment(stop=1.0)

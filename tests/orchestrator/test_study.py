@@ -85,3 +85,27 @@ def test_the_full_paper_scenario_with_noise_meets_the_papers_claims(fmu_dir, tmp
     for controller, m in other["table"].items():
         assert m["position_error_rms_after_10s_m"] < 0.03, controller
         assert m["max_abs_phi_deg"] < 40 and m["max_abs_theta_deg"] < 40, controller
+
+
+def test_on_one_core_the_runs_go_one_after_the_other_with_their_progress(fmu_dir, tmp_path,
+                                                                         monkeypatch):
+    from orchestrator import batch
+    from orchestrator.master import Observer
+    from orchestrator.scenarios import PAPER
+
+    seen: dict[str, int] = {}
+
+    class Shown(Observer):
+        def __init__(self, label: str) -> None:
+            self.label = label
+
+        def record(self, row: list) -> None:
+            seen[self.label] = seen.get(self.label, 0) + 1
+
+    monkeypatch.setattr(batch.os, "cpu_count", lambda: 1)
+    monkeypatch.setattr(batch, "Progress", Shown)
+    summaries = batch.run_controllers(PAPER, ("idapbc", "backstepping"), fmu_dir, tmp_path, {},
+                                      0.1, labels={"idapbc": "IDA-PBC"})
+    assert {c: s["status"] for c, s in summaries.items()} == {"idapbc": "completed",
+                                                              "backstepping": "completed"}
+    assert seen == {"IDA-PBC": 11, "backstepping": 11}  # rows at 0, 0.01, ..., 0.1 s
