@@ -1,9 +1,11 @@
 """The study's comparison table (table.md, table.json) and one-page report (report.md)."""
 
 import json
+from collections.abc import Iterable
 from pathlib import Path
 
 from orchestrator.plots import LABELS
+from orchestrator.scenarios import Scenario
 
 ROWS = (  # (key, label, scale, format)
     ("position_error_rms_m", "position error RMS, whole run [cm]", 100, ".2f"),
@@ -99,7 +101,8 @@ def _pulse_sentence(controller: str, p: dict) -> str:
     return text + "."
 
 
-def write_report(table: dict[str, dict], scenario, out_dir: Path, figures,
+def write_report(table: dict[str, dict], scenario: Scenario, out_dir: Path,
+                 figures: Iterable[str],
                  overrides: dict[str, str] | None = None) -> None:
     """report.md: `scenario` as run (its stop time already the one used), `overrides` the
     `--set` changes to its parameters."""

@@ -8,6 +8,7 @@ files.
 
 import json
 import time as clock
+from collections.abc import Callable
 from dataclasses import replace
 from pathlib import Path
 
@@ -23,7 +24,7 @@ from orchestrator.scenarios import CONTROLLERS, PAPER, load_scenario
 STUDY_CONTROLLERS = tuple(CONTROLLERS)
 
 
-def ensure_fmus(fmu_dir: Path, echo=print) -> None:
+def ensure_fmus(fmu_dir: Path, echo: Callable[[str], object] = print) -> None:
     """Build the FMUs that are missing or older than their sources."""
     from fmu_wrappers.build import build, is_current
     from fmu_wrappers.catalog import CATALOG
@@ -53,7 +54,7 @@ def metrics_from_csv(run_dir: Path) -> dict:
     return metrics
 
 
-def pulse_response(data, t_pulse: float, window: float = 5.0) -> dict:
+def pulse_response(data: np.ndarray, t_pulse: float, window: float = 5.0) -> dict:
     """How one force pulse shows in a run: the peak position error in the `window` after it,
     the error level just before, the time until the error is back within twice that level
     (at least 1 cm), and the IDA-PBC energy H_d at the pulse, at its peak and after."""
@@ -78,7 +79,8 @@ def pulse_response(data, t_pulse: float, window: float = 5.0) -> dict:
 
 def run_study(scenario_path: Path = PAPER, fmu_dir: Path = Path("fmus"),
               out_dir: Path = Path("results/paper"), overrides: dict | None = None,
-              stop: float | None = None, progress: bool = True, echo=print) -> dict:
+              stop: float | None = None, progress: bool = True,
+              echo: Callable[[str], object] = print) -> dict:
     """Run both controllers, then write figures, table.md/json and report.md."""
     wall0 = clock.perf_counter()
     ensure_fmus(fmu_dir, echo)

@@ -21,7 +21,7 @@ the RK4 step holds four times over: the innermost loop of every simulation, with
 
 import linecache
 import math
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from math import cos, sin
 
 QUIET = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0)  # no process noise
@@ -180,7 +180,9 @@ class QuadrotorDynamics:
             self.kc * (w1 - w2 + w3 - w4),
         )
 
-    def accelerations(self, s, wrench, f_dist, noise=QUIET) -> tuple[float, ...]:
+    def accelerations(self, s: Sequence[float], wrench: Sequence[float],
+                      f_dist: Sequence[float], noise: Sequence[float] = QUIET
+                      ) -> tuple[float, ...]:
         """q_ddot for state s = (q, q_dot), body wrench (fx, fy, fz, tx, ty, tz), a world force
         f_dist acting at B and process noise (6 accelerations added to q_ddot)."""
         n0, n1, n2, n3, n4, n5 = noise
@@ -188,7 +190,7 @@ class QuadrotorDynamics:
             *s[3:6], *s[9:12], self.load(wrench), f_dist, (n3, n4, n5))
         return (xdd + n0, ydd + n1, zdd + n2 - self.g, *eta_ddot)
 
-    def load(self, wrench) -> tuple[float, ...]:
+    def load(self, wrench: Sequence[float]) -> tuple[float, ...]:
         """The body wrench about B as the equations of motion use it: specific force f/m and
         torque about the centre of mass tau - r x f (body axes); constant over an RK4 step."""
         fx, fy, fz, tx, ty, tz = wrench
@@ -219,7 +221,7 @@ class QuadrotorDynamics:
         return (ax_f + gx * inv_m, ay_f + gy * inv_m, az_f + gz * inv_m,
                 tcx - (ry * gz - rz * gy), tcy - (rz * gx - rx * gz), tcz - (rx * gy - ry * gx))
 
-    def energy(self, s) -> float:
+    def energy(self, s: Sequence[float]) -> float:
         """Total mechanical energy: kinetic (about B, with the CoM offset) + m g (z + e3' R r)."""
         _, _, z, phi, theta, psi, xd, yd, zd, phid, thd, psid = s
         rx, ry, rz = self.rx, self.ry, self.rz

@@ -7,6 +7,7 @@ state at t + h and `saturated` / `applied` describe the inputs used during that 
 
 import math
 import random
+from collections.abc import Sequence
 
 from plant.dynamics import QUIET, QuadrotorDynamics
 from plant.parameters import PlantParameters
@@ -39,7 +40,7 @@ class Quadrotor:
         self.noise_ahead: list[tuple[float, ...]] = []  # drawn, not yet used (last first)
         self.noisy = p.noise_std_lin > 0.0 or p.noise_std_ang > 0.0
 
-    def step(self, omega2, f_dist, h: float) -> None:
+    def step(self, omega2: Sequence[float], f_dist: Sequence[float], h: float) -> None:
         """Advance by h with Omega_i^2 = omega2 (clamped to [0, Omega2_max]) and the world force
         f_dist at B; raises LeftDomain, leaving the offending state in place."""
         top = self.omega2_max

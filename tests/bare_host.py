@@ -1,12 +1,14 @@
 """A standard-library-only FMI 2.0 co-simulation host, run by a bare interpreter in the tests.
 
-usage: python bare_host.py JOB.json   (prints a JSON list of output rows)
+usage: python bare_host.py JOB.json   (prints JSON: the output rows, the FMU's modules, this
+interpreter's prefix and which of the project's dependencies it could import)
 JOB: {"fmu": path, "parameters": {name: value}, "inputs": {name: value}, "steps": n,
       "step": h, "outputs": [names]}
 It proves an FMU runs with nothing installed: no fmpy, no pythonfmu, no numpy, no project code.
 """
 
 import ctypes
+import importlib.util
 import json
 import sys
 import tempfile
@@ -28,6 +30,9 @@ class Callbacks(ctypes.Structure):
 
 def main(job_path: str) -> None:
     job = json.loads(Path(job_path).read_text())
+    # What this interpreter could import before the FMU puts its resources on sys.path.
+    installed = [m for m in ("numpy", "fmpy", "pythonfmu", "plant", "fmu_wrappers")
+                 if importlib.util.find_spec(m) is not None]
     folder = Path(tempfile.mkdtemp(prefix="bare_host_"))
     zipfile.ZipFile(job["fmu"]).extractall(folder)
     root = ET.parse(folder / "modelDescription.xml").getroot()
@@ -84,7 +89,8 @@ def main(job_path: str) -> None:
         rows.append(list(out))
     check(lib.fmi2Terminate(c))
     lib.fmi2FreeInstance(c)
-    print(json.dumps({"rows": rows, "modules": sorted(m for m in sys.modules if "qcs_" in m)}))
+    print(json.dumps({"rows": rows, "modules": sorted(m for m in sys.modules if "qcs_" in m),
+                      "prefix": sys.prefix, "installed": installed}))
 
 
 if __name__ == "__main__":

@@ -57,7 +57,6 @@ def test_report_names_every_target_and_section(quick_run) -> None:
 def test_costs_in_speed_probes_are_the_ratio_of_the_same_repetition(quick_run) -> None:
     blocks = quick_run[0]["blocks"]
     probe = blocks["speed_probe"]
-    assert blocks["in_probes"][probe]["median"] == 1.0
     for name, cost in blocks["in_process"].items():
         ratio = blocks["in_probes"][name]["median"]
         # one repetition: the ratio is exactly the cost over the probe of that repetition

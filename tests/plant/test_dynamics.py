@@ -141,13 +141,18 @@ def test_rotor_load_is_the_load_of_the_body_wrench():
             assert max(abs(a - b) for a, b in zip(fused, expected)) < 1e-14 * scale
 
 
-def test_mass_matrix_lower_left_block_is_the_transpose_of_the_upper_right():
-    """The paper prints M21 = -m W' S(r)' R'; with S(r)' = -S(r) that is m W' S(r) R' = M12'."""
+def test_the_plants_kinetic_energy_is_half_q_dot_m_q_dot():
+    """The plant's energy (written from the body velocities of B and the CoM offset) against
+    the paper's M(q): E - U = q_dot' M q_dot / 2 over random states of the Table 1 vehicle."""
     p = PlantParameters()
-    q = np.array([0.1, -0.2, 0.3, 0.4, -0.5, 0.6])
-    M = euler_lagrange.mass_matrix(p, q)
-    assert np.allclose(M, M.T, atol=1e-15)
-    assert np.all(np.linalg.eigvalsh(M) > 0)
+    dynamics = QuadrotorDynamics(p)
+    rng = np.random.default_rng(5)
+    for _ in range(50):
+        q = np.concatenate([rng.uniform(-2, 2, 3), rng.uniform(-1.2, 1.2, 3)])
+        q_dot = rng.uniform(-2, 2, 6)
+        kinetic = dynamics.energy([*q, *q_dot]) - euler_lagrange.potential(p, q)
+        expected = 0.5 * q_dot @ euler_lagrange.mass_matrix(p, q) @ q_dot
+        assert kinetic == pytest.approx(expected, rel=1e-12, abs=1e-12)
 
 
 def test_saturation_clamps_and_counts():
@@ -205,7 +210,8 @@ def test_leaving_the_domain_names_time_and_state():
 ])
 def test_bad_parameters_are_named(name, value):
     problems = PlantParameters(**{name: value}).problems()
-    assert problems and any(name in problem or "inertia" in problem for problem in problems)
+    named = "inertia tensor about B" if name in ("Ixx", "Ixy") else f"{name} = "  # I not > 0
+    assert len(problems) == 1 and problems[0].startswith(named), problems
     with pytest.raises(ValueError, match="invalid plant parameters"):
         Quadrotor(PlantParameters(**{name: value}))
 

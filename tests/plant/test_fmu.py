@@ -246,9 +246,10 @@ def test_runs_in_a_bare_venv_with_nothing_installed(plant_fmu, tmp_path):
         [str(env_dir / "bin" / "python"), "-I", str(host), str(tmp_path / "job.json")],
         capture_output=True, text=True, cwd=tmp_path, timeout=120)
     assert result.returncode == 0, result.stderr
-    rows = json.loads(result.stdout)["rows"]
+    report = json.loads(result.stdout)
+    assert Path(report["prefix"]).resolve() == env_dir.resolve() and report["installed"] == []
+    assert report["modules"] and all(m.startswith("qcs_") for m in report["modules"])
     vehicle = Quadrotor(PlantParameters(m=2.5, noise_std_lin=0.1))
-    for row in rows:
+    for row in report["rows"]:
         vehicle.step(list(OMEGA2), [0.0] * 3, H)
         assert row == pytest.approx(vehicle.state, abs=1e-12)
-    assert sys.prefix != str(env_dir)
