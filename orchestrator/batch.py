@@ -2,26 +2,37 @@
 
 Kept apart from the study's analysis and plotting so that a worker process imports only what
 a run needs (the master, the recorders), not numpy's analysis or matplotlib.
+
+Ctrl-C: the workers run in their own process group, so the terminal's SIGINT reaches only this
+process, which forwards each press to every worker (a press made while a worker starts, once it
+is ready). A worker's master then stops its run as `quadcosim run` does (the first press at the
+next poll, a second at once) and its summary comes back "interrupted"; a third press terminates
+the workers.
 """
 
+import contextlib
+import logging
 import multiprocessing
 import os
 import queue as queues
+import signal
 import sys
+import threading
 import time as clock
-from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 
+from orchestrator.fmu import end_process
 from orchestrator.master import Observer
 from orchestrator.recorder import Progress
 from orchestrator.run import run_system
-from orchestrator.scenarios import closed_loop, load_scenario
+from orchestrator.scenarios import Scenario, closed_loop, load_scenario
+from orchestrator.system import System
 
-_progress_queue = None  # a worker's end of the progress queue (set by _init_worker)
+STOP_GRACE_S = 30.0  # how long interrupted workers get to finish their files
 
 
 class QueueProgress(Observer):
-    """Sends (label, simulated time) to the parent process about five times a second."""
+    """Sends ("progress", label, simulated time) to the parent about five times a second."""
 
     def __init__(self, queue, label: str) -> None:
         self.queue, self.label, self.last = queue, label, 0.0
@@ -30,57 +41,169 @@ class QueueProgress(Observer):
         now = clock.monotonic()
         if now - self.last >= 0.2:
             self.last = now
-            self.queue.put((self.label, row[0]))
+            self.queue.put(("progress", self.label, row[0]))
 
 
-def _init_worker(queue) -> None:
-    global _progress_queue
-    _progress_queue = queue
+def study_system(scenario: Scenario, fmu_dir: Path, controller: str, overrides: dict,
+                 stop: float | None) -> System:
+    """The paper loop of `scenario` with `controller`, the overrides and the stop time."""
+    system = closed_loop(scenario, Path(fmu_dir), controller).with_parameters(overrides)
+    return system if stop is None else system.with_experiment(stop=stop)
 
 
 def run_one(scenario_path: str, controller: str, fmu_dir: str, out_dir: str, overrides: dict,
-            stop: float | None, label: str | None = None) -> dict:
-    """One controller's run into out_dir/<controller>/; returns its summary. In a worker the
-    progress goes to the parent's queue; `label` shows it here instead."""
+            stop: float | None, observers: list[Observer] = ()) -> dict:
+    """One controller's run into out_dir/<controller>/; returns its summary."""
     scenario = load_scenario(Path(scenario_path))
-    system = closed_loop(scenario, Path(fmu_dir), controller).with_parameters(overrides)
-    if stop is not None:
-        system = system.with_experiment(stop=stop)
-    observers = [QueueProgress(_progress_queue, controller)] if _progress_queue else []
-    observers += [Progress(label)] if label else []
+    system = study_system(scenario, Path(fmu_dir), controller, overrides, stop)
     outcome = run_system(system, Path(out_dir) / controller, scenario.algorithm,
-                         scenario.output_interval, observers=observers)
+                         scenario.output_interval, observers=list(observers))
     return outcome.summary
+
+
+def _worker(args: tuple, messages, show_progress: bool, log_levels: tuple[int, int]) -> None:
+    """A worker process: its own process group, then SIGINT unblocked and back to the default,
+    the parent's logging levels (root, FMU messages), one run. It ends without the interpreter's
+    teardown once its summary is sent (see orchestrator.fmu.end_process)."""
+    os.setpgrp()
+    signal.pthread_sigmask(signal.SIG_UNBLOCK, {signal.SIGINT})  # a press until now: ignored
+    signal.signal(signal.SIGINT, signal.default_int_handler)
+    logging.basicConfig(level=log_levels[0], format="%(name)s: %(message)s")
+    logging.getLogger("quadcosim.fmu").setLevel(log_levels[1])
+    controller = args[1]
+    messages.put(("ready", controller, None))
+    observers = [QueueProgress(messages, controller)] if show_progress else []
+    try:
+        summary = run_one(*args, observers)
+    except KeyboardInterrupt:  # a press before or after the master's own handler
+        summary = {"status": "interrupted", "message": "interrupted by the user (Ctrl-C)"}
+    except Exception as error:
+        summary = {"status": "failed", "message": f"{type(error).__name__}: {error}"}
+    messages.put(("done", controller, summary))
+    messages.close()
+    messages.join_thread()
+    end_process(0)
 
 
 def run_controllers(scenario_path: Path, controllers: tuple[str, ...], fmu_dir: Path,
                     out_dir: Path, overrides: dict, stop: float | None,
                     labels: dict[str, str] | None = None) -> dict[str, dict]:
-    """Every controller's run (summaries by controller); `labels` turns on a progress line."""
+    """Every controller's run (summaries by controller); `labels` turns on a progress line.
+    After a Ctrl-C the runs not yet started are left out."""
     args = [(str(scenario_path), c, str(fmu_dir), str(out_dir), overrides, stop)
             for c in controllers]
-    workers = min(len(controllers), os.cpu_count() or 1)
-    if workers < 2:
-        return {a[1]: run_one(*a, labels.get(a[1], a[1]) if labels else None) for a in args}
-    context = multiprocessing.get_context("spawn")  # no FMU or interpreter state inherited
-    progress = context.Queue() if labels else None
-    with ProcessPoolExecutor(workers, mp_context=context, initializer=_init_worker,
-                             initargs=(progress,)) as pool:
-        futures = {a[1]: pool.submit(run_one, *a) for a in args}
-        if progress is not None:
-            _show_progress(progress, futures, labels)
-        return {c: f.result() for c, f in futures.items()}
+    parallel = (min(len(controllers), os.cpu_count() or 1) >= 2 and hasattr(os, "setpgrp")
+                and threading.current_thread() is threading.main_thread())
+    if not parallel:
+        return _one_after_the_other(args, labels)
+    return _side_by_side(args, labels)
 
 
-def _show_progress(progress, futures, labels: dict[str, str]) -> None:
-    latest = {c: 0.0 for c in futures}
-    while not all(f.done() for f in futures.values()):
+def _one_after_the_other(args: list[tuple], labels: dict[str, str] | None) -> dict[str, dict]:
+    summaries = {}
+    for a in args:
+        shown = [Progress(labels.get(a[1], a[1]))] if labels else []
+        summaries[a[1]] = run_one(*a, shown)
+        if summaries[a[1]]["status"] == "interrupted":
+            break
+    return summaries
+
+
+def _side_by_side(args: list[tuple], labels: dict[str, str] | None) -> dict[str, dict]:
+    return _Workers(args, labels).run()
+
+
+class _Workers:
+    """The worker processes of one batch and the Ctrl-C presses they are owed."""
+
+    def __init__(self, args: list[tuple], labels: dict[str, str] | None) -> None:
+        self.args, self.labels = args, labels
+        self.context = multiprocessing.get_context("spawn")  # no FMU or interpreter state
+        self.messages = self.context.Queue()
+        self.presses = 0
+        self.ready: set[str] = set()
+        self.workers: dict = {}
+
+    def run(self) -> dict[str, dict]:
         try:
-            label, t = progress.get(timeout=0.3)
-            latest[label] = t
-        except queues.Empty:
-            pass
-        line = "  ".join(f"{labels.get(c, c)}: t = {t:6.1f} s" for c, t in latest.items())
-        sys.stderr.write(f"\r{line}   ")
-        sys.stderr.flush()
-    sys.stderr.write("\r" + " " * 80 + "\r")
+            self._start()
+        finally:
+            previous = signal.signal(signal.SIGINT, self._press)
+            signal.pthread_sigmask(signal.SIG_UNBLOCK, {signal.SIGINT})  # a press meanwhile lands
+        try:
+            return self._collect()
+        finally:
+            signal.signal(signal.SIGINT, previous)
+            for worker in self.workers.values():
+                worker.join(STOP_GRACE_S)
+                if worker.is_alive():
+                    worker.terminate()
+
+    def _start(self) -> None:
+        """Spawn with SIGINT blocked here (a press waits, not lost) and ignored: the workers
+        inherit both, and Python keeps an ignored SIGINT, so that a press before a worker has
+        left the terminal's process group does not kill it."""
+        levels = (logging.getLogger().getEffectiveLevel(),
+                  logging.getLogger("quadcosim.fmu").getEffectiveLevel())
+        signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT})
+        previous = signal.signal(signal.SIGINT, signal.SIG_IGN)
+        try:
+            self.workers = {a[1]: self.context.Process(
+                target=_worker, daemon=True,
+                args=(a, self.messages, self.labels is not None, levels)) for a in self.args}
+            for worker in self.workers.values():
+                worker.start()
+        finally:
+            signal.signal(signal.SIGINT, previous)
+
+    def _press(self, _signum, _frame) -> None:
+        self.presses += 1
+        for controller, worker in self.workers.items():
+            if self.presses > 2:  # a worker stuck where even KeyboardInterrupt cannot reach
+                worker.terminate()
+            elif controller in self.ready:
+                self._interrupt(controller, 1)
+
+    def _interrupt(self, controller: str, presses: int) -> None:
+        worker = self.workers[controller]
+        for _ in range(presses):
+            if worker.is_alive():
+                with contextlib.suppress(ProcessLookupError):
+                    os.kill(worker.pid, signal.SIGINT)
+
+    def _collect(self) -> dict[str, dict]:
+        """The workers' summaries as they come, the progress line meanwhile; a worker that
+        died without a summary gets a failed one."""
+        summaries: dict[str, dict] = {}
+        latest = {c: 0.0 for c in self.workers}
+        silent = set()  # ended, nothing heard for one timeout (its last words may be in transit)
+        while len(summaries) < len(self.workers):
+            try:
+                kind, controller, value = self.messages.get(timeout=0.3)
+            except queues.Empty:
+                for c, worker in self.workers.items():
+                    if c in summaries or worker.is_alive():
+                        continue
+                    if c in silent:
+                        summaries[c] = {"status": "failed", "message": "the worker process "
+                                        f"ended with exit code {worker.exitcode} before reporting"}
+                    silent.add(c)
+                continue
+            if kind == "ready":  # it can take the presses made while it started
+                self.ready.add(controller)
+                self._interrupt(controller, min(self.presses, 2))
+            elif kind == "done":
+                summaries[controller] = value
+            else:
+                latest[controller] = value
+            self._show(latest)
+        if self.labels:
+            sys.stderr.write("\r" + " " * 80 + "\r")
+        return summaries
+
+    def _show(self, latest: dict[str, float]) -> None:
+        if self.labels:
+            line = "  ".join(f"{self.labels.get(c, c)}: t = {t:6.1f} s"
+                             for c, t in latest.items())
+            sys.stderr.write(f"\r{line}   ")
+            sys.stderr.flush()

@@ -95,21 +95,26 @@ def _parse_problem(value, kind: str) -> str | None:
 
 
 def _check_parameters(system: System, interfaces: dict[str, FmuInterface]) -> list[str]:
+    """Values for parameters, or start values for inputs no connection drives."""
     problems = []
+    driven = {c.target: c.source for c in system.connections}
     for c in system.components:
         interface = interfaces.get(c.name)
         if interface is None:
             continue
+        settable = [n for n, x in interface.variables.items() if x.causality == "parameter"
+                    or (x.causality == "input" and Endpoint(c.name, n) not in driven)]
         for name, value in c.parameters.items():
             v = interface.variables.get(name)
-            settable = [n for n, x in interface.variables.items()
-                        if x.causality in ("parameter", "input")]
+            source = driven.get(Endpoint(c.name, name))
             if v is None:
                 problems.append(f"{c.name}.{name}: no such variable{_suggest(name, settable)}")
             elif v.causality not in ("parameter", "input"):
                 problems.append(f"{c.name}.{name} is an {v.causality}, not a parameter; "
-                                f"parameters of {c.name}: "
-                                f"{', '.join(n for n in settable)}")
+                                f"parameters of {c.name}: {', '.join(settable)}")
+            elif source is not None:
+                problems.append(f"{c.name}.{name} is an input connected to {source}, which sets "
+                                f"it every step; parameters of {c.name}: {', '.join(settable)}")
             elif (why := _parse_problem(value, v.type)) is not None:
                 problems.append(f"{c.name}.{name} = {value!r} {why} ({v.type} expected)")
     return problems

@@ -17,8 +17,8 @@ REFERENCE = ("x_ref", "y_ref", "z_ref", "psi_ref")
 
 
 def wrap(angle: float) -> float:
-    """An angle in (-pi, pi]."""
-    return angle - 2.0 * math.pi * math.ceil((angle - math.pi) / (2.0 * math.pi))
+    """An angle in [-pi, pi] (exact: IEEE remainder; NaN stays NaN)."""
+    return math.remainder(angle, 2.0 * math.pi)
 
 
 def _owner(columns: list[str], names: tuple[str, ...]) -> str | None:

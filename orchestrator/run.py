@@ -32,6 +32,9 @@ class SystemCheckError(ValueError):
         self.problems = problems
         super().__init__("the system cannot run:\n" + "\n".join(f"  - {p}" for p in problems))
 
+    def __reduce__(self):  # rebuilt from the list, not the text, across processes
+        return type(self), (self.problems,)
+
 
 @dataclass
 class Outcome:

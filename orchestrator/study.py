@@ -14,12 +14,14 @@ from pathlib import Path
 
 import numpy as np
 
-from orchestrator.batch import run_controllers
+from orchestrator.batch import run_controllers, study_system
+from orchestrator.checks import check_system
 from orchestrator.metrics import TrackingMetrics
 from orchestrator.plots import FIGURES, LABELS, draw_figures, pulse_instants
 from orchestrator.recorder import read_results
 from orchestrator.report import write_report, write_table
-from orchestrator.scenarios import CONTROLLERS, PAPER, load_scenario
+from orchestrator.run import SystemCheckError
+from orchestrator.scenarios import CONTROLLERS, PAPER, Scenario, load_scenario
 
 STUDY_CONTROLLERS = tuple(CONTROLLERS)
 
@@ -77,6 +79,15 @@ def pulse_response(data: np.ndarray, t_pulse: float, window: float = 5.0) -> dic
     return response
 
 
+def check_study(scenario: Scenario, fmu_dir: Path, overrides: dict, stop: float | None) -> None:
+    """Every static problem of every controller's loop, before any run starts (raises
+    SystemCheckError)."""
+    problems = [f"{c} loop: {p}" for c in STUDY_CONTROLLERS
+                for p in check_system(study_system(scenario, fmu_dir, c, overrides, stop))]
+    if problems:
+        raise SystemCheckError(problems)
+
+
 def run_study(scenario_path: Path = PAPER, fmu_dir: Path = Path("fmus"),
               out_dir: Path = Path("results/paper"), overrides: dict | None = None,
               stop: float | None = None, progress: bool = True,
@@ -85,8 +96,12 @@ def run_study(scenario_path: Path = PAPER, fmu_dir: Path = Path("fmus"),
     wall0 = clock.perf_counter()
     ensure_fmus(fmu_dir, echo)
     out_dir = Path(out_dir)
+    check_study(load_scenario(scenario_path), fmu_dir, overrides or {}, stop)
     summaries = run_controllers(scenario_path, STUDY_CONTROLLERS, fmu_dir, out_dir,
                                 overrides or {}, stop, LABELS if progress else None)
+    if any(s["status"] == "interrupted" for s in summaries.values()) or len(summaries) < len(
+            STUDY_CONTROLLERS):
+        raise KeyboardInterrupt(f"interrupted; the runs so far are in {out_dir}/")
     run_dirs = {c: out_dir / c for c in STUDY_CONTROLLERS}
     failed = {c: s["message"] for c, s in summaries.items() if s["status"] != "completed"}
     draw_figures(run_dirs, out_dir)

@@ -1,6 +1,7 @@
 """Static checks: every mistake is reported, named, with what would be valid."""
 
 import dataclasses
+import pickle
 import zipfile
 from pathlib import Path
 
@@ -8,6 +9,7 @@ import pytest
 
 from orchestrator import checks
 from orchestrator.checks import check_system
+from orchestrator.run import SystemCheckError
 from orchestrator.scenarios import closed_loop, load_scenario
 from orchestrator.system import Component, Connection, Endpoint, System
 
@@ -106,6 +108,14 @@ def test_parameter_that_is_not_a_parameter(loop):
                for p in problems)
 
 
+def test_a_value_for_a_connected_input_is_refused_it_would_be_overwritten(loop):
+    problems = check_system(loop.with_parameters({"plant.F_dist_x": 100.0}))
+    assert len(problems) == 1 and problems[0].startswith(
+        "plant.F_dist_x is an input connected to disturbance.F_x, which sets it every step; "
+        "parameters of plant: m, l, b,")
+    assert "Omega2_1" not in problems[0]  # connected inputs are not offered either
+
+
 def test_unknown_parameter_suggests_the_close_one(loop):
     problems = check_system(loop.with_parameters({"plant.noise_std": 0.1}))
     assert any(p.startswith("plant.noise_std: no such variable (did you mean ")
@@ -123,6 +133,11 @@ def test_unknown_parameter_suggests_the_close_one(loop):
 def test_value_that_does_not_parse(loop, key, value, why):
     problems = check_system(loop.with_parameters({key: value}))
     assert any(p.startswith(why) for p in problems)
+
+
+def test_the_problems_survive_the_trip_from_a_worker_process():
+    error = pickle.loads(pickle.dumps(SystemCheckError(["a: bad", "b: worse"])))
+    assert error.problems == ["a: bad", "b: worse"] and str(error).endswith("  - b: worse")
 
 
 def test_algebraic_loop_is_reported(loop):

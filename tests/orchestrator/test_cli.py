@@ -134,9 +134,11 @@ def test_info_prints_the_interface_table(fmu_dir):
     (["info", "README.md"], "README.md: info reads an .fmu, .ssp or .ssd file"),
     (["run", "fmus/paper_idapbc.ssp", "--controller", "backstepping"],
      "--controller chooses the controller of the paper loop"),
+    (["study", "--set", "controller.damping=1", "--stop-time", "1"],
+     "\n  - backstepping loop: controller.damping: no such variable"),
 ])
 def test_bad_usage_is_one_clear_line_and_exit_code_2(fmu_dir, args, message):
-    if "--fmu-dir" not in args and args[0] == "run":
+    if "--fmu-dir" not in args and args[0] in ("run", "study"):
         args = [*args, "--fmu-dir", str(fmu_dir)]
     result = quadcosim(*args)
     assert result.returncode == 2, result.stderr

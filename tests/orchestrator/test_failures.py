@@ -237,3 +237,26 @@ def test_a_second_ctrl_c_interrupts_at_once(fmu_dir):
     system = closed_loop(load_scenario(), fmu_dir, "backstepping").with_experiment(stop=5.0)
     result = Master(system).run([InterruptAt(2)])
     assert result.status == "interrupted" and result.steps == 0
+
+
+def test_ctrl_c_stops_a_study_and_both_of_its_runs(fmu_dir, tmp_path):
+    # The terminal's SIGINT reaches the study process only (its workers have their own process
+    # group): it must forward the press and end promptly with both runs' rows kept.
+    out = tmp_path / "study"
+    process = subprocess.Popen([sys.executable, "-m", "orchestrator", "study", "--stop-time",
+                                "100", "--fmu-dir", str(fmu_dir), "--output", str(out),
+                                "--quiet"], cwd=REPO, stdout=subprocess.PIPE,
+                               stderr=subprocess.PIPE, text=True)
+    csvs = [out / c / "results.csv" for c in ("idapbc", "backstepping")]
+    deadline = time.monotonic() + 120
+    while time.monotonic() < deadline and not all(
+            c.exists() and c.stat().st_size > 20_000 for c in csvs):
+        time.sleep(0.1)
+    os.kill(process.pid, signal.SIGINT)
+    _, stderr = process.communicate(timeout=60)
+    assert process.returncode == 130, stderr
+    assert f"interrupted; the runs so far are in {out}/" in stderr and "Traceback" not in stderr
+    for csv in csvs:
+        summary = json.loads((csv.parent / "summary.json").read_text())
+        assert summary["status"] == "interrupted" and 0 < summary["end_time"] < 100
+        assert len(read_results(csv)) >= round(summary["end_time"] / 0.01)
