@@ -17,6 +17,7 @@ from orchestrator.checks import archive_problems, check_system
 from orchestrator.fmu import end_process, fmu_libraries_loaded
 from orchestrator.interface import read_interface
 from orchestrator.master import RunError
+from orchestrator.recorder import ResultsError
 from orchestrator.run import Outcome, SystemCheckError, interactive, run_system
 from orchestrator.scenarios import (
     CONTROLLERS,
@@ -173,6 +174,17 @@ def system_from_args(args: argparse.Namespace) -> tuple[System, Scenario]:
     return (system.with_experiment(**changes) if changes else system), scenario
 
 
+def output_folder(path: Path) -> Path:
+    """`path`, created if need be; a UsageError saying why when it cannot be."""
+    if path.exists() and not path.is_dir():
+        raise UsageError(f"--output {path} is a file; give a folder")
+    try:
+        path.mkdir(parents=True, exist_ok=True)
+    except OSError as error:
+        raise UsageError(f"cannot create the output folder {path}: {error.strerror}") from None
+    return path
+
+
 def print_metrics(outcome: Outcome) -> None:
     result, summary = outcome.result, outcome.summary
     rtf = summary["real_time_factor"]
@@ -201,11 +213,12 @@ def print_metrics(outcome: Outcome) -> None:
 
 def cmd_run(args: argparse.Namespace) -> int:
     system, scenario = system_from_args(args)
-    output = args.output or Path("results") / (args.controller or (
-        system.name if args.system else scenario.controller))
+    output = output_folder(args.output or Path("results") / (args.controller or (
+        system.name if args.system else scenario.controller)))
     recorded = read_algorithm(args.system) if args.system else None
     outcome = run_system(system, output, args.algorithm or recorded or scenario.algorithm,
-                         args.output_interval or scenario.output_interval,
+                         scenario.output_interval if args.output_interval is None
+                         else args.output_interval,
                          progress=not args.quiet and interactive())
     if outcome.result.ok and not args.quiet:
         print_metrics(outcome)
@@ -227,6 +240,9 @@ def cmd_export(args: argparse.Namespace) -> int:
     problems = check_system(system)
     if problems:
         raise SystemCheckError(problems)
+    if args.output.is_dir() or not args.output.parent.is_dir():
+        raise UsageError(f"-o {args.output}: give the .ssp file to write, in a folder that "
+                         "exists")
     path = write_ssp(system, args.output, algorithm=args.algorithm or scenario.algorithm)
     print(f"wrote {path} ({len(system.components)} components, "
           f"{len(system.connections)} connections)")
@@ -236,26 +252,36 @@ def cmd_export(args: argparse.Namespace) -> int:
 def cmd_validate(args: argparse.Namespace) -> int:
     files = list(args.files)
     systems: list[tuple[str, System]] = []
+    failed = False
     if not files:
         files = sorted(args.fmu_dir.glob("*.fmu"))
         if not files:
             raise UsageError(f"no FMUs in {args.fmu_dir} (run `make fmus`)")
         scenario = load_scenario()
-        systems = [(f"paper loop ({c})", closed_loop(scenario, args.fmu_dir, c))
-                   for c in CONTROLLERS]
-    failed = False
+        for c in CONTROLLERS:
+            try:
+                systems.append((f"paper loop ({c})", closed_loop(scenario, args.fmu_dir, c)))
+            except ScenarioError as error:
+                failed |= _report(f"paper loop ({c})", [str(error)])
     for path in files:
         if not path.exists():
             raise UsageError(f"{path} does not exist")
         if path.suffix == ".fmu":
-            problems = validate_fmu(str(path))
-            problems = problems or archive_problems(read_interface(path))
-            failed |= _report(str(path), problems)
+            failed |= _report(str(path), _fmu_problems(path))
         else:
             systems.append((str(path), read_ssp(path)))
     for label, system in systems:
         failed |= _report(label, check_system(system))
     return 1 if failed else 0
+
+
+def _fmu_problems(path: Path) -> list[str]:
+    """fmpy's validation, then what this machine needs to instantiate the FMU."""
+    try:
+        problems = validate_fmu(str(path))
+        return problems or archive_problems(read_interface(path))
+    except Exception as error:  # fmpy raises many kinds for a broken archive
+        return [f"not a readable FMU ({type(error).__name__}: {error})"]
 
 
 def _report(label: str, problems: list[str]) -> bool:
@@ -275,9 +301,13 @@ def cmd_info(args: argparse.Namespace) -> int:
     if args.file.suffix in (".ssp", ".ssd"):
         print_system(read_ssp(args.file))
         return 0
-    if args.file.suffix != ".fmu":
+    if args.file.suffix != ".fmu" or args.file.is_dir():
         raise UsageError(f"{args.file}: info reads an .fmu, .ssp or .ssd file")
-    interface = read_interface(args.file)
+    try:
+        interface = read_interface(args.file)
+    except Exception as error:  # fmpy raises many kinds for a broken archive
+        raise UsageError(f"{args.file} is not a readable FMU ({type(error).__name__}: "
+                         f"{error})") from None
     print(f"{interface.model_identifier}  guid {interface.guid}")
     print(interface.description)
     for causality in ("input", "output", "parameter"):
@@ -309,7 +339,8 @@ def print_system(system: System) -> None:
 def cmd_study(args: argparse.Namespace) -> int:
     from orchestrator.study import run_study
 
-    outcome = run_study(args.scenario, args.fmu_dir, args.output, parse_assignments(args.set),
+    outcome = run_study(args.scenario, args.fmu_dir, output_folder(args.output),
+                        parse_assignments(args.set),
                         args.stop_time, progress=not args.quiet and interactive())
     print((args.output / "table.md").read_text(), end="")
     for controller, message in outcome["failed"].items():
@@ -323,8 +354,11 @@ def cmd_plot(args: argparse.Namespace) -> int:
     for run in args.runs:
         if not (run / "results.csv").exists():
             raise UsageError(f"{run} holds no results.csv (a folder written by quadcosim run)")
-    out = args.output or (args.runs[0] if len(args.runs) == 1 else args.runs[0].parent)
-    for path in draw_figures({run.name: run for run in args.runs}, out):
+    out = output_folder(args.output or (args.runs[0] if len(args.runs) == 1
+                                        else args.runs[0].parent))
+    names = [run.name for run in args.runs]
+    labels = [name if names.count(name) == 1 else str(run) for name, run in zip(names, args.runs)]
+    for path in draw_figures(dict(zip(labels, args.runs)), out):
         print(f"wrote {path}")
     return 0
 
@@ -356,7 +390,8 @@ def run_command(argv: list[str] | None) -> int:
     except SystemCheckError as error:
         print(f"error: {error}", file=sys.stderr)
         return 2
-    except (UsageError, ScenarioError, SystemDefinitionError, RunError, SspError) as error:
+    except (UsageError, ScenarioError, SystemDefinitionError, RunError, SspError,
+            ResultsError) as error:
         print(f"error: {error}", file=sys.stderr)
         return 2
     except KeyboardInterrupt as interrupt:

@@ -130,7 +130,8 @@ class Master:
         x = system.experiment
         if why := x.problem():
             raise RunError(why)
-        self.every = round(output_interval / x.step)
+        finite = math.isfinite(output_interval)
+        self.every = round(output_interval / x.step) if finite else 0
         if self.every < 1 or abs(self.every * x.step - output_interval) > 1e-9 * output_interval:
             raise RunError(f"output interval {output_interval} s must be a positive multiple of "
                            f"the step {x.step} s")

@@ -13,7 +13,7 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
 from orchestrator.metrics import wrap  # noqa: E402
-from orchestrator.recorder import read_results  # noqa: E402
+from orchestrator.recorder import ResultsError, read_results  # noqa: E402
 
 COLOURS = {"idapbc": "tab:blue", "backstepping": "tab:orange"}
 LABELS = {"idapbc": "IDA-PBC", "backstepping": "backstepping"}
@@ -22,6 +22,10 @@ DPI = 100
 FIGSIZE = (12.0, 9.0)  # inches: every PNG is 1200 x 900 px
 FIGURES = ("fig3_path.png", "fig4_controlled_dof.png", "fig5_roll_pitch.png",
            "fig6_control.png", "energy.png")
+NEEDED = ("time", *(f"plant.{n}" for n in ("x", "y", "z", "phi", "theta", "psi", "phi_dot",
+                                           "theta_dot", "saturated")),
+          *(f"reference.{n}_ref" for n in ("x", "y", "z", "psi")),
+          *(f"controller.Omega2_{i}" for i in range(1, 5)))  # what the figures draw
 
 
 def colour(label: str, index: int) -> str:
@@ -168,11 +172,23 @@ def energy_figure(runs: dict[str, np.ndarray], path: Path) -> None:
     _save(fig, path)
 
 
+def read_run(csv: Path) -> np.ndarray:
+    """A results.csv with a row and every column the figures draw (else ResultsError)."""
+    data = read_results(csv)
+    missing = [n for n in NEEDED if n not in data.dtype.names]
+    if missing:
+        raise ResultsError(f"{csv} lacks the columns {', '.join(missing)} that the figures "
+                           "draw (a run of the paper loop records them)")
+    if len(data) == 0:
+        raise ResultsError(f"{csv} holds no rows")
+    return data
+
+
 def draw_figures(run_dirs: dict[str, Path], out_dir: Path) -> list[Path]:
     """Every figure for the runs {label: folder with results.csv}; returns the files."""
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
-    runs = {label: read_results(Path(d) / "results.csv") for label, d in run_dirs.items()}
+    runs = {label: read_run(Path(d) / "results.csv") for label, d in run_dirs.items()}
     path_figure(runs, out_dir / FIGURES[0])
     controlled_dof_figure(runs, out_dir / FIGURES[1])
     roll_pitch_figure(runs, out_dir / FIGURES[2])

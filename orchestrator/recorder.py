@@ -97,14 +97,27 @@ class MemoryRecorder(Observer):
         return np.array([tuple(r) for r in self.rows], dtype=dtype)
 
 
+class ResultsError(ValueError):
+    """A file that is not a readable results.csv."""
+
+
 def read_results(path: Path) -> np.ndarray:
-    """results.csv back as the same structured array (column names kept verbatim)."""
-    with Path(path).open(encoding="utf-8") as f:
-        header = f.readline().strip().split(",")
-    dtype = np.dtype([(name, "f8") for name in header])
-    values = np.loadtxt(path, delimiter=",", skiprows=1, ndmin=2)
-    if values.size == 0:
-        return np.zeros(0, dtype=dtype)
+    """results.csv back as the same structured array (column names kept verbatim); raises
+    ResultsError naming the file when it is not one."""
+    try:
+        with Path(path).open(encoding="utf-8") as f:
+            header = f.readline().strip().split(",")
+            dtype = np.dtype([(name, "f8") for name in header])
+            first_row = f.tell()
+            if not f.readline():
+                return np.zeros(0, dtype=dtype)
+            f.seek(first_row)
+            values = np.loadtxt(f, delimiter=",", ndmin=2)
+    except (OSError, UnicodeDecodeError, ValueError, TypeError) as error:
+        raise ResultsError(f"{path} is not a results.csv of quadcosim run ({error})") from None
+    if values.shape[1] != len(header):
+        raise ResultsError(f"{path}: {values.shape[1]} values per row under a header of "
+                           f"{len(header)} columns")
     return np.ascontiguousarray(values, dtype="f8").view(dtype).ravel()
 
 

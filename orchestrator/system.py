@@ -4,6 +4,7 @@ A `System` is what an SSP file holds and what the master runs; `connection_table
 wiring the way python-control prints an interconnection (`quadcosim info loop.ssp`).
 """
 
+import math
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 
@@ -60,6 +61,9 @@ class Experiment:
 
     def problem(self) -> str | None:
         """Why a fixed-step master cannot run this experiment (None: it can)."""
+        if not all(math.isfinite(v) for v in (self.start, self.stop, self.step)):
+            return (f"experiment needs finite start, stop and step (got start {self.start}, "
+                    f"stop {self.stop}, step {self.step})")
         if not (self.step > 0 and self.stop > self.start):
             return (f"experiment needs step > 0 and stop > start (got start {self.start}, "
                     f"stop {self.stop}, step {self.step})")

@@ -6,10 +6,12 @@ blocks share one vocabulary), so the orchestrator needs no import of the blocks.
 """
 
 import json
+import math
 from dataclasses import dataclass, field
 from pathlib import Path
 
 from orchestrator.interface import read_interface
+from orchestrator.schedule import ALGORITHMS
 from orchestrator.system import Component, Connection, Endpoint, Experiment, System
 
 PAPER = Path(__file__).with_name("paper.json")
@@ -17,6 +19,8 @@ CONTROLLERS = {"idapbc": "IdaPbcController.fmu", "backstepping": "BacksteppingCo
 BLOCKS = {"reference": "ReferenceTrajectory.fmu", "plant": "QuadrotorPlant.fmu",
           "disturbance": "ForcePulses.fmu"}
 PULSE_WIRING = (("F_x", "F_dist_x"), ("F_y", "F_dist_y"), ("F_z", "F_dist_z"))
+SCENARIO_KEYS = {"name", "description", "controller", "algorithm", "experiment",
+                 "output_interval", "parameters"}
 
 
 class ScenarioError(ValueError):
@@ -35,33 +39,82 @@ class Scenario:
 
 
 def load_scenario(path: Path = PAPER) -> Scenario:
-    """A scenario from its JSON file (see orchestrator/scenarios/paper.json)."""
+    """A scenario from its JSON file (see orchestrator/scenarios/paper.json); raises
+    ScenarioError listing every problem of the file."""
     path = Path(path)
+    if path.is_dir():
+        raise ScenarioError(f"scenario {path} is a folder; give a .json file")
     try:
         data = json.loads(path.read_text(encoding="utf-8"))
     except FileNotFoundError:
         raise ScenarioError(f"scenario file {path} does not exist") from None
-    except json.JSONDecodeError as error:
+    except (json.JSONDecodeError, UnicodeDecodeError) as error:
         raise ScenarioError(f"{path}: not valid JSON ({error})") from None
-    known = {"name", "description", "controller", "algorithm", "experiment", "output_interval",
-             "parameters"}
-    unknown = sorted(set(data) - known)
-    if unknown:
-        raise ScenarioError(f"{path}: unknown keys {unknown}; valid: {sorted(known)}")
-    try:
-        experiment = Experiment(**{k: float(v) for k, v in data.get("experiment", {}).items()})
-    except TypeError as error:
-        raise ScenarioError(f"{path}: experiment takes start, stop, step ({error})") from None
-    parameters = data.get("parameters", {})
-    blocks = {"controller", *BLOCKS}
-    if not isinstance(parameters, dict) or not set(parameters) <= blocks:
-        raise ScenarioError(f"{path}: 'parameters' maps blocks {sorted(blocks)} to "
-                            f"{{parameter: value}}; got {sorted(parameters)}")
+    problems = scenario_problems(data)
+    if problems:
+        raise ScenarioError(f"{path}: " + "; ".join(problems))
     return Scenario(
         name=data.get("name", path.stem), controller=data.get("controller", "idapbc"),
-        algorithm=data.get("algorithm", "gauss-seidel"), experiment=experiment,
+        algorithm=data.get("algorithm", "gauss-seidel"),
+        experiment=Experiment(**{k: float(v) for k, v in data.get("experiment", {}).items()}),
         output_interval=float(data.get("output_interval", 0.01)),
-        parameters=parameters, description=data.get("description", ""))
+        parameters=data.get("parameters", {}), description=data.get("description", ""))
+
+
+def _is_number(value) -> bool:
+    return isinstance(value, (int, float)) and not isinstance(value, bool) and math.isfinite(
+        value)
+
+
+def scenario_problems(data) -> list[str]:
+    """Every reason `data` (a parsed scenario file) is not a scenario (empty: it is one)."""
+    if not isinstance(data, dict):
+        return [f"the file holds a JSON {type(data).__name__}; a scenario is an object "
+                f"with keys {', '.join(sorted(SCENARIO_KEYS))}"]
+    problems = []
+    unknown = sorted(set(data) - SCENARIO_KEYS)
+    if unknown:
+        problems.append(f"unknown keys {unknown}; valid: {sorted(SCENARIO_KEYS)}")
+    for key in ("name", "description"):
+        if not isinstance(data.get(key, ""), str):
+            problems.append(f"{key!r} must be a string, got {data[key]!r}")
+    for key, valid in (("controller", CONTROLLERS), ("algorithm", ALGORITHMS)):
+        if key in data and data[key] not in valid:
+            problems.append(f"{key} {data[key]!r} is not one of {', '.join(valid)}")
+    experiment = data.get("experiment", {})
+    if not isinstance(experiment, dict):
+        problems.append(f"'experiment' must be an object {{start, stop, step}} (seconds), got "
+                        f"{experiment!r}")
+    else:
+        problems += [f"experiment: unknown key {k!r}; valid: start, stop, step"
+                     for k in experiment if k not in ("start", "stop", "step")]
+        problems += [f"experiment {k} = {v!r} must be a finite number of seconds"
+                     for k, v in experiment.items() if not _is_number(v)]
+    interval = data.get("output_interval", 0.01)
+    if not (_is_number(interval) and interval > 0):
+        problems.append(f"output_interval = {interval!r} must be a positive number of seconds")
+    problems += _parameter_problems(data.get("parameters", {}))
+    return problems
+
+
+def _parameter_problems(parameters) -> list[str]:
+    blocks = sorted({"controller", *BLOCKS})
+    shape = f"'parameters' maps blocks ({', '.join(blocks)}) to {{parameter: value}} objects"
+    if not isinstance(parameters, dict):
+        return [f"{shape}; got {parameters!r}"]
+    problems = [f"{shape}; {name!r} is not a block" for name in parameters if name not in blocks]
+    problems += [f"{shape}; {name!r} holds {values!r}" for name, values in parameters.items()
+                 if name in blocks and not isinstance(values, dict)]
+    return problems
+
+
+def _unreadable(fmu: Path) -> str | None:
+    """Why the modelDescription of `fmu` cannot be read (None: it can)."""
+    try:
+        read_interface(fmu)
+    except Exception as error:  # fmpy raises many kinds for a broken archive
+        return f"{type(error).__name__}: {error}"
+    return None
 
 
 def wire_by_name(source: Component, target: Component) -> list[Connection]:
@@ -85,6 +138,10 @@ def closed_loop(scenario: Scenario, fmu_dir: Path, controller: str | None = None
     missing = [str(c.fmu) for c in components.values() if not Path(c.fmu).exists()]
     if missing:
         raise ScenarioError(f"FMU file(s) {', '.join(missing)} do not exist (run `make fmus`)")
+    broken = [f"{c.fmu} ({why})" for c in components.values() if (why := _unreadable(c.fmu))]
+    if broken:
+        raise ScenarioError(f"not a readable FMU: {'; '.join(broken)} (run `make fmus` to "
+                            "rebuild the project's FMUs)")
     ref, ctrl, plant, dist = (components[n] for n in ("reference", "controller", "plant",
                                                        "disturbance"))
     connections = wire_by_name(ref, ctrl) + wire_by_name(plant, ctrl) + wire_by_name(ctrl, plant)

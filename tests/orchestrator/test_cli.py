@@ -127,6 +127,9 @@ def test_info_prints_the_interface_table(fmu_dir):
     (["run", "--set", "plant.mass=3", "--stop-time", "1"], "plant.mass: no such variable"),
     (["run", "--set", "plantm=3"], "write instance.parameter=value"),
     (["run", "--stop-time", "1", "--step", "0.0015"], "not a whole number"),
+    (["run", "--stop-time", "inf"], "experiment needs finite start, stop and step"),
+    (["run", "--stop-time", "1", "--output-interval", "0"], "output interval 0.0 s must be"),
+    (["run", "--stop-time", "1", "--output-interval", "nan"], "output interval nan s must be"),
     (["run", "--fmu-dir", "nowhere"], "run `make fmus`"),
     (["run", "--scenario", "missing.json"], "scenario file missing.json does not exist"),
     (["info", "nowhere.fmu"], "nowhere.fmu does not exist"),
@@ -144,6 +147,36 @@ def test_bad_usage_is_one_clear_line_and_exit_code_2(fmu_dir, args, message):
     assert result.returncode == 2, result.stderr
     assert message in result.stderr and "Traceback" not in result.stderr
     assert result.stderr.startswith("error: ")
+
+
+@pytest.mark.parametrize("content, message", [
+    ("time,plant.x\n0,1\n0.01\n", "is not a results.csv of quadcosim run (the number of "
+                                    "columns changed"),
+    ("time,plant.x\n0,1\n", "lacks the columns plant.y, plant.z,"),
+    ("time,a\n", "lacks the columns plant.x,"),
+])
+def test_plot_names_a_results_file_it_cannot_draw(tmp_path, content, message):
+    (tmp_path / "run").mkdir()
+    (tmp_path / "run" / "results.csv").write_text(content)
+    result = quadcosim("plot", tmp_path / "run")
+    assert result.returncode == 2 and "Traceback" not in result.stderr
+    assert result.stderr.startswith(f"error: {tmp_path / 'run' / 'results.csv'}")
+    assert message in result.stderr
+
+
+@pytest.mark.parametrize("args, message", [
+    (["run", "--output", "{file}", "--stop-time", "0.1"], "--output {file} is a file; give a "
+                                                         "folder"),
+    (["export-ssp", "-o", "{file}/x.ssp"], "-o {file}/x.ssp: give the .ssp file to write, in a "
+                                           "folder that exists"),
+    (["export-ssp", "-o", "{folder}"], "-o {folder}: give the .ssp file to write"),
+])
+def test_an_output_path_that_cannot_be_written_is_named(fmu_dir, tmp_path, args, message):
+    names = {"file": tmp_path / "a_file", "folder": tmp_path}
+    names["file"].write_text("")
+    result = quadcosim(*(a.format(**names) for a in args), "--fmu-dir", fmu_dir)
+    assert result.returncode == 2 and "Traceback" not in result.stderr
+    assert result.stderr.startswith(f"error: {message.format(**names)}")
 
 
 def test_an_unknown_controller_is_refused_by_argparse():

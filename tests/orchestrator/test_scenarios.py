@@ -1,0 +1,62 @@
+"""Scenario files: the paper's loads, and every malformed one is refused with all its problems
+named."""
+
+import json
+
+import pytest
+
+from orchestrator.scenarios import PAPER, ScenarioError, load_scenario
+from orchestrator.system import Experiment
+
+
+def test_the_paper_scenario_is_the_papers_experiment():
+    scenario = load_scenario(PAPER)
+    assert scenario.experiment == Experiment(0.0, 100.0, 0.001)
+    assert (scenario.controller, scenario.algorithm, scenario.output_interval) == (
+        "idapbc", "gauss-seidel", 0.01)
+    assert scenario.parameters["plant"] == {"noise_std_lin": 0.2, "noise_std_ang": 0.2,
+                                            "noise_seed": 1}
+
+
+@pytest.mark.parametrize("content, message", [
+    ([], "the file holds a JSON list; a scenario is an object with keys"),
+    ({"experiment": {"stop": "abc"}}, "experiment stop = 'abc' must be a finite number"),
+    ({"experiment": {"stop": 1e400}}, "experiment stop = inf must be a finite number"),
+    ({"experiment": {"end": 5}}, "experiment: unknown key 'end'; valid: start, stop, step"),
+    ({"experiment": 5}, "'experiment' must be an object {start, stop, step}"),
+    ({"output_interval": "x"}, "output_interval = 'x' must be a positive number of seconds"),
+    ({"output_interval": 0}, "output_interval = 0 must be a positive number"),
+    ({"parameters": {"plant": 5}}, "'plant' holds 5"),
+    ({"parameters": {"motor": {}}}, "'motor' is not a block"),
+    ({"controller": "pid"}, "controller 'pid' is not one of idapbc, backstepping"),
+    ({"algorithm": "newton"}, "algorithm 'newton' is not one of gauss-seidel, jacobi"),
+    ({"name": 3}, "'name' must be a string, got 3"),
+    ({"colour": "red"}, "unknown keys ['colour']"),
+])
+def test_a_malformed_scenario_is_refused_naming_the_offender(tmp_path, content, message):
+    path = tmp_path / "bad.json"
+    path.write_text(json.dumps(content))
+    with pytest.raises(ScenarioError, match="^" + str(path)) as error:
+        load_scenario(path)
+    assert message in str(error.value)
+
+
+def test_every_problem_is_named_not_just_the_first(tmp_path):
+    path = tmp_path / "bad.json"
+    path.write_text(json.dumps({"controller": "pid", "output_interval": -1,
+                                "experiment": {"step": None}}))
+    with pytest.raises(ScenarioError) as error:
+        load_scenario(path)
+    assert str(error.value).count("; ") == 2
+
+
+@pytest.mark.parametrize("write, message", [
+    (lambda p: p.mkdir(), "is a folder; give a .json file"),
+    (lambda p: p.write_bytes(b"\xff\xfe{}"), "not valid JSON"),
+    (lambda p: p.write_text("{"), "not valid JSON"),
+])
+def test_a_file_that_is_no_json_is_refused(tmp_path, write, message):
+    path = tmp_path / "bad.json"
+    write(path)
+    with pytest.raises(ScenarioError, match=message):
+        load_scenario(path)
