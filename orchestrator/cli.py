@@ -1,7 +1,8 @@
 """`quadcosim`: run, export, validate and inspect the study's co-simulations.
 
-Exit codes: 0 success, 1 a run that failed (results so far are kept), 2 bad usage or a system
-that does not pass the static checks, 130 interrupted.
+Exit codes: 0 success, 1 a run that failed (results so far are kept; a value an FMU itself
+refuses at initialization, e.g. plant.m=-1, fails the run) or `validate` found problems, 2 bad
+usage or a system that does not pass the static checks, 130 interrupted.
 """
 
 import argparse
@@ -119,7 +120,9 @@ def build_parser() -> argparse.ArgumentParser:
                      "records, else the scenario's, gauss-seidel)")
     run.add_argument("--output-interval", type=float, default=None,
                      help="recording interval in s, a multiple of the step (default 0.01)")
-    run.add_argument("--output", type=Path, help="output folder (default results/<system>)")
+    run.add_argument("--output", type=Path, help="output folder (default: results/<controller> "
+                     "for the paper scenario, else results/<system name>, e.g. "
+                     "results/mine_idapbc)")
     run.add_argument("--quiet", action="store_true", help="no progress, no table")
 
     export = command("export-ssp", "write a paper loop as an SSP archive")
@@ -213,8 +216,9 @@ def print_metrics(outcome: Outcome) -> None:
 
 def cmd_run(args: argparse.Namespace) -> int:
     system, scenario = system_from_args(args)
-    output = output_folder(args.output or Path("results") / (args.controller or (
-        system.name if args.system else scenario.controller)))
+    paper_loop = not args.system and scenario.name == "paper"
+    output = output_folder(args.output or Path("results") / (
+        args.controller or scenario.controller if paper_loop else system.name))
     recorded = read_algorithm(args.system) if args.system else None
     outcome = run_system(system, output, args.algorithm or recorded or scenario.algorithm,
                          scenario.output_interval if args.output_interval is None
@@ -228,8 +232,7 @@ def cmd_run(args: argparse.Namespace) -> int:
         return 130
     if not outcome.result.ok:
         csv = output / "results.csv"
-        kept = (f"\n  results up to t = {outcome.result.end_time:g} s are in {csv}"
-                if csv.exists() else "")
+        kept = f"\n  the rows recorded until the failure are in {csv}" if csv.exists() else ""
         print(f"error: run failed: {outcome.result.message}{kept}", file=sys.stderr)
         return 1
     return 0

@@ -322,6 +322,7 @@ class Master:
                     self._fail(name, f.__name__, status, t)
             if k % poll == 0:
                 if self.stop_requested:
+                    self._record(t, observers)  # the state where the run stops
                     raise KeyboardInterrupt
                 if k % every == 0:
                     self._record(t, observers)

@@ -49,13 +49,13 @@ def write_table(table: dict[str, dict], out_dir: Path) -> None:
                                              encoding="utf-8")
 
 
-def _compare(table: dict[str, dict]) -> list[str]:
+def _compare(table: dict[str, dict], start: str) -> list[str]:
     ida, bs = table.get("idapbc", {}), table.get("backstepping", {})
     key = "position_error_rms_after_10s_m"
     if key not in ida or key not in bs:
         return ["One of the runs has no tracking metrics; see its summary.json."]
     if ida[key] is None or bs[key] is None:
-        return ["The runs end before 10 s, inside the transient from (1, 1, 0) onto the path: "
+        return [f"The runs end before 10 s, inside the transient from {start} onto the path: "
                 "the settled figures need a longer run; the table gives the whole-run ones."]
     a, b = 100 * ida[key], 100 * bs[key]
     ratio = a / b if b > 0 else float("inf")
@@ -63,7 +63,7 @@ def _compare(table: dict[str, dict]) -> list[str]:
                "tracks better than" if ratio < 0.67 else "tracks less tightly than")
     lines = [
         f"- **IDA-PBC tracks the path with a single loop.** After the first 10 s (the transient "
-        f"from the start point (1, 1, 0) onto the path) its position error is {a:.2f} cm RMS "
+        f"from the start point {start} onto the path) its position error is {a:.2f} cm RMS "
         f"(max {100 * ida['position_error_max_after_10s_m']:.2f} cm); roll and pitch are only "
         f"stabilized, never commanded, and stay within {ida['max_abs_phi_deg']:.1f} deg and "
         f"{ida['max_abs_theta_deg']:.1f} deg.",
@@ -72,7 +72,7 @@ def _compare(table: dict[str, dict]) -> list[str]:
         f"{verdict} backstepping here (ratio {ratio:.2f}). Yaw error RMS after 10 s: "
         f"{ida['yaw_error_rms_after_10s_rad']:.4f} rad (IDA-PBC) vs "
         f"{bs['yaw_error_rms_after_10s_rad']:.4f} rad (backstepping).",
-        f"- **The transient** from (1, 1, 0) onto the path dominates the whole-run figures "
+        f"- **The transient** from {start} onto the path dominates the whole-run figures "
         f"(RMS {100 * ida['position_error_rms_m']:.1f} cm for IDA-PBC, "
         f"{100 * bs['position_error_rms_m']:.1f} cm for backstepping); the plant clamped a rotor "
         f"command in {ida['saturated_steps']} steps of the IDA-PBC run and "
@@ -102,10 +102,11 @@ def _pulse_sentence(controller: str, p: dict) -> str:
 
 
 def write_report(table: dict[str, dict], scenario: Scenario, out_dir: Path,
-                 figures: Iterable[str],
-                 overrides: dict[str, str] | None = None) -> None:
+                 figures: Iterable[str], overrides: dict[str, str] | None = None,
+                 start: tuple[float, float, float] = (1.0, 1.0, 0.0)) -> None:
     """report.md: `scenario` as run (its stop time already the one used), `overrides` the
-    `--set` changes to its parameters."""
+    `--set` changes to its parameters, `start` the vehicle's initial position."""
+    start_text = "(" + ", ".join(f"{v:g}" for v in start) + ")"
     captions = {
         "fig3_path.png": "Fig. 3: the path in space",
         "fig4_controlled_dof.png": "Fig. 4: x, y, z, psi and their errors",
@@ -126,7 +127,7 @@ def write_report(table: dict[str, dict], scenario: Scenario, out_dir: Path,
         "",
         "## What the runs show",
         "",
-        *_compare(table),
+        *_compare(table, start_text),
         "",
         "## Table",
         "",
@@ -141,17 +142,17 @@ def write_report(table: dict[str, dict], scenario: Scenario, out_dir: Path,
         "four-entry passive output); the controller uses u_aa = -B_J(q)' diag(kv_1..kv_6) "
         "q_dot_e, the dimensionally consistent reading that works with Table 2. The literal "
         "readings are available as the `damping` parameter and diverge: see "
-        "[docs/damping.md](../../docs/damping.md).",
+        "docs/damping.md in the quadcosim repository.",
         "- **Path.** Figure 3 gives no numbers; the 'paper' helix is a smooth climbing helix "
         "from the origin (2 m radius, 25 s period, climbing to 2 m and then 2 m + 0.5 (1 - "
         "cos(pi t / 100)), yaw 0.5 sin(2 pi t / 50)), defined in controllers/reference.py.",
         "- **Backstepping gains** c_1..c_12 are assigned in Bouabdallah's order (phi, theta, "
         "psi, z, x, y); in q order the inner loop is slower than the outer and the loop "
         "diverges.",
-        "- **Noise** is white noise on the six accelerations, one draw per 1 ms step; the "
-        "pulses act at the rotation centre B in the world frame.",
+        f"- **Noise** is white noise on the six accelerations, one draw per {1000 * x.step:g} "
+        "ms step; the pulses act at the rotation centre B in the world frame.",
         "",
-        "Redraw the figures from these files with `quadcosim plot results/paper/idapbc "
-        "results/paper/backstepping`.",
+        f"Redraw the figures from these files with `quadcosim plot {out_dir}/idapbc "
+        f"{out_dir}/backstepping --output {out_dir}`.",
     ]
     (Path(out_dir) / "report.md").write_text("\n".join(text) + "\n", encoding="utf-8")

@@ -16,12 +16,13 @@ import numpy as np
 
 from orchestrator.batch import run_controllers, study_system
 from orchestrator.checks import check_system
+from orchestrator.interface import read_interface
 from orchestrator.metrics import TrackingMetrics
 from orchestrator.plots import FIGURES, LABELS, draw_figures, pulse_instants
 from orchestrator.recorder import read_results
 from orchestrator.report import write_report, write_table
 from orchestrator.run import SystemCheckError
-from orchestrator.scenarios import CONTROLLERS, PAPER, Scenario, load_scenario
+from orchestrator.scenarios import BLOCKS, CONTROLLERS, PAPER, Scenario, load_scenario
 
 STUDY_CONTROLLERS = tuple(CONTROLLERS)
 
@@ -79,6 +80,15 @@ def pulse_response(data: np.ndarray, t_pulse: float, window: float = 5.0) -> dic
     return response
 
 
+def start_position(scenario: Scenario, fmu_dir: Path, overrides: dict
+                   ) -> tuple[float, float, float]:
+    """The plant's (x0, y0, z0) as run: --set, else the scenario file, else the FMU's start."""
+    plant = read_interface(Path(fmu_dir) / BLOCKS["plant"])
+    given = {**scenario.parameters.get("plant", {}),
+             **{k.split(".", 1)[1]: v for k, v in overrides.items() if k.startswith("plant.")}}
+    return tuple(float(given.get(n, plant.variables[n].start)) for n in ("x0", "y0", "z0"))
+
+
 def check_study(scenario: Scenario, fmu_dir: Path, overrides: dict, stop: float | None) -> None:
     """Every static problem of every controller's loop, before any run starts (raises
     SystemCheckError)."""
@@ -110,7 +120,8 @@ def run_study(scenario_path: Path = PAPER, fmu_dir: Path = Path("fmus"),
     scenario = load_scenario(scenario_path)
     if stop is not None:
         scenario = replace(scenario, experiment=replace(scenario.experiment, stop=stop))
-    write_report(table, scenario, out_dir, FIGURES, overrides or {})
+    write_report(table, scenario, out_dir, FIGURES, overrides or {},
+                 start_position(scenario, fmu_dir, overrides or {}))
     wall = clock.perf_counter() - wall0
     echo(f"study written to {out_dir}/ (figures, table.md, table.json, report.md) in "
          f"{wall:.1f} s wall time")

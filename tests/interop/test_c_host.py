@@ -5,6 +5,7 @@ calls, then unload cleanly."""
 
 import math
 import os
+import re
 import shutil
 import subprocess
 import sys
@@ -220,3 +221,14 @@ def test_every_fmu_loads_steps_and_unloads_in_the_c_host(host, unzipped, fmu_dir
         result = run_host(host, unzipped(fmu.stem), job_text({}, {}, outputs, 100), tmp_path)
         assert_clean_exit(result)
         assert_same(rows(result.stdout)[1], fmpy_rows(fmu, {}, {}, outputs, 100))
+
+
+def test_the_job_of_the_importing_page_prints_what_the_page_says(host, unzipped, tmp_path):
+    text = (Path(__file__).resolve().parents[2] / "docs" / "importing.md").read_text()
+    job = re.search(r"cat > /tmp/plant_job.txt <<'EOF'\n(.*?\n)EOF\n", text, re.S).group(1)
+    starts = re.search(r"starts\n\n```\n(.*?)\n```", text, re.S).group(1).splitlines()
+    ends = re.search(r"and ends `([^`]*)`", text).group(1)
+    result = run_host(host, unzipped("QuadrotorPlant"), job, tmp_path)
+    assert_clean_exit(result)
+    lines = result.stdout.strip().splitlines()
+    assert lines[:len(starts)] == starts and lines[-1] == ends  # digit for digit, as quoted

@@ -1,11 +1,18 @@
-"""docs/importing.md stays true: its interface tables are the FMUs' current ones, and the
-one-step-delay figures it quotes are the ones test_cross_tool measures."""
+"""docs/importing.md stays true: its interface tables are the FMUs' current ones, the
+one-step-delay figures it quotes are the ones test_cross_tool measures, and its Python examples
+print what it says they print."""
 
+import os
+import re
+import subprocess
+import sys
 from pathlib import Path
 
 import pytest
 
 from orchestrator.docs import readme_with_generated_sections
+from orchestrator.scenarios import closed_loop, load_scenario
+from orchestrator.ssp import write_ssp
 from tests.interop.cosim import GAUSS_SEIDEL_VS_JACOBI
 
 DOC = Path(__file__).resolve().parents[2] / "docs" / "importing.md"
@@ -34,3 +41,28 @@ def test_the_quoted_one_step_delay_is_the_measured_one(controller, label):
     cells = [c.split("[")[0].strip() for c in rows[0].strip("|").split("|")[1:]]
     expected = [short(v) for v in GAUSS_SEIDEL_VS_JACOBI[controller].values()]
     assert cells == expected
+
+
+def printed_examples() -> list[tuple[str, str]]:
+    """(code, what the page says it printed) for every Python example that has its output."""
+    text = DOC.read_text(encoding="utf-8")
+    return re.findall(r"```python\n(.*?)```\n\nPrinted here: `([^`]*)`", text, re.S)
+
+
+def test_the_page_has_its_printed_examples():
+    assert len(printed_examples()) == 2  # fmpy.ssp and libcosimpy
+
+
+@pytest.mark.parametrize("index", [0, 1], ids=["fmpy.ssp", "libcosimpy"])
+def test_an_example_prints_what_the_page_says(fmu_dir, tmp_path, index):
+    # Exactly, digit for digit: the page quotes this machine's output (another libm could move
+    # the last digit; rerun the example and update the page then).
+    code, printed = printed_examples()[index]
+    ssp = write_ssp(closed_loop(load_scenario(), fmu_dir, "idapbc"), tmp_path / "loop.ssp")
+    assert '"fmus/paper_idapbc.ssp"' in code
+    code = code.replace('"fmus/paper_idapbc.ssp"', repr(str(ssp)))
+    env = {**os.environ, "TMPDIR": str(tmp_path)}  # fmpy leaves its unzipped copies there
+    result = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                            env=env, timeout=300)
+    assert result.returncode == 0, result.stderr
+    assert result.stdout.strip() == printed

@@ -182,3 +182,14 @@ def test_an_output_path_that_cannot_be_written_is_named(fmu_dir, tmp_path, args,
 def test_an_unknown_controller_is_refused_by_argparse():
     result = quadcosim("run", "--controller", "pid")
     assert result.returncode == 2 and "invalid choice: 'pid'" in result.stderr
+
+
+def test_a_scenario_of_ones_own_runs_into_its_own_folder_not_the_papers(fmu_dir, tmp_path):
+    scenario = json.loads((REPO / "orchestrator" / "scenarios" / "paper.json").read_text())
+    (tmp_path / "mine.json").write_text(json.dumps({**scenario, "name": "mine"}))
+    for args in ([], ["--scenario", "mine.json"]):
+        result = subprocess.run([sys.executable, "-m", "orchestrator", "run", *args,
+                                 "--stop-time", "0.1", "--fmu-dir", str(fmu_dir), "--quiet"],
+                                cwd=tmp_path, capture_output=True, text=True, timeout=300)
+        assert result.returncode == 0, result.stderr
+    assert sorted(p.name for p in (tmp_path / "results").iterdir()) == ["idapbc", "mine_idapbc"]

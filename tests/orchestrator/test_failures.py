@@ -86,6 +86,7 @@ def test_ctrl_c_stops_cleanly_and_keeps_results(fmu_dir, tmp_path):
     assert summary["status"] == "interrupted"
     data = read_results(csv)
     assert 0 < data["time"][-1] < 100 and len(data) == round(data["time"][-1] / 0.01) + 1
+    assert data["time"][-1] == summary["end_time"]  # the last row is where it stopped
 
 
 def test_a_killed_run_keeps_every_row_it_had_sent(fmu_dir, tmp_path):

@@ -48,6 +48,8 @@ def test_a_short_study_writes_every_file(short_study):
     assert "docs/damping.md" in report and "Bouabdallah" in report
     # 8 s ends inside the transient: the report says what was run, the settled figures are n/a
     assert "Run: 8 s at a 1 ms communication step" in report
+    assert "inside the transient from (1, 1, 0) onto the path" in report  # the plant's x0..z0
+    assert f"`quadcosim plot {short_study}/idapbc {short_study}/backstepping" in report
     assert table["idapbc"]["position_error_rms_after_10s_m"] is None
     assert "| position error RMS after 10 s [cm] | n/a | n/a |" in markdown
     assert table["idapbc"]["position_error_rms_m"] > 0.1  # the start is 1.4 m off the path
