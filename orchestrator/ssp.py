@@ -310,9 +310,13 @@ def read_algorithm(path: Path) -> str | None:
 
 def _locate(path: Path) -> _Document:
     """The SSD to read: the file itself, or SystemStructure.ssd of the extracted archive."""
+    if path.is_dir():
+        raise SspError(f"{path} is a folder; give the .ssp archive or the .ssd file in it")
     if not path.is_file():
         raise SspError(f"{path}: no such file")
     if not zipfile.is_zipfile(path):
+        if path.read_bytes()[:4] == b"PK\x03\x04":  # a zip whose end is missing
+            raise SspError(f"{path}: damaged archive (truncated: no end of central directory)")
         return _Document(path, str(path))
     return _Document(_extract(path) / SSD_NAME, str(path))
 

@@ -88,7 +88,9 @@ class PlantParameters:
         elif not is_positive_definite(self.inertia_about_com()):
             problems.append(
                 "the inertia about the centre of mass, I_B + m S(r)^2, is not positive definite: "
-                "the offset r is too large for this inertia"
+                f"m |r|^2 = {self.m * (self.rx**2 + self.ry**2 + self.rz**2):.3g} kg m^2 (m = "
+                f"{self.m!r} kg, r = ({self.rx!r}, {self.ry!r}, {self.rz!r}) m) is too large "
+                "for the inertia about B"
             )
         return problems
 
