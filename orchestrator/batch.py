@@ -5,15 +5,17 @@ a run needs (the master, the recorders), not numpy's analysis or matplotlib.
 
 Ctrl-C: the workers run in their own process group, so the terminal's SIGINT reaches only this
 process, which forwards each press to every worker (a press made while a worker starts, once it
-is ready). A worker's master then stops its run as `quadcosim run` does (the first press at the
-next poll, a second at once) and its summary comes back "interrupted"; a third press terminates
-the workers.
+is ready). A worker's master then stops its run as `quadcosim run` does, at its next poll, and
+its summary comes back "interrupted"; a third press terminates the workers (for a step that
+never returns). A worker whose parent dies stops its run the same way.
 """
 
 import contextlib
 import logging
 import multiprocessing
+import multiprocessing.connection
 import os
+import pickle
 import queue as queues
 import signal
 import sys
@@ -63,26 +65,47 @@ def run_one(scenario_path: str, controller: str, fmu_dir: str, out_dir: str, ove
 
 def _worker(args: tuple, messages, show_progress: bool, log_levels: tuple[int, int]) -> None:
     """A worker process: its own process group, then SIGINT unblocked and back to the default,
-    the parent's logging levels (root, FMU messages), one run. It ends without the interpreter's
-    teardown once its summary is sent (see orchestrator.fmu.end_process)."""
+    the parent's logging levels (root, FMU messages), one run whose summary (or the exception
+    that stopped it) goes to the parent. It stops its run as if interrupted when the parent
+    dies, and ends without the interpreter's teardown (see orchestrator.fmu.end_process)."""
     os.setpgrp()
     signal.pthread_sigmask(signal.SIG_UNBLOCK, {signal.SIGINT})  # a press until now: ignored
     signal.signal(signal.SIGINT, signal.default_int_handler)
     logging.basicConfig(level=log_levels[0], format="%(name)s: %(message)s")
     logging.getLogger("quadcosim.fmu").setLevel(log_levels[1])
+    threading.Thread(target=_stop_when_orphaned, args=(messages,), daemon=True).start()
     controller = args[1]
     messages.put(("ready", controller, None))
     observers = [QueueProgress(messages, controller)] if show_progress else []
     try:
-        summary = run_one(*args, observers)
-    except KeyboardInterrupt:  # a press before or after the master's own handler
-        summary = {"status": "interrupted", "message": "interrupted by the user (Ctrl-C)"}
+        message = ("done", controller, run_one(*args, observers))
+    except KeyboardInterrupt:  # a press before the master's own handler was in place
+        message = ("done", controller, {"status": "interrupted",
+                                        "message": "interrupted by the user (Ctrl-C)"})
     except Exception as error:
-        summary = {"status": "failed", "message": f"{type(error).__name__}: {error}"}
-    messages.put(("done", controller, summary))
+        message = ("error", controller, _picklable(error))
+    signal.signal(signal.SIGINT, signal.SIG_IGN)  # a late press must not lose the summary
+    messages.put(message)
     messages.close()
     messages.join_thread()
     end_process(0)
+
+
+def _stop_when_orphaned(messages) -> None:
+    """In a worker: once the parent is gone (killed, hung up), stop the run as a Ctrl-C
+    would, and never wait on a queue no one reads."""
+    multiprocessing.connection.wait([multiprocessing.parent_process().sentinel])
+    messages.cancel_join_thread()
+    os.kill(os.getpid(), signal.SIGINT)
+
+
+def _picklable(error: Exception) -> Exception:
+    """`error`, or its text in a RuntimeError when it cannot cross to the parent."""
+    try:
+        pickle.dumps(error)
+    except Exception:
+        return RuntimeError(f"{type(error).__name__}: {error}")
+    return error
 
 
 def run_controllers(scenario_path: Path, controllers: tuple[str, ...], fmu_dir: Path,
@@ -123,21 +146,33 @@ class _Workers:
         self.presses = 0
         self.ready: set[str] = set()
         self.workers: dict = {}
+        self.errors: list[Exception] = []
 
     def run(self) -> dict[str, dict]:
+        """The summaries; raises the first exception a worker's run raised."""
         try:
             self._start()
-        finally:
-            previous = signal.signal(signal.SIGINT, self._press)
-            signal.pthread_sigmask(signal.SIG_UNBLOCK, {signal.SIGINT})  # a press meanwhile lands
+        except BaseException:
+            self._terminate()
+            signal.pthread_sigmask(signal.SIG_UNBLOCK, {signal.SIGINT})
+            raise
+        previous = signal.signal(signal.SIGINT, self._press)
+        signal.pthread_sigmask(signal.SIG_UNBLOCK, {signal.SIGINT})  # a press meanwhile lands
         try:
-            return self._collect()
+            summaries = self._collect()
         finally:
             signal.signal(signal.SIGINT, previous)
             for worker in self.workers.values():
                 worker.join(STOP_GRACE_S)
-                if worker.is_alive():
-                    worker.terminate()
+            self._terminate()
+        if self.errors:
+            raise self.errors[0]
+        return summaries
+
+    def _terminate(self) -> None:
+        for worker in self.workers.values():
+            if worker.is_alive():
+                worker.terminate()
 
     def _start(self) -> None:
         """Spawn with SIGINT blocked here (a press waits, not lost) and ignored: the workers
@@ -158,11 +193,11 @@ class _Workers:
 
     def _press(self, _signum, _frame) -> None:
         self.presses += 1
-        for controller, worker in self.workers.items():
-            if self.presses > 2:  # a worker stuck where even KeyboardInterrupt cannot reach
-                worker.terminate()
-            elif controller in self.ready:
-                self._interrupt(controller, 1)
+        if self.presses > 2:  # a worker stuck in a step that does not return
+            self._terminate()
+            return
+        for controller in self.ready:
+            self._interrupt(controller, 1)
 
     def _interrupt(self, controller: str, presses: int) -> None:
         worker = self.workers[controller]
@@ -185,21 +220,30 @@ class _Workers:
                     if c in summaries or worker.is_alive():
                         continue
                     if c in silent:
-                        summaries[c] = {"status": "failed", "message": "the worker process "
-                                        f"ended with exit code {worker.exitcode} before reporting"}
+                        summaries[c] = self._lost(worker)
                     silent.add(c)
                 continue
             if kind == "ready":  # it can take the presses made while it started
                 self.ready.add(controller)
-                self._interrupt(controller, min(self.presses, 2))
+                self._interrupt(controller, min(self.presses, 1))
             elif kind == "done":
                 summaries[controller] = value
+            elif kind == "error":
+                self.errors.append(value)
+                summaries[controller] = {"status": "failed", "message": str(value)}
             else:
                 latest[controller] = value
             self._show(latest)
         if self.labels:
             sys.stderr.write("\r" + " " * 80 + "\r")
         return summaries
+
+    def _lost(self, worker) -> dict:
+        """The summary of a worker that ended without one."""
+        if self.presses > 2:
+            return {"status": "interrupted", "message": "ended by a third Ctrl-C"}
+        return {"status": "failed", "message": f"the worker process ended with exit code "
+                f"{worker.exitcode} before reporting"}
 
     def _show(self, latest: dict[str, float]) -> None:
         if self.labels:

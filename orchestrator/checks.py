@@ -4,6 +4,7 @@ and what would be valid."""
 
 import difflib
 import math
+import numbers
 import zipfile
 from pathlib import Path
 
@@ -34,6 +35,9 @@ def _load(system: System) -> tuple[dict[str, FmuInterface], list[str]]:
         if not path.exists():
             problems.append(f"{c.name}: FMU file {path} does not exist (run `make fmus` to "
                             "build the project's FMUs)")
+            continue
+        if not path.is_file():
+            problems.append(f"{c.name}: {path} is a folder; the master runs .fmu archives")
             continue
         try:
             interfaces[c.name] = read_interface(path)
@@ -80,7 +84,7 @@ def _parse_problem(value, kind: str) -> str | None:
             if isinstance(value, bool) or not math.isfinite(number):
                 return "is not a finite number"
         elif kind in ("Integer", "Enumeration"):
-            if isinstance(value, bool) or not isinstance(value, (int, float, str)):
+            if isinstance(value, bool) or not isinstance(value, (numbers.Real, str)):
                 return "is not an integer"
             number = int(value) if isinstance(value, str) else value
             if number != int(number):

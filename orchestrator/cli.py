@@ -220,6 +220,9 @@ def cmd_run(args: argparse.Namespace) -> int:
     output = output_folder(args.output or Path("results") / (
         args.controller or scenario.controller if paper_loop else system.name))
     recorded = read_algorithm(args.system) if args.system else None
+    if args.algorithm is None and recorded is not None and recorded not in ALGORITHMS:
+        raise UsageError(f"{args.system} records the algorithm {recorded!r}; valid: "
+                         f"{', '.join(ALGORITHMS)} (choose one with --algorithm)")
     outcome = run_system(system, output, args.algorithm or recorded or scenario.algorithm,
                          scenario.output_interval if args.output_interval is None
                          else args.output_interval,

@@ -363,11 +363,11 @@ class Master:
         except KeyboardInterrupt:
             status, message = "interrupted", "interrupted by the user (Ctrl-C)"
         finally:
+            if previous_handler is not None:
+                signal.signal(signal.SIGINT, previous_handler)
             for inst in self._instances.values():
                 inst.free()
             pool.close()
-            if previous_handler is not None:
-                signal.signal(signal.SIGINT, previous_handler)
         result = RunResult(status, message, x.start + self.completed * x.step, self.completed,
                            clock.perf_counter() - wall0, ["time", *self.columns],
                            {n: i.guid for n, i in self.interfaces.items()})
@@ -381,16 +381,14 @@ class Master:
         return result
 
     def _catch_interrupts(self):
-        """The first Ctrl-C sets a flag the loop checks between steps, so the interrupt never
-        lands inside an FMU's Python code (where pythonfmu would turn it into fmi2Fatal); a
-        second one interrupts at once, for a step that never returns."""
+        """Ctrl-C sets a flag the loop checks every POLL_STEPS steps, so the interrupt never
+        lands inside an FMU's Python code (where pythonfmu would turn it into fmi2Fatal) nor in
+        the clean-up; pressing again changes nothing."""
         self.stop_requested = False
         if threading.current_thread() is not threading.main_thread():
             return None
 
         def request_stop(_signum, _frame) -> None:
-            if self.stop_requested:
-                raise KeyboardInterrupt
             self.stop_requested = True
 
         return signal.signal(signal.SIGINT, request_stop)

@@ -17,6 +17,7 @@ import numpy as np
 from orchestrator.batch import run_controllers, study_system
 from orchestrator.checks import check_system
 from orchestrator.interface import read_interface
+from orchestrator.master import Master
 from orchestrator.metrics import TrackingMetrics
 from orchestrator.plots import FIGURES, LABELS, draw_figures, pulse_instants
 from orchestrator.recorder import read_results
@@ -90,12 +91,15 @@ def start_position(scenario: Scenario, fmu_dir: Path, overrides: dict
 
 
 def check_study(scenario: Scenario, fmu_dir: Path, overrides: dict, stop: float | None) -> None:
-    """Every static problem of every controller's loop, before any run starts (raises
-    SystemCheckError)."""
-    problems = [f"{c} loop: {p}" for c in STUDY_CONTROLLERS
-                for p in check_system(study_system(scenario, fmu_dir, c, overrides, stop))]
+    """Every static problem of every controller's loop, then the master's settings (the
+    scenario's algorithm and output interval), before any run starts: raises SystemCheckError
+    or RunError."""
+    systems = {c: study_system(scenario, fmu_dir, c, overrides, stop) for c in STUDY_CONTROLLERS}
+    problems = [f"{c} loop: {p}" for c, system in systems.items() for p in check_system(system)]
     if problems:
         raise SystemCheckError(problems)
+    for system in systems.values():
+        Master(system, scenario.algorithm, scenario.output_interval)
 
 
 def run_study(scenario_path: Path = PAPER, fmu_dir: Path = Path("fmus"),

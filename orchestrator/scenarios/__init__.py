@@ -79,7 +79,7 @@ def scenario_problems(data) -> list[str]:
         if not isinstance(data.get(key, ""), str):
             problems.append(f"{key!r} must be a string, got {data[key]!r}")
     for key, valid in (("controller", CONTROLLERS), ("algorithm", ALGORITHMS)):
-        if key in data and data[key] not in valid:
+        if key in data and (not isinstance(data[key], str) or data[key] not in valid):
             problems.append(f"{key} {data[key]!r} is not one of {', '.join(valid)}")
     experiment = data.get("experiment", {})
     if not isinstance(experiment, dict):

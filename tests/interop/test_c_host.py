@@ -121,10 +121,10 @@ def fmpy_rows(fmu: Path, parameters: dict, inputs: dict, outputs: list[str],
 
 
 def assert_same(c_rows: np.ndarray, fmpy: np.ndarray) -> None:
-    """Equal to 1e-12, relative to the magnitude for the large ones (rotor commands are ~6e5,
-    whose ulp is 1.2e-10); measured here: bit for bit."""
+    """Bit for bit: the same binary and Python code on the same values (the host prints
+    %.17g, which reads back exactly), so any difference is a difference in the calls."""
     assert c_rows.shape == fmpy.shape
-    np.testing.assert_allclose(c_rows, fmpy, rtol=1e-12, atol=1e-12)
+    np.testing.assert_array_equal(c_rows, fmpy)
 
 
 # --- the plant -------------------------------------------------------------------------------

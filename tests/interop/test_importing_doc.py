@@ -4,6 +4,7 @@ print what it says they print."""
 
 import os
 import re
+import shlex
 import subprocess
 import sys
 from pathlib import Path
@@ -66,3 +67,19 @@ def test_an_example_prints_what_the_page_says(fmu_dir, tmp_path, index):
                             env=env, timeout=300)
     assert result.returncode == 0, result.stderr
     assert result.stdout.strip() == printed
+
+
+def test_fmpy_simulate_ends_where_the_page_says(fmu_dir, tmp_path):
+    text = DOC.read_text(encoding="utf-8")
+    command = re.search(r"\.venv/bin/python -m fmpy simulate (.*?--output-file \S+)", text,
+                        re.S).group(1).replace("\\\n", " ")
+    args = shlex.split(command)
+    args[0] = str(fmu_dir / "QuadrotorPlant.fmu")
+    args[-1] = str(tmp_path / "plant.csv")
+    env = {**os.environ, "TMPDIR": str(tmp_path)}
+    run = subprocess.run([sys.executable, "-m", "fmpy", "simulate", *args], capture_output=True,
+                         text=True, env=env, timeout=300)
+    assert run.returncode == 0, run.stderr
+    quoted = re.search(r"`fmpy simulate` above ends\n`([^`]*)`", text).group(1)
+    last = (tmp_path / "plant.csv").read_text().strip().splitlines()[-1].split(",")
+    assert [float(v) for v in last[1:]] == [float(v) for v in quoted.split()]

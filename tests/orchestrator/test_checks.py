@@ -5,6 +5,7 @@ import pickle
 import zipfile
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from orchestrator import checks
@@ -122,6 +123,20 @@ def test_unknown_parameter_suggests_the_close_one(loop):
                and "noise_std_lin" in p.split(";")[0] for p in problems)
 
 
+def test_numpy_numbers_are_values_like_any_other(loop):
+    swept = loop.with_parameters({"plant.noise_seed": np.arange(3)[2], "plant.m": np.float64(2)})
+    assert check_system(swept) == []
+
+
+def test_an_unpacked_fmu_folder_is_named(loop, tmp_path):
+    folder = tmp_path / "ForcePulses.fmu"
+    with zipfile.ZipFile(loop.component("disturbance").fmu) as archive:
+        archive.extractall(folder)
+    loop.components[-1] = dataclasses.replace(loop.component("disturbance"), fmu=folder)
+    assert check_system(loop) == [
+        f"disturbance: {folder} is a folder; the master runs .fmu archives"]
+
+
 @pytest.mark.parametrize("key, value, why", [
     ("plant.m", "heavy", "plant.m = 'heavy' does not parse as Real"),
     ("plant.noise_seed", 1.5, "plant.noise_seed = 1.5 is not an integer"),
@@ -129,6 +144,7 @@ def test_unknown_parameter_suggests_the_close_one(loop):
     ("plant.noise_seed", float("inf"), "plant.noise_seed = inf does not parse as Integer"),
     ("plant.noise_seed", "3.0", "plant.noise_seed = '3.0' does not parse as Integer"),
     ("plant.noise_seed", 2**31, "plant.noise_seed = 2147483648 is outside the 32-bit range"),
+    ("plant.noise_seed", np.float64(2.5), "plant.noise_seed = np.float64(2.5) is not an integer"),
 ])
 def test_value_that_does_not_parse(loop, key, value, why):
     problems = check_system(loop.with_parameters({key: value}))

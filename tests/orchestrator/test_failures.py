@@ -17,7 +17,7 @@ import pytest
 from fmu_wrappers.build import build
 from fmu_wrappers.catalog import FmuSpec
 from orchestrator.master import Master, Observer
-from orchestrator.recorder import SEND_BYTES, CsvRecorder, read_results
+from orchestrator.recorder import SEND_BYTES, CsvRecorder, MemoryRecorder, read_results
 from orchestrator.run import run_system
 from orchestrator.scenarios import closed_loop, load_scenario
 
@@ -234,10 +234,14 @@ def test_ctrl_c_stops_within_poll_steps_whatever_the_output_interval(fmu_dir):
     assert 0 < result.steps <= POLL_STEPS
 
 
-def test_a_second_ctrl_c_interrupts_at_once(fmu_dir):
+def test_presses_in_a_row_stop_the_run_once_and_leave_no_handler_behind(fmu_dir):
     system = closed_loop(load_scenario(), fmu_dir, "backstepping").with_experiment(stop=5.0)
-    result = Master(system).run([InterruptAt(2)])
-    assert result.status == "interrupted" and result.steps == 0
+    before = signal.getsignal(signal.SIGINT)
+    memory = MemoryRecorder()
+    result = Master(system).run([memory, InterruptAt(3)])
+    assert result.status == "interrupted" and result.steps == 10  # the next poll after t = 0
+    assert memory.data["time"].tolist() == [0.0, 0.01]  # and the instant it stopped at
+    assert signal.getsignal(signal.SIGINT) is before
 
 
 def test_ctrl_c_stops_a_study_and_both_of_its_runs(fmu_dir, tmp_path):
@@ -261,3 +265,36 @@ def test_ctrl_c_stops_a_study_and_both_of_its_runs(fmu_dir, tmp_path):
         summary = json.loads((csv.parent / "summary.json").read_text())
         assert summary["status"] == "interrupted" and 0 < summary["end_time"] < 100
         assert len(read_results(csv)) >= round(summary["end_time"] / 0.01)
+
+
+def test_a_study_whose_parent_is_killed_stops_its_runs_and_keeps_their_rows(fmu_dir, tmp_path):
+    # The workers have their own process group, so a SIGTERM to the study's process (or a
+    # hang-up) does not reach them: they must notice their parent is gone and stop.
+    out = tmp_path / "study"
+    process = subprocess.Popen([sys.executable, "-m", "orchestrator", "study", "--stop-time",
+                                "100", "--fmu-dir", str(fmu_dir), "--output", str(out),
+                                "--quiet"], cwd=REPO, stdout=subprocess.DEVNULL,
+                               stderr=subprocess.DEVNULL)
+    csvs = [out / c / "results.csv" for c in ("idapbc", "backstepping")]
+    deadline = time.monotonic() + 120
+    while time.monotonic() < deadline and not all(
+            c.exists() and c.stat().st_size > 20_000 for c in csvs):
+        time.sleep(0.1)
+    process.terminate()
+    process.wait(timeout=30)
+    summaries = [csv.parent / "summary.json" for csv in csvs]
+    deadline = time.monotonic() + 60
+    while time.monotonic() < deadline and not all(s.exists() for s in summaries):
+        time.sleep(0.1)
+    for summary in summaries:
+        assert json.loads(summary.read_text())["status"] == "interrupted"
+
+
+def test_an_exception_in_a_worker_reaches_the_caller(fmu_dir, tmp_path):
+    from orchestrator.batch import run_controllers
+    from orchestrator.scenarios import PAPER
+
+    (tmp_path / "a_file").write_text("")
+    with pytest.raises(NotADirectoryError):  # each run's folder would be inside a file
+        run_controllers(PAPER, ("idapbc", "backstepping"), fmu_dir, tmp_path / "a_file", {},
+                        0.1)

@@ -29,6 +29,7 @@ def test_the_paper_scenario_is_the_papers_experiment():
     ({"parameters": {"plant": 5}}, "'plant' holds 5"),
     ({"parameters": {"motor": {}}}, "'motor' is not a block"),
     ({"controller": "pid"}, "controller 'pid' is not one of idapbc, backstepping"),
+    ({"controller": ["idapbc"]}, "controller ['idapbc'] is not one of idapbc, backstepping"),
     ({"algorithm": "newton"}, "algorithm 'newton' is not one of gauss-seidel, jacobi"),
     ({"name": 3}, "'name' must be a string, got 3"),
     ({"colour": "red"}, "unknown keys ['colour']"),
