@@ -10,7 +10,7 @@ from pathlib import Path
 
 import fmpy
 
-from orchestrator.interface import FmuInterface, read_interface
+from orchestrator.interface import FmuInterface, InterfaceError, read_interface
 from orchestrator.schedule import AlgebraicLoopError, transfer_order
 from orchestrator.system import Endpoint, System
 
@@ -41,8 +41,8 @@ def _load(system: System) -> tuple[dict[str, FmuInterface], list[str]]:
             continue
         try:
             interfaces[c.name] = read_interface(path)
-        except Exception as error:  # fmpy raises many kinds for a broken archive
-            problems.append(f"{c.name}: {path} is not a readable FMU ({error})")
+        except InterfaceError as error:
+            problems.append(f"{c.name}: {error}")
             continue
         problems += [f"{c.name}: {path} {p}" for p in archive_problems(interfaces[c.name])]
     return interfaces, problems

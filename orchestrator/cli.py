@@ -16,7 +16,7 @@ from fmpy.validation import validate_fmu
 
 from orchestrator.checks import archive_problems, check_system
 from orchestrator.fmu import end_process, fmu_libraries_loaded
-from orchestrator.interface import read_interface
+from orchestrator.interface import InterfaceError, read_interface
 from orchestrator.master import RunError
 from orchestrator.recorder import ResultsError
 from orchestrator.run import Outcome, SystemCheckError, interactive, run_system
@@ -284,10 +284,10 @@ def cmd_validate(args: argparse.Namespace) -> int:
 def _fmu_problems(path: Path) -> list[str]:
     """fmpy's validation, then what this machine needs to instantiate the FMU."""
     try:
-        problems = validate_fmu(str(path))
-        return problems or archive_problems(read_interface(path))
-    except Exception as error:  # fmpy raises many kinds for a broken archive
-        return [f"not a readable FMU ({type(error).__name__}: {error})"]
+        interface = read_interface(path)
+    except InterfaceError as error:
+        return [str(error)]
+    return validate_fmu(str(path)) or archive_problems(interface)
 
 
 def _report(label: str, problems: list[str]) -> bool:
@@ -309,11 +309,7 @@ def cmd_info(args: argparse.Namespace) -> int:
         return 0
     if args.file.suffix != ".fmu" or args.file.is_dir():
         raise UsageError(f"{args.file}: info reads an .fmu, .ssp or .ssd file")
-    try:
-        interface = read_interface(args.file)
-    except Exception as error:  # fmpy raises many kinds for a broken archive
-        raise UsageError(f"{args.file} is not a readable FMU ({type(error).__name__}: "
-                         f"{error})") from None
+    interface = read_interface(args.file)
     print(f"{interface.model_identifier}  guid {interface.guid}")
     print(interface.description)
     for causality in ("input", "output", "parameter"):
@@ -397,7 +393,7 @@ def run_command(argv: list[str] | None) -> int:
         print(f"error: {error}", file=sys.stderr)
         return 2
     except (UsageError, ScenarioError, SystemDefinitionError, RunError, SspError,
-            ResultsError) as error:
+            ResultsError, InterfaceError) as error:
         print(f"error: {error}", file=sys.stderr)
         return 2
     except KeyboardInterrupt as interrupt:

@@ -72,7 +72,16 @@ def _read(path: str, mtime: float) -> FmuInterface:
                         md.generationTool or "")
 
 
+class InterfaceError(ValueError):
+    """A file whose modelDescription cannot be read."""
+
+
 def read_interface(path: Path) -> FmuInterface:
-    """The interface of the FMU at `path` (re-read when the file changes)."""
+    """The interface of the FMU at `path` (re-read when the file changes); raises
+    InterfaceError naming the file when it is not a readable FMU."""
     path = Path(path)
-    return _read(str(path.resolve()), path.stat().st_mtime)
+    try:
+        return _read(str(path.resolve()), path.stat().st_mtime)
+    except Exception as error:  # fmpy raises many kinds for a broken archive
+        raise InterfaceError(f"{path} is not a readable FMU ({type(error).__name__}: "
+                             f"{error})") from None

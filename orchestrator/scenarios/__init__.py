@@ -10,7 +10,7 @@ import math
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from orchestrator.interface import read_interface
+from orchestrator.interface import InterfaceError, read_interface
 from orchestrator.schedule import ALGORITHMS
 from orchestrator.system import Component, Connection, Endpoint, Experiment, System
 
@@ -108,15 +108,6 @@ def _parameter_problems(parameters) -> list[str]:
     return problems
 
 
-def _unreadable(fmu: Path) -> str | None:
-    """Why the modelDescription of `fmu` cannot be read (None: it can)."""
-    try:
-        read_interface(fmu)
-    except Exception as error:  # fmpy raises many kinds for a broken archive
-        return f"{type(error).__name__}: {error}"
-    return None
-
-
 def wire_by_name(source: Component, target: Component) -> list[Connection]:
     """source.n -> target.n for every output n of source that is an input of target."""
     outputs = read_interface(source.fmu).of_causality("output")
@@ -138,13 +129,13 @@ def closed_loop(scenario: Scenario, fmu_dir: Path, controller: str | None = None
     missing = [str(c.fmu) for c in components.values() if not Path(c.fmu).exists()]
     if missing:
         raise ScenarioError(f"FMU file(s) {', '.join(missing)} do not exist (run `make fmus`)")
-    broken = [f"{c.fmu} ({why})" for c in components.values() if (why := _unreadable(c.fmu))]
-    if broken:
-        raise ScenarioError(f"not a readable FMU: {'; '.join(broken)} (run `make fmus` to "
-                            "rebuild the project's FMUs)")
     ref, ctrl, plant, dist = (components[n] for n in ("reference", "controller", "plant",
                                                        "disturbance"))
-    connections = wire_by_name(ref, ctrl) + wire_by_name(plant, ctrl) + wire_by_name(ctrl, plant)
+    try:
+        connections = (wire_by_name(ref, ctrl) + wire_by_name(plant, ctrl)
+                       + wire_by_name(ctrl, plant))
+    except InterfaceError as error:
+        raise ScenarioError(f"{error} (run `make fmus` to rebuild the project's FMUs)") from None
     connections += [Connection(Endpoint("disturbance", a), Endpoint("plant", b))
                     for a, b in PULSE_WIRING]
     return System([ref, ctrl, plant, dist], connections, scenario.experiment,
