@@ -62,6 +62,8 @@ class DesignModel:
         self.C = b * math.cos(alpha)  # axial force per unit Omega^2
         self.L = l * b * math.cos(alpha)  # roll/pitch torque per unit Omega^2
         self.K = k_tau * math.cos(alpha)  # yaw torque per unit Omega^2
+        self.sigma = self.S / self.L  # lateral force per unit torque of a rotor pair, 1/m
+        self.sigma_squared = self.sigma * self.sigma
 
     def mixer(self) -> tuple[tuple[float, ...], ...]:
         """B_M(alpha), the 6x4 matrix of eqs. (4)-(5): Omega^2 -> body force and torque."""
@@ -102,41 +104,42 @@ class DesignModel:
         return (c - lat1 - L * t2 + yaw, c - lat2 + L * t1 - yaw,
                 c + lat1 + L * t2 + yaw, c + lat2 - L * t1 - yaw)
 
-    def normal_matrix(self, att: tuple[float, ...]) -> tuple[tuple[float, ...], ...]:
-        """B_J' B_J = B_M' blockdiag(I3, W W') B_M (4x4): R drops out because R'R = I, so only
-        roll and pitch enter, through G = W W'."""
-        sf, cf, st, ct = att[0], att[1], att[2], att[3]
-        s2 = st * st
-        L, K = self.L, self.K
-        LL, LK = L * L, L * K
-        # Quadratic forms of G on the torque directions X = (L,0,0), Y = (0,L,0), Z = (0,0,K).
-        xx = LL * (1.0 + s2)
-        yy = LL * (cf * cf + sf * sf * ct * ct)
-        zz = K * K * (sf * sf + cf * cf * ct * ct)
-        xy = -LL * st * sf * ct
-        xz = -LK * st * cf * ct
-        yz = -LK * sf * cf * s2
-        # Rotor torque columns: t1 = Z - Y, t2 = X - Z, t3 = Y + Z, t4 = -X - Z.
-        cc, ss = self.C * self.C, self.S * self.S
-        d, p, n = ss + cc, cc - ss, cc
-        a11 = d + yy - 2.0 * yz + zz
-        a12 = n - xy + yz + xz - zz
-        a13 = p + zz - yy
-        a14 = n + xy + yz - xz - zz
-        a22 = d + xx - 2.0 * xz + zz
-        a23 = n + xy + xz - yz - zz
-        a24 = p + zz - xx
-        a33 = d + yy + 2.0 * yz + zz
-        a34 = n - xy - yz - xz - zz
-        a44 = d + xx + 2.0 * xz + zz
-        return ((a11, a12, a13, a14), (a12, a22, a23, a24),
-                (a13, a23, a33, a34), (a14, a24, a34, a44))
-
     def pseudo_inverse_times(self, att: tuple[float, ...],
-                             v: Sequence[float]) -> tuple[float, ...]:
+                             v: Sequence[float]) -> tuple[float, float, float, float]:
         """B_J^# v = (B_J' B_J)^-1 B_J' v, the Moore-Penrose solution (B_J has full column rank
-        while |theta| < 90 deg and k_tau > 0)."""
-        return solve_spd4(self.normal_matrix(att), self.transpose_times(att, v))
+        while |theta| < 90 deg and k_tau > 0).
+
+        Solved in the rotor-pair basis u = T w, w = (collective, yaw, rotors 1-3, rotors 2-4),
+        where the columns of B_M T are orthogonal: 4C e3, 4K e6, -2S e1 - 2L e5, -2S e2 + 2L e4.
+        With R'R = I the collective decouples (w = f_z / 4C for the body-axis force f = R' v_xi)
+        and the rest is one 3x3 solve in torque space, (W W' + s diag(1, 1, 0)) tau = h, for
+        tau = (L w_24, -L w_13, 2K w_yaw), s = (S/L)^2 and h = (t_x - sigma f_y, t_y + sigma f_x,
+        t_z) / 2, t = W v_eta, sigma = S/L: less than half the time of a Cholesky solve of the
+        4x4 normal equations."""
+        sf, cf, st, ct, sp, cp = att
+        v0, v1, v2, v3, v4, v5 = v
+        # f = R' v_xi and t = W v_eta, as in transpose_times.
+        a = cp * v0 + sp * v1
+        b = cp * v1 - sp * v0
+        c = st * a + ct * v2
+        fx, fy, fz = ct * a - st * v2, sf * c + cf * b, cf * c - sf * b
+        sf_ct, cf_ct = sf * ct, cf * ct
+        tx, ty, tz = v3 - st * v5, cf * v4 + sf_ct * v5, cf_ct * v5 - sf * v4
+        sigma, s = self.sigma, self.sigma_squared
+        h1, h2, h3 = 0.5 * (tx - sigma * fy), 0.5 * (ty + sigma * fx), 0.5 * tz
+        # A = W W' + s diag(1, 1, 0), solved by its cofactors (symmetric positive definite).
+        a11, a12, a13 = s + 1.0 + st * st, -st * sf_ct, -st * cf_ct
+        a22, a23, a33 = s + cf * cf + sf_ct * sf_ct, -sf * cf * st * st, sf * sf + cf_ct * cf_ct
+        c11, c12, c13 = a22 * a33 - a23 * a23, a13 * a23 - a12 * a33, a12 * a23 - a13 * a22
+        c22, c23, c33 = a11 * a33 - a13 * a13, a12 * a13 - a11 * a23, a11 * a22 - a12 * a12
+        inv_det = 1.0 / (a11 * c11 + a12 * c12 + a13 * c13)
+        tau1 = (c11 * h1 + c12 * h2 + c13 * h3) * inv_det
+        tau2 = (c12 * h1 + c22 * h2 + c23 * h3) * inv_det
+        tau3 = (c13 * h1 + c23 * h2 + c33 * h3) * inv_det
+        collective, yaw = fz / (4.0 * self.C), tau3 / (2.0 * self.K)
+        w13, w24 = -tau2 / self.L, tau1 / self.L
+        return (collective + yaw + w13, collective - yaw + w24,
+                collective + yaw - w13, collective - yaw - w24)
 
     def grad_q_hamiltonian(self, att: tuple[float, ...], phi_dot: float, theta_dot: float,
                            psi_dot: float) -> tuple[float, ...]:
@@ -152,26 +155,3 @@ class DesignModel:
         d_theta = psi_dot * (self.Ixx * wx * ct + st * (self.Iyy * wy * sf + self.Izz * wz * cf))
         return (0.0, 0.0, self.m * self.g, d_phi, d_theta, 0.0)
 
-
-def solve_spd4(a: tuple[tuple[float, ...], ...],
-               r: Sequence[float]) -> tuple[float, float, float, float]:
-    """x with a x = r for a symmetric positive definite 4x4 a: Cholesky a = L L', written out
-    (no loops, no lists), then forward and back substitution."""
-    (a11, a12, a13, a14), (_, a22, a23, a24), (_, _, a33, a34), (_, _, _, a44) = a
-    l11 = math.sqrt(a11)
-    l21, l31, l41 = a12 / l11, a13 / l11, a14 / l11
-    l22 = math.sqrt(a22 - l21 * l21)
-    l32 = (a23 - l31 * l21) / l22
-    l42 = (a24 - l41 * l21) / l22
-    l33 = math.sqrt(a33 - l31 * l31 - l32 * l32)
-    l43 = (a34 - l41 * l31 - l42 * l32) / l33
-    l44 = math.sqrt(a44 - l41 * l41 - l42 * l42 - l43 * l43)
-    y1 = r[0] / l11
-    y2 = (r[1] - l21 * y1) / l22
-    y3 = (r[2] - l31 * y1 - l32 * y2) / l33
-    y4 = (r[3] - l41 * y1 - l42 * y2 - l43 * y3) / l44
-    x4 = y4 / l44
-    x3 = (y3 - l43 * x4) / l33
-    x2 = (y2 - l32 * x3 - l42 * x4) / l22
-    x1 = (y1 - l21 * x2 - l31 * x3 - l41 * x4) / l11
-    return (x1, x2, x3, x4)

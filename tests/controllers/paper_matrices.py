@@ -10,12 +10,11 @@ TILT = np.radians(4.0)
 m, l, b, k_tau, g, Ixx, Iyy, Izz = 2.24, 0.332, 9.5e-6, 1.7e-7, 9.81, 0.0363, 0.0363, 0.0615
 
 
-def paper_input_matrix(phi, theta, psi):
+def paper_input_matrix(phi, theta, psi, alpha=TILT):
     """B_J = blockdiag(R, W') B_M(alpha), typed in from section 2 of the paper."""
-    S, C = b * np.sin(TILT), b * np.cos(TILT)
+    S, C, K = b * np.sin(alpha), b * np.cos(alpha), k_tau * np.cos(alpha)
     bm = np.array([[-S, 0, S, 0], [0, -S, 0, S], [C, C, C, C], [0, l * C, 0, -l * C],
-                   [-l * C, 0, l * C, 0], [k_tau * np.cos(TILT), -k_tau * np.cos(TILT),
-                                           k_tau * np.cos(TILT), -k_tau * np.cos(TILT)]])
+                   [-l * C, 0, l * C, 0], [K, -K, K, -K]])
     block = np.zeros((6, 6), dtype=complex if np.iscomplexobj(phi) else float)
     block[:3, :3] = rotation(phi, theta, psi)
     block[3:, 3:] = euler_matrix(phi, theta).T

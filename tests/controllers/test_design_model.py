@@ -5,7 +5,7 @@ import math
 import numpy as np
 import pytest
 
-from controllers.design_model import DesignModel, attitude, solve_spd4, wrap_angle
+from controllers.design_model import DesignModel, attitude, wrap_angle
 from tests.controllers.paper_matrices import (
     TILT,
     Ixx,
@@ -39,28 +39,17 @@ def test_transpose_times_is_b_j_transpose(angles):
                                rtol=1e-13, atol=1e-20)
 
 
-@pytest.mark.parametrize("angles", ATTITUDES)
-def test_normal_matrix_is_b_j_transpose_b_j_and_ignores_yaw(angles):
-    bj = paper_input_matrix(*angles)
-    ours = np.array(MODEL.normal_matrix(attitude(*angles)))
-    np.testing.assert_allclose(ours, bj.T @ bj, rtol=1e-12, atol=1e-24)
-    other_yaw = np.array(MODEL.normal_matrix(attitude(angles[0], angles[1], angles[2] + 1.0)))
-    np.testing.assert_array_equal(ours, other_yaw)
+# Near the pitch singularity too: the condition number of B_J' B_J is 3e3 level, 1e6 at 1.5 rad.
+PSEUDO_INVERSE_ATTITUDES = ATTITUDES + [(0.1, 1.5, -0.4), (-2.9, -1.45, 3.1), (0.0, 0.0, math.pi)]
 
 
-def test_solve_spd4_matches_numpy():
-    a = RNG.normal(size=(4, 4))
-    spd = a @ a.T + 4 * np.eye(4)
-    r = RNG.normal(size=4)
-    ours = solve_spd4(tuple(map(tuple, spd)), tuple(r))
-    np.testing.assert_allclose(ours, np.linalg.solve(spd, r), rtol=1e-12)
-
-
-@pytest.mark.parametrize("angles", ATTITUDES)
-def test_pseudo_inverse_is_moore_penrose(angles):
+@pytest.mark.parametrize("tilt", [TILT, 0.0, -0.5])
+@pytest.mark.parametrize("angles", PSEUDO_INVERSE_ATTITUDES)
+def test_pseudo_inverse_is_moore_penrose(angles, tilt):
+    model = DesignModel(m, l, b, k_tau, g, Ixx, Iyy, Izz, tilt)
     v = RNG.normal(size=6) * np.array([10, 10, 30, 0.1, 0.1, 0.1])
-    expected = np.linalg.pinv(paper_input_matrix(*angles)) @ v
-    ours = MODEL.pseudo_inverse_times(attitude(*angles), v)
+    expected = np.linalg.pinv(paper_input_matrix(*angles, alpha=tilt)) @ v
+    ours = model.pseudo_inverse_times(attitude(*angles), tuple(map(float, v)))
     np.testing.assert_allclose(ours, expected, rtol=1e-9, atol=1e-9 * np.abs(expected).max())
 
 
