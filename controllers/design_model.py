@@ -64,6 +64,8 @@ class DesignModel:
         self.K = k_tau * math.cos(alpha)  # yaw torque per unit Omega^2
         self.sigma = self.S / self.L  # lateral force per unit torque of a rotor pair, 1/m
         self.sigma_squared = self.sigma * self.sigma
+        # pseudo_inverse_times' scales from the rotor-pair basis back to Omega^2, set once.
+        self.per_collective, self.per_yaw, self.per_pair = 0.25 / self.C, 0.5 / self.K, 1.0 / self.L
 
     def mixer(self) -> tuple[tuple[float, ...], ...]:
         """B_M(alpha), the 6x4 matrix of eqs. (4)-(5): Omega^2 -> body force and torque."""
@@ -136,8 +138,8 @@ class DesignModel:
         tau1 = (c11 * h1 + c12 * h2 + c13 * h3) * inv_det
         tau2 = (c12 * h1 + c22 * h2 + c23 * h3) * inv_det
         tau3 = (c13 * h1 + c23 * h2 + c33 * h3) * inv_det
-        collective, yaw = fz / (4.0 * self.C), tau3 / (2.0 * self.K)
-        w13, w24 = -tau2 / self.L, tau1 / self.L
+        collective, yaw = fz * self.per_collective, tau3 * self.per_yaw
+        w13, w24 = -tau2 * self.per_pair, tau1 * self.per_pair
         return (collective + yaw + w13, collective - yaw + w24,
                 collective + yaw - w13, collective - yaw - w24)
 
