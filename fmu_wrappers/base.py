@@ -17,6 +17,8 @@ from pythonfmu import Fmi2Causality, Fmi2Slave, Fmi2Variability, Integer, Real
 from pythonfmu.default_experiment import DefaultExperiment
 from pythonfmu.enums import Fmi2Status
 
+from fmu_wrappers.pythonfmu_exit import release_state_at_exit
+
 
 @dataclass(frozen=True)
 class Var:
@@ -84,6 +86,7 @@ class TableSlave(Fmi2Slave):
 
     def __init__(self, **kwargs) -> None:
         super().__init__(**kwargs)
+        release_state_at_exit(self.resources, type(self).__name__)
         self.values = [v.start for v in self.VARIABLES]
         self.index = {v.name: i for i, v in enumerate(self.VARIABLES)}
         self.initialized = False

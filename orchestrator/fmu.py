@@ -39,11 +39,11 @@ def fmu_libraries_loaded() -> bool:
 def end_process(code: int) -> None:
     """Flush what the process wrote and end it without the interpreter's teardown.
 
-    For processes that loaded FMUs: on this project's machine a process that had run pythonfmu
-    FMUs aborted in its teardown, after all its output was written, with glibc's "corrupted
-    double-linked list" (exit -6), a few times in several hundred runs; it never reproduced
-    under Python's debug allocator or glibc's malloc checks. Skipping the teardown keeps the
-    exit code the run earned."""
+    For processes that loaded FMUs. pythonfmu 0.7 decrements a count in freed memory when a
+    process exits with an FMU library loaded, and glibc then aborts now and then, after all
+    output was written ("corrupted double-linked list", exit -6). quadcosim's FMUs release that
+    state from Python's atexit first (fmu_wrappers.pythonfmu_exit); an FMU built with plain
+    pythonfmu 0.7 does not, so skipping the teardown still keeps the exit code the run earned."""
     logging.shutdown()
     for stream in (sys.stdout, sys.stderr):
         with contextlib.suppress(Exception):
