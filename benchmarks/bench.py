@@ -708,9 +708,9 @@ def markdown(r: dict) -> str:
               "getrusage/wait4 ru_maxrss is in results.json but not used: it also counts the "
               "benchmark's own pages the child held between fork and exec. The runs execute "
               "concurrently (the 1000 s ones take about one core each), so their wall times "
-              "are not benchmark figures. A nonzero exit code means the child crashed at "
-              "interpreter exit after reporting (seen: glibc 'corrupted double-linked list' in "
-              "OpenBLAS' thread shutdown).", ""]
+              "are not benchmark figures. Each child ends without the interpreter's teardown "
+              "(orchestrator.fmu.end_process), so a nonzero exit code means it failed after "
+              "reporting.", ""]
     p = r["profile"]
     lines += [f"## Profile of (a): cProfile, {p['controller']}, {p['stop_s']:g} s simulated "
               f"({p['steps']} steps), top {len(p['top'])} by tottime", "",
