@@ -337,12 +337,21 @@ class Master:
         self._record(t_end, observers)
 
     def run(self, observers: list[Observer] = ()) -> RunResult:
-        """Instantiate, initialize, simulate, free; observers see every recorded row."""
+        """Instantiate, initialize, simulate, free; observers see every recorded row. Ctrl-C
+        stops the simulation and nothing after it: the clean-up and the observers' finish
+        (the last rows on their way to disk) run to the end whatever is pressed."""
+        previous_handler = self._catch_interrupts()
+        try:
+            return self._run(observers)
+        finally:
+            if previous_handler is not None:
+                signal.signal(signal.SIGINT, previous_handler)
+
+    def _run(self, observers: list[Observer]) -> RunResult:
         x = self.system.experiment
         pool, self._instances = FmuPool(), {}
         wall0 = clock.perf_counter()
         status, message, self.completed, self._started = "completed", "", 0, False
-        previous_handler = self._catch_interrupts()
         try:
             self._instantiate(pool)
             self._compile(self._instances)
@@ -363,8 +372,6 @@ class Master:
         except KeyboardInterrupt:
             status, message = "interrupted", "interrupted by the user (Ctrl-C)"
         finally:
-            if previous_handler is not None:
-                signal.signal(signal.SIGINT, previous_handler)
             for inst in self._instances.values():
                 inst.free()
             pool.close()

@@ -1,6 +1,7 @@
 """Observers of a run: the CSV stream, the in-memory array, the tracking metrics, the progress
 line. Each sees only the rows the master hands it (libcosim's observer idea)."""
 
+import itertools
 import math
 import subprocess
 import sys
@@ -103,16 +104,19 @@ class ResultsError(ValueError):
 
 def read_results(path: Path) -> np.ndarray:
     """results.csv back as the same structured array (column names kept verbatim); raises
-    ResultsError naming the file when it is not one."""
+    ResultsError naming the file when it is not one.
+
+    A last line without its newline is the row a full disk or a killed writer cut short (the
+    writer ends every row with one): it is left out, the whole rows before it are read."""
     try:
-        with Path(path).open(encoding="utf-8") as f:
+        with Path(path).open(encoding="utf-8", newline="\n") as f:
             header = f.readline().strip().split(",")
             dtype = np.dtype([(name, "f8") for name in header])
-            first_row = f.tell()
-            if not f.readline():
+            rows = (line for line in f if line.endswith("\n"))
+            first = next(rows, None)
+            if first is None:
                 return np.zeros(0, dtype=dtype)
-            f.seek(first_row)
-            values = np.loadtxt(f, delimiter=",", ndmin=2)
+            values = np.loadtxt(itertools.chain([first], rows), delimiter=",", ndmin=2)
     except (OSError, UnicodeDecodeError, ValueError, TypeError) as error:
         raise ResultsError(f"{path} is not a results.csv of quadcosim run ({error})") from None
     if values.shape[1] != len(header):

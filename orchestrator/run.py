@@ -9,6 +9,7 @@ This is the Python API behind `quadcosim run`:
 
 import hashlib
 import json
+import os
 import platform
 import sys
 from dataclasses import dataclass
@@ -104,14 +105,49 @@ def run_system(system: System, output_dir: Path, algorithm: str = "gauss-seidel"
     master = Master(system, algorithm, output_interval, record)
     metrics = TrackingMetrics()
     memory = MemoryRecorder() if keep_in_memory else None
+    summary = SummaryWriter(output_dir / "summary.json", system, metrics, algorithm,
+                            output_interval)
     everyone = [CsvRecorder(output_dir / "results.csv"), metrics, *observers]
     everyone += [memory] if memory else []
     everyone += [Progress(system.name)] if progress else []
-    result = master.run(everyone)
-    summary = summarize(system, result, metrics.summary(), algorithm, output_interval)
-    (output_dir / "summary.json").write_text(json.dumps(summary, indent=2) + "\n",
-                                            encoding="utf-8")
-    return Outcome(result, metrics.summary(), summary, output_dir, memory)
+    result = master.run([*everyone, summary])  # the summary last: it tells what all made of it
+    return Outcome(result, metrics.summary(), summary.summary, output_dir, memory)
+
+
+class SummaryWriter(Observer):
+    """summary.json, removed when a run starts (an earlier run's would describe this one) and
+    written whole when it ends, inside the master's run: a Ctrl-C pressed while the run winds
+    up cannot lose it. A folder without one holds a run that did not end normally."""
+
+    def __init__(self, path: Path, system: System, metrics: TrackingMetrics, algorithm: str,
+                 output_interval: float) -> None:
+        self.path, self.system, self.metrics = Path(path), system, metrics
+        self.algorithm, self.output_interval = algorithm, output_interval
+        self.summary: dict = {}
+
+    def start(self, system: System, columns: list[str]) -> None:
+        self.path.unlink(missing_ok=True)
+
+    def finish(self, result: RunResult) -> None:
+        self.summary = summarize(self.system, result, self.metrics.summary(), self.algorithm,
+                                 self.output_interval)
+        try:
+            _write_whole(self.path, json.dumps(self.summary, indent=2) + "\n")
+        except OSError as error:  # a full disk: the run's own failure, if any, is told first
+            result.status = "failed"
+            result.message = "; ".join(filter(None, (
+                result.message, f"writing {self.path} failed: {error.strerror or error}")))
+            self.summary.update(status=result.status, message=result.message)
+
+
+def _write_whole(path: Path, text: str) -> None:
+    """`text` into `path` through a file moved into place: never a truncated summary."""
+    partial = path.with_name(f".{path.name}.part")
+    try:
+        partial.write_text(text, encoding="utf-8")
+        os.replace(partial, path)
+    finally:
+        partial.unlink(missing_ok=True)
 
 
 def interactive() -> bool:

@@ -93,6 +93,8 @@ def test_a_killed_run_keeps_every_row_it_had_sent(fmu_dir, tmp_path):
     # SIGKILL gives the run no chance to clean up; the CSV writer process then writes what it
     # had received (at most flush_seconds = 1 s behind) and every line on disk is whole.
     out = tmp_path / "run"
+    out.mkdir()
+    (out / "summary.json").write_text('{"status": "completed"}')  # an earlier run's
     command = [sys.executable, "-m", "orchestrator", "run", "--fmu-dir", str(fmu_dir),
                "--output", str(out), "--quiet"]
     process = subprocess.Popen(command, cwd=REPO, stdout=subprocess.DEVNULL,
@@ -111,7 +113,7 @@ def test_a_killed_run_keeps_every_row_it_had_sent(fmu_dir, tmp_path):
     data = read_results(csv)
     assert len(data) >= 20
     assert np.array_equal(data["time"], np.arange(len(data)) * 10 * 1e-3)  # t_k = k h
-    assert not (out / "summary.json").exists()
+    assert not (out / "summary.json").exists()  # the earlier one would describe this run
 
 
 class KillWriterAt(Observer):
@@ -298,3 +300,55 @@ def test_an_exception_in_a_worker_reaches_the_caller(fmu_dir, tmp_path):
     with pytest.raises(NotADirectoryError):  # each run's folder would be inside a file
         run_controllers(PAPER, ("idapbc", "backstepping"), fmu_dir, tmp_path / "a_file", {},
                         0.1)
+
+
+class PressOnFinish(Observer):
+    """Ctrl-C pressed again while the run winds up (a second press, or `timeout -s INT`'s
+    signal to the process and then to its group)."""
+
+    def finish(self, result) -> None:
+        signal.raise_signal(signal.SIGINT)
+
+
+def test_a_press_while_the_run_winds_up_loses_no_row(fmu_dir, tmp_path):
+    system = closed_loop(load_scenario(), fmu_dir, "backstepping").with_experiment(stop=5.0)
+    csv = CsvRecorder(tmp_path / "results.csv")
+    result = Master(system).run([InterruptAt(1), PressOnFinish(), csv])  # csv finishes last
+    assert result.status == "interrupted"
+    data = read_results(tmp_path / "results.csv")
+    assert data["time"][-1] == pytest.approx(result.end_time, abs=1e-12)  # the stop instant
+
+
+def test_a_press_after_the_run_still_leaves_its_summary(fmu_dir, tmp_path):
+    system = closed_loop(load_scenario(), fmu_dir, "backstepping").with_experiment(stop=1.0)
+    outcome = run_system(system, tmp_path, observers=[PressOnFinish()])
+    assert outcome.result.status == "completed"
+    assert json.loads((tmp_path / "summary.json").read_text())["status"] == "completed"
+
+
+@pytest.fixture
+def small_disk(tmp_path):
+    """A 64 KiB tmpfs: the paper loop's rows fill it after about 1 s simulated."""
+    mount = tmp_path / "disk"
+    mount.mkdir()
+    made = subprocess.run(["mount", "-t", "tmpfs", "-o", "size=64k", "tmpfs", str(mount)],
+                          capture_output=True)
+    if made.returncode != 0:
+        pytest.skip("cannot mount a tmpfs here (needs root)")
+    yield mount
+    subprocess.run(["umount", str(mount)], check=True)
+
+
+def test_a_full_disk_fails_the_run_and_the_rows_on_it_read_back(fmu_dir, small_disk):
+    out = small_disk / "run"
+    result = quadcosim("run", "--controller", "backstepping", "--stop-time", "5", "--fmu-dir",
+                       str(fmu_dir), "--output", str(out), "--quiet")
+    assert result.returncode == 1 and "Traceback" not in result.stderr
+    assert result.stderr.startswith("error: run failed: CsvRecorder failed at t = ")
+    assert f"writing {out / 'results.csv'} failed" in result.stderr
+    assert "No space left on device" in result.stderr
+    assert f"the rows recorded until the failure are in {out / 'results.csv'}" in result.stderr
+    assert not (out / "summary.json").exists() and not (out / ".summary.json.part").exists()
+    data = read_results(out / "results.csv")  # whole rows; the one the disk cut is left out
+    assert 10 < len(data) < 500
+    assert np.array_equal(data["time"], np.arange(len(data)) * 10 * 1e-3)
