@@ -3,8 +3,6 @@ returns every problem it finds (empty when the system can run); each message nam
 and what would be valid."""
 
 import difflib
-import math
-import numbers
 import zipfile
 from pathlib import Path
 
@@ -12,10 +10,9 @@ import fmpy
 
 from orchestrator.interface import FmuInterface, InterfaceError, read_interface
 from orchestrator.schedule import AlgebraicLoopError, transfer_order
-from orchestrator.system import Endpoint, System
+from orchestrator.system import Endpoint, System, value_problem
 
 SLAVE_MODULE = "resources/slavemodule.txt"  # where PythonFMU names the slave script
-INT32 = (-2**31, 2**31 - 1)
 
 
 def _suggest(name: str, valid) -> str:
@@ -33,18 +30,18 @@ def _load(system: System) -> tuple[dict[str, FmuInterface], list[str]]:
     for c in system.components:
         path = Path(c.fmu)
         if not path.exists():
-            problems.append(f"{c.name}: FMU file {path} does not exist (run `make fmus` to "
+            problems.append(f"{c.name}: FMU file {c.shown} does not exist (run `make fmus` to "
                             "build the project's FMUs)")
             continue
         if not path.is_file():
-            problems.append(f"{c.name}: {path} is a folder; the master runs .fmu archives")
+            problems.append(f"{c.name}: {c.shown} is a folder; the master runs .fmu archives")
             continue
         try:
-            interfaces[c.name] = read_interface(path)
+            interfaces[c.name] = read_interface(path, c.shown)
         except InterfaceError as error:
             problems.append(f"{c.name}: {error}")
             continue
-        problems += [f"{c.name}: {path} {p}" for p in archive_problems(interfaces[c.name])]
+        problems += [f"{c.name}: {c.shown} {p}" for p in archive_problems(interfaces[c.name])]
     return interfaces, problems
 
 
@@ -76,28 +73,6 @@ def archive_problems(interface: FmuInterface) -> list[str]:
     return problems
 
 
-def _parse_problem(value, kind: str) -> str | None:
-    """Why `value` is not a valid value of FMI type `kind` (None when it is)."""
-    try:
-        if kind == "Real":
-            number = float(value)
-            if isinstance(value, bool) or not math.isfinite(number):
-                return "is not a finite number"
-        elif kind in ("Integer", "Enumeration"):
-            if isinstance(value, bool) or not isinstance(value, (numbers.Real, str)):
-                return "is not an integer"
-            number = int(value) if isinstance(value, str) else value
-            if number != int(number):
-                return "is not an integer"
-            if not INT32[0] <= number <= INT32[1]:
-                return f"is outside the 32-bit range of fmi2Integer [{INT32[0]}, {INT32[1]}]"
-        elif kind == "Boolean" and not isinstance(value, bool) and value not in (0, 1):
-            return "is not a Boolean (true/false)"
-    except (TypeError, ValueError, OverflowError):
-        return f"does not parse as {kind}"
-    return None
-
-
 def _check_parameters(system: System, interfaces: dict[str, FmuInterface]) -> list[str]:
     """Values for parameters, or start values for inputs no connection drives."""
     problems = []
@@ -119,7 +94,7 @@ def _check_parameters(system: System, interfaces: dict[str, FmuInterface]) -> li
             elif source is not None:
                 problems.append(f"{c.name}.{name} is an input connected to {source}, which sets "
                                 f"it every step; parameters of {c.name}: {', '.join(settable)}")
-            elif (why := _parse_problem(value, v.type)) is not None:
+            elif (why := value_problem(value, v.type)) is not None:
                 problems.append(f"{c.name}.{name} = {value!r} {why} ({v.type} expected)")
     return problems
 

@@ -8,7 +8,9 @@ usage or a system that does not pass the static checks, 130 interrupted.
 import argparse
 import logging
 import os
+import re
 import sys
+import tempfile
 import traceback
 from pathlib import Path
 
@@ -85,14 +87,21 @@ def parse_assignments(items: list[str]) -> dict[str, object]:
     return values
 
 
+def path_argument(text: str) -> Path:
+    """An argparse type: a path, but not the empty one ('' would mean the current folder)."""
+    if not text.strip():
+        raise argparse.ArgumentTypeError("an empty path; give a file or folder name")
+    return Path(text)
+
+
 def _add_system_options(p: argparse.ArgumentParser) -> None:
-    p.add_argument("--scenario", type=Path, default=PAPER,
+    p.add_argument("--scenario", type=path_argument, default=PAPER,
                    help="scenario JSON (default: the paper's, orchestrator/scenarios/paper.json)")
     p.add_argument("--controller", choices=sorted(CONTROLLERS), default=None,
                    help="controller of the paper loop (default: the scenario's, idapbc)")
     p.add_argument("--set", action="append", default=[], metavar="INSTANCE.PARAM=VALUE",
                    help="override a parameter (repeatable)")
-    p.add_argument("--fmu-dir", type=Path, default=Path("fmus"),
+    p.add_argument("--fmu-dir", type=path_argument, default=Path("fmus"),
                    help="where the built FMUs are (default: fmus)")
 
 
@@ -102,16 +111,21 @@ def build_parser() -> argparse.ArgumentParser:
         "quadrotor study.", formatter_class=argparse.RawDescriptionHelpFormatter,
         epilog="commands: run, export-ssp, validate, info, study, plot (quadcosim CMD --help)")
     parser.add_argument("--verbose", action="store_true", help="debug logging, tracebacks")
+    # Also after the command (`quadcosim run ... --verbose`), where the error hint leads users;
+    # SUPPRESS: absent there, it leaves the value given before the command.
+    verbose_too = argparse.ArgumentParser(add_help=False)
+    verbose_too.add_argument("--verbose", action="store_true", default=argparse.SUPPRESS,
+                             help="debug logging, tracebacks")
     sub = parser.add_subparsers(dest="command", required=True)
 
     def command(name: str, help_text: str) -> argparse.ArgumentParser:
         return sub.add_parser(name, help=help_text, description=help_text,
-                              epilog=EXAMPLES.get(name),
+                              epilog=EXAMPLES.get(name), parents=[verbose_too],
                               formatter_class=argparse.RawDescriptionHelpFormatter)
 
     run = command("run", "co-simulate a system and write results.csv and summary.json")
-    run.add_argument("system", nargs="?", type=Path, help="a .ssp or .ssd file (default: the "
-                     "paper loop of --scenario)")
+    run.add_argument("system", nargs="?", type=path_argument, help="a .ssp or .ssd file "
+                     "(default: the paper loop of --scenario)")
     _add_system_options(run)
     run.add_argument("--stop-time", type=float, help="stop time in s (default: scenario's, 100)")
     run.add_argument("--step", type=float, help="communication step in s (default 1e-3)")
@@ -120,39 +134,42 @@ def build_parser() -> argparse.ArgumentParser:
                      "records, else the scenario's, gauss-seidel)")
     run.add_argument("--output-interval", type=float, default=None,
                      help="recording interval in s, a multiple of the step (default 0.01)")
-    run.add_argument("--output", type=Path, help="output folder (default: results/<controller> "
-                     "for the paper scenario, else results/<system name>, e.g. "
-                     "results/mine_idapbc)")
+    run.add_argument("--output", type=path_argument, help="output folder (default: "
+                     "results/<controller> for the paper scenario, else results/<system "
+                     "name>, e.g. results/mine_idapbc)")
     run.add_argument("--quiet", action="store_true", help="no progress, no table")
 
     export = command("export-ssp", "write a paper loop as an SSP archive")
     _add_system_options(export)
-    export.add_argument("-o", "--output", type=Path, required=True, help="the .ssp to write")
+    export.add_argument("-o", "--output", type=path_argument, required=True,
+                        help="the .ssp to write")
     export.add_argument("--algorithm", choices=ALGORITHMS, default=None,
                         help="master algorithm recorded for `quadcosim run` (default: the "
                         "scenario's, gauss-seidel)")
 
     validate = command("validate", "validate FMUs and systems (fmpy + static checks)")
-    validate.add_argument("files", nargs="*", type=Path, help=".fmu / .ssp / .ssd files")
-    validate.add_argument("--fmu-dir", type=Path, default=Path("fmus"))
+    validate.add_argument("files", nargs="*", type=path_argument,
+                          help=".fmu / .ssp / .ssd files")
+    validate.add_argument("--fmu-dir", type=path_argument, default=Path("fmus"))
 
     info = command("info", "print the interface table of an FMU, or the components and "
                    "wiring of a system")
-    info.add_argument("file", type=Path, help="an .fmu, or an .ssp / .ssd file")
+    info.add_argument("file", type=path_argument, help="an .fmu, or an .ssp / .ssd file")
 
     study = command("study", "run the paper study with both controllers: figures, table, report")
-    study.add_argument("--scenario", type=Path, default=PAPER, help="scenario JSON")
+    study.add_argument("--scenario", type=path_argument, default=PAPER, help="scenario JSON")
     study.add_argument("--set", action="append", default=[], metavar="INSTANCE.PARAM=VALUE")
     study.add_argument("--stop-time", type=float, help="stop time in s (default: scenario's)")
-    study.add_argument("--fmu-dir", type=Path, default=Path("fmus"),
+    study.add_argument("--fmu-dir", type=path_argument, default=Path("fmus"),
                        help="where the FMUs are (built there when missing or stale)")
-    study.add_argument("--output", type=Path, default=Path("results/paper"))
+    study.add_argument("--output", type=path_argument, default=Path("results/paper"))
     study.add_argument("--quiet", action="store_true", help="no progress display")
 
     plot = command("plot", "redraw the study's figures from results.csv of earlier runs")
-    plot.add_argument("runs", nargs="+", type=Path, help="run folders holding results.csv")
-    plot.add_argument("--output", type=Path, help="figure folder (default: the single run "
-                      "folder, or the parent of several)")
+    plot.add_argument("runs", nargs="+", type=path_argument,
+                      help="run folders holding results.csv")
+    plot.add_argument("--output", type=path_argument, help="figure folder (default: the single "
+                      "run folder, or the parent of several)")
 
     return parser
 
@@ -178,14 +195,25 @@ def system_from_args(args: argparse.Namespace) -> tuple[System, Scenario]:
 
 
 def output_folder(path: Path) -> Path:
-    """`path`, created if need be; a UsageError saying why when it cannot be."""
+    """`path`, created if need be and written to once; a UsageError saying why when it cannot
+    be (a file there, no permission, a read-only or full file system)."""
     if path.exists() and not path.is_dir():
         raise UsageError(f"--output {path} is a file; give a folder")
     try:
         path.mkdir(parents=True, exist_ok=True)
     except OSError as error:
         raise UsageError(f"cannot create the output folder {path}: {error.strerror}") from None
+    try:
+        with tempfile.TemporaryFile(dir=path):
+            pass
+    except OSError as error:
+        raise UsageError(f"cannot write in the output folder {path}: {error.strerror}") from None
     return path
+
+
+def folder_name(name: str) -> str:
+    """A system's name as one folder name: an SSP's name may hold '/', '..' or spaces."""
+    return re.sub(r"[^A-Za-z0-9._-]", "_", name).lstrip(".") or "system"
 
 
 def print_metrics(outcome: Outcome) -> None:
@@ -216,9 +244,9 @@ def print_metrics(outcome: Outcome) -> None:
 
 def cmd_run(args: argparse.Namespace) -> int:
     system, scenario = system_from_args(args)
-    paper_loop = not args.system and scenario.name == "paper"
+    paper_loop = not args.system and args.scenario.resolve() == PAPER.resolve()
     output = output_folder(args.output or Path("results") / (
-        args.controller or scenario.controller if paper_loop else system.name))
+        args.controller or scenario.controller if paper_loop else folder_name(system.name)))
     recorded = read_algorithm(args.system) if args.system else None
     if args.algorithm is None and recorded is not None and recorded not in ALGORITHMS:
         raise UsageError(f"{args.system} records the algorithm {recorded!r}; valid: "
@@ -235,7 +263,7 @@ def cmd_run(args: argparse.Namespace) -> int:
         return 130
     if not outcome.result.ok:
         csv = output / "results.csv"
-        kept = f"\n  the rows recorded until the failure are in {csv}" if csv.exists() else ""
+        kept = f"\n  the rows recorded until the failure are in {csv}" if csv.is_file() else ""
         print(f"error: run failed: {outcome.result.message}{kept}", file=sys.stderr)
         return 1
     return 0
@@ -249,7 +277,10 @@ def cmd_export(args: argparse.Namespace) -> int:
     if args.output.is_dir() or not args.output.parent.is_dir():
         raise UsageError(f"-o {args.output}: give the .ssp file to write, in a folder that "
                          "exists")
-    path = write_ssp(system, args.output, algorithm=args.algorithm or scenario.algorithm)
+    try:
+        path = write_ssp(system, args.output, algorithm=args.algorithm or scenario.algorithm)
+    except OSError as error:
+        raise UsageError(f"cannot write -o {args.output}: {error.strerror or error}") from None
     print(f"wrote {path} ({len(system.components)} components, "
           f"{len(system.connections)} connections)")
     return 0
@@ -272,10 +303,13 @@ def cmd_validate(args: argparse.Namespace) -> int:
     for path in files:
         if not path.exists():
             raise UsageError(f"{path} does not exist")
-        if path.suffix == ".fmu":
+        if path.suffix.lower() == ".fmu":
             failed |= _report(str(path), _fmu_problems(path))
-        else:
+            continue
+        try:
             systems.append((str(path), read_ssp(path)))
+        except SspError as error:
+            failed |= _report(str(path), [str(error)])
     for label, system in systems:
         failed |= _report(label, check_system(system))
     return 1 if failed else 0
@@ -304,10 +338,11 @@ def cmd_info(args: argparse.Namespace) -> int:
     if not args.file.exists():
         raise UsageError(f"{args.file} does not exist (run `make fmus`, or `make ssp` for the "
                          "paper loops' .ssp)")
-    if args.file.suffix in (".ssp", ".ssd"):
+    suffix = args.file.suffix.lower()
+    if suffix in (".ssp", ".ssd"):
         print_system(read_ssp(args.file))
         return 0
-    if args.file.suffix != ".fmu" or args.file.is_dir():
+    if suffix != ".fmu" or args.file.is_dir():
         raise UsageError(f"{args.file}: info reads an .fmu, .ssp or .ssd file")
     interface = read_interface(args.file)
     print(f"{interface.model_identifier}  guid {interface.guid}")
@@ -317,9 +352,12 @@ def cmd_info(args: argparse.Namespace) -> int:
         if not variables:
             continue
         print(f"\n{causality}s:")
-        for v in variables:
-            start = "" if v.start is None else v.start
-            print(f"  {v.name:<18}{v.type:<9}{v.unit:<12}{start:<14}{v.description}")
+        rows = [(v.name, v.type, v.unit, "" if v.start is None else v.start, v.description)
+                for v in variables]
+        widths = [max(len(row[i]) for row in rows) for i in range(4)]
+        for *cells, description in rows:
+            print("  " + "  ".join(f"{c:<{w}}" for c, w in zip(cells, widths)) + "  "
+                  + description)
     feedthrough = {o: d for o, d in interface.feedthrough.items() if d}
     print("\ndirect feedthrough: " + ("outputs depend on inputs at the same instant"
                                      if feedthrough else "none"))
@@ -341,6 +379,9 @@ def print_system(system: System) -> None:
 def cmd_study(args: argparse.Namespace) -> int:
     from orchestrator.study import run_study
 
+    if args.fmu_dir.exists() and not args.fmu_dir.is_dir():
+        raise UsageError(f"--fmu-dir {args.fmu_dir} is a file; give the folder the FMUs are "
+                         "built in (default: fmus)")
     outcome = run_study(args.scenario, args.fmu_dir, output_folder(args.output),
                         parse_assignments(args.set),
                         args.stop_time, progress=not args.quiet and interactive())
@@ -353,8 +394,11 @@ def cmd_study(args: argparse.Namespace) -> int:
 def cmd_plot(args: argparse.Namespace) -> int:
     from orchestrator.plots import draw_figures
 
+    twice = sorted({str(r) for r in args.runs if args.runs.count(r) > 1})
+    if twice:
+        raise UsageError(f"{', '.join(twice)} given more than once; give each run once")
     for run in args.runs:
-        if not (run / "results.csv").exists():
+        if not (run / "results.csv").is_file():
             raise UsageError(f"{run} holds no results.csv (a folder written by quadcosim run)")
     out = output_folder(args.output or (args.runs[0] if len(args.runs) == 1
                                         else args.runs[0].parent))

@@ -161,14 +161,15 @@ def energy_figure(runs: dict[str, np.ndarray], path: Path) -> None:
             ax.semilogy(d["time"], np.maximum(d["controller.H_d"], 1e-12),
                         color=colour(label, i), lw=1.0, label=f"H_d, {LABELS.get(label, label)}")
             drawn = True
-    if not drawn:
-        ax.text(0.5, 0.5, "no controller.H_d recorded (not an IDA-PBC run)", ha="center",
-                transform=ax.transAxes)
     _mark_pulses(ax, pulse_instants(next(iter(runs.values()))))
     ax.set_xlabel("time [s]")
     ax.set_ylabel("H_d [J]")
     ax.grid(alpha=0.3, which="both")
-    ax.legend(loc="best")
+    if drawn:
+        ax.legend(loc="best")
+    else:
+        ax.text(0.5, 0.5, "no controller.H_d recorded (not an IDA-PBC run)", ha="center",
+                transform=ax.transAxes)
     _save(fig, path)
 
 

@@ -31,6 +31,7 @@ from orchestrator.system import (
     Experiment,
     ParameterValue,
     System,
+    value_problem,
 )
 
 SSD_NS = "http://ssp-standard.org/SSP1/SystemStructureDescription"
@@ -53,14 +54,7 @@ SSP_TYPE = {"Real": "Real", "Integer": "Integer", "Boolean": "Boolean", "String"
             "Enumeration": "Integer"}
 CONNECTOR_TYPES = ("Real", "Integer", "Boolean", "String", "Enumeration", "Binary")
 CONNECTOR_KINDS = ("input", "output", "parameter", "calculatedParameter", "inout")
-INT32 = range(-(2**31), 2**31)
 XS_SPECIAL = {"inf": "INF", "-inf": "-INF", "nan": "NaN"}  # xs:double spellings
-FITS = {  # which Python values an FMU variable of each SSP type takes (bool is not a number)
-    "Real": lambda v: isinstance(v, int | float) and not isinstance(v, bool),
-    "Integer": lambda v: isinstance(v, int) and not isinstance(v, bool) and v in INT32,
-    "Boolean": lambda v: isinstance(v, bool),
-    "String": lambda v: isinstance(v, str),
-}
 
 
 class SspError(ValueError):
@@ -219,22 +213,21 @@ def _write_parameters(element: ET.Element, component: Component,
             raise SspError(f"component {component.name!r}: {interface.path.name} has no "
                            f"variable {name!r}; its parameters: {known}")
         kind = SSP_TYPE[variable.type]
-        text = _format_value(kind, value, f"{component.name}.{name}")
+        text = _format_value(variable.type, value, f"{component.name}.{name}")
         _sub(_sub(parameters, "ssv", "Parameter", name=name), "ssv", kind, value=text)
 
 
 def _format_value(kind: str, value: ParameterValue, where: str) -> str:
-    """The XML Schema spelling of `value` as SSP type `kind`; Reals through repr() so they
-    read back bit for bit."""
-    if not FITS[kind](value):
-        raise SspError(f"{where}: value {value!r} ({type(value).__name__}) does not fit the "
-                       f"FMU's {kind} variable")
+    """The XML Schema spelling of `value` for an FMU variable of type `kind` (what `quadcosim
+    run` would set); Reals through repr() so they read back bit for bit."""
+    if kind != "String" and (why := value_problem(value, kind)) is not None:
+        raise SspError(f"{where}: value {value!r} {why} (the FMU's variable is {kind})")
     if kind == "Real":
         text = repr(float(value))
         return XS_SPECIAL.get(text, text)
     if kind == "Boolean":
         return "true" if value else "false"
-    return str(value)
+    return str(int(value)) if kind in ("Integer", "Enumeration") else str(value)
 
 
 def _write_units(root: ET.Element, units: dict[str, dict[str, str]]) -> None:
@@ -401,15 +394,18 @@ def _read_component(element: ET.Element, file: _Document) -> Component:
         raise SspError(f"{file}: component {name!r} has type {kind!r}; only FMUs ({FMU_TYPE}) "
                        "are supported")
     fmu = _resolve(element.get("source", ""), file.base)
+    extracted = str(file.path) != file.label  # the SSD of an archive, not a bare file
     if not fmu.is_file():
+        where = "in the archive" if extracted else f"({fmu})"
         raise SspError(f"{file}: component {name!r}: source {element.get('source')!r} not "
-                       f"found ({fmu})")
+                       f"found {where}")
     for connector in element.iterfind("ssd:Connectors/ssd:Connector", NAMESPACES):
         _check_connector(connector, name, file)
     parameters: dict[str, ParameterValue] = {}
     for binding in element.iterfind("ssd:ParameterBindings/ssd:ParameterBinding", NAMESPACES):
         parameters.update(_read_binding(binding, file, f"component {name!r}"))
-    return Component(name, fmu, parameters)
+    return Component(name, fmu, parameters,
+                     f"{file}: {element.get('source')}" if extracted else "")
 
 
 def _resolve(source: str, base: Path) -> Path:

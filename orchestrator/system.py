@@ -5,14 +5,40 @@ wiring the way python-control prints an interconnection (`quadcosim info loop.ss
 """
 
 import math
+import numbers
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 ParameterValue = float | int | bool | str
+INT32 = (-2**31, 2**31 - 1)
 
 
 class SystemDefinitionError(ValueError):
     """A malformed system description (bad name, bad reference)."""
+
+
+def value_problem(value: object, kind: str) -> str | None:
+    """Why `value` is not a valid value of FMI type `kind` (None when it is): the one rule of
+    the static checks, the FMU calls and the SSP writer."""
+    if isinstance(value, bool) and kind != "Boolean":
+        return "is a Boolean, not a number"
+    try:
+        if kind == "Real":
+            if not math.isfinite(float(value)):
+                return "is not a finite number"
+        elif kind in ("Integer", "Enumeration"):
+            if not isinstance(value, (numbers.Real, str)):
+                return "is not an integer"
+            number = int(value) if isinstance(value, str) else value
+            if number != int(number):
+                return "is not an integer"
+            if not INT32[0] <= number <= INT32[1]:
+                return f"is outside the 32-bit range of fmi2Integer [{INT32[0]}, {INT32[1]}]"
+        elif kind == "Boolean" and not isinstance(value, bool) and value not in (0, 1):
+            return "is not a Boolean (true/false)"
+    except (TypeError, ValueError, OverflowError):
+        return f"does not parse as {kind}"
+    return None
 
 
 @dataclass(frozen=True)
@@ -46,6 +72,11 @@ class Component:
     name: str
     fmu: Path
     parameters: dict[str, ParameterValue] = field(default_factory=dict)
+    origin: str = ""  # how messages name the FMU when `fmu` is a copy (an SSP's entry)
+
+    @property
+    def shown(self) -> str:
+        return self.origin or str(self.fmu)
 
 
 @dataclass(frozen=True)

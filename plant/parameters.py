@@ -80,6 +80,8 @@ class PlantParameters:
             problems.append(f"theta0 = {self.theta0!r} rad must lie in (-89, 89) deg")
         if self.n_substeps < 1:
             problems.append(f"n_substeps = {self.n_substeps} must be an integer >= 1")
+        if self.noise_seed < 0:  # random.Random takes |seed|: -3 would silently repeat 3
+            problems.append(f"noise_seed = {self.noise_seed} must be an integer >= 0")
         if not is_positive_definite(self.inertia()):
             problems.append(
                 "inertia tensor about B [[Ixx, Ixy, Ixz], [Ixy, Iyy, Iyz], [Ixz, Iyz, Izz]] = "

@@ -86,7 +86,8 @@ def test_unconnected_input_without_start_value(loop, monkeypatch):
     patched = dataclasses.replace(real, variables=variables)
     original = checks.read_interface
     monkeypatch.setattr(checks, "read_interface",
-                        lambda path: patched if Path(path) == controller_fmu else original(path))
+                        lambda path, shown=None: patched if Path(path) == controller_fmu
+                        else original(path, shown))
     assert "controller.x is an unconnected input without a start value: connect it or give " \
            "it a value" in check_system(rewired(loop, drop="controller.x"))
 
@@ -185,3 +186,22 @@ def test_an_experiment_the_master_refuses_is_a_problem_here_too(loop, changes, w
     # `quadcosim run` then refuses.
     problems = check_system(loop.with_experiment(**changes))
     assert len(problems) == 1 and problems[0].startswith(why)
+
+
+@pytest.mark.parametrize("old, new, why", [
+    ('fmiVersion="2.0"', 'fmiVersion="3.0"', "fmiVersion 3.0: quadcosim runs FMI 2.0 "
+                                             "co-simulation FMUs"),
+    ("<CoSimulation", "<ModelExchange", "a model-exchange FMU (no CoSimulation element): "
+                                        "quadcosim runs FMI 2.0 co-simulation FMUs"),
+])
+def test_an_fmu_of_another_kind_is_named_for_what_it_is(loop, tmp_path, old, new, why):
+    source = loop.component("disturbance").fmu
+    other = tmp_path / "ForcePulses.fmu"
+    with zipfile.ZipFile(source) as src, zipfile.ZipFile(other, "w") as dst:
+        for info in src.infolist():
+            data = src.read(info)
+            if info.filename == "modelDescription.xml":
+                data = data.decode().replace(old, new, 1).encode()
+            dst.writestr(info, data)
+    loop.components[-1] = dataclasses.replace(loop.component("disturbance"), fmu=other)
+    assert check_system(loop)[0] == f"disturbance: {other} is not an FMU quadcosim can run: {why}"

@@ -139,6 +139,11 @@ def test_info_prints_the_interface_table(fmu_dir):
      "--controller chooses the controller of the paper loop"),
     (["study", "--set", "controller.damping=1", "--stop-time", "1"],
      "\n  - backstepping loop: controller.damping: no such variable"),
+    (["run", "--stop-time", "0.1", "--output", "/sys/kernel"],
+     "cannot write in the output folder /sys/kernel: "),  # sysfs takes no new files
+    (["export-ssp", "-o", "/sys/kernel/x.ssp"], "cannot write -o /sys/kernel/x.ssp: "),
+    (["study", "--fmu-dir", "README.md"], "--fmu-dir README.md is a file"),
+    (["plot", "results/x", "results/x/"], "results/x given more than once"),
 ])
 def test_bad_usage_is_one_clear_line_and_exit_code_2(fmu_dir, args, message):
     if "--fmu-dir" not in args and args[0] in ("run", "study"):
@@ -179,6 +184,26 @@ def test_an_output_path_that_cannot_be_written_is_named(fmu_dir, tmp_path, args,
     assert result.stderr.startswith(f"error: {message.format(**names)}")
 
 
+def test_verbose_also_after_the_command_where_the_error_hint_sends_users(fmu_dir):
+    result = quadcosim("run", "--set", "plant.mass=3", "--fmu-dir", fmu_dir, "--verbose")
+    assert result.returncode == 2 and "plant.mass: no such variable" in result.stderr
+
+
+def test_validate_reports_an_unreadable_system_and_goes_on(fmu_dir, tmp_path):
+    broken = tmp_path / "broken.ssp"
+    broken.write_text("<not xml")
+    result = quadcosim("validate", broken, fmu_dir / "ForcePulses.fmu")
+    assert result.returncode == 1 and "Traceback" not in result.stderr
+    assert f"{broken}: 1 problem(s)\n  - {broken}: not an SSP file" in result.stdout
+    assert "ForcePulses.fmu: no problems found" in result.stdout
+
+
+def test_info_columns_never_run_together(fmu_dir):
+    result = quadcosim("info", fmu_dir / "IdaPbcController.fmu")
+    alpha = next(line for line in result.stdout.splitlines() if line.split()[:1] == ["alpha_d"])
+    assert "0.06981317007977318  Rotor tilt of the design model" in alpha  # the longest start
+
+
 def test_an_unknown_controller_is_refused_by_argparse():
     result = quadcosim("run", "--controller", "pid")
     assert result.returncode == 2 and "invalid choice: 'pid'" in result.stderr
@@ -187,9 +212,11 @@ def test_an_unknown_controller_is_refused_by_argparse():
 def test_a_scenario_of_ones_own_runs_into_its_own_folder_not_the_papers(fmu_dir, tmp_path):
     scenario = json.loads((REPO / "orchestrator" / "scenarios" / "paper.json").read_text())
     (tmp_path / "mine.json").write_text(json.dumps({**scenario, "name": "mine"}))
-    for args in ([], ["--scenario", "mine.json"]):
+    (tmp_path / "copy.json").write_text(json.dumps(scenario))  # still named "paper"
+    for args in ([], ["--scenario", "mine.json"], ["--scenario", "copy.json"]):
         result = subprocess.run([sys.executable, "-m", "orchestrator", "run", *args,
                                  "--stop-time", "0.1", "--fmu-dir", str(fmu_dir), "--quiet"],
                                 cwd=tmp_path, capture_output=True, text=True, timeout=300)
         assert result.returncode == 0, result.stderr
-    assert sorted(p.name for p in (tmp_path / "results").iterdir()) == ["idapbc", "mine_idapbc"]
+    assert sorted(p.name for p in (tmp_path / "results").iterdir()) == [
+        "idapbc", "mine_idapbc", "paper_idapbc"]  # a copy never overwrites the paper's run

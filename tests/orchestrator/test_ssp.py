@@ -9,10 +9,12 @@ import zipfile
 from dataclasses import replace
 from pathlib import Path
 
+import numpy as np
 import pytest
 from fmpy.ssp.simulation import simulate_ssp
 from fmpy.ssp.ssd import Parameter, ParameterSet, read_ssd
 
+from orchestrator.checks import check_system
 from orchestrator.ssp import SSD_NAME, SspError, read_algorithm, read_ssp, write_ssp
 from orchestrator.system import Component, Connection, Endpoint, Experiment, System
 from plant.parameters import PlantParameters
@@ -341,8 +343,16 @@ def test_archive_errors_name_the_archive(tmp_path, plant_fmu):
     with pytest.raises(SspError, match=re.escape(f"{empty}: not an SSP archive (no {SSD_NAME}")):
         read_ssp(empty)
     no_fmu = archive_of(tmp_path / "no_fmu.ssp", {SSD_NAME: SSD})
-    with pytest.raises(SspError, match=re.escape(f"{no_fmu}: component 'plant': source ")):
+    with pytest.raises(SspError, match=re.escape(
+            f"{no_fmu}: component 'plant': source 'resources/QuadrotorPlant.fmu' not found in "
+            "the archive")):
         read_ssp(no_fmu)
+    cut = archive_of(tmp_path / "cut_fmu.ssp", {  # problems name the entry, not the cache copy
+        SSD_NAME: SSD, f"resources/{PLANT}": plant_fmu.read_bytes()[:5000],
+        "resources/plant.ssv": SSV})
+    assert check_system(read_ssp(cut))[0] == (
+        f"plant: {cut}: resources/{PLANT} is not a readable FMU (BadZipFile: File is not a zip "
+        "file)")
     bad_ssv = archive_of(tmp_path / "bad_ssv.ssp", {
         SSD_NAME: SSD, f"resources/{PLANT}": plant_fmu.read_bytes(),
         "resources/plant.ssv": SSV.replace('"3.0"', '"three"')})
@@ -355,10 +365,12 @@ def test_archive_errors_name_the_archive(tmp_path, plant_fmu):
 @pytest.mark.parametrize("fmu, parameters, message", [
     ("nowhere/Plant.fmu", {}, "'p': FMU file nowhere/Plant.fmu does not exist (run `make fmus`)"),
     (None, {"mass": 2.0}, "has no variable 'mass'; its parameters: m, l, "),
-    (None, {"m": "heavy"}, "p.m: value 'heavy' (str) does not fit the FMU's Real variable"),
-    (None, {"noise_seed": 2.5}, "p.noise_seed: value 2.5 (float) does not fit"),
-    (None, {"noise_seed": 2**31}, "p.noise_seed: value 2147483648 (int) does not fit"),
-    (None, {"m": True}, "p.m: value True (bool) does not fit the FMU's Real variable"),
+    (None, {"m": "heavy"}, "p.m: value 'heavy' does not parse as Real (the FMU's variable is "
+                           "Real)"),
+    (None, {"noise_seed": 2.5}, "p.noise_seed: value 2.5 is not an integer"),
+    (None, {"noise_seed": 2**31}, "p.noise_seed: value 2147483648 is outside the 32-bit range"),
+    (None, {"m": True}, "p.m: value True is a Boolean, not a number (the FMU's variable is "
+                        "Real)"),
 ], ids=["missing FMU", "unknown parameter", "str for Real", "float for Integer",
         "beyond int32", "bool for Real"])
 def test_unwritable_system_raises(tmp_path, plant_fmu, fmu, parameters, message):
@@ -366,3 +378,11 @@ def test_unwritable_system_raises(tmp_path, plant_fmu, fmu, parameters, message)
     with pytest.raises(SspError, match=re.escape(message)):
         write_ssp(System([component], []), tmp_path / "bad.ssp")
     assert not list(tmp_path.iterdir())  # nothing left behind
+
+
+def test_the_writer_takes_the_values_a_run_takes(tmp_path, plant_fmu):
+    # `quadcosim run --set plant.noise_seed=1e3` runs with seed 1000: the export writes it so.
+    values = {"noise_seed": 1e3, "m": "2.5", "n_substeps": np.int64(2)}
+    path = write_ssp(System([Component("p", plant_fmu, values)], []), tmp_path / "x.ssp")
+    assert read_ssp(path).component("p").parameters == {"noise_seed": 1000, "m": 2.5,
+                                                        "n_substeps": 2}

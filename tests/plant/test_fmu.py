@@ -113,6 +113,7 @@ def test_outputs_during_initialization_show_the_initial_state(plant_fmu):
     ("b", 0.0, "b = 0.0 must be"),
     ("Ixy", 0.05, "not positive definite"),
     ("n_substeps", 0, "n_substeps = 0 must be an integer >= 1"),
+    ("noise_seed", -3, "noise_seed = -3 must be an integer >= 0"),
     ("noise_std_lin", -0.1, "noise_std_lin = -0.1 must be a finite number >= 0"),
 ])
 def test_bad_parameters_fail_initialization_with_their_name(plant_fmu, name, value, expected):
