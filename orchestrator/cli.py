@@ -195,19 +195,21 @@ def system_from_args(args: argparse.Namespace) -> tuple[System, Scenario]:
 
 
 def output_folder(path: Path) -> Path:
-    """`path`, created if need be and written to once; a UsageError saying why when it cannot
-    be (a file there, no permission, a read-only or full file system)."""
+    """`path`, created if need be, with a file made and removed in it; a UsageError saying
+    why when that fails (a file there, no permission, a read-only file system)."""
     if path.exists() and not path.is_dir():
         raise UsageError(f"--output {path} is a file; give a folder")
     try:
         path.mkdir(parents=True, exist_ok=True)
     except OSError as error:
-        raise UsageError(f"cannot create the output folder {path}: {error.strerror}") from None
+        raise UsageError(f"cannot create the output folder {path}: "
+                         f"{error.strerror or error}") from None
     try:
         with tempfile.TemporaryFile(dir=path):
             pass
     except OSError as error:
-        raise UsageError(f"cannot write in the output folder {path}: {error.strerror}") from None
+        raise UsageError(f"cannot write in the output folder {path}: "
+                         f"{error.strerror or error}") from None
     return path
 
 
@@ -280,7 +282,10 @@ def cmd_export(args: argparse.Namespace) -> int:
     try:
         path = write_ssp(system, args.output, algorithm=args.algorithm or scenario.algorithm)
     except OSError as error:
-        raise UsageError(f"cannot write -o {args.output}: {error.strerror or error}") from None
+        name = Path(error.filename or args.output).name  # the file write_ssp moves into place
+        written = name == args.output.name or name.startswith(f".{args.output.name}.")
+        what = f"write -o {args.output}" if written else f"read {error.filename}"
+        raise UsageError(f"cannot {what}: {error.strerror or error}") from None
     print(f"wrote {path} ({len(system.components)} components, "
           f"{len(system.connections)} connections)")
     return 0
@@ -300,17 +305,20 @@ def cmd_validate(args: argparse.Namespace) -> int:
                 systems.append((f"paper loop ({c})", closed_loop(scenario, args.fmu_dir, c)))
             except ScenarioError as error:
                 failed |= _report(f"paper loop ({c})", [str(error)])
-    for path in files:
-        if not path.exists():
-            raise UsageError(f"{path} does not exist")
+    missing = [str(path) for path in files if not path.exists()]
+    if missing:
+        raise UsageError(f"{', '.join(missing)}: no such file")
+    for path in files:  # in the order given, each file's problems or "no problems found"
         if path.suffix.lower() == ".fmu":
             failed |= _report(str(path), _fmu_problems(path))
             continue
         try:
-            systems.append((str(path), read_ssp(path)))
-        except SspError as error:
+            system = read_ssp(path)
+        except (SspError, OSError) as error:
             failed |= _report(str(path), [str(error)])
-    for label, system in systems:
+            continue
+        failed |= _report(str(path), check_system(system))
+    for label, system in systems:  # the paper loops, after the FMUs they are made of
         failed |= _report(label, check_system(system))
     return 1 if failed else 0
 
@@ -394,7 +402,8 @@ def cmd_study(args: argparse.Namespace) -> int:
 def cmd_plot(args: argparse.Namespace) -> int:
     from orchestrator.plots import draw_figures
 
-    twice = sorted({str(r) for r in args.runs if args.runs.count(r) > 1})
+    folders = [run.resolve() for run in args.runs]
+    twice = sorted({str(r) for r, f in zip(args.runs, folders) if folders.count(f) > 1})
     if twice:
         raise UsageError(f"{', '.join(twice)} given more than once; give each run once")
     for run in args.runs:

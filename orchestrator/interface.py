@@ -51,29 +51,27 @@ def _unit(v) -> str:
     return getattr(declared, "unit", None) or ""
 
 
-def _kind_problem(path: str) -> str | None:
-    """Why the archive is not an FMI 2.0 co-simulation FMU, from its modelDescription's root
-    (None when it is one, or when the archive cannot be read this way: fmpy then says why)."""
+KIND = "quadcosim runs FMI 2.0 co-simulation FMUs"
+
+
+def _version_problem(path: str) -> str | None:
+    """Another FMI version, read off the modelDescription's root before fmpy, which fails on
+    one in ways that do not say so (None: 2.0, or nothing to read there; fmpy then says why)."""
     try:
         with zipfile.ZipFile(path) as archive, archive.open("modelDescription.xml") as xml:
-            elements = (e for _, e in ET.iterparse(xml, events=("start",)))
-            version = next(elements).get("fmiVersion")
-            if version != "2.0":
-                return f"fmiVersion {version}: quadcosim runs FMI 2.0 co-simulation FMUs"
-            co_simulation = any(e.tag == "CoSimulation" for e in elements)
+            version = next(ET.iterparse(xml, events=("start",)))[1].get("fmiVersion")
     except (OSError, KeyError, zipfile.BadZipFile, ET.ParseError, StopIteration):
         return None
-    if not co_simulation:
-        return ("a model-exchange FMU (no CoSimulation element): quadcosim runs FMI 2.0 "
-                "co-simulation FMUs")
-    return None
+    return None if version in (None, "2.0") else f"fmiVersion {version}: {KIND}"
 
 
 @lru_cache(maxsize=64)
 def _read(path: str, mtime: float) -> FmuInterface:
-    if why := _kind_problem(path):
+    if why := _version_problem(path):
         raise InterfaceError(why)
     md = read_model_description(path, validate=False)
+    if md.coSimulation is None:
+        raise InterfaceError(f"a model-exchange FMU (no CoSimulation element): {KIND}")
     variables = {
         v.name: Variable(v.name, v.valueReference, v.type, v.causality, v.variability,
                          _unit(v), v.start, v.description or "")

@@ -339,13 +339,20 @@ class Master:
     def run(self, observers: list[Observer] = ()) -> RunResult:
         """Instantiate, initialize, simulate, free; observers see every recorded row. Ctrl-C
         stops the simulation and nothing after it: the clean-up and the observers' finish
-        (the last rows on their way to disk) run to the end whatever is pressed."""
+        (the last rows on their way to disk) run to the end whatever is pressed. A press made
+        after the simulation had ended is passed on once all that is done (KeyboardInterrupt
+        from here with the default handler), so that a caller running one simulation after
+        another stops too."""
         previous_handler = self._catch_interrupts()
         try:
-            return self._run(observers)
+            result = self._run(observers)
         finally:
             if previous_handler is not None:
                 signal.signal(signal.SIGINT, previous_handler)
+        if previous_handler is not None and self.stop_requested \
+                and result.status != "interrupted":
+            signal.raise_signal(signal.SIGINT)
+        return result
 
     def _run(self, observers: list[Observer]) -> RunResult:
         x = self.system.experiment

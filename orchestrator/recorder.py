@@ -110,7 +110,10 @@ def read_results(path: Path) -> np.ndarray:
     writer ends every row with one): it is left out, the whole rows before it are read."""
     try:
         with Path(path).open(encoding="utf-8", newline="\n") as f:
-            header = f.readline().strip().split(",")
+            first_line = f.readline()
+            if not first_line.endswith("\n"):
+                raise ValueError("no whole header line")
+            header = first_line.strip().split(",")
             dtype = np.dtype([(name, "f8") for name in header])
             rows = (line for line in f if line.endswith("\n"))
             first = next(rows, None)

@@ -103,6 +103,9 @@ def run_system(system: System, output_dir: Path, algorithm: str = "gauss-seidel"
     output_dir = Path(output_dir)
     output_dir.mkdir(parents=True, exist_ok=True)
     master = Master(system, algorithm, output_interval, record)
+    for earlier in ("results.csv", "summary.json"):  # an earlier run's would mix with this one
+        if (output_dir / earlier).is_file():
+            (output_dir / earlier).unlink()
     metrics = TrackingMetrics()
     memory = MemoryRecorder() if keep_in_memory else None
     summary = SummaryWriter(output_dir / "summary.json", system, metrics, algorithm,
@@ -115,9 +118,10 @@ def run_system(system: System, output_dir: Path, algorithm: str = "gauss-seidel"
 
 
 class SummaryWriter(Observer):
-    """summary.json, removed when a run starts (an earlier run's would describe this one) and
-    written whole when it ends, inside the master's run: a Ctrl-C pressed while the run winds
-    up cannot lose it. A folder without one holds a run that did not end normally."""
+    """summary.json, written whole when the run ends, inside the master's run (a Ctrl-C
+    pressed while the run winds up cannot lose it) and after every other observer finished
+    (it tells what they made of the run). A folder without one holds a run that did not end
+    normally."""
 
     def __init__(self, path: Path, system: System, metrics: TrackingMetrics, algorithm: str,
                  output_interval: float) -> None:
@@ -125,19 +129,24 @@ class SummaryWriter(Observer):
         self.algorithm, self.output_interval = algorithm, output_interval
         self.summary: dict = {}
 
-    def start(self, system: System, columns: list[str]) -> None:
-        self.path.unlink(missing_ok=True)
-
     def finish(self, result: RunResult) -> None:
-        self.summary = summarize(self.system, result, self.metrics.summary(), self.algorithm,
-                                 self.output_interval)
         try:
-            _write_whole(self.path, json.dumps(self.summary, indent=2) + "\n")
-        except OSError as error:  # a full disk: the run's own failure, if any, is told first
+            self.summary = summarize(self.system, result, self.metrics.summary(),
+                                     self.algorithm, self.output_interval)
+            _write_whole(self.path, json.dumps(self.summary, indent=2, default=_plain) + "\n")
+        except Exception as error:  # a full disk, most likely; the run's own failure comes first
+            why = (error.strerror if isinstance(error, OSError) and error.strerror
+                   else f"{type(error).__name__}: {error}")
             result.status = "failed"
-            result.message = "; ".join(filter(None, (
-                result.message, f"writing {self.path} failed: {error.strerror or error}")))
-            self.summary.update(status=result.status, message=result.message)
+            result.message = "; ".join(filter(None, (result.message,
+                                                     f"writing {self.path} failed: {why}")))
+            self.summary = {**self.summary, "system": self.system.name,
+                            "status": result.status, "message": result.message}
+
+
+def _plain(value: object) -> object:
+    """A value json cannot write as it is: a numpy scalar (a parameter given from numpy)."""
+    return value.item() if hasattr(value, "item") else str(value)
 
 
 def _write_whole(path: Path, text: str) -> None:

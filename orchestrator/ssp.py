@@ -54,7 +54,6 @@ SSP_TYPE = {"Real": "Real", "Integer": "Integer", "Boolean": "Boolean", "String"
             "Enumeration": "Integer"}
 CONNECTOR_TYPES = ("Real", "Integer", "Boolean", "String", "Enumeration", "Binary")
 CONNECTOR_KINDS = ("input", "output", "parameter", "calculatedParameter", "inout")
-XS_SPECIAL = {"inf": "INF", "-inf": "-INF", "nan": "NaN"}  # xs:double spellings
 
 
 class SspError(ValueError):
@@ -220,11 +219,10 @@ def _write_parameters(element: ET.Element, component: Component,
 def _format_value(kind: str, value: ParameterValue, where: str) -> str:
     """The XML Schema spelling of `value` for an FMU variable of type `kind` (what `quadcosim
     run` would set); Reals through repr() so they read back bit for bit."""
-    if kind != "String" and (why := value_problem(value, kind)) is not None:
+    if (why := value_problem(value, kind)) is not None:
         raise SspError(f"{where}: value {value!r} {why} (the FMU's variable is {kind})")
     if kind == "Real":
-        text = repr(float(value))
-        return XS_SPECIAL.get(text, text)
+        return repr(float(value))
     if kind == "Boolean":
         return "true" if value else "false"
     return str(int(value)) if kind in ("Integer", "Enumeration") else str(value)
@@ -394,7 +392,9 @@ def _read_component(element: ET.Element, file: _Document) -> Component:
         raise SspError(f"{file}: component {name!r} has type {kind!r}; only FMUs ({FMU_TYPE}) "
                        "are supported")
     fmu = _resolve(element.get("source", ""), file.base)
-    extracted = str(file.path) != file.label  # the SSD of an archive, not a bare file
+    # An entry of the archive (its SSD extracted, the source relative, inside it): messages
+    # name it as the archive's, not by its extracted copy.
+    extracted = str(file.path) != file.label and fmu.is_relative_to(file.base.resolve())
     if not fmu.is_file():
         where = "in the archive" if extracted else f"({fmu})"
         raise SspError(f"{file}: component {name!r}: source {element.get('source')!r} not "

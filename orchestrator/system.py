@@ -19,8 +19,8 @@ class SystemDefinitionError(ValueError):
 
 def value_problem(value: object, kind: str) -> str | None:
     """Why `value` is not a valid value of FMI type `kind` (None when it is): the one rule of
-    the static checks, the FMU calls and the SSP writer."""
-    if isinstance(value, bool) and kind != "Boolean":
+    the static checks and the SSP writer, so that what `quadcosim run` takes exports too."""
+    if isinstance(value, bool) and kind in ("Real", "Integer", "Enumeration"):
         return "is a Boolean, not a number"
     try:
         if kind == "Real":

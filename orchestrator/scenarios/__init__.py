@@ -7,7 +7,6 @@ blocks share one vocabulary), so the orchestrator needs no import of the blocks.
 
 import json
 import math
-import re
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -22,7 +21,6 @@ BLOCKS = {"reference": "ReferenceTrajectory.fmu", "plant": "QuadrotorPlant.fmu",
 PULSE_WIRING = (("F_x", "F_dist_x"), ("F_y", "F_dist_y"), ("F_z", "F_dist_z"))
 SCENARIO_KEYS = {"name", "description", "controller", "algorithm", "experiment",
                  "output_interval", "parameters"}
-SAFE_NAME = re.compile(r"[A-Za-z0-9][A-Za-z0-9._-]*")  # one folder name on every platform
 
 
 class ScenarioError(ValueError):
@@ -80,11 +78,6 @@ def scenario_problems(data) -> list[str]:
     for key in ("name", "description"):
         if not isinstance(data.get(key, ""), str):
             problems.append(f"{key!r} must be a string, got {data[key]!r}")
-    name = data.get("name")
-    if isinstance(name, str) and not SAFE_NAME.fullmatch(name):
-        problems.append(f"name {name!r} names the default output folder results/<name>_"
-                        "<controller>: use letters, digits, '_', '-' and '.', starting with a "
-                        "letter or digit")
     for key, valid in (("controller", CONTROLLERS), ("algorithm", ALGORITHMS)):
         if key in data and (not isinstance(data[key], str) or data[key] not in valid):
             problems.append(f"{key} {data[key]!r} is not one of {', '.join(valid)}")

@@ -1,6 +1,7 @@
 """The quadcosim command line, through a subprocess as a user runs it."""
 
 import json
+import os
 import subprocess
 import sys
 import zipfile
@@ -139,14 +140,12 @@ def test_info_prints_the_interface_table(fmu_dir):
      "--controller chooses the controller of the paper loop"),
     (["study", "--set", "controller.damping=1", "--stop-time", "1"],
      "\n  - backstepping loop: controller.damping: no such variable"),
-    (["run", "--stop-time", "0.1", "--output", "/sys/kernel"],
-     "cannot write in the output folder /sys/kernel: "),  # sysfs takes no new files
-    (["export-ssp", "-o", "/sys/kernel/x.ssp"], "cannot write -o /sys/kernel/x.ssp: "),
     (["study", "--fmu-dir", "README.md"], "--fmu-dir README.md is a file"),
+    (["validate", "a.fmu", "README.md", "b.ssp"], "a.fmu, b.ssp: no such file"),
     (["plot", "results/x", "results/x/"], "results/x given more than once"),
 ])
 def test_bad_usage_is_one_clear_line_and_exit_code_2(fmu_dir, args, message):
-    if "--fmu-dir" not in args and args[0] in ("run", "study"):
+    if "--fmu-dir" not in args and args[0] in ("run", "study", "export-ssp"):
         args = [*args, "--fmu-dir", str(fmu_dir)]
     result = quadcosim(*args)
     assert result.returncode == 2, result.stderr
@@ -184,9 +183,58 @@ def test_an_output_path_that_cannot_be_written_is_named(fmu_dir, tmp_path, args,
     assert result.stderr.startswith(f"error: {message.format(**names)}")
 
 
-def test_verbose_also_after_the_command_where_the_error_hint_sends_users(fmu_dir):
-    result = quadcosim("run", "--set", "plant.mass=3", "--fmu-dir", fmu_dir, "--verbose")
-    assert result.returncode == 2 and "plant.mass: no such variable" in result.stderr
+@pytest.fixture
+def unwritable(tmp_path) -> Path:
+    """A folder no file can be made in: read-only for a user, sysfs' for root (who ignores
+    permissions)."""
+    if os.geteuid() != 0:
+        folder = tmp_path / "read_only"
+        folder.mkdir(mode=0o500)
+        return folder
+    folder = Path("/sys/kernel")
+    with open("/proc/mounts") as mounts:
+        if not folder.is_dir() or " /sys sysfs " not in mounts.read():
+            pytest.skip("no sysfs to stand for a folder root cannot write in")
+    return folder
+
+
+@pytest.mark.parametrize("args, message", [
+    (["run", "--stop-time", "0.1", "--output", "{folder}"],
+     "cannot write in the output folder {folder}: "),
+    (["export-ssp", "-o", "{folder}/x.ssp"], "cannot write -o {folder}/x.ssp: "),
+    (["plot", "results/paper/idapbc", "--output", "{folder}"],
+     "cannot write in the output folder {folder}: "),
+])
+def test_a_folder_that_takes_no_file_is_refused_before_anything_runs(fmu_dir, tmp_path,
+                                                                     unwritable, args, message):
+    if args[0] == "plot":  # a run to draw
+        (tmp_path / "run").mkdir()
+        (tmp_path / "run" / "results.csv").write_text("time,plant.x\n0,1\n")
+        args = ["plot", str(tmp_path / "run"), *args[2:]]
+    result = quadcosim(*(a.format(folder=unwritable) for a in args),
+                       *([] if args[0] == "plot" else ["--fmu-dir", fmu_dir]))
+    assert result.returncode == 2 and "Traceback" not in result.stderr
+    assert result.stderr.startswith(f"error: {message.format(folder=unwritable)}")
+
+
+@pytest.mark.parametrize("argv, verbose", [
+    (["run"], False), (["--verbose", "run"], True), (["run", "--verbose"], True),
+    (["--verbose", "info", "x.fmu", "--verbose"], True),
+])
+def test_verbose_before_or_after_the_command(argv, verbose):
+    # After it is where "(run with --verbose for the trace)" sends users.
+    from orchestrator.cli import build_parser
+
+    assert build_parser().parse_args(argv).verbose is verbose
+
+
+def test_a_system_name_gives_one_folder_inside_results():
+    from orchestrator.cli import folder_name
+
+    for name in ("../../elsewhere", "a/b", "my loop", ".hidden", ""):
+        folder = Path("results") / folder_name(name)
+        assert folder.parent == Path("results") and not folder.name.startswith(".")
+    assert folder_name("paper_idapbc") == "paper_idapbc"
 
 
 def test_validate_reports_an_unreadable_system_and_goes_on(fmu_dir, tmp_path):

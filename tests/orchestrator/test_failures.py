@@ -206,8 +206,10 @@ def test_an_fmu_that_fails_to_instantiate_fails_the_run_and_frees_the_others(fmu
     monkeypatch.setattr(FMU2Slave, "instantiate", refuse_the_plant)
     monkeypatch.setattr(FMU2Slave, "freeInstance", count_frees)
     system = closed_loop(load_scenario(), fmu_dir, "idapbc").with_experiment(stop=0.1)
+    (tmp_path / "results.csv").write_text("time,plant.x\n0,1\n")  # an earlier run's
     outcome = run_system(system, tmp_path)
     assert outcome.result.status == "failed" and outcome.result.steps == 0
+    assert not (tmp_path / "results.csv").exists()  # no rows of another run shown as its own
     assert outcome.result.message.startswith("plant: fmi2Instantiate failed")
     before = [c.name for c in system.components][:[c.name for c in system.components]
                                                    .index("plant")]
@@ -310,20 +312,25 @@ class PressOnFinish(Observer):
         signal.raise_signal(signal.SIGINT)
 
 
-def test_a_press_while_the_run_winds_up_loses_no_row(fmu_dir, tmp_path):
+def test_a_press_while_an_interrupted_run_winds_up_loses_no_row(fmu_dir, tmp_path):
     system = closed_loop(load_scenario(), fmu_dir, "backstepping").with_experiment(stop=5.0)
     csv = CsvRecorder(tmp_path / "results.csv")
-    result = Master(system).run([InterruptAt(1), PressOnFinish(), csv])  # csv finishes last
+    try:
+        result = Master(system).run([InterruptAt(1), PressOnFinish(), csv])  # csv finishes last
+    except KeyboardInterrupt:
+        pytest.fail("the second press got through the wind-up")
     assert result.status == "interrupted"
     data = read_results(tmp_path / "results.csv")
     assert data["time"][-1] == pytest.approx(result.end_time, abs=1e-12)  # the stop instant
 
 
-def test_a_press_after_the_run_still_leaves_its_summary(fmu_dir, tmp_path):
+def test_a_press_as_a_run_ends_is_passed_on_once_its_files_are_whole(fmu_dir, tmp_path):
+    # Passed on: a study running one controller after the other must not start the next.
     system = closed_loop(load_scenario(), fmu_dir, "backstepping").with_experiment(stop=1.0)
-    outcome = run_system(system, tmp_path, observers=[PressOnFinish()])
-    assert outcome.result.status == "completed"
+    with pytest.raises(KeyboardInterrupt):
+        run_system(system, tmp_path, observers=[PressOnFinish()])
     assert json.loads((tmp_path / "summary.json").read_text())["status"] == "completed"
+    assert len(read_results(tmp_path / "results.csv")) == 101
 
 
 @pytest.fixture
@@ -331,12 +338,15 @@ def small_disk(tmp_path):
     """A 64 KiB tmpfs: the paper loop's rows fill it after about 1 s simulated."""
     mount = tmp_path / "disk"
     mount.mkdir()
-    made = subprocess.run(["mount", "-t", "tmpfs", "-o", "size=64k", "tmpfs", str(mount)],
-                          capture_output=True)
-    if made.returncode != 0:
+    try:
+        made = subprocess.run(["mount", "-t", "tmpfs", "-o", "size=64k", "tmpfs", str(mount)],
+                              capture_output=True).returncode == 0
+    except OSError:  # no mount command
+        made = False
+    if not made:
         pytest.skip("cannot mount a tmpfs here (needs root)")
     yield mount
-    subprocess.run(["umount", str(mount)], check=True)
+    subprocess.run(["umount", "--lazy", str(mount)])
 
 
 def test_a_full_disk_fails_the_run_and_the_rows_on_it_read_back(fmu_dir, small_disk):
@@ -352,3 +362,12 @@ def test_a_full_disk_fails_the_run_and_the_rows_on_it_read_back(fmu_dir, small_d
     data = read_results(out / "results.csv")  # whole rows; the one the disk cut is left out
     assert 10 < len(data) < 500
     assert np.array_equal(data["time"], np.arange(len(data)) * 10 * 1e-3)
+
+
+def test_parameter_values_from_numpy_reach_the_summary(fmu_dir, tmp_path):
+    system = closed_loop(load_scenario(), fmu_dir, "backstepping").with_experiment(stop=0.1)
+    system = system.with_parameters({"plant.noise_seed": np.int64(5), "plant.m": np.float32(2)})
+    outcome = run_system(system, tmp_path)
+    assert outcome.result.status == "completed", outcome.result.message
+    plant = json.loads((tmp_path / "summary.json").read_text())["components"]["plant"]
+    assert plant["parameters"]["noise_seed"] == 5 and plant["parameters"]["m"] == 2.0

@@ -32,8 +32,6 @@ def test_the_paper_scenario_is_the_papers_experiment():
     ({"controller": ["idapbc"]}, "controller ['idapbc'] is not one of idapbc, backstepping"),
     ({"algorithm": "newton"}, "algorithm 'newton' is not one of gauss-seidel, jacobi"),
     ({"name": 3}, "'name' must be a string, got 3"),
-    ({"name": "../../elsewhere"}, "name '../../elsewhere' names the default output folder"),
-    ({"name": ""}, "name '' names the default output folder"),
     ({"colour": "red"}, "unknown keys ['colour']"),
 ])
 def test_a_malformed_scenario_is_refused_naming_the_offender(tmp_path, content, message):

@@ -347,6 +347,11 @@ def test_archive_errors_name_the_archive(tmp_path, plant_fmu):
             f"{no_fmu}: component 'plant': source 'resources/QuadrotorPlant.fmu' not found in "
             "the archive")):
         read_ssp(no_fmu)
+    outside = archive_of(tmp_path / "outside.ssp", {SSD_NAME: SSD.replace(
+        'source="resources/', 'source="../elsewhere/')})  # not an entry: its path is shown
+    with pytest.raises(SspError, match=r"source '../elsewhere/QuadrotorPlant.fmu' not found "
+                                       r"\(/.*/elsewhere/QuadrotorPlant.fmu\)"):
+        read_ssp(outside)
     cut = archive_of(tmp_path / "cut_fmu.ssp", {  # problems name the entry, not the cache copy
         SSD_NAME: SSD, f"resources/{PLANT}": plant_fmu.read_bytes()[:5000],
         "resources/plant.ssv": SSV})
