@@ -90,6 +90,7 @@ class TableSlave(Fmi2Slave):
         self.values = [v.start for v in self.VARIABLES]
         self.index = {v.name: i for i, v in enumerate(self.VARIABLES)}
         self.initialized = False
+        self.terminated = False
         self.law = None
         self.stale = True
         self.time = 0.0
@@ -131,8 +132,9 @@ class TableSlave(Fmi2Slave):
             v = self.values
             return [v[i] for i in vrs]
         except BaseException as error:
+            error = self._unknown_reference(vrs) or error
             self._survive(error)
-            raise
+            raise error from None
 
     def set_real(self, vrs, values) -> None:
         try:
@@ -170,6 +172,8 @@ class TableSlave(Fmi2Slave):
 
     def do_step(self, current_time: float, step_size: float) -> bool:
         try:
+            if not (0.0 < step_size < math.inf and self.initialized) or self.terminated:
+                self._refuse_step(step_size)
             ok = self.advance(current_time, step_size)
             self.time = current_time + step_size
             self.stale = True
@@ -186,9 +190,14 @@ class TableSlave(Fmi2Slave):
 
     @entry_point
     def _set_fmu_state(self, state: dict) -> None:
+        """Into any instance: the model is rebuilt from the restored parameters (they may not
+        be this instance's), and the checks cached for the old mode are dropped."""
         self.values[:] = state["values"]
         self.time = state["time"]
         self.initialized = state["initialized"]
+        self.terminated = False
+        self._last_checked = self._last_run = self._last_integers = None
+        self.rebuild()
         self.restore(state["model"])
         self.stale = True
 
@@ -216,7 +225,31 @@ class TableSlave(Fmi2Slave):
 
     @entry_point
     def terminate(self) -> None:
-        pass
+        self.terminated = True
+
+    # No Boolean or String variables: pythonfmu's versions would fail without the guard.
+    @entry_point
+    def get_boolean(self, vrs):
+        self._no_variables_of("Boolean", vrs)
+
+    @entry_point
+    def set_boolean(self, vrs, values) -> None:
+        self._no_variables_of("Boolean", vrs)
+
+    @entry_point
+    def get_string(self, vrs):
+        self._no_variables_of("String", vrs)
+
+    @entry_point
+    def set_string(self, vrs, values) -> None:
+        self._no_variables_of("String", vrs)
+
+    def log(self, msg: str, status: Fmi2Status = Fmi2Status.ok, category=None,
+            debug=None) -> None:
+        """FMI passes a message to the host's logger as a printf format: a '%' in it (an
+        instance name, a value) would be read as a conversion, and '%s' or '%n' crash a C
+        host."""
+        super().log(msg.replace("%", "%%"), status, category, debug)
 
     def _survive(self, error: BaseException) -> None:
         """Report the error, then take the references pythonfmu is about to drop twice."""
@@ -232,6 +265,27 @@ class TableSlave(Fmi2Slave):
             text = "".join(traceback.format_exception(error)).rstrip()
             self.log(f"{self.instance_name}: internal error at t = {self.time:.6g} s: "
                      f"{type(error).__name__}: {error}\n{text}", Fmi2Status.error)
+
+    def _refuse_step(self, step_size: float) -> None:
+        if self.terminated:
+            self.fail("fmi2DoStep after fmi2Terminate; only fmi2Reset or fmi2FreeInstance may "
+                      "follow")
+        if not self.initialized:
+            self.fail("fmi2DoStep before fmi2ExitInitializationMode")
+        self.fail(f"communication step size {step_size!r} s: it must be a finite number > 0")
+
+    def _unknown_reference(self, vrs) -> BaseException | None:
+        """The usage error a failed read means when it named a value reference that is not
+        one (None: the failure was something else)."""
+        unknown = [i for i in vrs if not 0 <= i < len(self.VARIABLES)]
+        if unknown:
+            return FmuUsageError(f"{self.instance_name}: no variable has valueReference "
+                                 f"{unknown[0]}")
+        return None
+
+    def _no_variables_of(self, kind: str, vrs) -> None:
+        self.fail(f"has no {kind} variables (valueReference {list(vrs)} asked for); its "
+                  "variables are Real and Integer")
 
     def _check_integers(self, vrs) -> None:
         for i in vrs:
@@ -310,6 +364,13 @@ class TableSlave(Fmi2Slave):
         fmi2ExitInitializationMode."""
         if self.LAW is not None:
             self.law = self.LAW(self.valid_parameters())
+
+    def rebuild(self) -> None:
+        """The model for the parameter values just restored by fmi2SetFMUstate (valid when
+        the state was taken after initialization)."""
+        self.law = None
+        if self.LAW is not None and self.initialized:
+            self.law = self.LAW(self.read(self.PARAMETERS))
 
     def advance(self, current_time: float, step_size: float) -> bool:
         """One communication step; False means Discard."""

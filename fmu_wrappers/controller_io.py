@@ -2,8 +2,8 @@
 (plant state and reference), the rotor-command outputs and the direct-feedthrough behaviour.
 
 Outputs are a memoryless function of the current inputs: they are recomputed lazily on
-fmi2GetReal after any fmi2SetReal, and doStep only advances time (after checking the inputs are
-finite).
+fmi2GetReal after any fmi2SetReal, refusing non-finite inputs, and doStep only advances time
+(checking the inputs set since the last command).
 """
 
 from controllers.signals import (
@@ -43,6 +43,7 @@ class ControllerSlave(TableSlave):
         law = self.current_law()
         if law is None:
             return
+        self.check_finite(0, N_IN)  # a command from a NaN state would look like one
         v = self.values
         try:
             v[COMMAND:COMMAND + 4] = law.command(v[0:12], v[12:N_IN])
@@ -55,5 +56,6 @@ class ControllerSlave(TableSlave):
         """Write the law's diagnostic outputs (after the four commands)."""
 
     def advance(self, current_time: float, step_size: float) -> bool:
-        self.check_finite(0, N_IN)
+        if self.stale:  # inputs set since the last command (which checked them)
+            self.check_finite(0, N_IN)
         return True

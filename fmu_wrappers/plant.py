@@ -64,7 +64,7 @@ class QuadrotorPlant(Fmi2Slave):
     def get_real(self, vrs):
         # E costs as much as a tenth of a step: compute it only for a caller that asks for it.
         if self.energy_stale and ENERGY in vrs:
-            self.values[ENERGY] = self.vehicle.energy()
+            self.values[ENERGY] = self.vehicle.energy()  # finite or nan: it cannot raise
             self.energy_stale = False
         return super().get_real(vrs)
 
@@ -100,14 +100,14 @@ class QuadrotorPlant(Fmi2Slave):
     def snapshot(self):
         return None if self.vehicle is None else self.vehicle.snapshot()
 
+    def rebuild(self) -> None:
+        self.vehicle = Quadrotor(self.read(PlantParameters)) if self.initialized else None
+        self.energy_stale = False
+
     def restore(self, snapshot) -> None:
-        if snapshot is None:
-            self.vehicle = None
-            return
-        if self.vehicle is None:
-            self.vehicle = Quadrotor(self.read(PlantParameters))
-        self.vehicle.restore(snapshot)
-        self._publish()
+        if snapshot is not None and self.vehicle is not None:
+            self.vehicle.restore(snapshot)
+            self._publish()
 
     def _publish(self) -> None:
         self.energy_stale = True

@@ -115,7 +115,10 @@ def run_study(scenario_path: Path = PAPER, fmu_dir: Path = Path("fmus"),
                                 overrides or {}, stop, LABELS if progress else None)
     if any(s["status"] == "interrupted" for s in summaries.values()) or len(summaries) < len(
             STUDY_CONTROLLERS):
-        raise KeyboardInterrupt(f"interrupted; the runs so far are in {out_dir}/")
+        begun = [c for c in STUDY_CONTROLLERS if (out_dir / c / "results.csv").is_file()]
+        raise KeyboardInterrupt(f"interrupted; the runs so far are in {out_dir}/ "
+                                f"({', '.join(begun)})" if begun
+                                else "interrupted before any run had begun")
     run_dirs = {c: out_dir / c for c in STUDY_CONTROLLERS}
     failed = {c: s["message"] for c, s in summaries.items() if s["status"] != "completed"}
     draw_figures(run_dirs, out_dir)

@@ -172,6 +172,36 @@ def test_bad_parameters_fail_initialization_with_a_message_naming_them(fmu_paths
 
 
 @pytest.mark.parametrize("name", CONTROLLERS)
+def test_a_command_is_never_given_for_a_non_finite_input(fmu_paths, name):
+    # Gauss-Seidel reads the command before doStep: backstepping used to answer a NaN height
+    # with a plausible 0.0.
+    slave = Slave(fmu_paths[name], instance="nan").start()
+    slave.set(z=math.nan)
+    with pytest.raises(FMICallException, match="fmi2GetReal"):
+        slave.get("Omega2_1")
+    assert "input z = nan at t = 0 s is not finite" in slave.text()
+    slave.fmu.freeInstance()
+
+
+@pytest.mark.parametrize("name", CONTROLLERS)
+def test_a_state_restored_into_another_instance_brings_its_parameters(fmu_paths, name):
+    law_class, parameter_class, *_ = CONTROLLERS[name]
+    law = law_class(parameter_class(m=3.36))
+    row = closed_loop_inputs(law_class(parameter_class(m=3.36)), 5)[-1]
+    source = Slave(fmu_paths[name], "source").start(m=3.36)
+    target = Slave(fmu_paths[name], "target").start()  # initialized with the default mass
+    target.fmu.setFMUstate(target.fmu.deSerializeFMUstate(
+        source.fmu.serializeFMUstate(source.fmu.getFMUstate())))
+    target.set(**dict(zip([*STATE, *REFERENCE_SIGNALS], row, strict=True)))
+    assert same(target.get(*ROTOR_COMMANDS), law.command(row[:12], row[12:]))
+    with pytest.raises(FMICallException):  # and the restored instance is past initialization
+        target.set(m=2.0)
+    assert "parameter m is fixed after initialization" in target.text()
+    source.close()
+    target.fmu.freeInstance()
+
+
+@pytest.mark.parametrize("name", CONTROLLERS)
 def test_non_finite_input_fails_the_step_naming_it(fmu_paths, name):
     slave = Slave(fmu_paths[name], instance="nan").start()
     slave.set(theta_dot=math.nan)

@@ -264,7 +264,8 @@ def test_ctrl_c_stops_a_study_and_both_of_its_runs(fmu_dir, tmp_path):
     os.kill(process.pid, signal.SIGINT)
     _, stderr = process.communicate(timeout=60)
     assert process.returncode == 130, stderr
-    assert f"interrupted; the runs so far are in {out}/" in stderr and "Traceback" not in stderr
+    assert f"interrupted; the runs so far are in {out}/ (idapbc, backstepping)" in stderr
+    assert "Traceback" not in stderr
     for csv in csvs:
         summary = json.loads((csv.parent / "summary.json").read_text())
         assert summary["status"] == "interrupted" and 0 < summary["end_time"] < 100

@@ -228,6 +228,54 @@ def test_saved_state_restores_and_repeats_the_step_exactly(plant_fmu):
     slave.close()
 
 
+def test_a_state_restored_into_an_instance_of_other_parameters_runs_as_saved(plant_fmu):
+    source = Slave(plant_fmu, "source").start(**NOISY, m=2.6)
+    for k in range(50):
+        source.fmu.doStep(k * H, H)
+    state = source.fmu.serializeFMUstate(source.fmu.getFMUstate())
+    target = Slave(plant_fmu, "target").start()  # no noise, default mass
+    target.fmu.setFMUstate(target.fmu.deSerializeFMUstate(state))
+    for k in range(50, 300):
+        source.fmu.doStep(k * H, H)
+        target.fmu.doStep(k * H, H)
+    assert target.get(*STATE) == source.get(*STATE)
+    fresh = Slave(plant_fmu, "fresh")
+    fresh.set(m=2.24)  # checked (a parameter may be set here), the check cached ...
+    fresh.fmu.setFMUstate(fresh.fmu.deSerializeFMUstate(state))
+    with pytest.raises(FMICallException):  # ... and dropped: the restored state is initialized
+        fresh.set(m=60.0)
+    assert "parameter m is fixed after initialization" in fresh.text()
+    source.close()
+    for slave in (target, fresh):
+        slave.fmu.freeInstance()
+
+
+@pytest.mark.parametrize("call, message", [
+    (lambda fmu: fmu.doStep(0.0, -H), "communication step size -0.001 s: it must be a finite "
+                                      "number > 0"),
+    (lambda fmu: fmu.doStep(0.0, math.nan), "communication step size nan s"),
+    (lambda fmu: (fmu.terminate(), fmu.doStep(0.0, H)), "fmi2DoStep after fmi2Terminate"),
+    (lambda fmu: fmu.getReal([9999]), "no variable has valueReference 9999"),
+    (lambda fmu: fmu.getBoolean([0]), "has no Boolean variables"),
+])
+def test_calls_fmi_does_not_allow_are_refused_naming_the_offender(plant_fmu, call, message):
+    slave = Slave(plant_fmu, "p%s%n").start()  # '%' in a message must not reach printf as one
+    with pytest.raises(FMICallException):
+        call(slave.fmu)
+    assert f"p%%s%%n: {message}" in slave.text()  # printf gives the name back
+    assert "Traceback" not in slave.text()
+    slave.fmu.freeInstance()
+
+
+def test_a_step_before_initialization_is_refused(plant_fmu):
+    slave = Slave(plant_fmu, "early")
+    slave.fmu.setupExperiment(startTime=0.0)
+    with pytest.raises(FMICallException):
+        slave.fmu.doStep(0.0, H)
+    assert "early: fmi2DoStep before fmi2ExitInitializationMode" in slave.text()
+    slave.fmu.freeInstance()
+
+
 def test_guid_and_archive_are_stable_across_rebuilds(tmp_path):
     spec = spec_named("QuadrotorPlant")
     first = build(spec, tmp_path / "a").read_bytes()
