@@ -274,9 +274,9 @@ class TableSlave(Fmi2Slave):
             self.fail("fmi2DoStep before fmi2ExitInitializationMode")
         self.fail(f"communication step size {step_size!r} s: it must be a finite number > 0")
 
-    def _unknown_reference(self, vrs) -> BaseException | None:
-        """The usage error a failed read means when it named a value reference that is not
-        one (None: the failure was something else)."""
+    def _unknown_reference(self, vrs) -> FmuUsageError | None:
+        """The usage error for the first value reference in `vrs` that names no variable
+        (None when all do)."""
         unknown = [i for i in vrs if not 0 <= i < len(self.VARIABLES)]
         if unknown:
             return FmuUsageError(f"{self.instance_name}: no variable has valueReference "
@@ -288,18 +288,18 @@ class TableSlave(Fmi2Slave):
                   "variables are Real and Integer")
 
     def _check_integers(self, vrs) -> None:
+        if unknown := self._unknown_reference(vrs):
+            raise unknown
         for i in vrs:
-            if not 0 <= i < len(self.VARIABLES):
-                raise FmuUsageError(f"{self.instance_name}: no variable has valueReference {i}")
             if not self.VARIABLES[i].integer:
                 raise FmuUsageError(f"{self.instance_name}: {self.VARIABLES[i].name} is a Real; "
                                     "read it with fmi2GetReal")
 
     def _check_settable(self, vrs, real: bool = False) -> None:
         """`real`: for fmi2SetReal, which must not truncate a value into an Integer."""
+        if unknown := self._unknown_reference(vrs):
+            raise unknown
         for i in vrs:
-            if not 0 <= i < len(self.VARIABLES):
-                raise FmuUsageError(f"{self.instance_name}: no variable has valueReference {i}")
             v = self.VARIABLES[i]
             if real and v.integer:
                 raise FmuUsageError(f"{self.instance_name}: {v.name} is an Integer; set it with "
