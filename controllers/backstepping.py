@@ -18,7 +18,7 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 
 from controllers.design_model import DesignConstants, wrap_angle
-from plant.quantity import positive, quantity
+from plant.quantity import POSITIVE, Bounds, quantity
 
 BOUABDALLAH_ORDER = ("phi", "theta", "psi", "z", "x", "y")
 Q_ORDER = ("x", "y", "z", "phi", "theta", "psi")
@@ -35,7 +35,7 @@ def _gain(i: int) -> float:
     role = "a1 (error)" if i % 2 else "a2 (virtual-control error)"
     return quantity(TABLE_2[i - 1], "", f"Backstepping gain {role} of the {loop} loop in "
                     "gain_order 0, Table 2 (SI values; the law adds z1 to an acceleration, so "
-                    "the gains carry no consistent unit)")
+                    "the gains carry no consistent unit)", bounds=POSITIVE)
 
 
 @dataclass
@@ -53,27 +53,16 @@ class BacksteppingParameters(DesignConstants):
     c_11: float = _gain(11)
     c_12: float = _gain(12)
     max_tilt: float = quantity(math.radians(45.0), "rad",
-                               "Limit on the desired roll and on the desired pitch", "deg")
+                               "Limit on the desired roll and on the desired pitch", "deg",
+                               bounds=Bounds(0.0, math.pi / 2, open=True))
     gain_order: int = quantity(
         0, "", "Loops the gains c_1..c_12 go to, in pairs: " + "; ".join(
-            f"{k} = {text}" for k, (text, _) in GAIN_ORDERS.items()))
+            f"{k} = {text}" for k, (text, _) in GAIN_ORDERS.items()),
+        choices={k: text for k, (text, _) in GAIN_ORDERS.items()})
 
     def gains(self) -> tuple[float, ...]:
         """c_1..c_12 in order."""
         return tuple(getattr(self, f"c_{i}") for i in range(1, 13))
-
-    def problems(self) -> list[str]:
-        """Every reason these values cannot define the controller (empty when they can)."""
-        problems = self.design_problems()
-        problems += positive(self, tuple(f"c_{i}" for i in range(1, 13)))
-        if not 0.0 < self.max_tilt < math.pi / 2:
-            problems.append(f"max_tilt = {self.max_tilt!r} rad must lie in (0, 90) deg "
-                            "(exclusive)")
-        if self.gain_order not in GAIN_ORDERS:
-            valid = "; ".join(f"{k} ({text})" for k, (text, _) in GAIN_ORDERS.items())
-            problems.append(f"gain_order = {self.gain_order!r} is not a gain order; "
-                            f"valid: {valid}")
-        return problems
 
 
 def backstep(z1: float, rate_error: float, ref_ddot: float, a1: float, a2: float) -> float:

@@ -16,7 +16,7 @@ import math
 from collections.abc import Sequence
 from dataclasses import dataclass
 
-from plant.quantity import non_negative, positive, quantity
+from plant.quantity import NON_NEGATIVE, POSITIVE, quantity, range_problems
 
 TWO_PI = 2.0 * math.pi
 
@@ -25,19 +25,23 @@ TWO_PI = 2.0 * math.pi
 class DesignConstants:
     """The design-model constants every controller takes: Table 1, diagonal inertia."""
 
-    m: float = quantity(2.24, "kg", "Design mass (Table 1)")
-    l: float = quantity(0.332, "m", "Design arm length (Table 1)")
-    b: float = quantity(9.5e-6, "N.s2/rad2", "Design thrust coefficient (Table 1)")
-    k_tau: float = quantity(1.7e-7, "N.m.s2/rad2", "Design rotor drag coefficient (Table 1)")
-    g: float = quantity(9.81, "m/s2", "Design gravitational acceleration (Table 1)")
-    Ixx: float = quantity(0.0363, "kg.m2", "Design inertia about x_B (Table 1, diagonal model)")
-    Iyy: float = quantity(0.0363, "kg.m2", "Design inertia about y_B (Table 1, diagonal model)")
-    Izz: float = quantity(0.0615, "kg.m2", "Design inertia about z_B (Table 1, diagonal model)")
+    m: float = quantity(2.24, "kg", "Design mass (Table 1)", bounds=POSITIVE)
+    l: float = quantity(0.332, "m", "Design arm length (Table 1)", bounds=POSITIVE)
+    b: float = quantity(9.5e-6, "N.s2/rad2", "Design thrust coefficient (Table 1)", bounds=POSITIVE)
+    k_tau: float = quantity(1.7e-7, "N.m.s2/rad2", "Design rotor drag coefficient (Table 1)",
+                            bounds=POSITIVE)
+    g: float = quantity(9.81, "m/s2", "Design gravitational acceleration (Table 1)",
+                        bounds=NON_NEGATIVE)
+    Ixx: float = quantity(0.0363, "kg.m2", "Design inertia about x_B (Table 1, diagonal model)",
+                          bounds=POSITIVE)
+    Iyy: float = quantity(0.0363, "kg.m2", "Design inertia about y_B (Table 1, diagonal model)",
+                          bounds=POSITIVE)
+    Izz: float = quantity(0.0615, "kg.m2", "Design inertia about z_B (Table 1, diagonal model)",
+                          bounds=POSITIVE)
 
-    def design_problems(self) -> list[str]:
-        """Every reason these constants cannot define a design model (empty when they can)."""
-        problems = positive(self, ("m", "l", "b", "k_tau", "Ixx", "Iyy", "Izz"))
-        return problems + non_negative(self, ("g",))
+    def problems(self) -> list[str]:
+        """Every reason these values cannot define the controller (empty when they can)."""
+        return range_problems(self)
 
 
 def attitude(phi: float, theta: float, psi: float) -> tuple[float, ...]:

@@ -16,7 +16,7 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 
 from controllers.design_model import DesignConstants, DesignModel, attitude, wrap_angle
-from plant.quantity import non_negative, positive, quantity
+from plant.quantity import NON_NEGATIVE, POSITIVE, Bounds, quantity
 
 DAMPING_READINGS = {
     0: "B_J' diag(kv_1..kv_6) q_dot_e",
@@ -30,42 +30,37 @@ KV_DESCRIPTION = ("Damping gain on the {} velocity error, Table 2 (SI values; th
 @dataclass
 class IdaPbcParameters(DesignConstants):
     alpha_d: float = quantity(math.radians(4.0), "rad",
-                              "Rotor tilt of the design model only (Table 2)", "deg")
-    m_d: float = quantity(2.24, "kg", "Desired closed-loop mass, M_d (Table 2: m)")
-    Ixx_d: float = quantity(0.0363, "kg.m2", "Desired closed-loop inertia, M_d (Table 2: Ixx)")
-    Iyy_d: float = quantity(0.0363, "kg.m2", "Desired closed-loop inertia, M_d (Table 2: Iyy)")
-    Izz_d: float = quantity(0.0615, "kg.m2", "Desired closed-loop inertia, M_d (Table 2: Izz)")
-    kp_1: float = quantity(10.0, "kg/s2", "Potential-energy gain on the x error (N/m), eq. (24)")
-    kp_2: float = quantity(11.0, "kg/s2", "Potential-energy gain on the y error (N/m), eq. (24)")
-    kp_3: float = quantity(45.0, "kg/s2", "Potential-energy gain on the z error (N/m), eq. (24)")
+                              "Rotor tilt of the design model only (Table 2)", "deg",
+                              bounds=Bounds(-math.pi / 2, math.pi / 2, open=True))
+    m_d: float = quantity(2.24, "kg", "Desired closed-loop mass, M_d (Table 2: m)", bounds=POSITIVE)
+    Ixx_d: float = quantity(0.0363, "kg.m2", "Desired closed-loop inertia, M_d (Table 2: Ixx)",
+                            bounds=POSITIVE)
+    Iyy_d: float = quantity(0.0363, "kg.m2", "Desired closed-loop inertia, M_d (Table 2: Iyy)",
+                            bounds=POSITIVE)
+    Izz_d: float = quantity(0.0615, "kg.m2", "Desired closed-loop inertia, M_d (Table 2: Izz)",
+                            bounds=POSITIVE)
+    kp_1: float = quantity(10.0, "kg/s2", "Potential-energy gain on the x error (N/m), eq. (24)",
+                           bounds=POSITIVE)
+    kp_2: float = quantity(11.0, "kg/s2", "Potential-energy gain on the y error (N/m), eq. (24)",
+                           bounds=POSITIVE)
+    kp_3: float = quantity(45.0, "kg/s2", "Potential-energy gain on the z error (N/m), eq. (24)",
+                           bounds=POSITIVE)
     kp_4: float = quantity(0.4, "N.m",
-                           "Potential-energy gain on the yaw error (N.m/rad2), eq. (24)")
-    kv_1: float = quantity(50e10, "", KV_DESCRIPTION.format("x"))
-    kv_2: float = quantity(60e10, "", KV_DESCRIPTION.format("y"))
-    kv_3: float = quantity(3.75e10, "", KV_DESCRIPTION.format("z"))
-    kv_4: float = quantity(5e10, "", KV_DESCRIPTION.format("roll"))
-    kv_5: float = quantity(5e10, "", KV_DESCRIPTION.format("pitch"))
-    kv_6: float = quantity(20e10, "", KV_DESCRIPTION.format("yaw"))
+                           "Potential-energy gain on the yaw error (N.m/rad2), eq. (24)",
+                           bounds=POSITIVE)
+    kv_1: float = quantity(50e10, "", KV_DESCRIPTION.format("x"), bounds=NON_NEGATIVE)
+    kv_2: float = quantity(60e10, "", KV_DESCRIPTION.format("y"), bounds=NON_NEGATIVE)
+    kv_3: float = quantity(3.75e10, "", KV_DESCRIPTION.format("z"), bounds=NON_NEGATIVE)
+    kv_4: float = quantity(5e10, "", KV_DESCRIPTION.format("roll"), bounds=NON_NEGATIVE)
+    kv_5: float = quantity(5e10, "", KV_DESCRIPTION.format("pitch"), bounds=NON_NEGATIVE)
+    kv_6: float = quantity(20e10, "", KV_DESCRIPTION.format("yaw"), bounds=NON_NEGATIVE)
     kv_passive: float = quantity(
         50e10, "", "Scalar gain on the passive output B_J' q_dot_e, used by damping = 2 only "
-        "(default kv_1: the largest translational gain of Table 2)")
+        "(default kv_1: the largest translational gain of Table 2)", bounds=NON_NEGATIVE)
     damping: int = quantity(
         0, "", "Reading of eq. (16): " + "; ".join(f"{k} = {v}" for k, v in
-                                                   DAMPING_READINGS.items()))
-
-    def problems(self) -> list[str]:
-        """Every reason these values cannot define the controller (empty when they can)."""
-        problems = self.design_problems()
-        problems += positive(self, ("m_d", "Ixx_d", "Iyy_d", "Izz_d", "kp_1", "kp_2", "kp_3",
-                                    "kp_4"))
-        problems += non_negative(self, ("kv_1", "kv_2", "kv_3", "kv_4", "kv_5", "kv_6",
-                                        "kv_passive"))
-        if not abs(self.alpha_d) < math.pi / 2:
-            problems.append(f"alpha_d = {self.alpha_d!r} rad must lie in (-90, 90) deg")
-        if self.damping not in DAMPING_READINGS:
-            valid = "; ".join(f"{k} ({v})" for k, v in DAMPING_READINGS.items())
-            problems.append(f"damping = {self.damping!r} is not a damping reading; valid: {valid}")
-        return problems
+                                                   DAMPING_READINGS.items()),
+        choices=DAMPING_READINGS)
 
 
 class IdaPbc:

@@ -8,10 +8,9 @@ the same instant as k h, as a running sum or from integer nanoseconds, a few ulp
 pulse must switch at the same step in all of them.
 """
 
-import math
 from dataclasses import dataclass
 
-from plant.quantity import positive, quantity
+from plant.quantity import POSITIVE, quantity, range_problems
 
 TIME_TOLERANCE = 1e-9  # s
 
@@ -19,18 +18,14 @@ TIME_TOLERANCE = 1e-9  # s
 @dataclass
 class PulseParameters:
     amplitude: float = quantity(10.0, "N", "Force of each pulse (negative pushes the other way)")
-    width: float = quantity(0.1, "s", "Duration of each pulse")
+    width: float = quantity(0.1, "s", "Duration of each pulse", bounds=POSITIVE)
     t_x: float = quantity(4.0, "s", "Start of the pulse along world +X")
     t_y: float = quantity(48.0, "s", "Start of the pulse along world +Y")
     t_z: float = quantity(80.0, "s", "Start of the pulse along world +Z")
 
     def problems(self) -> list[str]:
         """Every reason these values cannot define the pulses (empty when they can)."""
-        problems = positive(self, ("width",))
-        for name in ("amplitude", "t_x", "t_y", "t_z"):
-            if not math.isfinite(getattr(self, name)):
-                problems.append(f"{name} = {getattr(self, name)!r} must be finite")
-        return problems
+        return range_problems(self)
 
 
 class Pulses:

@@ -15,7 +15,7 @@ path 2, "lemniscate": the figure eight of Gerono, faded in by s(t / ramp_time):
 import math
 from dataclasses import dataclass
 
-from plant.quantity import positive, quantity
+from plant.quantity import POSITIVE, quantity, range_problems
 
 PATHS = {0: "paper helix", 1: "hover at a point", 2: "lemniscate (figure eight)"}
 HELIX_RATE = 2.0 * math.pi / 25.0
@@ -27,27 +27,22 @@ Jet = tuple[float, float, float]  # a signal and its first two time derivatives
 
 @dataclass
 class ReferenceParameters:
-    path: int = quantity(0, "", "Path: " + "; ".join(f"{k} = {v}" for k, v in PATHS.items()))
+    path: int = quantity(0, "", "Path: " + "; ".join(f"{k} = {v}" for k, v in PATHS.items()),
+                         choices=PATHS)
     x_hover: float = quantity(1.0, "m", "Hover point x (path 1)")
     y_hover: float = quantity(1.0, "m", "Hover point y (path 1)")
     z_hover: float = quantity(1.0, "m", "Hover point height (path 1)")
     psi_hover: float = quantity(0.0, "rad", "Hover yaw (path 1)", "deg")
     lemniscate_size: float = quantity(2.0, "m", "Half-width of the figure eight along x (path 2)")
-    lemniscate_period: float = quantity(20.0, "s", "Period of one figure eight (path 2)")
+    lemniscate_period: float = quantity(20.0, "s", "Period of one figure eight (path 2)",
+                                        bounds=POSITIVE)
     lemniscate_height: float = quantity(1.0, "m", "Flight height of the figure eight (path 2)")
-    ramp_time: float = quantity(5.0, "s", "Fade-in time of the figure eight (path 2)")
+    ramp_time: float = quantity(5.0, "s", "Fade-in time of the figure eight (path 2)",
+                                bounds=POSITIVE)
 
     def problems(self) -> list[str]:
         """Every reason these values cannot define a reference (empty when they can)."""
-        problems = []
-        if self.path not in PATHS:
-            valid = ", ".join(f"{k} ({v})" for k, v in PATHS.items())
-            problems.append(f"path = {self.path!r} is not a path; valid values: {valid}")
-        for name in ("x_hover", "y_hover", "z_hover", "psi_hover", "lemniscate_size",
-                     "lemniscate_height"):
-            if not math.isfinite(getattr(self, name)):
-                problems.append(f"{name} = {getattr(self, name)!r} must be finite")
-        return problems + positive(self, ("lemniscate_period", "ramp_time"))
+        return range_problems(self)
 
 
 def smoothstep(t: float, duration: float) -> Jet:

@@ -18,6 +18,7 @@ from pythonfmu.default_experiment import DefaultExperiment
 from pythonfmu.enums import Fmi2Status
 
 from fmu_wrappers.pythonfmu_exit import release_state_at_exit
+from plant.quantity import declared_range
 
 
 @dataclass(frozen=True)
@@ -31,13 +32,15 @@ class Var:
     start: float = 0.0
     display_unit: str = ""
     integer: bool = False
+    minimum: float | None = None  # the declared (inclusive) range, None where unbounded
+    maximum: float | None = None
 
 
 def parameters_of(cls: type, exclude: tuple[str, ...] = ()) -> tuple[Var, ...]:
     """FMU parameters from a parameter dataclass whose fields are `plant.quantity` fields."""
     return tuple(
         Var(f.name, "parameter", f.metadata["unit"], f.metadata["description"], f.default,
-            f.metadata["display_unit"], isinstance(f.default, int))
+            f.metadata["display_unit"], isinstance(f.default, int), *declared_range(f))
         for f in fields(cls) if f.name not in exclude
     )
 

@@ -2,17 +2,17 @@
 
 pythonfmu 0.7 writes no units, no output dependencies (which importers read as "every output
 depends on every input"), no InitialUnknowns, and a fresh GUID per build. This module adds
-UnitDefinitions, unit/displayUnit attributes, truthful ModelStructure dependencies and
-InitialUnknowns, and sets a GUID derived from the bundled sources, so rebuilding the same source
-gives the same GUID.
+UnitDefinitions, unit/displayUnit attributes, the parameters' declared ranges (min/max),
+truthful ModelStructure dependencies and InitialUnknowns, and sets a GUID derived from the
+bundled sources, so rebuilding the same source gives the same GUID.
 """
 
-import math
 import uuid
 import xml.etree.ElementTree as ET
 from collections.abc import Sequence
 
 from fmu_wrappers.base import Var
+from plant.quantity import DISPLAY_UNITS
 
 # SI base-unit exponents of every unit the wrappers use (FMI 2.0 BaseUnit attributes).
 BASE_UNITS: dict[str, dict[str, int]] = {
@@ -39,7 +39,6 @@ BASE_UNITS: dict[str, dict[str, int]] = {
     "kg.m2/s": {"kg": 1, "m": 2, "s": -1},
     "J.s2/rad2": {"kg": 1, "m": 2, "rad": -2},
 }
-DISPLAY_UNITS = {"deg": ("rad", 180.0 / math.pi), "deg/s": ("rad/s", 180.0 / math.pi)}
 GUID_NAMESPACE = uuid.UUID("6f1c3f9e-5d1e-4c55-9a53-2f3c6b1f7a10")
 
 
@@ -83,6 +82,9 @@ def complete(xml: bytes, variables: Sequence[Var], direct_feedthrough: bool, dig
             typed.set("unit", v.unit)
             if v.display_unit:
                 typed.set("displayUnit", v.display_unit)
+        for attribute, bound in (("min", v.minimum), ("max", v.maximum)):
+            if bound is not None:
+                typed.set(attribute, repr(float(bound)) if typed.tag == "Real" else str(int(bound)))
 
     inputs = [str(i + 1) for i, v in enumerate(variables) if v.causality == "input"]
     dependencies = " ".join(inputs) if direct_feedthrough else ""

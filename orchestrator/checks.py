@@ -96,6 +96,8 @@ def _check_parameters(system: System, interfaces: dict[str, FmuInterface]) -> li
                                 f"it every step; parameters of {c.name}: {', '.join(settable)}")
             elif (why := value_problem(value, v.type)) is not None:
                 problems.append(f"{c.name}.{name} = {value!r} {why} ({v.type} expected)")
+            elif (why := v.bound_problem(value)) is not None:
+                problems.append(f"{c.name}.{name} = {value!r} {why}")
     return problems
 
 

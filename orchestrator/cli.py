@@ -1,8 +1,9 @@
 """`quadcosim`: run, export, validate and inspect the study's co-simulations.
 
 Exit codes: 0 success, 1 a run that failed (results so far are kept; a value an FMU itself
-refuses at initialization, e.g. plant.m=-1, fails the run) or `validate` found problems, 2 bad
-usage or a system that does not pass the static checks, 130 interrupted.
+refuses at initialization, e.g. plant.m=0, fails the run) or `validate` found problems, 2 bad
+usage or a system that does not pass the static checks (e.g. plant.m=-1, below the declared
+minimum), 130 interrupted.
 """
 
 import argparse
@@ -360,11 +361,11 @@ def cmd_info(args: argparse.Namespace) -> int:
         if not variables:
             continue
         print(f"\n{causality}s:")
-        rows = [(v.name, v.type, v.unit, "" if v.start is None else v.start, v.description)
-                for v in variables]
-        widths = [max(len(row[i]) for row in rows) for i in range(4)]
+        rows = [(v.name, v.type, v.unit, "" if v.start is None else v.start, v.range_text,
+                 v.description) for v in variables]
+        widths = [max(len(row[i]) for row in rows) for i in range(5)]
         for *cells, description in rows:
-            print("  " + "  ".join(f"{c:<{w}}" for c, w in zip(cells, widths)) + "  "
+            print("  " + "".join(f"{c:<{w}}  " for c, w in zip(cells, widths) if w)
                   + description)
     feedthrough = {o: d for o, d in interface.feedthrough.items() if d}
     print("\ndirect feedthrough: " + ("outputs depend on inputs at the same instant"

@@ -24,13 +24,13 @@ def interface_markdown(interface: FmuInterface) -> str:
                    "input")
     lines = [f"#### {interface.model_identifier}", "", f"{interface.description}", "",
              f"*{feedthrough}; default step {interface.default_step} s*", "",
-             "| variable | causality | type | unit | start | description |",
-             "|---|---|---|---|---|---|"]
+             "| variable | causality | type | unit | start | range | description |",
+             "|---|---|---|---|---|---|---|"]
     for causality in ("input", "output", "parameter"):
         for v in interface.of_causality(causality):
             start = "" if v.start is None else v.start
             lines.append(f"| `{v.name}` | {causality} | {v.type} | {v.unit} | {start} | "
-                         f"{_cell(v.description)} |")
+                         f"{v.range_text} | {_cell(v.description)} |")
     return "\n".join(lines) + "\n"
 
 

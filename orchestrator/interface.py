@@ -1,7 +1,7 @@
 """What the orchestrator knows of an FMU: its modelDescription, read once per file.
 
 The orchestrator never imports the blocks; everything it needs (names, causality, units, start
-values, value references, direct feedthrough) comes from here.
+values, declared ranges, value references, direct feedthrough) comes from here.
 """
 
 import xml.etree.ElementTree as ET
@@ -23,6 +23,27 @@ class Variable:
     unit: str
     start: str | None
     description: str
+    minimum: float | None = None  # declared min/max (inclusive), None where not declared
+    maximum: float | None = None
+
+    @property
+    def range_text(self) -> str:
+        """The declared range: '[-1.5708, 1.5708]', '>= 0', '<= 2', or '' when none is."""
+        low, high = self.minimum, self.maximum
+        if low is not None and high is not None:
+            return f"[{low:g}, {high:g}]"
+        if low is not None or high is not None:
+            return f">= {low:g}" if low is not None else f"<= {high:g}"
+        return ""
+
+    def bound_problem(self, value: object) -> str | None:
+        """Why `value` (a valid value of this variable's type) lies outside the declared range."""
+        number, unit = float(value), f" {self.unit}" if self.unit else ""
+        if self.minimum is not None and number < self.minimum:
+            return f"is below the minimum {self.minimum:g}{unit} the FMU declares"
+        if self.maximum is not None and number > self.maximum:
+            return f"is above the maximum {self.maximum:g}{unit} the FMU declares"
+        return None
 
 
 @dataclass(frozen=True)
@@ -44,11 +65,22 @@ class FmuInterface:
         return any(self.feedthrough.values())
 
 
+def _declared(v, attribute: str):
+    """An attribute of the variable, or else of its declared type (FMI 2.0 TypeDefinitions)."""
+    own = getattr(v, attribute, None)
+    return own if own not in (None, "") else getattr(v.declaredType, attribute, None)
+
+
 def _unit(v) -> str:
-    if v.unit:
-        return v.unit
-    declared = getattr(v, "declaredType", None)
-    return getattr(declared, "unit", None) or ""
+    return _declared(v, "unit") or ""
+
+
+def _bound(v, attribute: str) -> float | None:
+    text = _declared(v, attribute)
+    try:
+        return None if text is None else float(text)
+    except ValueError:  # fmpy's own validation, skipped here, is where a bad min belongs
+        return None
 
 
 KIND = "quadcosim runs FMI 2.0 co-simulation FMUs"
@@ -74,7 +106,8 @@ def _read(path: str, mtime: float) -> FmuInterface:
         raise InterfaceError(f"a model-exchange FMU (no CoSimulation element): {KIND}")
     variables = {
         v.name: Variable(v.name, v.valueReference, v.type, v.causality, v.variability,
-                         _unit(v), v.start, v.description or "")
+                         _unit(v), v.start, v.description or "", _bound(v, "min"),
+                         _bound(v, "max"))
         for v in md.modelVariables
     }
     inputs = [v.name for v in md.modelVariables if v.causality == "input"]

@@ -212,15 +212,18 @@ def _write_parameters(element: ET.Element, component: Component,
             raise SspError(f"component {component.name!r}: {interface.path.name} has no "
                            f"variable {name!r}; its parameters: {known}")
         kind = SSP_TYPE[variable.type]
-        text = _format_value(variable.type, value, f"{component.name}.{name}")
+        text = _format_value(variable, value, f"{component.name}.{name}")
         _sub(_sub(parameters, "ssv", "Parameter", name=name), "ssv", kind, value=text)
 
 
-def _format_value(kind: str, value: ParameterValue, where: str) -> str:
-    """The XML Schema spelling of `value` for an FMU variable of type `kind` (what `quadcosim
-    run` would set); Reals through repr() so they read back bit for bit."""
+def _format_value(variable: Variable, value: ParameterValue, where: str) -> str:
+    """The XML Schema spelling of `value` for the FMU variable (what `quadcosim run` would
+    set); Reals through repr() so they read back bit for bit."""
+    kind = variable.type
     if (why := value_problem(value, kind)) is not None:
         raise SspError(f"{where}: value {value!r} {why} (the FMU's variable is {kind})")
+    if (why := variable.bound_problem(value)) is not None:
+        raise SspError(f"{where}: value {value!r} {why}")
     if kind == "Real":
         return repr(float(value))
     if kind == "Boolean":

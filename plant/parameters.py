@@ -7,16 +7,22 @@ r = (rx, ry, rz) is the vector from B to the centre of mass, in body axes.
 import math
 from dataclasses import dataclass
 
-from plant.quantity import non_negative, positive, quantity
+from plant.quantity import NON_NEGATIVE, POSITIVE, Bounds, quantity, range_problems
+
+PITCH_LIMIT = math.radians(89.0)  # W(eta) is singular at |theta| = 90 deg
 
 
 @dataclass
 class PlantParameters:
-    m: float = quantity(2.24, "kg", "Total mass")
-    l: float = quantity(0.332, "m", "Arm length: rotor centre to rotation centre B")
-    b: float = quantity(9.5e-6, "N.s2/rad2", "Thrust coefficient, f_i = b Omega_i^2")
-    k_tau: float = quantity(1.7e-7, "N.m.s2/rad2", "Drag coefficient, tau_i = k_tau Omega_i^2")
-    g: float = quantity(9.81, "m/s2", "Gravitational acceleration (along -z)")
+    m: float = quantity(2.24, "kg", "Total mass", bounds=POSITIVE)
+    l: float = quantity(0.332, "m", "Arm length: rotor centre to rotation centre B",
+                        bounds=POSITIVE)
+    b: float = quantity(9.5e-6, "N.s2/rad2", "Thrust coefficient, f_i = b Omega_i^2",
+                        bounds=POSITIVE)
+    k_tau: float = quantity(1.7e-7, "N.m.s2/rad2", "Drag coefficient, tau_i = k_tau Omega_i^2",
+                            bounds=NON_NEGATIVE)
+    g: float = quantity(9.81, "m/s2", "Gravitational acceleration (along -z)",
+                        bounds=NON_NEGATIVE)
     Ixx: float = quantity(0.0363, "kg.m2", "Inertia about x_B, taken about B")
     Iyy: float = quantity(0.0363, "kg.m2", "Inertia about y_B, taken about B")
     Izz: float = quantity(0.0615, "kg.m2", "Inertia about z_B, taken about B")
@@ -26,13 +32,16 @@ class PlantParameters:
     rx: float = quantity(-0.00069, "m", "Centre of mass offset from B along x_B")
     ry: float = quantity(-0.0014, "m", "Centre of mass offset from B along y_B")
     rz: float = quantity(-0.0311, "m", "Centre of mass offset from B along z_B")
-    alpha: float = quantity(0.0, "rad", "Rotor tilt toward the centre", "deg")
-    Omega2_max: float = quantity(2.5e6, "rad2/s2", "Actuator limit on Omega_i^2")
+    alpha: float = quantity(0.0, "rad", "Rotor tilt toward the centre", "deg",
+                            bounds=Bounds(-math.pi / 2, math.pi / 2, open=True))
+    Omega2_max: float = quantity(2.5e6, "rad2/s2", "Actuator limit on Omega_i^2",
+                                 bounds=POSITIVE)
     x0: float = quantity(1.0, "m", "Initial x of B")
     y0: float = quantity(1.0, "m", "Initial y of B")
     z0: float = quantity(0.0, "m", "Initial z of B")
     phi0: float = quantity(0.0, "rad", "Initial roll", "deg")
-    theta0: float = quantity(0.0, "rad", "Initial pitch", "deg")
+    theta0: float = quantity(0.0, "rad", "Initial pitch", "deg",
+                             bounds=Bounds(-PITCH_LIMIT, PITCH_LIMIT, open=True))
     psi0: float = quantity(0.0, "rad", "Initial yaw", "deg")
     x_dot0: float = quantity(0.0, "m/s", "Initial x velocity")
     y_dot0: float = quantity(0.0, "m/s", "Initial y velocity")
@@ -40,10 +49,13 @@ class PlantParameters:
     phi_dot0: float = quantity(0.0, "rad/s", "Initial roll rate", "deg/s")
     theta_dot0: float = quantity(0.0, "rad/s", "Initial pitch rate", "deg/s")
     psi_dot0: float = quantity(0.0, "rad/s", "Initial yaw rate", "deg/s")
-    noise_std_lin: float = quantity(0.0, "m/s2", "Std of the noise on x, y, z accelerations")
-    noise_std_ang: float = quantity(0.0, "rad/s2", "Std of the noise on angular accelerations")
-    noise_seed: int = quantity(1, "", "Seed of the acceleration noise")
-    n_substeps: int = quantity(1, "", "RK4 sub-steps per communication step")
+    noise_std_lin: float = quantity(0.0, "m/s2", "Std of the noise on x, y, z accelerations",
+                                    bounds=NON_NEGATIVE)
+    noise_std_ang: float = quantity(0.0, "rad/s2", "Std of the noise on angular accelerations",
+                                    bounds=NON_NEGATIVE)
+    noise_seed: int = quantity(1, "", "Seed of the acceleration noise", bounds=NON_NEGATIVE)
+    n_substeps: int = quantity(1, "", "RK4 sub-steps per communication step",
+                               bounds=Bounds(1))
 
     def inertia(self) -> tuple[tuple[float, float, float], ...]:
         """The inertia tensor about B, entries as printed in Table 1."""
@@ -65,23 +77,9 @@ class PlantParameters:
 
     def problems(self) -> list[str]:
         """Every reason these values cannot describe a quadrotor (empty when they can)."""
-        problems = positive(self, ("m", "l", "b", "Omega2_max"))
-        problems += non_negative(self, ("k_tau", "g", "noise_std_lin", "noise_std_ang"))
-        for name in ("Ixx", "Iyy", "Izz", "Ixy", "Ixz", "Iyz", "rx", "ry", "rz", "alpha",
-                     "x0", "y0", "z0", "phi0", "theta0", "psi0", "x_dot0", "y_dot0", "z_dot0",
-                     "phi_dot0", "theta_dot0", "psi_dot0"):
-            if not math.isfinite(getattr(self, name)):
-                problems.append(f"{name} = {getattr(self, name)!r} must be finite")
+        problems = range_problems(self)
         if problems:
             return problems
-        if not abs(self.alpha) < math.pi / 2:
-            problems.append(f"alpha = {self.alpha!r} rad must lie in (-90, 90) deg")
-        if not abs(self.theta0) < math.radians(89.0):
-            problems.append(f"theta0 = {self.theta0!r} rad must lie in (-89, 89) deg")
-        if self.n_substeps < 1:
-            problems.append(f"n_substeps = {self.n_substeps} must be an integer >= 1")
-        if self.noise_seed < 0:  # random.Random takes |seed|: -3 would silently repeat 3
-            problems.append(f"noise_seed = {self.noise_seed} must be an integer >= 0")
         if not is_positive_definite(self.inertia()):
             problems.append(
                 "inertia tensor about B [[Ixx, Ixy, Ixz], [Ixy, Iyy, Iyz], [Ixz, Iyz, Izz]] = "

@@ -1,39 +1,91 @@
-"""Documented physical quantities: a dataclass field that carries its unit and meaning.
+"""Documented physical quantities: a dataclass field that carries its unit, meaning and range.
 
 Parameter sets are plain dataclasses whose fields are made with `quantity()`; the FMU
-wrappers read unit, description and display unit from the field metadata, so a parameter is
-described in exactly one place.
+wrappers read unit, description, display unit and range from the field metadata, so a
+parameter is described, and its valid values declared, in exactly one place: the same range
+is checked by `range_problems` and written as min/max into modelDescription.xml.
 """
 
-from dataclasses import MISSING, Field, field, fields
+import math
+from dataclasses import Field, dataclass, field, fields
+
+# display unit -> (the SI unit it shows, factor from SI): FMI 2.0 DisplayUnit definitions.
+DISPLAY_UNITS = {"deg": ("rad", 180.0 / math.pi), "deg/s": ("rad/s", 180.0 / math.pi)}
 
 
-def quantity(default: float | int, unit: str, description: str, display_unit: str = "") -> Field:
-    """A dataclass field with its SI unit ("" for dimensionless) and a one-line description."""
-    metadata = {"unit": unit, "description": description, "display_unit": display_unit}
+@dataclass(frozen=True)
+class Bounds:
+    """low <= v <= high, or low < v < high when `open` (both ends alike: no parameter needs a
+    half-open range). Infinite ends are no bound."""
+
+    low: float = -math.inf
+    high: float = math.inf
+    open: bool = False
+
+    def admits(self, v: float) -> bool:
+        if self.open:
+            return self.low < v < self.high
+        return self.low <= v <= self.high
+
+
+POSITIVE = Bounds(0.0, open=True)
+NON_NEGATIVE = Bounds(0.0)
+
+
+def quantity(default: float | int, unit: str, description: str, display_unit: str = "", *,
+             bounds: Bounds | None = None, choices: dict[int, str] | None = None) -> Field:
+    """A dataclass field with its SI unit ("" for dimensionless), a one-line description and
+    the values it admits: `bounds`, or for an integer code `choices` (code -> meaning).
+    Every float must be finite in any case."""
+    metadata = {"unit": unit, "description": description, "display_unit": display_unit,
+                "bounds": bounds, "choices": choices}
     return field(default=default, metadata=metadata)
 
 
-def quantity_fields(cls: type) -> tuple[Field, ...]:
-    """The fields of a parameter dataclass, in declaration order."""
-    return tuple(f for f in fields(cls) if f.default is not MISSING)
+def declared_range(f: Field) -> tuple[float | None, float | None]:
+    """The (min, max) a field declares, None where unbounded: FMI's min and max are inclusive,
+    so an open bound is declared as its end point and only the block refuses the end itself."""
+    choices, bounds = f.metadata.get("choices"), f.metadata.get("bounds")
+    if choices:
+        return min(choices), max(choices)
+    if bounds is None:
+        return None, None
+    return (bounds.low if math.isfinite(bounds.low) else None,
+            bounds.high if math.isfinite(bounds.high) else None)
 
 
-def positive(values: object, names: tuple[str, ...]) -> list[str]:
-    """One problem message per named attribute that is not a finite number > 0."""
+def range_problems(values: object) -> list[str]:
+    """One problem per field of the parameter dataclass `values` outside what it admits."""
     problems = []
-    for name in names:
-        v = getattr(values, name)
-        if not (v > 0 and v < float("inf")):
-            problems.append(f"{name} = {v!r} must be a finite number > 0")
+    for f in fields(values):
+        v = getattr(values, f.name)
+        if why := _problem(v, f):
+            problems.append(f"{f.name} = {v!r} {why}")
     return problems
 
 
-def non_negative(values: object, names: tuple[str, ...]) -> list[str]:
-    """One problem message per named attribute that is not a finite number >= 0."""
-    problems = []
-    for name in names:
-        v = getattr(values, name)
-        if not (v >= 0 and v < float("inf")):
-            problems.append(f"{name} = {v!r} must be a finite number >= 0")
-    return problems
+def _problem(v, f: Field) -> str | None:
+    choices, bounds = f.metadata.get("choices"), f.metadata.get("bounds")
+    if choices is not None:
+        if v in choices:
+            return None
+        valid = ", ".join(f"{k} ({text})" for k, text in choices.items())
+        return f"is not one of the valid values: {valid}"
+    real = isinstance(f.default, float)  # the field's type: an int passed for a Real is a Real
+    finite = not real or math.isfinite(v)
+    if bounds is None:
+        return None if finite else "must be finite"
+    if finite and bounds.admits(v):
+        return None
+    return _range_text(bounds, "a finite number" if real else "an integer", f.metadata)
+
+
+def _range_text(bounds: Bounds, kind: str, meta) -> str:
+    """'must be a finite number > 0', or 'rad must lie in (-90, 90) deg' (in the display unit)."""
+    if math.isinf(bounds.high):
+        return f"must be {kind} {'>' if bounds.open else '>='} {bounds.low:g}"
+    unit, shown = meta["unit"], meta["display_unit"] or meta["unit"]
+    factor = DISPLAY_UNITS[shown][1] if shown in DISPLAY_UNITS else 1.0
+    ends = "()" if bounds.open else "[]"
+    interval = f"{ends[0]}{bounds.low * factor:g}, {bounds.high * factor:g}{ends[1]}"
+    return f"{unit + ' ' if unit else ''}must lie in {interval}{' ' + shown if shown else ''}"

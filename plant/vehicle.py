@@ -10,9 +10,8 @@ import random
 from collections.abc import Sequence
 
 from plant.dynamics import QUIET, QuadrotorDynamics
-from plant.parameters import PlantParameters
+from plant.parameters import PITCH_LIMIT, PlantParameters
 
-PITCH_LIMIT = math.radians(89.0)  # W(eta) is singular at |theta| = 90 deg
 NOISE_BATCH = 250  # steps of noise drawn at once
 
 

@@ -155,7 +155,8 @@ def test_pulse_fmu_switches_with_the_in_process_pulses(fmu_paths):
     ("BacksteppingController", {"c_3": -10.0}, "c_3 = -10.0"),
     ("BacksteppingController", {"max_tilt": 0.0}, "max_tilt = 0.0 rad must lie in (0, 90) deg"),
     ("BacksteppingController", {"max_tilt": math.radians(95)}, "max_tilt"),
-    ("ReferenceTrajectory", {"path": 4}, "path = 4 is not a path; valid values: 0 (paper helix)"),
+    ("ReferenceTrajectory", {"path": 4},
+     "path = 4 is not one of the valid values: 0 (paper helix)"),
     ("ForcePulses", {"width": 0.0}, "width = 0.0 must be a finite number > 0"),
     ("ForcePulses", {"width": -0.1}, "width = -0.1"),
 ])

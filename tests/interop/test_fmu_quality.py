@@ -13,6 +13,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 from fmpy import extract, fmi2, read_model_description
+from fmpy.fmi1 import FMICallException
 from fmpy.fmi2 import FMU2Slave, fmi2CallbackFunctions
 from fmpy.validation import validate_fmu
 
@@ -108,6 +109,42 @@ def test_declared_capabilities(fmu_dir, name):
     assert not cs.providesDirectionalDerivative
     assert not cs.canInterpolateInputs and cs.maxOutputDerivativeOrder == 0
     assert not cs.canRunAsynchronuously
+
+
+# --- declared ranges --------------------------------------------------------------------------
+
+
+def _beyond(variable, bound: str) -> float:
+    """The nearest value past a declared end: one for an Integer, a relative 1e-9 for a Real."""
+    end = float(getattr(variable, bound))
+    step = 1.0 if variable.type == "Integer" else max(abs(end) * 1e-9, 1e-12)
+    return end - step if bound == "min" else end + step
+
+
+@pytest.mark.parametrize("name", NAMES)
+def test_the_declared_ranges_are_the_blocks_own_rule(fmu_dir, name):
+    """An importer that trusts min/max sets nothing the FMU then refuses, and misses nothing
+    inside it: every start lies within, and a value just past either end fails initialization
+    with a message naming the parameter."""
+    path = fmu_dir / f"{name}.fmu"
+    md = read_model_description(str(path))
+    ends = [(v, b) for v in md.modelVariables for b in ("min", "max")
+            if getattr(v, b) is not None]
+    assert ends and all(v.causality == "parameter" for v, _ in ends)
+    for v, _ in ends:
+        low, high = float(v.min or "-inf"), float(v.max or "inf")
+        assert low <= float(v.start) <= high, v.name
+    unzip_dir = extract(str(path))
+    try:
+        for v, bound in ends:
+            slave = Slave(path, instance="ranged", unzip_dir=unzip_dir)
+            value = _beyond(v, bound)
+            with pytest.raises(FMICallException):
+                slave.start(**{v.name: value})
+            assert f"{v.name} = " in slave.text(), (v.name, bound, value)
+            slave.fmu.freeInstance()
+    finally:
+        shutil.rmtree(unzip_dir, ignore_errors=True)
 
 
 # --- canGetAndSetFMUstate / canSerializeFMUstate ---------------------------------------------

@@ -152,6 +152,21 @@ def test_value_that_does_not_parse(loop, key, value, why):
     assert any(p.startswith(why) for p in problems)
 
 
+@pytest.mark.parametrize("key, value, why", [
+    ("plant.m", -1, "plant.m = -1 is below the minimum 0 kg the FMU declares"),
+    ("plant.theta0", 1.6, "plant.theta0 = 1.6 is above the maximum 1.55334 rad the FMU declares"),
+    ("plant.n_substeps", "0", "plant.n_substeps = '0' is below the minimum 1 the FMU declares"),
+    ("controller.damping", 3, "controller.damping = 3 is above the maximum 2 the FMU declares"),
+])
+def test_value_outside_the_declared_range(loop, key, value, why):
+    assert check_system(loop.with_parameters({key: value})) == [why]
+
+
+def test_the_ends_of_a_declared_range_pass_the_static_checks(loop):
+    # min/max are inclusive: m = 0 is the block's to refuse (it needs m > 0), not the checks'.
+    assert check_system(loop.with_parameters({"plant.m": 0.0, "plant.n_substeps": 1})) == []
+
+
 def test_the_problems_survive_the_trip_from_a_worker_process():
     error = pickle.loads(pickle.dumps(SystemCheckError(["a: bad", "b: worse"])))
     assert error.problems == ["a: bad", "b: worse"] and str(error).endswith("  - b: worse")

@@ -249,7 +249,8 @@ def test_validate_reports_an_unreadable_system_and_goes_on(fmu_dir, tmp_path):
 def test_info_columns_never_run_together(fmu_dir):
     result = quadcosim("info", fmu_dir / "IdaPbcController.fmu")
     alpha = next(line for line in result.stdout.splitlines() if line.split()[:1] == ["alpha_d"])
-    assert "0.06981317007977318  Rotor tilt of the design model" in alpha  # the longest start
+    # the longest start, the declared range, the description
+    assert "0.06981317007977318  [-1.5708, 1.5708]  Rotor tilt of the design model" in alpha
 
 
 def test_an_unknown_controller_is_refused_by_argparse():

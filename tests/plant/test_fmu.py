@@ -8,6 +8,7 @@ import venv
 from pathlib import Path
 
 import pytest
+from fmpy import read_model_description
 from fmpy.fmi1 import FMICallException
 from fmpy.validation import validate_fmu
 
@@ -66,6 +67,20 @@ def test_model_description_states_units_and_no_direct_feedthrough(plant_fmu):
     assert all(u.dependencies == [] for u in outputs)
     assert len(slave.md.initialUnknowns) == len(outputs)
     slave.fmu.freeInstance()
+
+
+def test_model_description_declares_the_parameter_ranges(plant_fmu):
+    """min/max as FMI tools read them: inclusive, so an open end is declared as the end itself."""
+    variables = {v.name: v for v in read_model_description(str(plant_fmu)).modelVariables}
+    declared = {name: (v.min, v.max) for name, v in variables.items()
+                if v.min is not None or v.max is not None}
+    pitch = repr(math.radians(89.0))
+    assert declared["m"] == ("0.0", None) and declared["g"] == ("0.0", None)
+    assert declared["alpha"] == (repr(-math.pi / 2), repr(math.pi / 2))
+    assert declared["theta0"] == ("-" + pitch, pitch)
+    assert declared["n_substeps"] == ("1", None) and declared["noise_seed"] == ("0", None)
+    assert set(declared) == {"m", "l", "b", "k_tau", "g", "alpha", "Omega2_max", "theta0",
+                             "noise_std_lin", "noise_std_ang", "noise_seed", "n_substeps"}
 
 
 @pytest.mark.parametrize("parameters", [{}, NOISY, dict(m=2.0, alpha=0.07, n_substeps=3)])
