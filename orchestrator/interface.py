@@ -4,6 +4,7 @@ The orchestrator never imports the blocks; everything it needs (names, causality
 values, declared ranges, value references, direct feedthrough) comes from here.
 """
 
+import math
 import xml.etree.ElementTree as ET
 import zipfile
 from dataclasses import dataclass
@@ -11,6 +12,8 @@ from functools import lru_cache
 from pathlib import Path
 
 from fmpy import read_model_description
+
+NUMERIC = ("Real", "Integer", "Enumeration")  # the types FMI gives min/max
 
 
 @dataclass(frozen=True)
@@ -37,13 +40,21 @@ class Variable:
         return ""
 
     def bound_problem(self, value: object) -> str | None:
-        """Why `value` (a valid value of this variable's type) lies outside the declared range."""
-        number, unit = float(value), f" {self.unit}" if self.unit else ""
+        """Why `value`, which `system.value_problem` accepts for this variable's type, lies
+        outside the declared range (None when it does not, or when none is declared)."""
+        if self.type not in NUMERIC or (self.minimum is None and self.maximum is None):
+            return None
+        number = float(value)
         if self.minimum is not None and number < self.minimum:
-            return f"is below the minimum {self.minimum:g}{unit} the FMU declares"
+            return f"is below the minimum {self._exact(self.minimum)} the FMU declares"
         if self.maximum is not None and number > self.maximum:
-            return f"is above the maximum {self.maximum:g}{unit} the FMU declares"
+            return f"is above the maximum {self._exact(self.maximum)} the FMU declares"
         return None
+
+    def _exact(self, bound: float) -> str:
+        """A bound as declared, never rounded (1.5708 would read as above 1.5708)."""
+        shown = repr(bound) if self.type == "Real" or bound != int(bound) else str(int(bound))
+        return f"{shown} {self.unit}" if self.unit else shown
 
 
 @dataclass(frozen=True)
@@ -76,11 +87,13 @@ def _unit(v) -> str:
 
 
 def _bound(v, attribute: str) -> float | None:
-    text = _declared(v, attribute)
+    """A declared min or max; None when absent or not a finite number (`quadcosim validate`,
+    through fmpy's schema check, is where a malformed one is reported)."""
     try:
-        return None if text is None else float(text)
-    except ValueError:  # fmpy's own validation, skipped here, is where a bad min belongs
+        bound = float(_declared(v, attribute))
+    except (TypeError, ValueError):
         return None
+    return bound if math.isfinite(bound) else None
 
 
 KIND = "quadcosim runs FMI 2.0 co-simulation FMUs"

@@ -10,6 +10,7 @@ from dataclasses import dataclass
 from plant.quantity import NON_NEGATIVE, POSITIVE, Bounds, quantity, range_problems
 
 PITCH_LIMIT = math.radians(89.0)  # W(eta) is singular at |theta| = 90 deg
+INERTIA_INPUTS = ("m", "Ixx", "Iyy", "Izz", "Ixy", "Ixz", "Iyz", "rx", "ry", "rz")
 
 
 @dataclass
@@ -53,6 +54,7 @@ class PlantParameters:
                                     bounds=NON_NEGATIVE)
     noise_std_ang: float = quantity(0.0, "rad/s2", "Std of the noise on angular accelerations",
                                     bounds=NON_NEGATIVE)
+    # >= 0 because random.Random takes |seed|: -3 would silently repeat the run of 3.
     noise_seed: int = quantity(1, "", "Seed of the acceleration noise", bounds=NON_NEGATIVE)
     n_substeps: int = quantity(1, "", "RK4 sub-steps per communication step",
                                bounds=Bounds(1))
@@ -78,8 +80,8 @@ class PlantParameters:
     def problems(self) -> list[str]:
         """Every reason these values cannot describe a quadrotor (empty when they can)."""
         problems = range_problems(self)
-        if problems:
-            return problems
+        if range_problems(self, INERTIA_INPUTS):
+            return problems  # the inertia checks below need these finite and m > 0
         if not is_positive_definite(self.inertia()):
             problems.append(
                 "inertia tensor about B [[Ixx, Ixy, Ixz], [Ixy, Iyy, Iyz], [Ixz, Iyz, Izz]] = "

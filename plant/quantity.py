@@ -43,21 +43,30 @@ def quantity(default: float | int, unit: str, description: str, display_unit: st
 
 
 def declared_range(f: Field) -> tuple[float | None, float | None]:
-    """The (min, max) a field declares, None where unbounded: FMI's min and max are inclusive,
-    so an open bound is declared as its end point and only the block refuses the end itself."""
+    """The (min, max) a field declares, None where unbounded. FMI's min and max are inclusive:
+    a Real's open bound is declared as its end point, and only the block refuses the end itself;
+    an integer's is the nearest integer inside."""
     choices, bounds = f.metadata.get("choices"), f.metadata.get("bounds")
     if choices:
         return min(choices), max(choices)
     if bounds is None:
         return None, None
-    return (bounds.low if math.isfinite(bounds.low) else None,
-            bounds.high if math.isfinite(bounds.high) else None)
+    low, high = (end if math.isfinite(end) else None for end in (bounds.low, bounds.high))
+    if isinstance(f.default, float):
+        return low, high
+    if bounds.open:
+        return (None if low is None else math.floor(low) + 1,
+                None if high is None else math.ceil(high) - 1)
+    return None if low is None else math.ceil(low), None if high is None else math.floor(high)
 
 
-def range_problems(values: object) -> list[str]:
-    """One problem per field of the parameter dataclass `values` outside what it admits."""
+def range_problems(values: object, names: tuple[str, ...] | None = None) -> list[str]:
+    """One problem per field of the parameter dataclass `values` (or of its fields `names`)
+    outside what it admits."""
     problems = []
     for f in fields(values):
+        if names is not None and f.name not in names:
+            continue
         v = getattr(values, f.name)
         if why := _problem(v, f):
             problems.append(f"{f.name} = {v!r} {why}")
@@ -72,7 +81,10 @@ def _problem(v, f: Field) -> str | None:
         valid = ", ".join(f"{k} ({text})" for k, text in choices.items())
         return f"is not one of the valid values: {valid}"
     real = isinstance(f.default, float)  # the field's type: an int passed for a Real is a Real
-    finite = not real or math.isfinite(v)
+    try:
+        finite = not real or math.isfinite(v)
+    except OverflowError:  # an int beyond any float (10**400)
+        finite = False
     if bounds is None:
         return None if finite else "must be finite"
     if finite and bounds.admits(v):
@@ -84,6 +96,8 @@ def _range_text(bounds: Bounds, kind: str, meta) -> str:
     """'must be a finite number > 0', or 'rad must lie in (-90, 90) deg' (in the display unit)."""
     if math.isinf(bounds.high):
         return f"must be {kind} {'>' if bounds.open else '>='} {bounds.low:g}"
+    if math.isinf(bounds.low):
+        return f"must be {kind} {'<' if bounds.open else '<='} {bounds.high:g}"
     unit, shown = meta["unit"], meta["display_unit"] or meta["unit"]
     factor = DISPLAY_UNITS[shown][1] if shown in DISPLAY_UNITS else 1.0
     ends = "()" if bounds.open else "[]"

@@ -153,8 +153,9 @@ def test_value_that_does_not_parse(loop, key, value, why):
 
 
 @pytest.mark.parametrize("key, value, why", [
-    ("plant.m", -1, "plant.m = -1 is below the minimum 0 kg the FMU declares"),
-    ("plant.theta0", 1.6, "plant.theta0 = 1.6 is above the maximum 1.55334 rad the FMU declares"),
+    ("plant.m", -1, "plant.m = -1 is below the minimum 0.0 kg the FMU declares"),
+    ("plant.theta0", 1.5534, "plant.theta0 = 1.5534 is above the maximum 1.5533430342749532 rad "
+                             "the FMU declares"),
     ("plant.n_substeps", "0", "plant.n_substeps = '0' is below the minimum 1 the FMU declares"),
     ("controller.damping", 3, "controller.damping = 3 is above the maximum 2 the FMU declares"),
 ])
@@ -210,13 +211,39 @@ def test_an_experiment_the_master_refuses_is_a_problem_here_too(loop, changes, w
                                         "quadcosim runs FMI 2.0 co-simulation FMUs"),
 ])
 def test_an_fmu_of_another_kind_is_named_for_what_it_is(loop, tmp_path, old, new, why):
-    source = loop.component("disturbance").fmu
-    other = tmp_path / "ForcePulses.fmu"
+    other = _edited_copy(loop.component("disturbance").fmu, tmp_path,
+                         lambda xml: xml.replace(old, new, 1))
+    loop.components[-1] = dataclasses.replace(loop.component("disturbance"), fmu=other)
+    assert check_system(loop)[0] == f"disturbance: {other} is not an FMU quadcosim can run: {why}"
+
+
+def _edited_copy(source: Path, folder: Path, edit) -> Path:
+    """A copy of the FMU `source` in `folder`, its modelDescription passed through `edit`."""
+    other = folder / source.name
     with zipfile.ZipFile(source) as src, zipfile.ZipFile(other, "w") as dst:
         for info in src.infolist():
             data = src.read(info)
             if info.filename == "modelDescription.xml":
-                data = data.decode().replace(old, new, 1).encode()
+                data = edit(data.decode()).encode()
             dst.writestr(info, data)
-    loop.components[-1] = dataclasses.replace(loop.component("disturbance"), fmu=other)
-    assert check_system(loop)[0] == f"disturbance: {other} is not an FMU quadcosim can run: {why}"
+    return other
+
+
+def test_ranges_of_another_tools_fmu_a_declared_type_and_a_string_parameter(loop, tmp_path):
+    """Bounds may come from a TypeDefinition; a String (no range in FMI) is never compared."""
+    def edit(xml: str) -> str:
+        xml = xml.replace("</UnitDefinitions>", '</UnitDefinitions><TypeDefinitions><SimpleType '
+                          'name="Mass"><Real unit="kg" min="0.5" max="nan"/></SimpleType>'
+                          "</TypeDefinitions>", 1)
+        xml = xml.replace('<Real start="2.24" unit="kg" min="0.0" />',
+                          '<Real start="2.24" declaredType="Mass" />', 1)
+        return xml.replace("</ModelVariables>", '<ScalarVariable name="label" valueReference='
+                           '"900" causality="parameter" variability="fixed"><String start="x"/>'
+                           "</ScalarVariable></ModelVariables>", 1)
+
+    plant = _edited_copy(loop.component("plant").fmu, tmp_path, edit)
+    loop.components[:] = [dataclasses.replace(c, fmu=plant) if c.name == "plant" else c
+                          for c in loop.components]
+    changed = loop.with_parameters({"plant.m": 0.4, "plant.label": "hello"})
+    assert check_system(changed) == ["plant.m = 0.4 is below the minimum 0.5 kg the FMU declares"]
+    assert check_system(loop.with_parameters({"plant.m": 1e9, "plant.label": "hello"})) == []

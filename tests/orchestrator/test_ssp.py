@@ -376,7 +376,7 @@ def test_archive_errors_name_the_archive(tmp_path, plant_fmu):
     (None, {"noise_seed": 2**31}, "p.noise_seed: value 2147483648 is outside the 32-bit range"),
     (None, {"m": True}, "p.m: value True is a Boolean, not a number (the FMU's variable is "
                         "Real)"),
-    (None, {"alpha": 2.0}, "p.alpha: value 2.0 is above the maximum 1.5708 rad the FMU declares"),
+    (None, {"alpha": 2.0}, "p.alpha: value 2.0 is above the maximum 1.5707963267948966 rad"),
 ], ids=["missing FMU", "unknown parameter", "str for Real", "float for Integer",
         "beyond int32", "bool for Real", "beyond max"])
 def test_unwritable_system_raises(tmp_path, plant_fmu, fmu, parameters, message):

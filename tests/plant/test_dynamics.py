@@ -216,6 +216,13 @@ def test_bad_parameters_are_named(name, value):
         Quadrotor(PlantParameters(**{name: value}))
 
 
+def test_every_reason_is_given_and_the_inertia_check_waits_only_for_its_own_inputs():
+    problems = PlantParameters(alpha=2.0, Ixx=-1.0, noise_seed=-3, m=10**400).problems()
+    assert [p.split(" ")[0] for p in problems] == ["m", "alpha", "noise_seed"]  # not I: m bad
+    problems = PlantParameters(alpha=2.0, Ixx=-1.0).problems()
+    assert problems[0].startswith("alpha = 2.0") and "not positive definite" in problems[1]
+
+
 def test_parameters_default_to_table_1():
     p = PlantParameters()
     assert (p.m, p.l, p.b, p.k_tau, p.Ixx, p.Izz, p.Ixy, p.rz) == (
