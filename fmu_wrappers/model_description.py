@@ -84,7 +84,7 @@ def complete(xml: bytes, variables: Sequence[Var], direct_feedthrough: bool, dig
                 typed.set("displayUnit", v.display_unit)
         for attribute, bound in (("min", v.minimum), ("max", v.maximum)):
             if bound is not None:
-                typed.set(attribute, repr(float(bound)) if typed.tag == "Real" else str(int(bound)))
+                typed.set(attribute, repr(float(bound)) if typed.tag == "Real" else str(bound))
 
     inputs = [str(i + 1) for i, v in enumerate(variables) if v.causality == "input"]
     dependencies = " ".join(inputs) if direct_feedthrough else ""

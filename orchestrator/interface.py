@@ -35,9 +35,9 @@ class Variable:
         low, high = self.minimum, self.maximum
         if low is not None and high is not None:
             return f"[{low:g}, {high:g}]"
-        if low is not None or high is not None:
-            return f">= {low:g}" if low is not None else f"<= {high:g}"
-        return ""
+        if low is not None:
+            return f">= {low:g}"
+        return "" if high is None else f"<= {high:g}"
 
     def bound_problem(self, value: object) -> str | None:
         """Why `value`, which `system.value_problem` accepts for this variable's type, lies
