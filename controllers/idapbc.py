@@ -45,8 +45,7 @@ class IdaPbcParameters(DesignConstants):
                            bounds=POSITIVE)
     kp_3: float = quantity(45.0, "kg/s2", "Potential-energy gain on the z error (N/m), eq. (24)",
                            bounds=POSITIVE)
-    kp_4: float = quantity(0.4, "N.m",
-                           "Potential-energy gain on the yaw error (N.m/rad2), eq. (24)",
+    kp_4: float = quantity(0.4, "N.m/rad2", "Potential-energy gain on the yaw error, eq. (24)",
                            bounds=POSITIVE)
     kv_1: float = quantity(50e10, "", KV_DESCRIPTION.format("x"), bounds=NON_NEGATIVE)
     kv_2: float = quantity(60e10, "", KV_DESCRIPTION.format("y"), bounds=NON_NEGATIVE)

@@ -85,7 +85,8 @@ class TableSlave(Fmi2Slave):
     DIRECT_FEEDTHROUGH = False  # do outputs depend on inputs at the same instant?
     PARAMETERS: type | None = None  # the parameter dataclass (plant.quantity fields)
     LAW: type | None = None  # the block's model, built from valid PARAMETERS at initialization
-    default_experiment = DefaultExperiment(start_time=0.0, stop_time=10.0, step_size=1e-3)
+    # The paper's run: what a tool that imports one FMU proposes (the scenarios set their own).
+    default_experiment = DefaultExperiment(start_time=0.0, stop_time=100.0, step_size=1e-3)
 
     def __init__(self, **kwargs) -> None:
         super().__init__(**kwargs)

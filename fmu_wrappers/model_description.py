@@ -27,6 +27,7 @@ BASE_UNITS: dict[str, dict[str, int]] = {
     "rad2/s2": {"rad": 2, "s": -2},
     "N": {"kg": 1, "m": 1, "s": -2},
     "N.m": {"kg": 1, "m": 2, "s": -2},
+    "N.m/rad2": {"kg": 1, "m": 2, "s": -2, "rad": -2},
     "J": {"kg": 1, "m": 2, "s": -2},
     "kg.m2": {"kg": 1, "m": 2},
     "N.s2/rad2": {"kg": 1, "m": 1, "rad": -2},

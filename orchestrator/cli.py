@@ -3,7 +3,8 @@
 Exit codes: 0 success, 1 a run that failed (results so far are kept; a value an FMU itself
 refuses at initialization, e.g. plant.m=0, fails the run) or `validate` found problems, 2 bad
 usage or a system that does not pass the static checks (e.g. plant.m=-1, below the declared
-minimum), 130 interrupted.
+minimum), 130 interrupted. `export-ssp` and `validate` also take each FMU through
+initialization, so that no SSP is written or called valid that `run` would fail on there.
 """
 
 import argparse
@@ -18,7 +19,7 @@ from pathlib import Path
 from fmpy.validation import validate_fmu
 
 from orchestrator.checks import archive_problems, check_system
-from orchestrator.fmu import end_process, fmu_libraries_loaded
+from orchestrator.fmu import end_process, fmu_libraries_loaded, initialization_problems
 from orchestrator.interface import InterfaceError, read_interface
 from orchestrator.master import RunError
 from orchestrator.recorder import ResultsError
@@ -274,12 +275,12 @@ def cmd_run(args: argparse.Namespace) -> int:
 
 def cmd_export(args: argparse.Namespace) -> int:
     system, scenario = system_from_args(args)
-    problems = check_system(system)
-    if problems:
-        raise SystemCheckError(problems)
     if args.output.is_dir() or not args.output.parent.is_dir():
         raise UsageError(f"-o {args.output}: give the .ssp file to write, in a folder that "
                          "exists")
+    problems = system_problems(system)
+    if problems:
+        raise SystemCheckError(problems)
     try:
         path = write_ssp(system, args.output, algorithm=args.algorithm or scenario.algorithm)
     except OSError as error:
@@ -318,10 +319,16 @@ def cmd_validate(args: argparse.Namespace) -> int:
         except (SspError, OSError) as error:
             failed |= _report(str(path), [str(error)])
             continue
-        failed |= _report(str(path), check_system(system))
+        failed |= _report(str(path), system_problems(system))
     for label, system in systems:  # the paper loops, after the FMUs they are made of
-        failed |= _report(label, check_system(system))
+        failed |= _report(label, system_problems(system))
     return 1 if failed else 0
+
+
+def system_problems(system: System) -> list[str]:
+    """The static checks, then (when they pass) what the FMUs refuse at initialization: an SSP
+    is written or called valid only if `run` would get past its FMUs' initialization."""
+    return check_system(system) or initialization_problems(system)
 
 
 def _fmu_problems(path: Path) -> list[str]:

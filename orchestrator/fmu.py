@@ -18,7 +18,8 @@ from pathlib import Path
 from fmpy import extract, fmi2, freeLibrary
 from fmpy.fmi2 import FMU2Slave, fmi2CallbackFunctions, fmi2CallbackLoggerTYPE
 
-from orchestrator.interface import FmuInterface, Variable
+from orchestrator.interface import FmuInterface, Variable, read_interface
+from orchestrator.system import Component, System
 
 STATUS = ("OK", "Warning", "Discard", "Error", "Fatal", "Pending")
 _LEVEL = (logging.DEBUG, logging.WARNING, logging.ERROR, logging.ERROR, logging.CRITICAL,
@@ -188,3 +189,35 @@ class FmuPool:
         for folder in self._dirs.values():
             shutil.rmtree(folder, ignore_errors=True)
         self._dirs.clear()
+
+
+def initialization_problems(system: System) -> list[str]:
+    """What the FMUs refuse of the system's values at initialization, which no modelDescription
+    can declare (an end of an open range such as m = 0, an inertia that is not positive
+    definite): each component instantiated alone with its parameters, taken through
+    initialization and freed; one problem per component that fails."""
+    pool = FmuPool()
+    try:
+        return [p for c in system.components
+                if (p := _initialization_problem(c, system.experiment.start, pool))]
+    finally:
+        pool.close()
+
+
+def _initialization_problem(component: Component, start: float, pool: FmuPool) -> str | None:
+    try:
+        inst = FmuInstance(component.name, read_interface(component.fmu),
+                           pool.unzip(Path(component.fmu)))
+    except FmuCallError as error:
+        return str(error)
+    try:
+        inst.time = start
+        inst.call("setupExperiment", None, start)
+        inst.set_values(component.parameters)
+        inst.call("enterInitializationMode")
+        inst.call("exitInitializationMode")
+    except FmuCallError as error:
+        return str(error)
+    finally:
+        inst.free()
+    return None

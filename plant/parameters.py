@@ -50,9 +50,13 @@ class PlantParameters:
     phi_dot0: float = quantity(0.0, "rad/s", "Initial roll rate", "deg/s")
     theta_dot0: float = quantity(0.0, "rad/s", "Initial pitch rate", "deg/s")
     psi_dot0: float = quantity(0.0, "rad/s", "Initial yaw rate", "deg/s")
-    noise_std_lin: float = quantity(0.0, "m/s2", "Std of the noise on x, y, z accelerations",
+    # One draw per doStep, held over it (issue 2): the noise density is std^2 h, so the same
+    # std at another step size is another noise; the descriptions say so to importers.
+    noise_std_lin: float = quantity(0.0, "m/s2", "Std of the noise on x, y, z accelerations "
+                                    "(one draw per doStep, held: density std^2 h)",
                                     bounds=NON_NEGATIVE)
-    noise_std_ang: float = quantity(0.0, "rad/s2", "Std of the noise on angular accelerations",
+    noise_std_ang: float = quantity(0.0, "rad/s2", "Std of the noise on angular accelerations "
+                                    "(one draw per doStep, held: density std^2 h)",
                                     bounds=NON_NEGATIVE)
     # >= 0 because random.Random takes |seed|: -3 would silently repeat the run of 3.
     noise_seed: int = quantity(1, "", "Seed of the acceleration noise", bounds=NON_NEGATIVE)

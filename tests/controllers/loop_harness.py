@@ -13,7 +13,7 @@ from dataclasses import dataclass, replace
 import numpy as np
 
 from controllers.backstepping import Backstepping, BacksteppingParameters
-from controllers.idapbc import IdaPbc, IdaPbcParameters
+from controllers.idapbc import DAMPING_READINGS, IdaPbc, IdaPbcParameters
 from controllers.pulses import PulseParameters, Pulses
 from controllers.reference import Reference, ReferenceParameters
 from plant.dynamics import QuadrotorDynamics
@@ -77,6 +77,14 @@ def hover_eigenvalues(controller, plant: PlantParameters | None = None) -> np.nd
     return eigenvalues[np.argsort(-eigenvalues.real)]
 
 
+def design_plant(p: IdaPbcParameters) -> PlantParameters:
+    """The IDA-PBC design model (6) as the plant: rotors tilted by alpha_d, CoM at B, diagonal
+    inertia, with the controller's own constants."""
+    return PlantParameters(m=p.m, l=p.l, b=p.b, k_tau=p.k_tau, g=p.g, Ixx=p.Ixx, Iyy=p.Iyy,
+                           Izz=p.Izz, Ixy=0.0, Ixz=0.0, Iyz=0.0, rx=0.0, ry=0.0, rz=0.0,
+                           alpha=p.alpha_d)
+
+
 KV_PASSIVE_SWEEP = (1e8, 1e9, 1e10, 5e10, 1e11, 5e11, 1e12, 1e13)
 
 
@@ -115,6 +123,14 @@ def main() -> None:
         slowest = hover_eigenvalues(make())[0]
         print(f"{label}: {result}  [{wall:.1f} s wall]; linearized at hover, slowest "
               f"eigenvalue {slowest.real:+.3f} {slowest.imag:+.3f}j")
+    for damping in DAMPING_READINGS:
+        p = IdaPbcParameters(damping=damping)
+        outcome = simulate(IdaPbc(p), design_plant(p))
+        slowest = hover_eigenvalues(IdaPbc(p), design_plant(p))[0]
+        result = (f"diverged at t = {outcome.diverged_at:.3f} s" if outcome.diverged_at else
+                  f"stable, RMS after {SETTLED:g} s = {100 * outcome.rms_after_settling:.2f} cm")
+        print(f"IDA-PBC, damping {damping}, on its design model: {result}; slowest eigenvalue at "
+              f"hover {slowest.real:+.3f} {slowest.imag:+.3f}j")
     for kv, real in kv_passive_sweep().items():
         print(f"damping 2, kv_passive = {kv:.0e}: largest real part at hover {real:+.3f} 1/s")
 

@@ -9,9 +9,11 @@ import math
 
 import pytest
 
+from controllers.idapbc import IdaPbc, IdaPbcParameters
 from tests.controllers.loop_harness import (
     DURATION,
     SCENARIOS,
+    design_plant,
     hover_eigenvalues,
     kv_passive_sweep,
 )
@@ -51,3 +53,13 @@ def test_hover_linearization_agrees_with_the_runs(key, stable):
 def test_no_scalar_gain_on_the_passive_output_stabilizes_hover():
     """The literal reading fails structurally, not for want of tuning (docs/damping.md)."""
     assert all(real > 0.0 for real in kv_passive_sweep().values())
+
+
+@pytest.mark.parametrize(("damping", "stable"), [(0, True), (1, False), (2, False)])
+def test_on_its_own_design_model_only_the_non_passive_reading_is_stable(damping, stable):
+    """The pseudo-inverse drops the matching constraints (20), (22), so passivity of u_aa
+    does not make even the design model stable (docs/damping.md): measured at hover
+    -0.187, +0.247 and +0.226 1/s."""
+    p = IdaPbcParameters(damping=damping)
+    largest = hover_eigenvalues(IdaPbc(p), design_plant(p))[0].real
+    assert (largest < -0.1) if stable else (largest > 0.1)

@@ -109,3 +109,26 @@ def test_bad_parameters_are_named(change, names):
 
 def test_every_problem_is_reported():
     assert len(replace(P, kp_1=-1.0, kp_2=-1.0, damping=9).problems()) == 3
+
+
+def _damping_power_matrix(damping: int, attitude: tuple[float, float, float]) -> np.ndarray:
+    """F with B_J u_aa = F q_dot_e (u_aa is linear in q_dot_e): the power u_aa feeds in is
+    q_dot_e' F q_dot_e."""
+    law = IdaPbc(replace(P, damping=damping))
+    columns = []
+    for j in range(6):
+        state = HOVER_STATE[:3] + list(attitude) + [float(i == j) for i in range(6)]
+        law.command(state, HOVER_REF[:3] + (0.0,) + (0.0,) * 8)
+        columns.append(law.u_aa)
+    return paper_input_matrix(*attitude, alpha=P.alpha_d) @ np.array(columns).T
+
+
+@pytest.mark.parametrize("attitude", [(0.0, 0.0, 0.0), (0.1, -0.2, 0.5)])
+def test_only_the_literal_damping_readings_are_passive(attitude):
+    """Readings 1 and 2 never feed energy in (symmetric part of F <= 0); reading 0, the one
+    that flies, can: docs/damping.md (hover: sym(-F) has eigenvalues down to -0.62)."""
+    F = {d: _damping_power_matrix(d, attitude) for d in (0, 1, 2)}
+    largest = {d: np.linalg.eigvalsh(0.5 * (f + f.T))[-1] / np.abs(f).max()
+               for d, f in F.items()}
+    assert largest[0] > 0.01  # measured 0.046 at hover, 0.31 at the tilted attitude
+    assert largest[1] <= 1e-12 and largest[2] <= 1e-12

@@ -117,6 +117,40 @@ def test_validate_reports_every_problem_of_a_hand_edited_system(fmu_dir, tmp_pat
     assert "plant.seed: no such variable" in result.stdout
 
 
+def test_export_refuses_values_the_fmus_refuse_at_initialization(fmu_dir, tmp_path):
+    """m = 0 and m_d = 0 lie on the declared min (FMI bounds are inclusive), so only the blocks
+    refuse them: export-ssp takes each FMU through initialization and names every refusal."""
+    ssp = tmp_path / "loop.ssp"
+    result = quadcosim("export-ssp", "--controller", "idapbc", "--set", "plant.m=0",
+                       "--set", "controller.m_d=0", "--fmu-dir", fmu_dir, "-o", ssp)
+    assert result.returncode == 2, result.stderr
+    assert "plant: fmi2ExitInitializationMode returned Fatal" in result.stderr
+    assert "m = 0.0 must be a finite number > 0" in result.stderr
+    assert "controller: fmi2ExitInitializationMode" in result.stderr
+    assert "m_d = 0.0" in result.stderr
+    assert "Traceback" not in result.stderr and not ssp.exists()
+
+
+def test_validate_reports_a_value_an_fmu_refuses_at_initialization(fmu_dir, tmp_path):
+    ssp = tmp_path / "loop.ssp"
+    assert quadcosim("export-ssp", "--controller", "backstepping", "--fmu-dir", fmu_dir, "-o",
+                     ssp).returncode == 0
+    with zipfile.ZipFile(ssp) as archive:
+        archive.extractall(tmp_path / "unzipped")
+    ssd = tmp_path / "unzipped" / "SystemStructure.ssd"
+    text = ssd.read_text()
+    edited = text.replace('<ssv:Parameter name="noise_seed">', '<ssv:Parameter name="m">\n'
+                            '              <ssv:Real value="0.0" />\n            </ssv:Parameter>\n'
+                            '            <ssv:Parameter name="noise_seed">', 1)
+    assert edited != text
+    ssd.write_text(edited)
+    result = quadcosim("validate", ssd)
+    assert result.returncode == 1, result.stdout
+    assert "1 problem(s)" in result.stdout
+    assert "plant: fmi2ExitInitializationMode returned Fatal at t = 0 s" in result.stdout
+    assert "m = 0.0 must be a finite number > 0" in result.stdout
+
+
 def test_info_prints_the_interface_table(fmu_dir):
     result = quadcosim("info", fmu_dir / "IdaPbcController.fmu")
     assert result.returncode == 0
