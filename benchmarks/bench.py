@@ -157,7 +157,7 @@ def max_diff(a: list[float], b: list[float]) -> float:
 
 
 def closed_loop_section(scenario, fmu_dir: Path, ssp_dir: Path, stop: float, reps: int,
-                        peer_reps: int) -> dict:
+                        peer_reps: int, scratch: Path) -> dict:
     out = {}
     systems = {c: closed_loop(scenario, fmu_dir, c).with_experiment(stop=stop)
                for c in CONTROLLERS}
@@ -168,7 +168,7 @@ def closed_loop_section(scenario, fmu_dir: Path, ssp_dir: Path, stop: float, rep
                            "floor loop (benchmarks/loops.py run_floor) to match")
     ssps, ssp_notes = {}, {}
     for c in CONTROLLERS:
-        ssps[c], ssp_notes[c] = paper_ssp(scenario, fmu_dir, ssp_dir, c)
+        ssps[c], ssp_notes[c] = paper_ssp(scenario, fmu_dir, ssp_dir, c, scratch)
     runs = {c: {k: [] for k in COLUMNS} for c in CONTROLLERS}
     runners = {
         "a": lambda c: loops.run_quadcosim(systems[c]),
@@ -247,9 +247,10 @@ def closed_loop_section(scenario, fmu_dir: Path, ssp_dir: Path, stop: float, rep
     return out
 
 
-def paper_ssp(scenario, fmu_dir: Path, ssp_dir: Path, controller: str) -> tuple[Path, str]:
+def paper_ssp(scenario, fmu_dir: Path, ssp_dir: Path, controller: str,
+              scratch: Path) -> tuple[Path, str]:
     """fmus/paper_<controller>.ssp (`make ssp`) if it holds the same FMUs (byte for byte) and
-    the same system as the scenario; else the same system exported afresh to a temporary file."""
+    the same system as the scenario; else the same system exported afresh into `scratch`."""
     system = closed_loop(scenario, fmu_dir, controller)
     path = ssp_dir / f"paper_{controller}.ssp"
     problem = None
@@ -271,9 +272,8 @@ def paper_ssp(scenario, fmu_dir: Path, ssp_dir: Path, controller: str) -> tuple[
             problem = None if same else "its connections or parameters differ from the scenario"
     if problem is None:
         return path, f"{shown(path)} (make ssp): same FMUs and parameters as the scenario"
-    fresh = Path(tempfile.mkdtemp(prefix="qcs_bench_ssp_")) / path.name
-    write_ssp(system, fresh)
-    return fresh, f"{path}: {problem}; exported afresh to {fresh}"
+    fresh = write_ssp(system, scratch / path.name)
+    return fresh, f"{shown(path)}: {problem}; exported afresh to a temporary file"
 
 
 def breakdown_section(scenario, fmu_dir: Path, stop: float, reps: int) -> dict:
@@ -290,10 +290,13 @@ def breakdown_section(scenario, fmu_dir: Path, stop: float, reps: int) -> dict:
         "a  run_system (+ results.csv, metrics, summary)": lambda: loops.run_quadcosim(system),
     }
     runs = {k: [] for k in variants}
-    for _ in range(reps):
-        for k, run in variants.items():
+    names = list(variants)
+    for rep in range(reps):
+        # Each repetition starts one variant later: a drift of the VM's pace within a
+        # repetition then favours no variant.
+        for k in names[rep % len(names):] + names[:rep % len(names)]:
             gc.collect()
-            runs[k].append(run())
+            runs[k].append(variants[k]())
     floor = runs[next(iter(variants))]
     out = {k: {"loop_us_per_step": summary([r.loop_us for r in rs]),
                "minus_floor_us_per_step": summary([(r.loop / r.steps - f.loop / f.steps) * 1e6
@@ -358,7 +361,7 @@ def vehicles_system(base: System, n: int) -> System:
 
 
 def growth_section(scenario, fmu_dir: Path, stops: list[float], vehicles: list[int],
-                   vehicle_stop: float, reps: int, stop_reps: int) -> dict:
+                   vehicle_stop: float, reps: int, stop_reps: int, scratch: Path) -> dict:
     """Each repetition runs every stop time (the first `stop_reps` repetitions), then every
     vehicle count, back to back, and is fitted on its own (the speed of this shared VM drifts by
     tens of % over minutes, much less within one repetition); the stop times and the vehicle
@@ -366,8 +369,14 @@ def growth_section(scenario, fmu_dir: Path, stops: list[float], vehicles: list[i
     not bend every fit the same way. A vehicle count's cost is its run's steady cost (the
     median over its 10 ms recording intervals): these runs last 0.1-0.7 s, and a burst of load
     from elsewhere lasting a fraction of that would otherwise decide a point. The verdict is
-    the median over repetitions of the largest residual."""
+    the median over repetitions of the largest residual for the vehicles; for the stop time it
+    is the spread across stop times of the steady per-step cost (setup left out, so a cost per
+    step that grew with the run length shows in full), each stop time at its fastest
+    repetition (this VM's pace flips by up to 2x for seconds at a time). The systems of n
+    vehicles are written as SSP files and read back, as the issue has them."""
     base = closed_loop(scenario, fmu_dir, "idapbc")
+    fleets = {n: read_ssp(write_ssp(vehicles_system(base.with_experiment(stop=vehicle_stop), n),
+                                    scratch / f"paper_idapbc_x{n}.ssp")) for n in vehicles}
     per_stop = {s: [] for s in stops}
     per_n = {n: [] for n in vehicles}
     stop_fits, n_fits, n_loop_fits = [], [], []
@@ -382,7 +391,7 @@ def growth_section(scenario, fmu_dir: Path, stops: list[float], vehicles: list[i
             stop_fits.append(affine_fit(stops, [per_stop[s][-1].total for s in stops]))
         for n in vehicles if rep % 2 == 0 else vehicles[::-1]:
             gc.collect()
-            r = loops.run_quadcosim(vehicles_system(base.with_experiment(stop=vehicle_stop), n))
+            r = loops.run_quadcosim(fleets[n])
             per_n[n].append(r)
             log(f"  rep {rep + 1} {n} vehicle(s) ({4 * n} FMUs): steady "
                 f"{r.steady * 1e6:7.1f} us/step (loop {r.loop_us:7.1f}), setup "
@@ -392,9 +401,11 @@ def growth_section(scenario, fmu_dir: Path, stops: list[float], vehicles: list[i
         n_loop_fits.append(affine_fit(fmus, [per_n[n][-1].loop_us for n in vehicles]))
     stop_rows = {s: {"wall_s": summary([r.total for r in rs]),
                      "loop_us_per_step": summary([r.loop_us for r in rs]),
+                     "steady_us_per_step": summary([r.steady * 1e6 for r in rs]),
                      "setup_s": summary([r.total - r.loop for r in rs])}
                  for s, rs in per_stop.items()}
     loop_per_step = [stop_rows[s]["loop_us_per_step"]["median"] for s in stops]
+    fastest = [stop_rows[s]["steady_us_per_step"]["min"] for s in stops]
     n_rows = {}
     for n, rs in per_n.items():
         per_step = summary([r.steady * 1e6 for r in rs])
@@ -412,7 +423,8 @@ def growth_section(scenario, fmu_dir: Path, stops: list[float], vehicles: list[i
 
     return {
         "stop_time": {"rows": stop_rows, "fit_wall_s_vs_stop_s": fits(stop_fits),
-                      "loop_per_step_spread": max(loop_per_step) / min(loop_per_step) - 1.0},
+                      "loop_per_step_spread": max(loop_per_step) / min(loop_per_step) - 1.0,
+                      "steady_fastest_spread": max(fastest) / min(fastest) - 1.0},
         "vehicles": {"stop_s": vehicle_stop, "rows": n_rows,
                      "fit_steady_us_vs_fmus": fits(n_fits),
                      "fit_loop_us_vs_fmus": fits(n_loop_fits),
@@ -493,6 +505,9 @@ def targets(r: dict) -> list[dict]:
         worst = max(ch["a_vs_b"], ch["a_vs_c"])
         add(f"{c}: same run in a, b, c (plant state at the stop time, max abs difference)",
             worst, f"<= {EQUAL:g}", worst <= EQUAL)
+        e = ch["e_vs_jacobi"]
+        add(f"{c}: libcosim (e) ran the same system as quadcosim's Jacobi (plant state at the "
+            "stop time)", e, f"<= {EQUAL:g}", e <= EQUAL)
     for c in CONTROLLERS:
         ratio = {k: v["median"] for k, v in r["closed_loop"][c]["ratios"].items()}
         add(f"{c}: a <= 1.15 b (whole run per step, paired by repetition)", ratio["a/b"],
@@ -513,9 +528,12 @@ def targets(r: dict) -> list[dict]:
         add(f"{c}: real-time factor, 100 s at 1 kHz (projected from section 1)", rtf,
             f">= {limit}", rtf >= limit, "x", informational=True)
     g = r["growth"]
+    spread = g["stop_time"]["steady_fastest_spread"]
+    add("growth with stop time 10/20/40 s: steady us/step, each stop time's fastest "
+        "repetition (max/min - 1)", spread * 100, "<= 10", spread <= 0.10, "%")
     worst = g["stop_time"]["fit_wall_s_vs_stop_s"]["max_relative_residual"]["median"]
-    add("growth with stop time 10/20/40 s: wall time = a + b T (largest residual, median "
-        "over repetitions)", worst * 100, "<= 10", worst <= 0.10, "%")
+    add("contrast: wall time = a + b T, free intercept (largest residual, median over "
+        "repetitions)", worst * 100, "<= 10", worst <= 0.10, "%", informational=True)
     worst = g["vehicles"]["fit_steady_us_vs_fmus"]["max_relative_residual"]["median"]
     add("growth with vehicles 1/2/4/8: steady us/step = a + b FMUs (largest residual, median "
         "over repetitions)", worst * 100, "<= 10", worst <= 0.10, "%")
@@ -527,8 +545,9 @@ def targets(r: dict) -> list[dict]:
         add("peak RSS of the 1000 s run (streaming): not run (--long)", None, "< 200", False,
             "MB", informational=True)
     else:
-        peak = m["stream_1000"]["peak_rss_run_kb"] / 1024
-        add("peak RSS of the 1000 s run (streaming)", peak, "< 200", peak < 200, "MB")
+        peak = (m["stream_1000"]["peak_rss_run_kb"] + m["stream_1000"]["writer_peak_rss_kb"]) / 1024
+        add("peak RSS of the 1000 s run (streaming): the run's process + its CSV writer's", peak,
+            "< 200", peak < 200, "MB")
         growth = m["stream_1000"]["peak_rss_run_kb"] / m["stream_100"]["peak_rss_run_kb"] - 1
         add("peak RSS growth 100 s -> 1000 s (streaming)", growth * 100, "<= 10",
             growth <= 0.10, "%")
@@ -654,16 +673,23 @@ def markdown(r: dict) -> str:
     g = r["growth"]
     lines += ["## 3. Growth (quadcosim, IDA-PBC)", "", "With the stop time:", ""]
     rows = [[f"{float(stop):g} s", fmt(row["wall_s"], 2), fmt(row["loop_us_per_step"]),
-             fmt(row["setup_s"], 3)] for stop, row in g["stop_time"]["rows"].items()]
+             fmt(row["steady_us_per_step"]), fmt(row["setup_s"], 3)]
+            for stop, row in g["stop_time"]["rows"].items()]
     fit = g["stop_time"]["fit_wall_s_vs_stop_s"]
-    lines += [print_table(rows, ["stop time", "wall time [s]", "loop us/step", "setup [s]"]),
-              "",
-              f"Fit per repetition, wall = a + b T: a = {fmt(fit['intercept'], 3)} s, b = "
-              f"{fmt(scaled(fit['slope'], 1e3))} ms per "
-              f"simulated s; largest residual {fmt(scaled(fit['max_relative_residual']), 1)} %. "
-              "Spread of the median per-step cost across stop times: "
-              f"{g['stop_time']['loop_per_step_spread'] * 100:.1f} % (max/min - 1).", "",
-              f"With the number of vehicles in one system ({g['vehicles']['stop_s']:g} s each; "
+    lines += [print_table(rows, ["stop time", "wall time [s]", "loop us/step",
+                                 "steady us/step", "setup [s]"]), "",
+              "Verdict: the spread across stop times of the steady cost (the median 10 ms "
+              "interval of a run, setup left out) at each stop time's fastest repetition, "
+              f"{g['stop_time']['steady_fastest_spread'] * 100:.1f} % (max/min - 1): a cost per "
+              "step that grew with the run's length would show in it in full, the VM's pace "
+              "flips (2x, for seconds) less. Contrasts: the spread of the median loop cost, "
+              f"{g['stop_time']['loop_per_step_spread'] * 100:.1f} %; the fit per repetition "
+              f"wall = a + b T, a = {fmt(fit['intercept'], 3)} s, b = "
+              f"{fmt(scaled(fit['slope'], 1e3))} ms per simulated s, largest residual "
+              f"{fmt(scaled(fit['max_relative_residual']), 1)} % (its free intercept can "
+              "absorb a per-step cost that grows).", "",
+              f"With the number of vehicles in one system ({g['vehicles']['stop_s']:g} s each, "
+              "read back from the SSP file it was written to; "
               "every vehicle its own reference, controller, plant, disturbance; 'steady' = the "
               "median over the run's 10 ms recording intervals, 'loop' = the whole loop over its "
               "steps):", ""]
@@ -697,14 +723,18 @@ def markdown(r: dict) -> str:
         samples = ", ".join(f"{t:g} s: {kb / 1024:.1f}" for t, kb in picks)
         rows.append([label.replace("_", " ") + " s", f"{d['rss_before_run_kb'] / 1024:.1f}",
                      f"{d['peak_rss_run_kb'] / 1024:.1f}",
+                     f"{d['writer_peak_rss_kb'] / 1024:.1f}",
                      (f"{d['peak_rss_with_array_kb'] / 1024:.1f}"
                       if d["peak_rss_with_array_kb"] else "-"),
                      d["rows"], f"{d['csv_bytes'] / 1e6:.1f}", samples,
                      d["exit_code"]])
     lines += [print_table(rows, ["run", "RSS before the run [MB]", "peak RSS (VmHWM) [MB]",
+                                 "CSV writer's peak RSS [MB]",
                                  "peak after reading .data [MB]", "rows", "CSV [MB]",
                                  "RSS along the run [MB]", "exit code"]), "",
-              "Peak RSS is the child's own VmHWM (/proc/self/status) after the run. "
+              "Peak RSS is the child's own VmHWM (/proc/self/status) after the run; its CSV "
+              "writer's is the ru_maxrss of the child's children (the writer is a fresh "
+              "interpreter). The target adds the two. "
               "getrusage/wait4 ru_maxrss is in results.json but not used: it also counts the "
               "benchmark's own pages the child held between fork and exec. The runs execute "
               "concurrently (the 1000 s ones take about one core each), so their wall times "
@@ -768,8 +798,19 @@ def main() -> int:
     parser.add_argument("--quick", action="store_true",
                         help="a smoke run: 2 s horizon, one repetition, no 1000 s runs; its "
                              "figures are not the benchmark's")
-    parser.add_argument("--out", type=Path, default=HERE)
+    parser.add_argument("--out", type=Path, default=None,
+                        help="folder of results.json and results.md (default: benchmarks/; "
+                             "with --quick a temporary folder, so a smoke run never replaces "
+                             "the committed figures)")
     args = parser.parse_args()
+    if args.out is None:
+        args.out = Path(tempfile.mkdtemp(prefix="qcs_bench_quick_")) if args.quick else HERE
+    with tempfile.TemporaryDirectory(prefix="qcs_bench_") as scratch:
+        return benchmark(args, Path(scratch))
+
+
+def benchmark(args: argparse.Namespace, scratch: Path) -> int:
+    """The whole run; `scratch` takes the SSP files it writes."""
     if args.quick:
         args.stop, args.reps, args.peer_reps, args.block_reps, args.growth_reps = 2.0, 1, 1, 1, 1
         args.stop_growth_reps = 1
@@ -793,14 +834,15 @@ def main() -> int:
     log(f"quadcosim benchmark on {r['machine']['cpu']} ({r['machine']['cores']} cores)")
     log(f"1. closed loop, {args.stop:g} s at 1 ms")
     r["closed_loop"] = closed_loop_section(scenario, fmu_dir, fmu_dir, args.stop, args.reps,
-                                           args.peer_reps)
+                                           args.peer_reps, scratch)
     log("1b. breakdown of (a) - (b)")
     r["breakdown"] = breakdown_section(scenario, fmu_dir, args.breakdown_stop, args.reps)
     log("2. per block")
     r["blocks"] = blocks_section(scenario, fmu_dir, args.block_steps, args.block_reps)
     log("3. growth")
     r["growth"] = growth_section(scenario, fmu_dir, [10.0, 20.0, 40.0], [1, 2, 4, 8],
-                                 args.vehicle_stop, args.growth_reps, args.stop_growth_reps)
+                                 args.vehicle_stop, args.growth_reps, args.stop_growth_reps,
+                                 scratch)
     log("profile of (a)")
     r["profile"] = profile_section(fmu_dir, args.profile_stop)
     log("4. memory (and the Jacobi reference runs for d and e), concurrently")
@@ -829,6 +871,7 @@ def main() -> int:
     failed = [t["target"] for t in r["targets"]
               if not t["pass"] and not t["informational"] and t["value"] is not None]
     print(f"{len(failed)} target(s) not met" + (": " + "; ".join(failed) if failed else ""))
+    print(f"results: {args.out / 'results.md'}, results.json")
     return 0
 
 

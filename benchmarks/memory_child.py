@@ -91,6 +91,9 @@ def main() -> None:
         "wall_s": wall, "rss_before_run_kb": before, "peak_rss_run_kb": peak_run,
         "peak_rss_with_array_kb": peak_array,
         "ru_maxrss_kb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss,
+        # The results.csv writer (a fresh interpreter, waited for when the run ends): the
+        # largest peak of this child's children, which is the writer's.
+        "writer_peak_rss_kb": resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss,
         "rss_samples_kb": sampler.samples, "csv_bytes": csv_bytes, "algorithm": args.algorithm,
         "final_state": final_state,
     }))

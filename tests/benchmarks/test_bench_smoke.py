@@ -52,6 +52,8 @@ def test_report_names_every_target_and_section(quick_run) -> None:
     for heading in ("## Targets", "## 1. ", "## 2. ", "## 3. ", "## 4. ", "## Profile"):
         assert heading in text
     assert "NOT benchmark figures" in text  # a smoke run is never mistaken for the benchmark
+    # The CSV writer process is counted beside the run's own (a fresh interpreter: >= 5 MB).
+    assert results["memory"]["stream_100"]["writer_peak_rss_kb"] > 5 * 1024
 
 
 def test_costs_in_speed_probes_are_the_ratio_of_the_same_repetition(quick_run) -> None:
