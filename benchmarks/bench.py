@@ -363,57 +363,54 @@ def vehicles_system(base: System, n: int) -> System:
 def growth_section(scenario, fmu_dir: Path, stops: list[float], vehicles: list[int],
                    vehicle_stop: float, reps: int, stop_reps: int, scratch: Path) -> dict:
     """Each repetition runs every stop time (the first `stop_reps` repetitions), then every
-    vehicle count, back to back, and is fitted on its own (the speed of this shared VM drifts by
-    tens of % over minutes, much less within one repetition); the stop times and the vehicle
-    counts run in ascending order, then descending, so that a drift within a repetition does
-    not bend every fit the same way. A vehicle count's cost is its run's steady cost (the
-    median over its 10 ms recording intervals): these runs last 0.1-0.7 s, and a burst of load
-    from elsewhere lasting a fraction of that would otherwise decide a point. The verdict is
-    the median over repetitions of the largest residual for the vehicles; for the stop time it
-    is the spread across stop times of the steady per-step cost (setup left out, so a cost per
-    step that grew with the run length shows in full), each stop time at its fastest
-    repetition (this VM's pace flips by up to 2x for seconds at a time). The systems of n
-    vehicles are written as SSP files and read back, as the issue has them."""
+    vehicle count, back to back; the stop times and the vehicle counts run in ascending order,
+    then descending, so that a drift within a repetition does not bend every result the same
+    way. A run's cost is its steady cost (the median over its 10 ms recording intervals, setup
+    left out), counted in speed probes, each interval by the probes timed at its two ends: this
+    VM's pace flips by 2x for seconds at a time, which moves microseconds by as much as any
+    growth would, and probes hardly at all (loops.LoopClock). Verdicts: for the stop time the
+    spread across stop times of the median cost (a cost per step that grew with the run's
+    length shows in it in full); for the vehicles the largest residual of the fit a + b FMUs,
+    per repetition, median over repetitions. The systems of n vehicles are written as SSP files
+    and read back, as the issue has them."""
     base = closed_loop(scenario, fmu_dir, "idapbc")
     fleets = {n: read_ssp(write_ssp(vehicles_system(base.with_experiment(stop=vehicle_stop), n),
                                     scratch / f"paper_idapbc_x{n}.ssp")) for n in vehicles}
     per_stop = {s: [] for s in stops}
     per_n = {n: [] for n in vehicles}
-    stop_fits, n_fits, n_loop_fits = [], [], []
+    stop_fits, n_fits, n_us_fits = [], [], []
     for rep in range(reps):
         for s in (stops if rep % 2 == 0 else stops[::-1]) if rep < stop_reps else ():
             gc.collect()
-            r = loops.run_quadcosim(base.with_experiment(stop=s))
+            r = loops.run_quadcosim(base.with_experiment(stop=s), paced=True)
             per_stop[s].append(r)
-            log(f"  rep {rep + 1} stop {s:5.0f} s: {r.total:6.2f} s, loop "
-                f"{r.loop_us:6.1f} us/step")
+            log(f"  rep {rep + 1} stop {s:5.0f} s: {r.total:6.2f} s, steady "
+                f"{r.steady * 1e6:6.1f} us/step = {r.paced:.3f} probes")
         if rep < stop_reps:
             stop_fits.append(affine_fit(stops, [per_stop[s][-1].total for s in stops]))
         for n in vehicles if rep % 2 == 0 else vehicles[::-1]:
             gc.collect()
-            r = loops.run_quadcosim(fleets[n])
+            r = loops.run_quadcosim(fleets[n], paced=True)
             per_n[n].append(r)
             log(f"  rep {rep + 1} {n} vehicle(s) ({4 * n} FMUs): steady "
-                f"{r.steady * 1e6:7.1f} us/step (loop {r.loop_us:7.1f}), setup "
+                f"{r.steady * 1e6:7.1f} us/step = {r.paced:.3f} probes, setup "
                 f"{r.total - r.loop:5.2f} s")
         fmus = [4.0 * n for n in vehicles]
-        n_fits.append(affine_fit(fmus, [per_n[n][-1].steady * 1e6 for n in vehicles]))
-        n_loop_fits.append(affine_fit(fmus, [per_n[n][-1].loop_us for n in vehicles]))
-    stop_rows = {s: {"wall_s": summary([r.total for r in rs]),
-                     "loop_us_per_step": summary([r.loop_us for r in rs]),
-                     "steady_us_per_step": summary([r.steady * 1e6 for r in rs]),
-                     "setup_s": summary([r.total - r.loop for r in rs])}
-                 for s, rs in per_stop.items()}
-    loop_per_step = [stop_rows[s]["loop_us_per_step"]["median"] for s in stops]
-    fastest = [stop_rows[s]["steady_us_per_step"]["min"] for s in stops]
-    n_rows = {}
-    for n, rs in per_n.items():
-        per_step = summary([r.steady * 1e6 for r in rs])
-        n_rows[n] = {"fmus": 4 * n, "steady_us_per_step": per_step,
-                     "loop_us_per_step": summary([r.loop_us for r in rs]),
-                     "steady_us_per_step_per_fmu": per_step["median"] / (4 * n),
-                     "setup_s": summary([r.total - r.loop for r in rs])}
-    per_fmu = [n_rows[n]["steady_us_per_step_per_fmu"] for n in vehicles]
+        n_fits.append(affine_fit(fmus, [per_n[n][-1].paced for n in vehicles]))
+        n_us_fits.append(affine_fit(fmus, [per_n[n][-1].steady * 1e6 for n in vehicles]))
+
+    def row(rs: list) -> dict:
+        return {"wall_s": summary([r.total for r in rs]),
+                "steady_us_per_step": summary([r.steady * 1e6 for r in rs]),
+                "steady_probes_per_step": summary([r.paced for r in rs]),
+                "setup_s": summary([r.total - r.loop for r in rs])}
+
+    stop_rows = {s: row(rs) for s, rs in per_stop.items()}
+    n_rows = {n: {"fmus": 4 * n, **row(rs)} for n, rs in per_n.items()}
+
+    def spread(rows: dict, key: str, per: dict | None = None) -> float:
+        values = [v[key]["median"] / (per[k] if per else 1) for k, v in rows.items()]
+        return max(values) / min(values) - 1.0
 
     def fits(found: list[dict]) -> dict:
         return {"per_repetition": found,
@@ -421,14 +418,14 @@ def growth_section(scenario, fmu_dir: Path, stops: list[float], vehicles: list[i
                 "slope": summary([f["slope"] for f in found]),
                 "intercept": summary([f["intercept"] for f in found])}
 
+    fmu_count = {n: 4 * n for n in vehicles}
     return {
         "stop_time": {"rows": stop_rows, "fit_wall_s_vs_stop_s": fits(stop_fits),
-                      "loop_per_step_spread": max(loop_per_step) / min(loop_per_step) - 1.0,
-                      "steady_fastest_spread": max(fastest) / min(fastest) - 1.0},
+                      "probes_spread": spread(stop_rows, "steady_probes_per_step"),
+                      "us_spread": spread(stop_rows, "steady_us_per_step")},
         "vehicles": {"stop_s": vehicle_stop, "rows": n_rows,
-                     "fit_steady_us_vs_fmus": fits(n_fits),
-                     "fit_loop_us_vs_fmus": fits(n_loop_fits),
-                     "per_fmu_spread": max(per_fmu) / min(per_fmu) - 1.0},
+                     "fit_probes_vs_fmus": fits(n_fits), "fit_us_vs_fmus": fits(n_us_fits),
+                     "per_fmu_spread": spread(n_rows, "steady_probes_per_step", fmu_count)},
     }
 
 
@@ -528,17 +525,17 @@ def targets(r: dict) -> list[dict]:
         add(f"{c}: real-time factor, 100 s at 1 kHz (projected from section 1)", rtf,
             f">= {limit}", rtf >= limit, "x", informational=True)
     g = r["growth"]
-    spread = g["stop_time"]["steady_fastest_spread"]
-    add("growth with stop time 10/20/40 s: steady us/step, each stop time's fastest "
-        "repetition (max/min - 1)", spread * 100, "<= 10", spread <= 0.10, "%")
-    worst = g["stop_time"]["fit_wall_s_vs_stop_s"]["max_relative_residual"]["median"]
-    add("contrast: wall time = a + b T, free intercept (largest residual, median over "
-        "repetitions)", worst * 100, "<= 10", worst <= 0.10, "%", informational=True)
-    worst = g["vehicles"]["fit_steady_us_vs_fmus"]["max_relative_residual"]["median"]
-    add("growth with vehicles 1/2/4/8: steady us/step = a + b FMUs (largest residual, median "
-        "over repetitions)", worst * 100, "<= 10", worst <= 0.10, "%")
-    worst = g["vehicles"]["fit_loop_us_vs_fmus"]["max_relative_residual"]["median"]
-    add("contrast: the same fit on the whole loop (bursts of load from elsewhere included)",
+    spread = g["stop_time"]["probes_spread"]
+    add("growth with stop time 10/20/40 s: steady cost per step in speed probes, spread "
+        "across stop times (max/min - 1)", spread * 100, "<= 10", spread <= 0.10, "%")
+    spread = g["stop_time"]["us_spread"]
+    add("contrast: the same in us per step (the VM's pace flips included)", spread * 100,
+        "<= 10", spread <= 0.10, "%", informational=True)
+    worst = g["vehicles"]["fit_probes_vs_fmus"]["max_relative_residual"]["median"]
+    add("growth with vehicles 1/2/4/8: steady probes per step = a + b FMUs (largest "
+        "residual, median over repetitions)", worst * 100, "<= 10", worst <= 0.10, "%")
+    worst = g["vehicles"]["fit_us_vs_fmus"]["max_relative_residual"]["median"]
+    add("contrast: the same fit in us per step (the VM's pace flips included)",
         worst * 100, "<= 10", worst <= 0.10, "%", informational=True)
     m = r["memory"]
     if "stream_1000" not in m:
@@ -671,45 +668,43 @@ def markdown(r: dict) -> str:
     rows = [[blk, k, fmt(v, 2)] for blk, calls in b["fmi"].items() for k, v in calls.items()]
     lines += [print_table(rows, ["FMU", "call", "us"]), ""]
     g = r["growth"]
-    lines += ["## 3. Growth (quadcosim, IDA-PBC)", "", "With the stop time:", ""]
-    rows = [[f"{float(stop):g} s", fmt(row["wall_s"], 2), fmt(row["loop_us_per_step"]),
-             fmt(row["steady_us_per_step"]), fmt(row["setup_s"], 3)]
-            for stop, row in g["stop_time"]["rows"].items()]
-    fit = g["stop_time"]["fit_wall_s_vs_stop_s"]
-    lines += [print_table(rows, ["stop time", "wall time [s]", "loop us/step",
-                                 "steady us/step", "setup [s]"]), "",
-              "Verdict: the spread across stop times of the steady cost (the median 10 ms "
-              "interval of a run, setup left out) at each stop time's fastest repetition, "
-              f"{g['stop_time']['steady_fastest_spread'] * 100:.1f} % (max/min - 1): a cost per "
-              "step that grew with the run's length would show in it in full, the VM's pace "
-              "flips (2x, for seconds) less. Contrasts: the spread of the median loop cost, "
-              f"{g['stop_time']['loop_per_step_spread'] * 100:.1f} %; the fit per repetition "
-              f"wall = a + b T, a = {fmt(fit['intercept'], 3)} s, b = "
+    st, vh = g["stop_time"], g["vehicles"]
+    lines += ["## 3. Growth (quadcosim, IDA-PBC)", "",
+              "A run's cost is its steady cost: the median over its 10 ms recording intervals "
+              "(setup left out), in us and in speed probes, each interval counted in the probes "
+              "timed at its two ends (this VM's pace flips by 2x for seconds at a time; a cost "
+              "in probes holds across the flips). The verdicts use the probes.", "",
+              "With the stop time:", ""]
+    rows = [[f"{float(stop):g} s", fmt(row["wall_s"], 2), fmt(row["steady_us_per_step"]),
+             fmt(row["steady_probes_per_step"], 3), fmt(row["setup_s"], 3)]
+            for stop, row in st["rows"].items()]
+    fit = st["fit_wall_s_vs_stop_s"]
+    lines += [print_table(rows, ["stop time", "wall time [s]", "steady us/step",
+                                 "steady probes/step", "setup [s]"]), "",
+              f"Spread of the median cost across stop times (max/min - 1): "
+              f"{st['probes_spread'] * 100:.1f} % in probes, {st['us_spread'] * 100:.1f} % in "
+              f"us. Fit per repetition, wall = a + b T: a = {fmt(fit['intercept'], 3)} s, b = "
               f"{fmt(scaled(fit['slope'], 1e3))} ms per simulated s, largest residual "
-              f"{fmt(scaled(fit['max_relative_residual']), 1)} % (its free intercept can "
-              "absorb a per-step cost that grows).", "",
-              f"With the number of vehicles in one system ({g['vehicles']['stop_s']:g} s each, "
-              "read back from the SSP file it was written to; "
-              "every vehicle its own reference, controller, plant, disturbance; 'steady' = the "
-              "median over the run's 10 ms recording intervals, 'loop' = the whole loop over its "
-              "steps):", ""]
-    rows = [[n, row["fmus"], fmt(row["steady_us_per_step"]), fmt(row["loop_us_per_step"]),
-             f"{row['steady_us_per_step_per_fmu']:.1f}", fmt(row["setup_s"], 3)]
-            for n, row in g["vehicles"]["rows"].items()]
-    lines += [print_table(rows, ["vehicles", "FMUs", "steady us/step", "loop us/step",
-                                 "steady us/step per FMU", "setup [s]"]), "",
-              f"Fit per repetition, steady us/step = a + b FMUs: a = "
-              f"{fmt(g['vehicles']['fit_steady_us_vs_fmus']['intercept'])}, b = "
-              f"{fmt(g['vehicles']['fit_steady_us_vs_fmus']['slope'])} per FMU; largest residual "
-              f"{fmt(scaled(g['vehicles']['fit_steady_us_vs_fmus']['max_relative_residual']), 1)}"
-              f" %. Spread of the median per-FMU cost: "
-              f"{g['vehicles']['per_fmu_spread'] * 100:.1f} % (max/min - 1). The same fit on the "
-              "whole loop: largest residual "
-              f"{fmt(scaled(g['vehicles']['fit_loop_us_vs_fmus']['max_relative_residual']), 1)}"
-              " %. The verdict uses the steady cost because these runs last 0.1-0.7 s and a burst "
-              "of load from elsewhere during part of one run decides the whole-loop figure; the "
-              "median interval leaves out costs paid on fewer than half of the intervals (a "
-              f"results.csv send, once per {SEND_BYTES // 1024} KiB of rows).", ""]
+              f"{fmt(scaled(fit['max_relative_residual']), 1)} % (its free intercept can absorb "
+              "a per-step cost that grows, so it is no verdict).", "",
+              f"With the number of vehicles in one system ({vh['stop_s']:g} s each, read back "
+              "from the SSP file it was written to; every vehicle its own reference, "
+              "controller, plant, disturbance):", ""]
+    rows = [[n, row["fmus"], fmt(row["steady_us_per_step"]),
+             fmt(row["steady_probes_per_step"], 3),
+             f"{row['steady_probes_per_step']['median'] / row['fmus']:.3f}",
+             fmt(row["setup_s"], 3)] for n, row in vh["rows"].items()]
+    fp, fu = vh["fit_probes_vs_fmus"], vh["fit_us_vs_fmus"]
+    lines += [print_table(rows, ["vehicles", "FMUs", "steady us/step", "steady probes/step",
+                                 "probes/step per FMU", "setup [s]"]), "",
+              f"Fit per repetition, probes/step = a + b FMUs: a = {fmt(fp['intercept'], 3)}, "
+              f"b = {fmt(fp['slope'], 4)} per FMU; largest residual "
+              f"{fmt(scaled(fp['max_relative_residual']), 1)} %. The same fit in us: largest "
+              f"residual {fmt(scaled(fu['max_relative_residual']), 1)} %. Spread of the median "
+              f"per-FMU cost: {vh['per_fmu_spread'] * 100:.1f} % (max/min - 1; the master's "
+              "fixed cost per step is spread over more FMUs as they grow). The median interval "
+              "leaves out costs paid on fewer than half of the intervals (a results.csv send, "
+              f"once per {SEND_BYTES // 1024} KiB of rows).", ""]
     lines += ["## 4. Peak memory (IDA-PBC, recording every 10 ms, each run its own process)", "",
               f"1000 s runs: {'included' if r['long_runs']['included'] else 'not run'} "
               f"({r['long_runs']['why']}).", ""]
@@ -764,7 +759,7 @@ def decide_long(args, r: dict, elapsed: float) -> tuple[bool, str]:
     # 1000 s = 10^6 steps of (a), at the speed of the latest runs (the growth section's 40 s
     # runs): the VM's speed drifts over minutes.
     latest = r["growth"]["stop_time"]["rows"][max(r["growth"]["stop_time"]["rows"])]
-    estimate = 1e6 * latest["loop_us_per_step"]["median"] * 1e-6 * PARALLEL_SLOWDOWN
+    estimate = 1e6 * latest["steady_us_per_step"]["median"] * 1e-6 * PARALLEL_SLOWDOWN
     estimate += 20.0  # the 100 s and Jacobi runs that go along anyway
     if elapsed + estimate <= args.budget:
         return True, (f"fit the {args.budget:g} s budget: {elapsed:.0f} s so far + about "

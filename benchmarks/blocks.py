@@ -15,7 +15,7 @@ import ctypes
 import time
 from dataclasses import dataclass, replace
 
-from loops import in_process_blocks, open_slave, raw_library, release_library
+from loops import in_process_blocks, open_slave, raw_library, release_library, speed_probe
 
 from controllers.signals import CONTROLLER_INPUTS, REFERENCE_SIGNALS
 from orchestrator.fmu import FmuPool
@@ -77,15 +77,6 @@ def _interleaved(variants: dict, n: int) -> dict[str, float]:
 
 
 # --- in-process ---------------------------------------------------------------------------------
-
-
-def speed_probe(k0: int, k1: int) -> None:
-    """A fixed pure-Python float loop timed beside the blocks: on a shared VM whose speed moves
-    by up to 2x within minutes, it tells at what pace the absolute figures were taken."""
-    for _ in range(k0, k1):
-        x = 0.1
-        for _ in range(1000):
-            x = x * 1.0000001 + 0.5 - x * 0.3
 
 
 def in_process_costs(scenario, trace: Trace, law_trace: dict[str, Trace]) -> dict[str, float]:

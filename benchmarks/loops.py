@@ -39,6 +39,7 @@ class Run:
     state: list[float]  # plant state at the stop time, plant.signals.STATE order
     rows: int = 0  # rows recorded
     steady: float | None = None  # s per step, median over the recorded intervals (see LoopClock)
+    paced: float | None = None  # the same in speed probes, each interval by its own (LoopClock)
 
     @property
     def loop_us(self) -> float | None:
@@ -49,36 +50,69 @@ class Run:
 # --- (a) quadcosim ------------------------------------------------------------------------------
 
 
+def speed_probe(k0: int, k1: int) -> None:
+    """A fixed pure-Python float loop timed beside the blocks: on a shared VM whose speed moves
+    by up to 2x within minutes, it tells at what pace the absolute figures were taken."""
+    for _ in range(k0, k1):
+        x = 0.1
+        for _ in range(1000):
+            x = x * 1.0000001 + 0.5 - x * 0.3
+
+
 class LoopClock(Observer):
     """Notes the wall time of every recorded row: the first row is recorded after
     initialization at t = start, the last one after the last step, so last - first is the
     stepping loop (with its recording). The median interval between rows is the loop's steady
     cost, which a burst of load from elsewhere during part of the run does not move. Costs one
-    perf_counter() and one append per recorded row."""
+    perf_counter() and one append per recorded row.
+
+    With `paced`, each row also times one speed probe, and each interval is also counted in
+    probes (its time over the mean of the probes at its two ends): this VM's pace flips by 2x
+    for seconds at a time, and a cost in probes holds across the flips where seconds do not
+    (the growth section's verdicts). The probes' own time is left out of every figure."""
+
+    def __init__(self, paced: bool = False) -> None:
+        self.paced = paced
 
     def start(self, system, columns) -> None:
-        self.times = []
+        self.marks: list[tuple[float, float]] = []  # (row arrived, probe done)
 
     def record(self, row) -> None:
-        self.times.append(time.perf_counter())
+        arrived = time.perf_counter()
+        if self.paced:
+            speed_probe(0, 1)
+        self.marks.append((arrived, time.perf_counter()))
+
+    def _gaps(self) -> list[float]:
+        return [a1 - b0 for (_, b0), (a1, _) in zip(self.marks, self.marks[1:])]
 
     @property
     def loop(self) -> float:
-        return self.times[-1] - self.times[0]
+        return sum(self._gaps())
 
     def steady(self, steps_per_row: int) -> float | None:
         """s per step: the median interval between rows over the steps per interval (all
         intervals but the last are that long; the last may be shorter)."""
-        gaps = [b - a for a, b in zip(self.times, self.times[1:])]
+        gaps = self._gaps()
         return statistics.median(gaps) / steps_per_row if gaps else None
+
+    def steady_in_probes(self, steps_per_row: int) -> float | None:
+        """Probes per step: the median over intervals of each one in the probes beside it."""
+        if not self.paced or len(self.marks) < 2:
+            return None
+        probes = [b - a for a, b in self.marks]
+        return statistics.median(gap / (0.5 * (p0 + p1)) for gap, p0, p1
+                                 in zip(self._gaps(), probes, probes[1:])) / steps_per_row
 
 
 def run_quadcosim(system: System, algorithm: str = "gauss-seidel",
-                  output_interval: float = 0.01, keep_in_memory: bool = False) -> Run:
-    """What `quadcosim run` does: run_system, results.csv + summary.json into a folder."""
+                  output_interval: float = 0.01, keep_in_memory: bool = False,
+                  paced: bool = False) -> Run:
+    """What `quadcosim run` does: run_system, results.csv + summary.json into a folder;
+    `paced`: also the steady cost in speed probes (LoopClock)."""
     out = Path(tempfile.mkdtemp(prefix="qcs_bench_"))
     try:
-        clock = LoopClock()
+        clock = LoopClock(paced)
         t0 = time.perf_counter()
         outcome = run_system(system, out, algorithm, output_interval, observers=[clock],
                              keep_in_memory=keep_in_memory)
@@ -88,8 +122,9 @@ def run_quadcosim(system: System, algorithm: str = "gauss-seidel",
         data = outcome.data
         last = data[-1]
         steps = outcome.result.steps
+        every = round(output_interval / system.experiment.step)
         return Run(total, clock.loop, steps, [float(last[f"plant.{n}"]) for n in STATE],
-                   len(data), clock.steady(round(output_interval / system.experiment.step)))
+                   len(data), clock.steady(every), clock.steady_in_probes(every))
     finally:
         shutil.rmtree(out, ignore_errors=True)
 
