@@ -728,8 +728,8 @@ def markdown(r: dict) -> str:
                                  "peak after reading .data [MB]", "rows", "CSV [MB]",
                                  "RSS along the run [MB]", "exit code"]), "",
               "Peak RSS is the child's own VmHWM (/proc/self/status) after the run; its CSV "
-              "writer's is the ru_maxrss of the child's children (the writer is a fresh "
-              "interpreter). The target adds the two. "
+              "writer's is the writer's VmHWM, read while it runs (every 10 s simulated and at "
+              "the last row). The target adds the two. "
               "getrusage/wait4 ru_maxrss is in results.json but not used: it also counts the "
               "benchmark's own pages the child held between fork and exec. The runs execute "
               "concurrently (the 1000 s ones take about one core each), so their wall times "

@@ -27,24 +27,46 @@ from orchestrator.scenarios import closed_loop, load_scenario  # noqa: E402
 from plant.signals import STATE  # noqa: E402
 
 
-def status_kb(field: str) -> int:
-    """A 'VmRSS'/'VmHWM' line of /proc/self/status, in kB."""
-    for line in Path("/proc/self/status").read_text().splitlines():
+def status_kb(field: str, pid: str = "self") -> int:
+    """A 'VmRSS'/'VmHWM' line of /proc/<pid>/status, in kB (-1: gone or not there)."""
+    try:
+        lines = Path(f"/proc/{pid}/status").read_text().splitlines()
+    except OSError:
+        return -1
+    for line in lines:
         if line.startswith(field + ":"):
             return int(line.split()[1])
     return -1
 
 
+def children_peak_kb() -> int:
+    """The largest VmHWM among this process's children (the results.csv writer). Read from
+    /proc while they run: their ru_maxrss would count the pages they held between fork and
+    exec, this process's own."""
+    pids = [pid for task in Path("/proc/self/task").iterdir()
+            for pid in (task / "children").read_text().split()]
+    return max((status_kb("VmHWM", pid) for pid in pids), default=-1)
+
+
 class RssSampler(Observer):
-    """VmRSS every `every` recorded rows (one /proc read per 10 s simulated by default)."""
+    """VmRSS, and the children's peak, every `every` recorded rows (10 s simulated by default)
+    and at the last one."""
 
     def __init__(self, every: int = 1000) -> None:
-        self.every, self.samples, self.n = every, [], 0
+        self.every, self.samples, self.n, self.children_peak = every, [], 0, -1
 
     def record(self, row) -> None:
         if self.n % self.every == 0:
-            self.samples.append((row[0], status_kb("VmRSS")))
+            self._sample(row[0])
         self.n += 1
+        self.last_time = row[0]
+
+    def finish(self, result) -> None:
+        self._sample(self.last_time)
+
+    def _sample(self, t: float) -> None:
+        self.samples.append((t, status_kb("VmRSS")))
+        self.children_peak = max(self.children_peak, children_peak_kb())
 
 
 def last_state(csv: Path) -> list[float]:
@@ -91,9 +113,7 @@ def main() -> None:
         "wall_s": wall, "rss_before_run_kb": before, "peak_rss_run_kb": peak_run,
         "peak_rss_with_array_kb": peak_array,
         "ru_maxrss_kb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss,
-        # The results.csv writer (a fresh interpreter, waited for when the run ends): the
-        # largest peak of this child's children, which is the writer's.
-        "writer_peak_rss_kb": resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss,
+        "writer_peak_rss_kb": sampler.children_peak,
         "rss_samples_kb": sampler.samples, "csv_bytes": csv_bytes, "algorithm": args.algorithm,
         "final_state": final_state,
     }))
