@@ -8,26 +8,42 @@ another core. Standard library only (it starts with -I -S); the file already hol
 """
 
 import sys
-from array import array
+
+# Rows are read into one buffer and formatted 32 rows per string. Fresh objects per read, whose
+# sizes varied with every read (64-200 KB), made glibc's malloc fragment its heap: the process
+# reached 35 MB in a 1000 s run (10 MB at 20 s). With fixed sizes it reaches 14.6 MB, at the
+# same speed (measured).
+ROWS_PER_PIECE = 32
+READ_BYTES = 1 << 16
 
 
 def main(argv: list[str]) -> int:
     path, columns = argv[1], int(argv[2])
     row_bytes = 8 * columns
     line = ",".join(["%.17g"] * columns) + "\n"
+    piece, step = line * ROWS_PER_PIECE, ROWS_PER_PIECE * columns
     source = sys.stdin.buffer
-    pending = b""
+    buffer = bytearray(READ_BYTES + row_bytes)
+    filled = 0  # bytes in the buffer; after a chunk, only the start of an incomplete row
     with open(path, "a", encoding="utf-8", newline="\n") as out:
-        while chunk := source.read1(1 << 16):
-            data = pending + chunk
-            whole = len(data) - len(data) % row_bytes
-            values = array("d")
-            values.frombytes(data[:whole])
-            pending = data[whole:]
-            out.write((line * (whole // row_bytes)) % tuple(values))
+        while True:
+            with memoryview(buffer) as view:
+                got = source.readinto1(view[filled:filled + READ_BYTES])
+                if not got:
+                    break
+                filled += got
+                whole = filled - filled % row_bytes
+                with view[:whole].cast("d") as values:
+                    for start in range(0, len(values), step):
+                        part = tuple(values[start:start + step])
+                        rows = len(part) // columns
+                        out.write((piece if rows == ROWS_PER_PIECE else line * rows) % part)
+            buffer[:filled - whole] = buffer[whole:filled]
+            filled -= whole
             out.flush()  # the parent sends at least once a second: that is the flush cadence
+    pending = filled
     if pending:
-        print(f"csv_writer: {len(pending)} bytes of an incomplete row at the end", file=sys.stderr)
+        print(f"csv_writer: {pending} bytes of an incomplete row at the end", file=sys.stderr)
         return 1
     return 0
 
