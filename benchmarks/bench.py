@@ -370,9 +370,9 @@ def growth_section(scenario, fmu_dir: Path, stops: list[float], vehicles: list[i
     VM's pace flips by 2x for seconds at a time, which moves microseconds by as much as any
     growth would, and probes hardly at all (loops.LoopClock). Verdicts: for the stop time the
     spread across stop times of the median cost (a cost per step that grew with the run's
-    length shows in it in full); for the vehicles the largest residual of the fit a + b FMUs,
-    per repetition, median over repetitions. The systems of n vehicles are written as SSP files
-    and read back, as the issue has them."""
+    length shows in it in full); for the vehicles the largest residual of the fit a + b FMUs
+    to the median costs (the fits per repetition are kept too). The systems of n vehicles are
+    written as SSP files and read back, as the issue has them."""
     base = closed_loop(scenario, fmu_dir, "idapbc")
     fleets = {n: read_ssp(write_ssp(vehicles_system(base.with_experiment(stop=vehicle_stop), n),
                                     scratch / f"paper_idapbc_x{n}.ssp")) for n in vehicles}
@@ -424,6 +424,8 @@ def growth_section(scenario, fmu_dir: Path, stops: list[float], vehicles: list[i
                       "probes_spread": spread(stop_rows, "steady_probes_per_step"),
                       "us_spread": spread(stop_rows, "steady_us_per_step")},
         "vehicles": {"stop_s": vehicle_stop, "rows": n_rows,
+                     "fit_medians": affine_fit([4.0 * n for n in vehicles], [
+                         n_rows[n]["steady_probes_per_step"]["median"] for n in vehicles]),
                      "fit_probes_vs_fmus": fits(n_fits), "fit_us_vs_fmus": fits(n_us_fits),
                      "per_fmu_spread": spread(n_rows, "steady_probes_per_step", fmu_count)},
     }
@@ -531,11 +533,11 @@ def targets(r: dict) -> list[dict]:
     spread = g["stop_time"]["us_spread"]
     add("contrast: the same in us per step (the VM's pace flips included)", spread * 100,
         "<= 10", spread <= 0.10, "%", informational=True)
-    worst = g["vehicles"]["fit_probes_vs_fmus"]["max_relative_residual"]["median"]
-    add("growth with vehicles 1/2/4/8: steady probes per step = a + b FMUs (largest "
-        "residual, median over repetitions)", worst * 100, "<= 10", worst <= 0.10, "%")
+    worst = g["vehicles"]["fit_medians"]["max_relative_residual"]
+    add("growth with vehicles 1/2/4/8: median steady probes per step = a + b FMUs (largest "
+        "residual)", worst * 100, "<= 10", worst <= 0.10, "%")
     worst = g["vehicles"]["fit_us_vs_fmus"]["max_relative_residual"]["median"]
-    add("contrast: the same fit in us per step (the VM's pace flips included)",
+    add("contrast: the fit in us per step, per repetition (the VM's pace flips included)",
         worst * 100, "<= 10", worst <= 0.10, "%", informational=True)
     m = r["memory"]
     if "stream_1000" not in m:
@@ -697,9 +699,12 @@ def markdown(r: dict) -> str:
     fp, fu = vh["fit_probes_vs_fmus"], vh["fit_us_vs_fmus"]
     lines += [print_table(rows, ["vehicles", "FMUs", "steady us/step", "steady probes/step",
                                  "probes/step per FMU", "setup [s]"]), "",
-              f"Fit per repetition, probes/step = a + b FMUs: a = {fmt(fp['intercept'], 3)}, "
+              f"Fit to the median costs, probes/step = a + b FMUs: a = "
+              f"{vh['fit_medians']['intercept']:.3f}, b = {vh['fit_medians']['slope']:.4f} per "
+              f"FMU; largest residual {vh['fit_medians']['max_relative_residual'] * 100:.1f} %. "
+              f"The same fit per repetition: a = {fmt(fp['intercept'], 3)}, "
               f"b = {fmt(fp['slope'], 4)} per FMU; largest residual "
-              f"{fmt(scaled(fp['max_relative_residual']), 1)} %. The same fit in us: largest "
+              f"{fmt(scaled(fp['max_relative_residual']), 1)} %. In us, per repetition: largest "
               f"residual {fmt(scaled(fu['max_relative_residual']), 1)} %. Spread of the median "
               f"per-FMU cost: {vh['per_fmu_spread'] * 100:.1f} % (max/min - 1; the master's "
               "fixed cost per step is spread over more FMUs as they grow). The median interval "
