@@ -368,16 +368,18 @@ def growth_section(scenario, fmu_dir: Path, stops: list[float], vehicles: list[i
     way. A run's cost is its steady cost (the median over its 10 ms recording intervals, setup
     left out), counted in speed probes, each interval by the probes timed at its two ends: this
     VM's pace flips by 2x for seconds at a time, which moves microseconds by as much as any
-    growth would, and probes hardly at all (loops.LoopClock). Verdicts: for the stop time the
-    spread across stop times of the median cost (a cost per step that grew with the run's
-    length shows in it in full); for the vehicles the largest residual of the fit a + b FMUs
-    to the median costs (the fits per repetition are kept too). The systems of n vehicles are
-    written as SSP files and read back, as the issue has them."""
+    growth would, and probes much less (loops.LoopClock; the probes' time is left out of every
+    figure). Verdicts: for the stop time the spread across stop times of the median cost (a
+    median interval is the cost at about half the run, so a cost per step that grew along the
+    run would show in it); for the vehicles the largest residual of the fit a + b FMUs to the
+    median costs (the fits per repetition are kept too). The systems of n vehicles are written
+    as SSP files and read back, as the issue has them."""
     base = closed_loop(scenario, fmu_dir, "idapbc")
     fleets = {n: read_ssp(write_ssp(vehicles_system(base.with_experiment(stop=vehicle_stop), n),
                                     scratch / f"paper_idapbc_x{n}.ssp")) for n in vehicles}
     per_stop = {s: [] for s in stops}
     per_n = {n: [] for n in vehicles}
+    fmus = {n: 4 * n for n in vehicles}
     stop_fits, n_fits, n_us_fits = [], [], []
     for rep in range(reps):
         for s in (stops if rep % 2 == 0 else stops[::-1]) if rep < stop_reps else ():
@@ -385,7 +387,7 @@ def growth_section(scenario, fmu_dir: Path, stops: list[float], vehicles: list[i
             r = loops.run_quadcosim(base.with_experiment(stop=s), paced=True)
             per_stop[s].append(r)
             log(f"  rep {rep + 1} stop {s:5.0f} s: {r.total:6.2f} s, steady "
-                f"{r.steady * 1e6:6.1f} us/step = {r.paced:.3f} probes")
+                f"{r.steady * 1e6:6.1f} us/step = {r.steady_probes:.3f} probes")
         if rep < stop_reps:
             stop_fits.append(affine_fit(stops, [per_stop[s][-1].total for s in stops]))
         for n in vehicles if rep % 2 == 0 else vehicles[::-1]:
@@ -393,24 +395,30 @@ def growth_section(scenario, fmu_dir: Path, stops: list[float], vehicles: list[i
             r = loops.run_quadcosim(fleets[n], paced=True)
             per_n[n].append(r)
             log(f"  rep {rep + 1} {n} vehicle(s) ({4 * n} FMUs): steady "
-                f"{r.steady * 1e6:7.1f} us/step = {r.paced:.3f} probes, setup "
+                f"{r.steady * 1e6:7.1f} us/step = {r.steady_probes:.3f} probes, setup "
                 f"{r.total - r.loop:5.2f} s")
-        fmus = [4.0 * n for n in vehicles]
-        n_fits.append(affine_fit(fmus, [per_n[n][-1].paced for n in vehicles]))
-        n_us_fits.append(affine_fit(fmus, [per_n[n][-1].steady * 1e6 for n in vehicles]))
+        n_fits.append(affine_fit(list(fmus.values()),
+                                 [per_n[n][-1].steady_probes for n in vehicles]))
+        n_us_fits.append(affine_fit(list(fmus.values()),
+                                    [per_n[n][-1].steady * 1e6 for n in vehicles]))
 
     def row(rs: list) -> dict:
         return {"wall_s": summary([r.total for r in rs]),
                 "steady_us_per_step": summary([r.steady * 1e6 for r in rs]),
-                "steady_probes_per_step": summary([r.paced for r in rs]),
+                "steady_probes_per_step": summary([r.steady_probes for r in rs]),
                 "setup_s": summary([r.total - r.loop for r in rs])}
 
     stop_rows = {s: row(rs) for s, rs in per_stop.items()}
-    n_rows = {n: {"fmus": 4 * n, **row(rs)} for n, rs in per_n.items()}
+    n_rows = {n: {"fmus": fmus[n], **row(rs)} for n, rs in per_n.items()}
 
-    def spread(rows: dict, key: str, per: dict | None = None) -> float:
-        values = [v[key]["median"] / (per[k] if per else 1) for k, v in rows.items()]
+    def medians(rows: dict, key: str) -> list[float]:
+        return [v[key]["median"] for v in rows.values()]
+
+    def spread(values: list[float]) -> float:
         return max(values) / min(values) - 1.0
+
+    probes, us = (medians(stop_rows, k) for k in ("steady_probes_per_step", "steady_us_per_step"))
+    per_fmu = [c / f for c, f in zip(medians(n_rows, "steady_probes_per_step"), fmus.values())]
 
     def fits(found: list[dict]) -> dict:
         return {"per_repetition": found,
@@ -418,16 +426,16 @@ def growth_section(scenario, fmu_dir: Path, stops: list[float], vehicles: list[i
                 "slope": summary([f["slope"] for f in found]),
                 "intercept": summary([f["intercept"] for f in found])}
 
-    fmu_count = {n: 4 * n for n in vehicles}
     return {
         "stop_time": {"rows": stop_rows, "fit_wall_s_vs_stop_s": fits(stop_fits),
-                      "probes_spread": spread(stop_rows, "steady_probes_per_step"),
-                      "us_spread": spread(stop_rows, "steady_us_per_step")},
+                      "probes_spread": spread(probes), "us_spread": spread(us),
+                      "longest_over_shortest": {"probes": probes[-1] / probes[0],
+                                                "us": us[-1] / us[0]}},
         "vehicles": {"stop_s": vehicle_stop, "rows": n_rows,
-                     "fit_medians": affine_fit([4.0 * n for n in vehicles], [
-                         n_rows[n]["steady_probes_per_step"]["median"] for n in vehicles]),
+                     "fit_medians": affine_fit(list(fmus.values()),
+                                               medians(n_rows, "steady_probes_per_step")),
                      "fit_probes_vs_fmus": fits(n_fits), "fit_us_vs_fmus": fits(n_us_fits),
-                     "per_fmu_spread": spread(n_rows, "steady_probes_per_step", fmu_count)},
+                     "per_fmu_spread": spread(per_fmu)},
     }
 
 
@@ -547,9 +555,11 @@ def targets(r: dict) -> list[dict]:
         peak = (m["stream_1000"]["peak_rss_run_kb"] + m["stream_1000"]["writer_peak_rss_kb"]) / 1024
         add("peak RSS of the 1000 s run (streaming): the run's process + its CSV writer's", peak,
             "< 200", peak < 200, "MB")
-        growth = m["stream_1000"]["peak_rss_run_kb"] / m["stream_100"]["peak_rss_run_kb"] - 1
-        add("peak RSS growth 100 s -> 1000 s (streaming)", growth * 100, "<= 10",
-            growth <= 0.10, "%")
+        both = {k: m[k]["peak_rss_run_kb"] + m[k]["writer_peak_rss_kb"]
+                for k in ("stream_100", "stream_1000")}
+        growth = both["stream_1000"] / both["stream_100"] - 1
+        add("peak RSS growth 100 s -> 1000 s (streaming, the run's process + its CSV writer's)",
+            growth * 100, "<= 10", growth <= 0.10, "%")
     if "memory_1000" in m:
         peak = m["memory_1000"]["peak_rss_run_kb"] / 1024
         add("contrast: peak RSS of the 1000 s run, in-memory recorder", peak, "< 200",
@@ -685,7 +695,10 @@ def markdown(r: dict) -> str:
                                  "steady probes/step", "setup [s]"]), "",
               f"Spread of the median cost across stop times (max/min - 1): "
               f"{st['probes_spread'] * 100:.1f} % in probes, {st['us_spread'] * 100:.1f} % in "
-              f"us. Fit per repetition, wall = a + b T: a = {fmt(fit['intercept'], 3)} s, b = "
+              f"us; {max(st['rows']):g} s over {min(st['rows']):g} s: "
+              f"{st['longest_over_shortest']['probes']:.3f} in probes, "
+              f"{st['longest_over_shortest']['us']:.3f} in us. Fit per repetition, "
+              f"wall = a + b T: a = {fmt(fit['intercept'], 3)} s, b = "
               f"{fmt(scaled(fit['slope'], 1e3))} ms per simulated s, largest residual "
               f"{fmt(scaled(fit['max_relative_residual']), 1)} % (its free intercept can absorb "
               "a per-step cost that grows, so it is no verdict).", "",

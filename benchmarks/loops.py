@@ -39,7 +39,7 @@ class Run:
     state: list[float]  # plant state at the stop time, plant.signals.STATE order
     rows: int = 0  # rows recorded
     steady: float | None = None  # s per step, median over the recorded intervals (see LoopClock)
-    paced: float | None = None  # the same in speed probes, each interval by its own (LoopClock)
+    steady_probes: float | None = None  # the same in speed probes (LoopClock(paced=True))
 
     @property
     def loop_us(self) -> float | None:
@@ -81,7 +81,14 @@ class LoopClock(Observer):
         arrived = time.perf_counter()
         if self.paced:
             speed_probe(0, 1)
-        self.marks.append((arrived, time.perf_counter()))
+            self.marks.append((arrived, time.perf_counter()))
+        else:
+            self.marks.append((arrived, arrived))
+
+    @property
+    def probes(self) -> float:
+        """s spent in the probes."""
+        return sum(b - a for a, b in self.marks)
 
     def _gaps(self) -> list[float]:
         return [a1 - b0 for (_, b0), (a1, _) in zip(self.marks, self.marks[1:])]
@@ -116,7 +123,7 @@ def run_quadcosim(system: System, algorithm: str = "gauss-seidel",
         t0 = time.perf_counter()
         outcome = run_system(system, out, algorithm, output_interval, observers=[clock],
                              keep_in_memory=keep_in_memory)
-        total = time.perf_counter() - t0
+        total = time.perf_counter() - t0 - clock.probes
         if not outcome.result.ok:
             raise RuntimeError(f"quadcosim run failed: {outcome.result.message}")
         data = outcome.data

@@ -43,30 +43,30 @@ def children_peak_kb() -> int:
     """The largest VmHWM among this process's children (the results.csv writer). Read from
     /proc while they run: their ru_maxrss would count the pages they held between fork and
     exec, this process's own."""
-    pids = [pid for task in Path("/proc/self/task").iterdir()
-            for pid in (task / "children").read_text().split()]
+    try:
+        pids = [pid for task in Path("/proc/self/task").iterdir()
+                for pid in (task / "children").read_text().split()]
+    except OSError:  # a kernel without /proc/<pid>/task/<tid>/children
+        return -1
     return max((status_kb("VmHWM", pid) for pid in pids), default=-1)
 
 
 class RssSampler(Observer):
     """VmRSS, and the children's peak, every `every` recorded rows (10 s simulated by default)
-    and at the last one."""
+    and at the last row (sampled in `record`: by `finish` the writer has exited)."""
 
     def __init__(self, every: int = 1000) -> None:
         self.every, self.samples, self.n, self.children_peak = every, [], 0, -1
 
+    def start(self, system, columns) -> None:
+        x = system.experiment
+        self.last_row = x.stop - 0.5 * x.step  # the time of the last row, with room to round
+
     def record(self, row) -> None:
-        if self.n % self.every == 0:
-            self._sample(row[0])
+        if self.n % self.every == 0 or row[0] >= self.last_row:
+            self.samples.append((row[0], status_kb("VmRSS")))
+            self.children_peak = max(self.children_peak, children_peak_kb())
         self.n += 1
-        self.last_time = row[0]
-
-    def finish(self, result) -> None:
-        self._sample(self.last_time)
-
-    def _sample(self, t: float) -> None:
-        self.samples.append((t, status_kb("VmRSS")))
-        self.children_peak = max(self.children_peak, children_peak_kb())
 
 
 def last_state(csv: Path) -> list[float]:

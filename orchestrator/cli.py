@@ -3,8 +3,9 @@
 Exit codes: 0 success, 1 a run that failed (results so far are kept; a value an FMU itself
 refuses at initialization, e.g. plant.m=0, fails the run) or `validate` found problems, 2 bad
 usage or a system that does not pass the static checks (e.g. plant.m=-1, below the declared
-minimum), 130 interrupted. `export-ssp` and `validate` also take each FMU through
-initialization, so that no SSP is written or called valid that `run` would fail on there.
+minimum, or for export-ssp a value an FMU refuses at initialization), 130 interrupted.
+`export-ssp` and `validate` take each FMU through initialization with its parameters, so that
+no SSP is written or called valid whose FMUs refuse those.
 """
 
 import argparse
@@ -326,8 +327,8 @@ def cmd_validate(args: argparse.Namespace) -> int:
 
 
 def system_problems(system: System) -> list[str]:
-    """The static checks, then (when they pass) what the FMUs refuse at initialization: an SSP
-    is written or called valid only if `run` would get past its FMUs' initialization."""
+    """The static checks, then (when they pass) what each FMU refuses of its parameters at
+    initialization (orchestrator.fmu.initialization_problems)."""
     return check_system(system) or initialization_problems(system)
 
 

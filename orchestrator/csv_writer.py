@@ -11,8 +11,8 @@ import sys
 
 # Rows are read into one buffer and formatted 32 rows per string. Fresh objects per read, whose
 # sizes varied with every read (64-200 KB), made glibc's malloc fragment its heap: the process
-# reached 35 MB in a 1000 s run (10 MB at 20 s). With fixed sizes it reaches 14.6 MB, at the
-# same speed (measured).
+# reached 35 MB in a 1000 s run (10 MB at 20 s). With fixed sizes it reaches 14.3-14.6 MB (12 MB
+# at 100 s), at the same speed (measured): much less growth, not none.
 ROWS_PER_PIECE = 32
 READ_BYTES = 1 << 16
 
@@ -41,9 +41,8 @@ def main(argv: list[str]) -> int:
             buffer[:filled - whole] = buffer[whole:filled]
             filled -= whole
             out.flush()  # the parent sends at least once a second: that is the flush cadence
-    pending = filled
-    if pending:
-        print(f"csv_writer: {pending} bytes of an incomplete row at the end", file=sys.stderr)
+    if filled:
+        print(f"csv_writer: {filled} bytes of an incomplete row at the end", file=sys.stderr)
         return 1
     return 0
 

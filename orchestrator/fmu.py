@@ -195,7 +195,9 @@ def initialization_problems(system: System) -> list[str]:
     """What the FMUs refuse of the system's values at initialization, which no modelDescription
     can declare (an end of an open range such as m = 0, an inertia that is not positive
     definite): each component instantiated alone with its parameters, taken through
-    initialization and freed; one problem per component that fails."""
+    initialization and freed; one problem per component that fails. Alone means without the
+    start values a run passes along the connections: this project's FMUs check only their
+    parameters there, another FMU may refuse what it is then given."""
     pool = FmuPool()
     try:
         return [p for c in system.components
@@ -210,6 +212,8 @@ def _initialization_problem(component: Component, start: float, pool: FmuPool) -
                            pool.unzip(Path(component.fmu)))
     except FmuCallError as error:
         return str(error)
+    except OSError as error:  # fmpy could not load the FMU's library
+        return f"{component.name}: cannot load {component.fmu}: {error}"
     try:
         inst.time = start
         inst.call("setupExperiment", None, start)

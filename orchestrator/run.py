@@ -27,7 +27,8 @@ from orchestrator.system import System
 
 
 class SystemCheckError(ValueError):
-    """The static checks found problems; `problems` lists them all."""
+    """The system cannot run: the static checks (or, for export-ssp, the FMUs at
+    initialization) found problems; `problems` lists them all."""
 
     def __init__(self, problems: list[str]) -> None:
         self.problems = problems
