@@ -99,17 +99,28 @@ def test_validate_checks_fmus_and_the_paper_loops(fmu_dir):
     assert result.stdout.count("no problems found") == 7  # five FMUs, two loops
 
 
-def test_validate_reports_every_problem_of_a_hand_edited_system(fmu_dir, tmp_path):
-    ssp = tmp_path / "loop.ssp"
-    assert quadcosim("export-ssp", "--controller", "idapbc", "--fmu-dir", fmu_dir, "-o",
+def hand_edited_ssd(fmu_dir: Path, folder: Path, controller: str,
+                    edits: list[tuple[str, str]]) -> Path:
+    """The paper loop exported and unpacked into `folder`, its SystemStructure.ssd edited by
+    replacing the first occurrence of each `old` with `new` (each must occur)."""
+    ssp = folder / "loop.ssp"
+    assert quadcosim("export-ssp", "--controller", controller, "--fmu-dir", fmu_dir, "-o",
                      ssp).returncode == 0
     with zipfile.ZipFile(ssp) as archive:
-        archive.extractall(tmp_path / "unzipped")
-    ssd = tmp_path / "unzipped" / "SystemStructure.ssd"
+        archive.extractall(folder / "unzipped")
+    ssd = folder / "unzipped" / "SystemStructure.ssd"
     text = ssd.read_text()
-    text = text.replace('endConnector="z_dot"', 'endConnector="zdot"', 1)
-    text = text.replace('<ssv:Parameter name="noise_seed">', '<ssv:Parameter name="seed">', 1)
+    for old, new in edits:
+        assert old in text, old
+        text = text.replace(old, new, 1)
     ssd.write_text(text)
+    return ssd
+
+
+def test_validate_reports_every_problem_of_a_hand_edited_system(fmu_dir, tmp_path):
+    ssd = hand_edited_ssd(fmu_dir, tmp_path, "idapbc", [
+        ('endConnector="z_dot"', 'endConnector="zdot"'),
+        ('<ssv:Parameter name="noise_seed">', '<ssv:Parameter name="seed">')])
     result = quadcosim("validate", ssd)
     assert result.returncode == 1
     assert "2 problem(s)" in result.stdout
@@ -132,18 +143,10 @@ def test_export_refuses_values_the_fmus_refuse_at_initialization(fmu_dir, tmp_pa
 
 
 def test_validate_reports_a_value_an_fmu_refuses_at_initialization(fmu_dir, tmp_path):
-    ssp = tmp_path / "loop.ssp"
-    assert quadcosim("export-ssp", "--controller", "backstepping", "--fmu-dir", fmu_dir, "-o",
-                     ssp).returncode == 0
-    with zipfile.ZipFile(ssp) as archive:
-        archive.extractall(tmp_path / "unzipped")
-    ssd = tmp_path / "unzipped" / "SystemStructure.ssd"
-    text = ssd.read_text()
-    edited = text.replace('<ssv:Parameter name="noise_seed">', '<ssv:Parameter name="m">\n'
-                            '              <ssv:Real value="0.0" />\n            </ssv:Parameter>\n'
-                            '            <ssv:Parameter name="noise_seed">', 1)
-    assert edited != text
-    ssd.write_text(edited)
+    ssd = hand_edited_ssd(fmu_dir, tmp_path, "backstepping", [
+        ('<ssv:Parameter name="noise_seed">', '<ssv:Parameter name="m">\n'
+         '              <ssv:Real value="0.0" />\n            </ssv:Parameter>\n'
+         '            <ssv:Parameter name="noise_seed">')])
     result = quadcosim("validate", ssd)
     assert result.returncode == 1, result.stdout
     assert "1 problem(s)" in result.stdout
