@@ -98,7 +98,13 @@ class Experiment:
         if not (self.step > 0 and self.stop > self.start):
             return (f"experiment needs step > 0 and stop > start (got start {self.start}, "
                     f"stop {self.stop}, step {self.step})")
-        if abs(self.start + self.steps * self.step - self.stop) > 1e-9 * max(1.0, abs(self.stop)):
+        resolution = 1e-9 * max(1.0, abs(self.stop))
+        if self.step <= resolution:
+            # Finer than communication points are checked to, the run would never end.
+            return (f"step {self.step} s is finer than the master's time resolution "
+                    f"{resolution:g} s (1e-9 of the stop time, at least 1e-9 s): a step above "
+                    f"{resolution:g} s is valid")
+        if abs(self.start + self.steps * self.step - self.stop) > resolution:
             return (f"stop time {self.stop} s is not a whole number of {self.step} s steps "
                     f"from {self.start} s")
         return None

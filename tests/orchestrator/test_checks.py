@@ -195,6 +195,11 @@ def test_every_problem_is_reported_not_just_the_first(loop):
 @pytest.mark.parametrize("changes, why", [
     (dict(stop=1.0005), "stop time 1.0005 s is not a whole number of 0.001 s steps from 0.0 s"),
     (dict(step=0.0), "experiment needs step > 0 and stop > start"),
+    # A step the stop-time check cannot resolve: the run would never end.
+    (dict(stop=1.0, step=1e-300), "step 1e-300 s is finer than the master's time resolution "
+                                  "1e-09 s"),
+    (dict(stop=100.0, step=1e-7), "step 1e-07 s is finer than the master's time resolution "
+                                  "1e-07 s"),
     (dict(start=2.0, stop=1.0), "experiment needs step > 0 and stop > start"),
 ])
 def test_an_experiment_the_master_refuses_is_a_problem_here_too(loop, changes, why):
