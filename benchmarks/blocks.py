@@ -15,7 +15,14 @@ import ctypes
 import time
 from dataclasses import dataclass, replace
 
-from loops import in_process_blocks, open_slave, raw_library, release_library, speed_probe
+from loops import (
+    in_process_blocks,
+    open_slave,
+    raw_library,
+    release_library,
+    speed_probe,
+    value_references,
+)
 
 from controllers.signals import CONTROLLER_INPUTS, REFERENCE_SIGNALS
 from orchestrator.fmu import FmuPool
@@ -149,10 +156,6 @@ def _arrays(rows, width: int) -> list:
     return [(ctypes.c_double * width)(*row) for row in rows]
 
 
-def _vrs(face, names) -> ctypes.Array:
-    return (ctypes.c_uint * len(names))(*(face.variables[n].value_reference for n in names))
-
-
 class _Block:
     """One FMU instance initialized with its component's parameters, raw functions at hand."""
 
@@ -192,8 +195,8 @@ def fmi_costs(system, trace: Trace, law_trace: dict[str, Trace], systems: dict) 
         variants, buffers = {}, []
         for variant in ("set", "set+doStep", "set+doStep+get"):
             plant = block(comps["plant"])
-            vr_in = _vrs(plant.face, ROTOR_COMMANDS + DISTURBANCE_FORCES)
-            vr_out = _vrs(plant.face, STATE)
+            vr_in = value_references(plant.face, ROTOR_COMMANDS + DISTURBANCE_FORCES)
+            vr_out = value_references(plant.face, STATE)
             buf = (ctypes.c_double * 12)()
             buffers.append(buf)
             c, fset, fstep, fget = plant.c, plant.set, plant.step, plant.get
@@ -226,8 +229,8 @@ def fmi_costs(system, trace: Trace, law_trace: dict[str, Trace], systems: dict) 
         for name, tr in law_trace.items():
             ctrl = block(next(c for c in systems[name].components if c.name == "controller"))
             ins = _arrays([list(s) + list(r) for s, r in zip(tr.states, tr.refs)], 24)
-            vr_in = _vrs(ctrl.face, CONTROLLER_INPUTS)
-            vr_out = _vrs(ctrl.face, ROTOR_COMMANDS)
+            vr_in = value_references(ctrl.face, CONTROLLER_INPUTS)
+            vr_out = value_references(ctrl.face, ROTOR_COMMANDS)
             cmd = (ctypes.c_double * 4)()
             c, fset, fget, fstep = ctrl.c, ctrl.set, ctrl.get, ctrl.step
 
@@ -258,7 +261,7 @@ def fmi_costs(system, trace: Trace, law_trace: dict[str, Trace], systems: dict) 
         for name, width, names in (("reference", 12, REFERENCE_SIGNALS),
                                    ("disturbance", 3, tuple(f"F_{a}" for a in "xyz"))):
             src = block(comps[name])
-            vr = _vrs(src.face, names)
+            vr = value_references(src.face, names)
             buf, size = (ctypes.c_double * width)(), ctypes.c_size_t(width)
             c, fstep, fget = src.c, src.step, src.get
 

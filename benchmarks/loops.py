@@ -19,7 +19,7 @@ from controllers.idapbc import IdaPbc, IdaPbcParameters
 from controllers.pulses import PulseParameters, Pulses
 from controllers.reference import Reference, ReferenceParameters
 from orchestrator.fmu import FmuPool
-from orchestrator.interface import read_interface
+from orchestrator.interface import FmuInterface, read_interface
 from orchestrator.master import Observer
 from orchestrator.run import run_system
 from orchestrator.system import System
@@ -162,7 +162,8 @@ def _pointer(array, offset: int):
                        ctypes.POINTER(ctypes.c_double))
 
 
-def _vrs(names, interface) -> ctypes.Array:
+def value_references(interface: FmuInterface, names: list[str]) -> ctypes.Array:
+    """The value references of `names`, as the array a raw fmi2Get*/fmi2Set* call takes."""
     return (ctypes.c_uint * len(names))(*(interface.variables[n].value_reference
                                           for n in names))
 
@@ -241,12 +242,12 @@ def run_floor(system: System, keep_gil: bool = True) -> Run:
             libraries[name] = raw_library(slaves[name], keep_gil)
         ctrl_in = (ctypes.c_double * (len(ref_ctrl) + len(plant_ctrl)))()
         plant_in = (ctypes.c_double * (len(ctrl_plant) + len(dist_plant)))()
-        ref_vr = _vrs([s for s, _ in ref_ctrl], faces["reference"])
-        plant_vr = _vrs([s for s, _ in plant_ctrl], faces["plant"])
-        dist_vr = _vrs([s for s, _ in dist_plant], faces["disturbance"])
-        ctrl_in_vr = _vrs([t for _, t in ref_ctrl + plant_ctrl], faces["controller"])
-        ctrl_out_vr = _vrs([s for s, _ in ctrl_plant], faces["controller"])
-        plant_in_vr = _vrs([t for _, t in ctrl_plant + dist_plant], faces["plant"])
+        ref_vr = value_references(faces["reference"], [s for s, _ in ref_ctrl])
+        plant_vr = value_references(faces["plant"], [s for s, _ in plant_ctrl])
+        dist_vr = value_references(faces["disturbance"], [s for s, _ in dist_plant])
+        ctrl_in_vr = value_references(faces["controller"], [t for _, t in ref_ctrl + plant_ctrl])
+        ctrl_out_vr = value_references(faces["controller"], [s for s, _ in ctrl_plant])
+        plant_in_vr = value_references(faces["plant"], [t for _, t in ctrl_plant + dist_plant])
         size = ctypes.c_size_t
         n_ref, n_pl, n_di = size(len(ref_vr)), size(len(plant_vr)), size(len(dist_vr))
         n_ci, n_co = size(len(ctrl_in_vr)), size(len(ctrl_out_vr))
@@ -290,7 +291,7 @@ def run_floor(system: System, keep_gil: bool = True) -> Run:
             step_p(p, t, step, one)
             step_d(d, t, step, one)
         loop = time.perf_counter() - t1
-        state_vr = _vrs(list(STATE), faces["plant"])
+        state_vr = value_references(faces["plant"], list(STATE))
         state = (ctypes.c_double * len(STATE))()
         if get_p(p, state_vr, size(len(STATE)), state) != 0:
             raise RuntimeError("floor loop: the plant refused fmi2GetReal at the end")

@@ -18,7 +18,7 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 
 from controllers.design_model import DesignConstants, wrap_angle
-from plant.quantity import POSITIVE, Bounds, quantity
+from plant.quantity import POSITIVE, Bounds, quantity, require_valid
 
 BOUABDALLAH_ORDER = ("phi", "theta", "psi", "z", "x", "y")
 Q_ORDER = ("x", "y", "z", "phi", "theta", "psi")
@@ -76,9 +76,7 @@ class Backstepping:
     phi_d and theta_d hold the outer loop's outputs for those inputs."""
 
     def __init__(self, p: BacksteppingParameters) -> None:
-        problems = p.problems()
-        if problems:
-            raise ValueError("invalid backstepping parameters: " + "; ".join(problems))
+        require_valid(p, "backstepping")
         c = p.gains()
         loops = GAIN_ORDERS[p.gain_order][1]
         gains = {loop: (c[2 * k], c[2 * k + 1]) for k, loop in enumerate(loops)}

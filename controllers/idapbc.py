@@ -16,7 +16,7 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 
 from controllers.design_model import DesignConstants, DesignModel, attitude, wrap_angle
-from plant.quantity import NON_NEGATIVE, POSITIVE, Bounds, quantity
+from plant.quantity import NON_NEGATIVE, POSITIVE, Bounds, quantity, require_valid
 
 DAMPING_READINGS = {
     0: "B_J' diag(kv_1..kv_6) q_dot_e",
@@ -55,7 +55,7 @@ class IdaPbcParameters(DesignConstants):
     kv_6: float = quantity(20e10, "", KV_DESCRIPTION.format("yaw"), bounds=NON_NEGATIVE)
     kv_passive: float = quantity(
         50e10, "", "Scalar gain on the passive output B_J' q_dot_e, used by damping = 2 only "
-        "(default kv_1: the largest translational gain of Table 2)", bounds=NON_NEGATIVE)
+        "(default: kv_1, the x gain of Table 2)", bounds=NON_NEGATIVE)
     damping: int = quantity(
         0, "", "Reading of eq. (16): " + "; ".join(f"{k} = {v}" for k, v in
                                                    DAMPING_READINGS.items()),
@@ -67,9 +67,7 @@ class IdaPbc:
     hold the desired energy and the two parts of the command for those inputs."""
 
     def __init__(self, p: IdaPbcParameters) -> None:
-        problems = p.problems()
-        if problems:
-            raise ValueError("invalid IDA-PBC parameters: " + "; ".join(problems))
+        require_valid(p, "IDA-PBC")
         self.model = DesignModel(p.m, p.l, p.b, p.k_tau, p.g, p.Ixx, p.Iyy, p.Izz, p.alpha_d)
         self.m_d, self.Ixx_d, self.Iyy_d, self.Izz_d = p.m_d, p.Ixx_d, p.Iyy_d, p.Izz_d
         self.kp = (p.kp_1, p.kp_2, p.kp_3, p.kp_4)

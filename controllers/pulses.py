@@ -10,7 +10,7 @@ pulse must switch at the same step in all of them.
 
 from dataclasses import dataclass
 
-from plant.quantity import POSITIVE, quantity, range_problems
+from plant.quantity import POSITIVE, quantity, range_problems, require_valid
 
 TIME_TOLERANCE = 1e-9  # s
 
@@ -32,9 +32,7 @@ class Pulses:
     """The three pulses for one parameter set; `force(t)` is the world force (F_x, F_y, F_z)."""
 
     def __init__(self, p: PulseParameters) -> None:
-        problems = p.problems()
-        if problems:
-            raise ValueError("invalid pulse parameters: " + "; ".join(problems))
+        require_valid(p, "pulse")
         self.amplitude = p.amplitude
         self.windows = tuple((t - TIME_TOLERANCE, t + p.width - TIME_TOLERANCE)
                              for t in (p.t_x, p.t_y, p.t_z))

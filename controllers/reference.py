@@ -15,7 +15,7 @@ path 2, "lemniscate": the figure eight of Gerono, faded in by s(t / ramp_time):
 import math
 from dataclasses import dataclass
 
-from plant.quantity import POSITIVE, quantity, range_problems
+from plant.quantity import POSITIVE, quantity, range_problems, require_valid
 
 PATHS = {0: "paper helix", 1: "hover at a point", 2: "lemniscate (figure eight)"}
 HELIX_RATE = 2.0 * math.pi / 25.0
@@ -76,9 +76,7 @@ class Reference:
     order: x, y, z, psi, then their first derivatives, then their second derivatives."""
 
     def __init__(self, p: ReferenceParameters) -> None:
-        problems = p.problems()
-        if problems:
-            raise ValueError("invalid reference parameters: " + "; ".join(problems))
+        require_valid(p, "reference")
         self.p = p
         self.jets = (self._paper, self._hover, self._lemniscate)[p.path]
 

@@ -12,6 +12,7 @@ import functools
 import math
 import traceback
 from dataclasses import dataclass, fields
+from typing import NoReturn
 
 from pythonfmu import Fmi2Causality, Fmi2Slave, Fmi2Variability, Integer, Real
 from pythonfmu.default_experiment import DefaultExperiment
@@ -127,8 +128,9 @@ class TableSlave(Fmi2Slave):
         self.values[i] = x
         self.stale = True
 
-    # --- FMI entry points (the three hot ones guard themselves: no decorator frame) ----------
-    def get_real(self, vrs):
+    # --- FMI entry points (the hot ones, get/set_real, do_step and get_integer, guard
+    # themselves: no decorator frame) ---------------------------------------------------------
+    def get_real(self, vrs: list[int]) -> list[float]:
         try:
             if self.stale:
                 self.refresh()
@@ -140,7 +142,7 @@ class TableSlave(Fmi2Slave):
             self._survive(error)
             raise error from None
 
-    def set_real(self, vrs, values) -> None:
+    def set_real(self, vrs: list[int], values: list[float]) -> None:
         try:
             if vrs != self._last_checked:
                 key = (self.initialized, *vrs)
@@ -164,7 +166,8 @@ class TableSlave(Fmi2Slave):
             raise
 
     @entry_point
-    def setup_experiment(self, start_time, stop_time=None, tolerance=None) -> None:
+    def setup_experiment(self, start_time: float, stop_time: float | None = None,
+                         tolerance: float | None = None) -> None:
         self.time = start_time
 
     @entry_point
@@ -178,7 +181,7 @@ class TableSlave(Fmi2Slave):
         try:
             if not (0.0 < step_size < math.inf and self.initialized) or self.terminated:
                 self._refuse_step(step_size)
-            ok = self.advance(current_time, step_size)
+            ok = self.advance(step_size)
             self.time = current_time + step_size
             self.stale = True
             return ok
@@ -205,7 +208,7 @@ class TableSlave(Fmi2Slave):
         self.restore(state["model"])
         self.stale = True
 
-    def get_integer(self, vrs):
+    def get_integer(self, vrs: list[int]) -> list[int]:
         try:
             if vrs != self._last_integers:
                 self._check_integers(vrs)
@@ -220,7 +223,7 @@ class TableSlave(Fmi2Slave):
             raise
 
     @entry_point
-    def set_integer(self, vrs, values) -> None:
+    def set_integer(self, vrs: list[int], values: list[int]) -> None:
         super().set_integer(vrs, values)
 
     @entry_point
@@ -233,19 +236,19 @@ class TableSlave(Fmi2Slave):
 
     # No Boolean or String variables: pythonfmu's versions would fail without the guard.
     @entry_point
-    def get_boolean(self, vrs):
+    def get_boolean(self, vrs: list[int]) -> NoReturn:
         self._no_variables_of("Boolean", vrs)
 
     @entry_point
-    def set_boolean(self, vrs, values) -> None:
+    def set_boolean(self, vrs: list[int], values: list[bool]) -> NoReturn:
         self._no_variables_of("Boolean", vrs)
 
     @entry_point
-    def get_string(self, vrs):
+    def get_string(self, vrs: list[int]) -> NoReturn:
         self._no_variables_of("String", vrs)
 
     @entry_point
-    def set_string(self, vrs, values) -> None:
+    def set_string(self, vrs: list[int], values: list[str]) -> NoReturn:
         self._no_variables_of("String", vrs)
 
     def log(self, msg: str, status: Fmi2Status = Fmi2Status.ok, category=None,
@@ -287,7 +290,7 @@ class TableSlave(Fmi2Slave):
                                  f"{unknown[0]}")
         return None
 
-    def _no_variables_of(self, kind: str, vrs) -> None:
+    def _no_variables_of(self, kind: str, vrs: list[int]) -> NoReturn:
         self.fail(f"has no {kind} variables (valueReference {list(vrs)} asked for); its "
                   "variables are Real and Integer")
 
@@ -316,7 +319,7 @@ class TableSlave(Fmi2Slave):
                                     "initialization; set it before fmi2ExitInitializationMode")
 
     # --- helpers for subclasses -------------------------------------------------------------
-    def read(self, cls: type):
+    def read(self, cls: type) -> object:
         """An instance of the parameter dataclass `cls` from the current parameter values."""
         kwargs = {}
         for f in fields(cls):
@@ -324,7 +327,7 @@ class TableSlave(Fmi2Slave):
             kwargs[f.name] = int(value) if isinstance(f.default, int) else float(value)
         return cls(**kwargs)
 
-    def valid_parameters(self):
+    def valid_parameters(self) -> object:
         """The PARAMETERS instance of the current values, or a usage error listing every
         problem."""
         p = self.read(self.PARAMETERS)
@@ -333,7 +336,7 @@ class TableSlave(Fmi2Slave):
             self.fail("invalid parameters: " + "; ".join(problems))
         return p
 
-    def current_law(self):
+    def current_law(self) -> object | None:
         """The law; before initialization ends, the one for the parameters set so far (None
         while they are invalid), so that outputs read in initialization mode already mean
         something."""
@@ -342,7 +345,7 @@ class TableSlave(Fmi2Slave):
         p = self.read(self.PARAMETERS)
         return None if p.problems() else self.LAW(p)
 
-    def fail(self, message: str) -> None:
+    def fail(self, message: str) -> NoReturn:
         """Stop with a usage error that names this instance."""
         raise FmuUsageError(f"{self.instance_name}: {message}")
 
@@ -376,13 +379,13 @@ class TableSlave(Fmi2Slave):
         if self.LAW is not None and self.initialized:
             self.law = self.LAW(self.read(self.PARAMETERS))
 
-    def advance(self, current_time: float, step_size: float) -> bool:
+    def advance(self, step_size: float) -> bool:
         """One communication step; False means Discard."""
         return True
 
-    def snapshot(self):
+    def snapshot(self) -> object:
         """Internal model state beyond the variable values, as JSON-able data (None if none)."""
         return None
 
-    def restore(self, snapshot) -> None:
+    def restore(self, snapshot: object) -> None:
         """Undo to a `snapshot()`."""

@@ -52,10 +52,10 @@ class ControllerSlave(TableSlave):
                       "design model needs |theta| < 90 deg")
         self.publish(law)
 
-    def publish(self, law) -> None:
+    def publish(self, law: object) -> None:
         """Write the law's diagnostic outputs (after the four commands)."""
 
-    def advance(self, current_time: float, step_size: float) -> bool:
+    def advance(self, step_size: float) -> bool:
         if self.stale:  # inputs set since the last command (which checked them)
             self.check_finite(0, N_IN)
         return True

@@ -61,7 +61,7 @@ class QuadrotorPlant(Fmi2Slave):
         self.vehicle: Quadrotor | None = None
         self.energy_stale = False
 
-    def get_real(self, vrs):
+    def get_real(self, vrs: list[int]) -> list[float]:
         # E costs as much as a tenth of a step: compute it only for a caller that asks for it.
         if self.energy_stale and ENERGY in vrs:
             self.values[ENERGY] = self.vehicle.energy()  # finite or nan: it cannot raise
@@ -84,7 +84,7 @@ class QuadrotorPlant(Fmi2Slave):
         self.vehicle.time = self.time
         self._publish()
 
-    def advance(self, current_time: float, step_size: float) -> bool:
+    def advance(self, step_size: float) -> bool:
         v = self.values
         self.check_finite(0, N_IN)
         vehicle = self.vehicle
@@ -97,14 +97,14 @@ class QuadrotorPlant(Fmi2Slave):
         self._publish()
         return True
 
-    def snapshot(self):
+    def snapshot(self) -> dict | None:
         return None if self.vehicle is None else self.vehicle.snapshot()
 
     def rebuild(self) -> None:
         self.vehicle = Quadrotor(self.read(PlantParameters)) if self.initialized else None
         self.energy_stale = False
 
-    def restore(self, snapshot) -> None:
+    def restore(self, snapshot: dict | None) -> None:
         if snapshot is not None and self.vehicle is not None:
             self.vehicle.restore(snapshot)
             self._publish()

@@ -21,6 +21,7 @@ import signal
 import sys
 import threading
 import time as clock
+from collections.abc import Sequence
 from pathlib import Path
 
 from orchestrator.fmu import end_process
@@ -36,7 +37,7 @@ STOP_GRACE_S = 30.0  # how long interrupted workers get to finish their files
 class QueueProgress(Observer):
     """Sends ("progress", label, simulated time) to the parent about five times a second."""
 
-    def __init__(self, queue, label: str) -> None:
+    def __init__(self, queue: multiprocessing.Queue, label: str) -> None:
         self.queue, self.label, self.last = queue, label, 0.0
 
     def record(self, row: list) -> None:
@@ -54,7 +55,7 @@ def study_system(scenario: Scenario, fmu_dir: Path, controller: str, overrides: 
 
 
 def run_one(scenario_path: str, controller: str, fmu_dir: str, out_dir: str, overrides: dict,
-            stop: float | None, observers: list[Observer] = ()) -> dict:
+            stop: float | None, observers: Sequence[Observer] = ()) -> dict:
     """One controller's run into out_dir/<controller>/; returns its summary."""
     scenario = load_scenario(Path(scenario_path))
     system = study_system(scenario, Path(fmu_dir), controller, overrides, stop)

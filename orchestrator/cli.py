@@ -79,7 +79,7 @@ def parse_value(text: str) -> ParameterValue:
     return text
 
 
-def parse_assignments(items: list[str]) -> dict[str, object]:
+def parse_assignments(items: list[str]) -> dict[str, ParameterValue]:
     values = {}
     for item in items:
         key, eq, value = item.partition("=")
@@ -383,9 +383,10 @@ def cmd_info(args: argparse.Namespace) -> int:
 
 def print_system(system: System) -> None:
     """Components, experiment and the wiring, as `quadcosim info loop.ssp` shows them."""
-    x = system.experiment
+    experiment = system.experiment
     print(f"{system.name}: {len(system.components)} components, {len(system.connections)} "
-          f"connections, {x.start:g} to {x.stop:g} s in steps of {x.step:g} s")
+          f"connections, {experiment.start:g} to {experiment.stop:g} s in steps of "
+          f"{experiment.step:g} s")
     for c in system.components:
         values = ", ".join(f"{k}={v}" for k, v in c.parameters.items())
         print(f"  {c.name:<14}{Path(c.fmu).name:<30}{values}".rstrip())

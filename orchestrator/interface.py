@@ -1,7 +1,8 @@
 """What the orchestrator knows of an FMU: its modelDescription, read once per file.
 
-The orchestrator never imports the blocks; everything it needs (names, causality, units, start
-values, declared ranges, value references, direct feedthrough) comes from here.
+A run never imports the blocks; everything the master needs (names, causality, units, start
+values, declared ranges, value references, direct feedthrough) comes from here. (Only
+`quadcosim study` imports the FMU build, to build the FMUs that are missing or stale.)
 """
 
 import math

@@ -1,11 +1,12 @@
 """The master algorithm: fixed communication step, Gauss-Seidel (default) or Jacobi.
 
 Per communication point t_k: the transfers of `schedule.transfer_order` (each one raw
-fmi2Get*/fmi2Set* call on preallocated buffers; a destination reads its values straight out of
-the source's buffer), then the observers at output instants (a recorded output the exchange
-has just read is taken from its buffer, not asked again), then fmi2DoStep(t_k, h) on every
-component. Time is t_k = start + k h, never accumulated. A Discard/Error/Fatal, a failing
-observer or Ctrl-C stop the run cleanly: the observers are finished with what they have.
+fmi2Get*/fmi2Set* call on preallocated buffers; a source's fmi2Get* writes straight into the
+input buffer of the destination it feeds), then the observers at output instants (a recorded
+output the exchange has just read is taken from its buffer, not asked again), then
+fmi2DoStep(t_k, h) on every component. Time is t_k = start + k h, never accumulated. A
+Discard/Error/Fatal, a failing observer or Ctrl-C stop the run cleanly: the observers are
+finished with what they have.
 """
 
 import contextlib
@@ -14,6 +15,7 @@ import math
 import signal
 import threading
 import time as clock
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -127,14 +129,15 @@ class Master:
         if algorithm not in ALGORITHMS:
             raise RunError(f"unknown algorithm {algorithm!r}; valid: {', '.join(ALGORITHMS)}")
         self.system, self.algorithm = system, algorithm
-        x = system.experiment
-        if why := x.problem():
+        experiment = system.experiment
+        if why := experiment.problem():
             raise RunError(why)
         finite = math.isfinite(output_interval)
-        self.every = round(output_interval / x.step) if finite else 0
-        if self.every < 1 or abs(self.every * x.step - output_interval) > 1e-9 * output_interval:
+        self.every = round(output_interval / experiment.step) if finite else 0
+        mismatch = abs(self.every * experiment.step - output_interval)
+        if self.every < 1 or mismatch > 1e-9 * output_interval:
             raise RunError(f"output interval {output_interval} s must be a positive multiple of "
-                           f"the step {x.step} s")
+                           f"the step {experiment.step} s")
         self.interfaces = {c.name: read_interface(c.fmu) for c in system.components}
         self.recorded = record_selection(system, self.interfaces, record)
         self.record_groups = self._record_groups()
@@ -270,15 +273,15 @@ class Master:
     def _initialize(self, instances: dict[str, FmuInstance]) -> None:
         """Parameters, then initialization mode with start values propagated along the
         connections in dependency order."""
-        x = self.system.experiment
+        experiment = self.system.experiment
         for c in self.system.components:
             inst = instances[c.name]
-            inst.time = x.start
-            inst.call("setupExperiment", None, x.start)
+            inst.time = experiment.start
+            inst.call("setupExperiment", None, experiment.start)
             inst.set_values(c.parameters)
         for inst in instances.values():
             inst.call("enterInitializationMode")
-        self._exchange(x.start)
+        self._exchange(experiment.start)
         for inst in instances.values():
             inst.call("exitInitializationMode")
 
@@ -306,15 +309,15 @@ class Master:
 
     def _simulate(self, observers) -> None:
         """Step to the stop time (self.completed counts the steps done)."""
-        x = self.system.experiment
-        start, h, every = x.start, x.step, self.every
+        experiment = self.system.experiment
+        start, h, every = experiment.start, experiment.step, self.every
         ops, steppers = self.ops, self.steppers
         step_size, no_rejection = ctypes.c_double(h), ctypes.c_int(1)
         # Ctrl-C is looked at every `poll` steps, a divisor of `every` (one test per step
         # covers both), at least every POLL_STEPS steps whatever the output interval.
         poll = math.gcd(every, POLL_STEPS)
         self.completed = 0
-        for k in range(x.steps):
+        for k in range(experiment.steps):
             t = start + k * h
             for f, c, refs, n, values, name in ops:
                 status = f(c, refs, n, values)
@@ -332,11 +335,11 @@ class Master:
                 if status > 1:
                     self._fail(name, "fmi2DoStep", status, t)
             self.completed = k + 1
-        t_end = start + x.steps * h
+        t_end = start + experiment.steps * h
         self._exchange(t_end)
         self._record(t_end, observers)
 
-    def run(self, observers: list[Observer] = ()) -> RunResult:
+    def run(self, observers: Sequence[Observer] = ()) -> RunResult:
         """Instantiate, initialize, simulate, free; observers see every recorded row. Ctrl-C
         stops the simulation and nothing after it: the clean-up and the observers' finish
         (the last rows on their way to disk) run to the end whatever is pressed. A press made
@@ -355,7 +358,7 @@ class Master:
         return result
 
     def _run(self, observers: list[Observer]) -> RunResult:
-        x = self.system.experiment
+        experiment = self.system.experiment
         pool, self._instances = FmuPool(), {}
         wall0 = clock.perf_counter()
         status, message, self.completed, self._started = "completed", "", 0, False
@@ -382,7 +385,8 @@ class Master:
             for inst in self._instances.values():
                 inst.free()
             pool.close()
-        result = RunResult(status, message, x.start + self.completed * x.step, self.completed,
+        end_time = experiment.start + self.completed * experiment.step
+        result = RunResult(status, message, end_time, self.completed,
                            clock.perf_counter() - wall0, ["time", *self.columns],
                            {n: i.guid for n, i in self.interfaces.items()})
         for observer in observers:

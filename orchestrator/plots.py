@@ -14,9 +14,9 @@ import numpy as np  # noqa: E402
 
 from orchestrator.metrics import wrap  # noqa: E402
 from orchestrator.recorder import ResultsError, read_results  # noqa: E402
+from orchestrator.scenarios import LABELS  # noqa: E402
 
 COLOURS = {"idapbc": "tab:blue", "backstepping": "tab:orange"}
-LABELS = {"idapbc": "IDA-PBC", "backstepping": "backstepping"}
 EXTRA_COLOURS = ("tab:green", "tab:red", "tab:purple", "tab:brown")
 DPI = 100
 FIGSIZE = (12.0, 9.0)  # inches: every PNG is 1200 x 900 px

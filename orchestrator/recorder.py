@@ -1,5 +1,6 @@
-"""Observers of a run: the CSV stream, the in-memory array, the tracking metrics, the progress
-line. Each sees only the rows the master hands it (libcosim's observer idea)."""
+"""Observers of a run: the CSV stream, the in-memory array, the progress line (the tracking
+metrics are observed in orchestrator/metrics.py, summary.json is written by orchestrator/run.py).
+Each sees only the rows the master hands it (libcosim's observer idea)."""
 
 import itertools
 import math
@@ -8,6 +9,7 @@ import sys
 import time as clock
 from array import array
 from pathlib import Path
+from typing import TextIO
 
 import numpy as np
 
@@ -131,7 +133,8 @@ def read_results(path: Path) -> np.ndarray:
 class Progress(Observer):
     """A one-line progress display (simulated time, real-time factor, ETA) on a terminal."""
 
-    def __init__(self, label: str, stream=sys.stderr, every_seconds: float = 0.2) -> None:
+    def __init__(self, label: str, stream: TextIO = sys.stderr, every_seconds: float = 0.2
+                 ) -> None:
         self.label, self.stream, self.every = label, stream, every_seconds
 
     def start(self, system: System, columns: list[str]) -> None:

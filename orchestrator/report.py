@@ -4,8 +4,7 @@ import json
 from collections.abc import Iterable
 from pathlib import Path
 
-from orchestrator.plots import LABELS
-from orchestrator.scenarios import Scenario
+from orchestrator.scenarios import LABELS, Scenario
 
 ROWS = (  # (key, label, scale, format)
     ("position_error_rms_m", "position error RMS, whole run [cm]", 100, ".2f"),
@@ -102,7 +101,7 @@ def _pulse_sentence(controller: str, p: dict) -> str:
 
 
 def write_report(table: dict[str, dict], scenario: Scenario, out_dir: Path,
-                 figures: Iterable[str], overrides: dict[str, str] | None = None,
+                 figures: Iterable[str], overrides: dict[str, object] | None = None,
                  start: tuple[float, float, float] = (1.0, 1.0, 0.0)) -> None:
     """report.md: `scenario` as run (its stop time already the one used), `overrides` the
     `--set` changes to its parameters, `start` the vehicle's initial position."""
@@ -114,13 +113,14 @@ def write_report(table: dict[str, dict], scenario: Scenario, out_dir: Path,
         "fig6_control.png": "Fig. 6: rotor commands",
         "energy.png": "IDA-PBC desired energy H_d",
     }
-    x = scenario.experiment
+    experiment = scenario.experiment
+    step_ms = 1000 * experiment.step
     changes = ", ".join(f"`{k} = {v}`" for k, v in (overrides or {}).items())
     text = [
         "# IDA-PBC vs. backstepping: the paper's study, co-simulated",
         "",
         f"Scenario `{scenario.name}`: {scenario.description}",
-        f"Run: {x.stop - x.start:g} s at a {1000 * x.step:g} ms communication step, "
+        f"Run: {experiment.stop - experiment.start:g} s at a {step_ms:g} ms communication step, "
         f"{scenario.algorithm} master, four FMUs per loop (reference, controller, plant, "
         "force pulses).",
         *([f"Changed from the scenario file: {changes}."] if changes else []),
@@ -149,7 +149,7 @@ def write_report(table: dict[str, dict], scenario: Scenario, out_dir: Path,
         "- **Backstepping gains** c_1..c_12 are assigned in Bouabdallah's order (phi, theta, "
         "psi, z, x, y); in q order the inner loop is slower than the outer and the loop "
         "diverges.",
-        f"- **Noise** is white noise on the six accelerations, one draw per {1000 * x.step:g} "
+        f"- **Noise** is white noise on the six accelerations, one draw per {step_ms:g} "
         "ms step; the pulses act at the rotation centre B in the world frame.",
         "",
         f"Redraw the figures from these files with `quadcosim plot {out_dir}/idapbc "

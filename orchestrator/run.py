@@ -12,6 +12,7 @@ import json
 import os
 import platform
 import sys
+from collections.abc import Sequence
 from dataclasses import dataclass
 from functools import cache
 from importlib import metadata
@@ -71,14 +72,15 @@ def _sha256(path: Path) -> str:
 
 def summarize(system: System, result: RunResult, metrics: dict | None, algorithm: str,
               output_interval: float) -> dict:
-    x = system.experiment
-    simulated = result.end_time - x.start
+    experiment = system.experiment
+    simulated = result.end_time - experiment.start
     return {
         "system": system.name,
         "status": result.status,
         "message": result.message,
-        "settings": {"algorithm": algorithm, "start_time": x.start, "stop_time": x.stop,
-                     "step": x.step, "output_interval": output_interval},
+        "settings": {"algorithm": algorithm, "start_time": experiment.start,
+                     "stop_time": experiment.stop, "step": experiment.step,
+                     "output_interval": output_interval},
         "components": {c.name: {"fmu": Path(c.fmu).name, "guid": result.guids.get(c.name),
                                 "sha256": _sha256(c.fmu), "parameters": c.parameters}
                        for c in system.components},
@@ -95,7 +97,7 @@ def summarize(system: System, result: RunResult, metrics: dict | None, algorithm
 def run_system(system: System, output_dir: Path, algorithm: str = "gauss-seidel",
                output_interval: float = 0.01, record: list[str] | None = None,
                progress: bool = False, keep_in_memory: bool = False,
-               observers: list[Observer] = ()) -> Outcome:
+               observers: Sequence[Observer] = ()) -> Outcome:
     """Check, run and write results.csv + summary.json; raises SystemCheckError or RunError
     when the run cannot start, returns an Outcome (possibly failed) otherwise."""
     problems = check_system(system)

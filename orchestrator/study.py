@@ -19,11 +19,11 @@ from orchestrator.checks import check_system
 from orchestrator.interface import read_interface
 from orchestrator.master import Master
 from orchestrator.metrics import TrackingMetrics
-from orchestrator.plots import FIGURES, LABELS, draw_figures, pulse_instants
+from orchestrator.plots import FIGURES, draw_figures, pulse_instants
 from orchestrator.recorder import read_results
 from orchestrator.report import write_report, write_table
 from orchestrator.run import SystemCheckError
-from orchestrator.scenarios import BLOCKS, CONTROLLERS, PAPER, Scenario, load_scenario
+from orchestrator.scenarios import BLOCKS, CONTROLLERS, LABELS, PAPER, Scenario, load_scenario
 
 STUDY_CONTROLLERS = tuple(CONTROLLERS)
 

@@ -24,6 +24,8 @@ import math
 from collections.abc import Callable, Sequence
 from math import cos, sin
 
+from plant.parameters import PlantParameters
+
 QUIET = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0)  # no process noise
 
 
@@ -150,7 +152,7 @@ def _compiled(name: str, source: str) -> Callable:
 class QuadrotorDynamics:
     """Accelerations, energy and the RK4 step for one parameter set (validated by the caller)."""
 
-    def __init__(self, p: "PlantParameters") -> None:  # noqa: F821 (documented type)
+    def __init__(self, p: PlantParameters) -> None:
         self.m, self.g, self.inv_m = p.m, p.g, 1.0 / p.m
         self.rx, self.ry, self.rz = rx, ry, rz = p.rx, p.ry, p.rz
         self.Ixx, self.Iyy, self.Izz = p.Ixx, p.Iyy, p.Izz

@@ -73,6 +73,13 @@ def range_problems(values: object, names: tuple[str, ...] | None = None) -> list
     return problems
 
 
+def require_valid(parameters: object, what: str) -> None:
+    """Raise ValueError listing every problem that `parameters.problems()` finds, the message
+    naming the parameter set as `what` ("plant", "IDA-PBC", ...)."""
+    if problems := parameters.problems():
+        raise ValueError(f"invalid {what} parameters: " + "; ".join(problems))
+
+
 def _problem(v, f: Field) -> str | None:
     choices, bounds = f.metadata.get("choices"), f.metadata.get("bounds")
     if choices is not None:

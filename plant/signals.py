@@ -1,8 +1,8 @@
 """The shared vocabulary of the block diagram: signal names, order and units.
 
 Every FMU wrapper and every test takes its names from here, so a rename happens in one place.
-Conventions (see plant/README.md): world frame z up, ZYX Euler angles, rotors 1..4 at
-+x_B, +y_B, -x_B, -y_B.
+Conventions (plant/dynamics.py states them in full): world frame z up, ZYX Euler angles,
+rotors 1..4 at +x_B, +y_B, -x_B, -y_B.
 """
 
 POSITIONS = ("x", "y", "z")

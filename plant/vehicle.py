@@ -11,6 +11,7 @@ from collections.abc import Sequence
 
 from plant.dynamics import QUIET, QuadrotorDynamics
 from plant.parameters import PITCH_LIMIT, PlantParameters
+from plant.quantity import require_valid
 
 NOISE_BATCH = 250  # steps of noise drawn at once
 
@@ -23,9 +24,7 @@ class Quadrotor:
     """One vehicle: call `step(omega2, f_dist, h)` once per communication step."""
 
     def __init__(self, p: PlantParameters) -> None:
-        problems = p.problems()
-        if problems:
-            raise ValueError("invalid plant parameters: " + "; ".join(problems))
+        require_valid(p, "plant")
         self.p = p
         self.dynamics = QuadrotorDynamics(p)
         self.omega2_max, self.n_substeps = p.Omega2_max, p.n_substeps
@@ -41,7 +40,9 @@ class Quadrotor:
 
     def step(self, omega2: Sequence[float], f_dist: Sequence[float], h: float) -> None:
         """Advance by h with Omega_i^2 = omega2 (clamped to [0, Omega2_max]) and the world force
-        f_dist at B; raises LeftDomain, leaving the offending state in place."""
+        f_dist at B. Raises LeftDomain: with the offending state in place when the step left
+        the domain, with the state at the step's start when it could not be computed at all
+        (a division by cos(theta) = 0, the sine of an infinite angle)."""
         top = self.omega2_max
         w1, w2, w3, w4 = omega2
         if 0.0 <= w1 <= top and 0.0 <= w2 <= top and 0.0 <= w3 <= top and 0.0 <= w4 <= top:

@@ -16,6 +16,7 @@ from orchestrator.system import Component, Connection, Endpoint, Experiment, Sys
 
 PAPER = Path(__file__).with_name("paper.json")
 CONTROLLERS = {"idapbc": "IdaPbcController.fmu", "backstepping": "BacksteppingController.fmu"}
+LABELS = {"idapbc": "IDA-PBC", "backstepping": "backstepping"}  # as tables and figures say
 BLOCKS = {"reference": "ReferenceTrajectory.fmu", "plant": "QuadrotorPlant.fmu",
           "disturbance": "ForcePulses.fmu"}
 PULSE_WIRING = (("F_x", "F_dist_x"), ("F_y", "F_dist_y"), ("F_z", "F_dist_z"))
@@ -66,7 +67,7 @@ def _is_number(value) -> bool:
         value)
 
 
-def scenario_problems(data) -> list[str]:
+def scenario_problems(data: object) -> list[str]:
     """Every reason `data` (a parsed scenario file) is not a scenario (empty: it is one)."""
     if not isinstance(data, dict):
         return [f"the file holds a JSON {type(data).__name__}; a scenario is an object "
