@@ -287,7 +287,11 @@ class Master:
 
     # --- the run ----------------------------------------------------------------------------
     def _exchange(self, t: float) -> None:
-        for f, c, refs, n, values, name in self.ops:
+        self._call(self.ops, t)
+
+    def _call(self, ops: list[tuple], t: float) -> None:
+        """Each raw fmi2Get*/fmi2Set* of `ops` in order; the first refusal ends the run."""
+        for f, c, refs, n, values, name in ops:
             status = f(c, refs, n, values)
             if status > 1:
                 self._fail(name, f.__name__, status, t)
@@ -297,11 +301,8 @@ class Master:
         inst.time = t
         inst.fail(function, status)
 
-    def _record(self, t: float, observers) -> None:
-        for f, c, refs, n, values, name in self.extra_reads:
-            status = f(c, refs, n, values)
-            if status > 1:
-                self._fail(name, f.__name__, status, t)
+    def _record(self, t: float, observers: Sequence[Observer]) -> None:
+        self._call(self.extra_reads, t)
         row = [t]
         for values, lo, hi in self.pieces:
             row += values[lo:hi]
