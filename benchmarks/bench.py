@@ -590,6 +590,13 @@ def absolute_targets_pace(b: dict) -> str:
 
 
 def markdown(r: dict) -> str:
+    """results.md from the results dict (also from results.json read back)."""
+    sections = (_header_md, _closed_loop_md, _blocks_md, _growth_md, _memory_md, _profile_md)
+    return "\n".join(line for section in sections for line in section(r)) + "\n"
+
+
+def _header_md(r: dict) -> list[str]:
+    """Run, machine, versions, repetitions and the targets table."""
     m, s = r["machine"], r["settings"]
     lines = ["# quadcosim benchmark (issue 7)", "",
              f"Run {r['date']}, {r['elapsed_s']:.0f} s in all ("
@@ -622,6 +629,13 @@ def markdown(r: dict) -> str:
              ("PASS" if t["pass"] else "FAIL") + (" (info)" if t["informational"] else "")]
             for t in r["targets"]]
     lines += [print_table(rows, ["target", "value", "limit", "result"]), ""]
+    return lines
+
+
+def _closed_loop_md(r: dict) -> list[str]:
+    """One table per controller, the ratios and checks, where (a) - (b) goes."""
+    s = r["settings"]
+    lines: list[str] = []
     lines += [f"## 1. The paper closed loop: 4 FMUs, {s['stop']:g} s at 1 ms "
               f"({int(s['stop'] * 1000)} macro steps)", ""]
     lines += [f"- ({k}) {v}" for k, v in COLUMNS.items()]
@@ -669,6 +683,12 @@ def markdown(r: dict) -> str:
              fmt(v["setup_s"], 3)] for k, v in bd["rows"].items()]
     lines += [print_table(rows, ["variant", "loop us/step", "minus (b), same repetition",
                                  "setup + teardown [s]"]), ""]
+    return lines
+
+
+def _blocks_md(r: dict) -> list[str]:
+    """In-process and through FMI."""
+    lines: list[str] = []
     b = r["blocks"]
     lines += [f"## 2. Per block (inputs replayed from {b['steps_replayed']} steps of the "
               "closed loop)", "", "In-process, us per call:", ""]
@@ -679,6 +699,12 @@ def markdown(r: dict) -> str:
     lines += ["Through FMI (raw ctypes calls on one instance), us per call and per step:", ""]
     rows = [[blk, k, fmt(v, 2)] for blk, calls in b["fmi"].items() for k, v in calls.items()]
     lines += [print_table(rows, ["FMU", "call", "us"]), ""]
+    return lines
+
+
+def _growth_md(r: dict) -> list[str]:
+    """With the stop time and with the number of vehicles."""
+    lines: list[str] = []
     g = r["growth"]
     st, vh = g["stop_time"], g["vehicles"]
     lines += ["## 3. Growth (quadcosim, IDA-PBC)", "",
@@ -695,7 +721,7 @@ def markdown(r: dict) -> str:
                                  "steady probes/step", "setup [s]"]), "",
               f"Spread of the median cost across stop times (max/min - 1): "
               f"{st['probes_spread'] * 100:.1f} % in probes, {st['us_spread'] * 100:.1f} % in "
-              f"us; {max(st['rows']):g} s over {min(st['rows']):g} s: "
+              f"us; {max(map(float, st['rows'])):g} s over {min(map(float, st['rows'])):g} s: "
               f"{st['longest_over_shortest']['probes']:.3f} in probes, "
               f"{st['longest_over_shortest']['us']:.3f} in us. Fit per repetition, "
               f"wall = a + b T: a = {fmt(fit['intercept'], 3)} s, b = "
@@ -723,6 +749,12 @@ def markdown(r: dict) -> str:
               "fixed cost per step is spread over more FMUs as they grow). The median interval "
               "leaves out costs paid on fewer than half of the intervals (a results.csv send, "
               f"once per {SEND_BYTES // 1024} KiB of rows).", ""]
+    return lines
+
+
+def _memory_md(r: dict) -> list[str]:
+    """The streaming and in-memory runs."""
+    lines: list[str] = []
     lines += ["## 4. Peak memory (IDA-PBC, recording every 10 ms, each run its own process)", "",
               f"1000 s runs: {'included' if r['long_runs']['included'] else 'not run'} "
               f"({r['long_runs']['why']}).", ""]
@@ -754,6 +786,12 @@ def markdown(r: dict) -> str:
               "are not benchmark figures. Each child ends without the interpreter's teardown "
               "(orchestrator.fmu.end_process), so a nonzero exit code means it failed after "
               "reporting.", ""]
+    return lines
+
+
+def _profile_md(r: dict) -> list[str]:
+    """CProfile's top functions."""
+    lines: list[str] = []
     p = r["profile"]
     lines += [f"## Profile of (a): cProfile, {p['controller']}, {p['stop_s']:g} s simulated "
               f"({p['steps']} steps), top {len(p['top'])} by tottime", "",
@@ -762,7 +800,7 @@ def markdown(r: dict) -> str:
              f"{x['tottime_us_per_step']:.2f}", f"{x['cumtime_s']:.3f}"] for x in p["top"]]
     lines += [print_table(rows, ["function", "calls", "tottime [s]", "share", "us/step",
                                  "cumtime [s]"]), ""]
-    return "\n".join(lines) + "\n"
+    return lines
 
 
 # Two CPU-bound processes at once run about 1.3x slower each than one alone on this 2-vCPU VM

@@ -63,3 +63,14 @@ def test_costs_in_speed_probes_are_the_ratio_of_the_same_repetition(quick_run) -
         ratio = blocks["in_probes"][name]["median"]
         # one repetition: the ratio is exactly the cost over the probe of that repetition
         assert ratio == pytest.approx(cost["median"] / blocks["in_process"][probe]["median"])
+
+
+def test_results_md_is_rendered_again_from_results_json(quick_run) -> None:
+    # results.json is the record: the report can be rebuilt from it, keys turned to strings.
+    sys.path.insert(0, str(REPO / "benchmarks"))
+    try:
+        import bench
+    finally:
+        sys.path.remove(str(REPO / "benchmarks"))
+    results, text = quick_run
+    assert bench.markdown(results) == text
