@@ -178,11 +178,8 @@ def fmi_costs(system, trace: Trace, law_trace: dict[str, Trace], systems: dict) 
     loops that differ by that call alone; fresh instances each repetition (every plant instance
     starts from the traced initial state and follows the trace)."""
     comps = {c.name: c for c in system.components}
-    n, h = len(trace.times), trace.h
     start = system.experiment.start
-    H, ONE = ctypes.c_double(h), ctypes.c_int(1)  # ready C arguments, as the master passes
     pool = FmuPool()
-    out = {}
     blocks = []
 
     def block(component) -> _Block:
@@ -190,98 +187,113 @@ def fmi_costs(system, trace: Trace, law_trace: dict[str, Trace], systems: dict) 
         return blocks[-1]
 
     try:
-        # plant: set 7, doStep, get 12; one instance per variant, all following the trace.
-        plant_in = _arrays([list(c) + list(f) for c, f in zip(trace.commands, trace.forces)], 7)
-        variants, buffers = {}, []
-        for variant in ("set", "set+doStep", "set+doStep+get"):
-            plant = block(comps["plant"])
-            vr_in = value_references(plant.face, ROTOR_COMMANDS + DISTURBANCE_FORCES)
-            vr_out = value_references(plant.face, STATE)
-            buf = (ctypes.c_double * 12)()
-            buffers.append(buf)
-            c, fset, fstep, fget = plant.c, plant.set, plant.step, plant.get
-            if variant == "set":
-                def run(k0, k1, c=c, fset=fset, vr_in=vr_in):
-                    for k in range(k0, k1):
-                        fset(c, vr_in, N7, plant_in[k])
-            elif variant == "set+doStep":
-                def run(k0, k1, c=c, fset=fset, fstep=fstep, vr_in=vr_in):
-                    for k in range(k0, k1):
-                        fset(c, vr_in, N7, plant_in[k])
-                        fstep(c, ctypes.c_double(start + k * h), H, ONE)
-            else:
-                def run(k0, k1, c=c, fset=fset, fstep=fstep, fget=fget, vr_in=vr_in,
-                        vr_out=vr_out, buf=buf):
-                    for k in range(k0, k1):
-                        fset(c, vr_in, N7, plant_in[k])
-                        fstep(c, ctypes.c_double(start + k * h), H, ONE)
-                        fget(c, vr_out, N12, buf)
-            variants[variant] = run
-        measured = _interleaved(variants, n)
-        out["plant"] = {"set(7)": measured["set"],
-                        "doStep": measured["set+doStep"] - measured["set"],
-                        "get(12)": measured["set+doStep+get"] - measured["set+doStep"],
-                        "per step": measured["set+doStep+get"]}
-        drift = max(abs(a - b) for a, b in zip(buffers[-1], trace.final))
-        if drift > 1e-9:
-            raise RuntimeError(f"the plant FMU left the traced trajectory (by {drift:.3g})")
-        # controllers: set 24, get 4 (runs the law), doStep; memoryless, one instance.
+        out = {"plant": _plant_calls(block, comps["plant"], trace, start)}
         for name, tr in law_trace.items():
-            ctrl = block(next(c for c in systems[name].components if c.name == "controller"))
-            ins = _arrays([list(s) + list(r) for s, r in zip(tr.states, tr.refs)], 24)
-            vr_in = value_references(ctrl.face, CONTROLLER_INPUTS)
-            vr_out = value_references(ctrl.face, ROTOR_COMMANDS)
-            cmd = (ctypes.c_double * 4)()
-            c, fset, fget, fstep = ctrl.c, ctrl.set, ctrl.get, ctrl.step
-
-            def only_set(k0, k1, c=c, fset=fset, ins=ins, vr_in=vr_in):
-                for k in range(k0, k1):
-                    fset(c, vr_in, N24, ins[k])
-
-            def set_get(k0, k1, c=c, fset=fset, fget=fget, ins=ins, vr_in=vr_in,
-                        vr_out=vr_out, cmd=cmd):
-                for k in range(k0, k1):
-                    fset(c, vr_in, N24, ins[k])
-                    fget(c, vr_out, N4, cmd)
-
-            def set_get_step(k0, k1, c=c, fset=fset, fget=fget, fstep=fstep, ins=ins,
-                             vr_in=vr_in, vr_out=vr_out, cmd=cmd):
-                for k in range(k0, k1):
-                    fset(c, vr_in, N24, ins[k])
-                    fget(c, vr_out, N4, cmd)
-                    fstep(c, ctypes.c_double(start + k * h), H, ONE)
-
-            measured = _interleaved({"set": only_set, "set+get": set_get,
-                                     "set+get+doStep": set_get_step}, n)
-            out[name] = {"set(24)": measured["set"],
-                         "get(4) (runs the law)": measured["set+get"] - measured["set"],
-                         "doStep": measured["set+get+doStep"] - measured["set+get"],
-                         "per step": measured["set+get+doStep"]}
-        # reference and pulses: doStep, get (evaluates the block at the FMU's time).
-        for name, width, names in (("reference", 12, REFERENCE_SIGNALS),
-                                   ("disturbance", 3, tuple(f"F_{a}" for a in "xyz"))):
-            src = block(comps[name])
-            vr = value_references(src.face, names)
-            buf, size = (ctypes.c_double * width)(), ctypes.c_size_t(width)
-            c, fstep, fget = src.c, src.step, src.get
-
-            def step_only(k0, k1, c=c, fstep=fstep):
-                for k in range(k0, k1):
-                    fstep(c, ctypes.c_double(start + k * h), H, ONE)
-
-            def step_get(k0, k1, c=c, fstep=fstep, fget=fget, vr=vr, buf=buf, size=size):
-                for k in range(k0, k1):
-                    fstep(c, ctypes.c_double(start + k * h), H, ONE)
-                    fget(c, vr, size, buf)
-
-            measured = _interleaved({"doStep": step_only, "doStep+get": step_get}, n)
-            label = "pulses" if name == "disturbance" else name
-            out[label] = {"doStep": measured["doStep"],
-                          f"get({width}) (evaluates the block)":
-                              measured["doStep+get"] - measured["doStep"],
-                          "per step": measured["doStep+get"]}
+            controller = next(c for c in systems[name].components if c.name == "controller")
+            out[name] = _controller_calls(block(controller), tr, start)
+        for name, label, names in (("reference", "reference", REFERENCE_SIGNALS),
+                                   ("disturbance", "pulses", tuple(f"F_{a}" for a in "xyz"))):
+            out[label] = _source_calls(block(comps[name]), names, trace, start)
     finally:
         for b in blocks:
             b.free()
         pool.close()
     return out
+
+
+def _plant_calls(block, component, trace: Trace, start: float) -> dict[str, float]:
+    """set 7, doStep, get 12; one instance per variant, all following the trace."""
+    h, H, ONE = trace.h, ctypes.c_double(trace.h), ctypes.c_int(1)  # as the master passes
+    plant_in = _arrays([list(c) + list(f) for c, f in zip(trace.commands, trace.forces)], 7)
+    variants, buffers = {}, []
+    for variant in ("set", "set+doStep", "set+doStep+get"):
+        plant = block(component)
+        vr_in = value_references(plant.face, ROTOR_COMMANDS + DISTURBANCE_FORCES)
+        vr_out = value_references(plant.face, STATE)
+        buf = (ctypes.c_double * 12)()
+        buffers.append(buf)
+        c, fset, fstep, fget = plant.c, plant.set, plant.step, plant.get
+        if variant == "set":
+            def run(k0, k1, c=c, fset=fset, vr_in=vr_in):
+                for k in range(k0, k1):
+                    fset(c, vr_in, N7, plant_in[k])
+        elif variant == "set+doStep":
+            def run(k0, k1, c=c, fset=fset, fstep=fstep, vr_in=vr_in):
+                for k in range(k0, k1):
+                    fset(c, vr_in, N7, plant_in[k])
+                    fstep(c, ctypes.c_double(start + k * h), H, ONE)
+        else:
+            def run(k0, k1, c=c, fset=fset, fstep=fstep, fget=fget, vr_in=vr_in,
+                    vr_out=vr_out, buf=buf):
+                for k in range(k0, k1):
+                    fset(c, vr_in, N7, plant_in[k])
+                    fstep(c, ctypes.c_double(start + k * h), H, ONE)
+                    fget(c, vr_out, N12, buf)
+        variants[variant] = run
+    measured = _interleaved(variants, len(trace.times))
+    drift = max(abs(a - b) for a, b in zip(buffers[-1], trace.final))
+    if drift > 1e-9:
+        raise RuntimeError(f"the plant FMU left the traced trajectory (by {drift:.3g})")
+    return {"set(7)": measured["set"],
+            "doStep": measured["set+doStep"] - measured["set"],
+            "get(12)": measured["set+doStep+get"] - measured["set+doStep"],
+            "per step": measured["set+doStep+get"]}
+
+
+def _controller_calls(ctrl: _Block, tr: Trace, start: float) -> dict[str, float]:
+    """set 24, get 4 (runs the law), doStep; memoryless, one instance."""
+    h, H, ONE = tr.h, ctypes.c_double(tr.h), ctypes.c_int(1)
+    ins = _arrays([list(s) + list(r) for s, r in zip(tr.states, tr.refs)], 24)
+    vr_in = value_references(ctrl.face, CONTROLLER_INPUTS)
+    vr_out = value_references(ctrl.face, ROTOR_COMMANDS)
+    cmd = (ctypes.c_double * 4)()
+    c, fset, fget, fstep = ctrl.c, ctrl.set, ctrl.get, ctrl.step
+
+    # Defaults, not closure cells: the loops read locals, as the plant's do.
+    def only_set(k0, k1, c=c, fset=fset, ins=ins, vr_in=vr_in):
+        for k in range(k0, k1):
+            fset(c, vr_in, N24, ins[k])
+
+    def set_get(k0, k1, c=c, fset=fset, fget=fget, ins=ins, vr_in=vr_in, vr_out=vr_out,
+                cmd=cmd):
+        for k in range(k0, k1):
+            fset(c, vr_in, N24, ins[k])
+            fget(c, vr_out, N4, cmd)
+
+    def set_get_step(k0, k1, c=c, fset=fset, fget=fget, fstep=fstep, ins=ins, vr_in=vr_in,
+                     vr_out=vr_out, cmd=cmd):
+        for k in range(k0, k1):
+            fset(c, vr_in, N24, ins[k])
+            fget(c, vr_out, N4, cmd)
+            fstep(c, ctypes.c_double(start + k * h), H, ONE)
+
+    measured = _interleaved({"set": only_set, "set+get": set_get,
+                             "set+get+doStep": set_get_step}, len(tr.times))
+    return {"set(24)": measured["set"],
+            "get(4) (runs the law)": measured["set+get"] - measured["set"],
+            "doStep": measured["set+get+doStep"] - measured["set+get"],
+            "per step": measured["set+get+doStep"]}
+
+
+def _source_calls(src: _Block, names: tuple[str, ...], trace: Trace, start: float
+                  ) -> dict[str, float]:
+    """Reference or pulses: doStep, get (evaluates the block at the FMU's time)."""
+    h, H, ONE = trace.h, ctypes.c_double(trace.h), ctypes.c_int(1)
+    width = len(names)
+    vr = value_references(src.face, names)
+    buf, size = (ctypes.c_double * width)(), ctypes.c_size_t(width)
+    c, fstep, fget = src.c, src.step, src.get
+
+    def step_only(k0, k1, c=c, fstep=fstep):
+        for k in range(k0, k1):
+            fstep(c, ctypes.c_double(start + k * h), H, ONE)
+
+    def step_get(k0, k1, c=c, fstep=fstep, fget=fget, vr=vr, buf=buf, size=size):
+        for k in range(k0, k1):
+            fstep(c, ctypes.c_double(start + k * h), H, ONE)
+            fget(c, vr, size, buf)
+
+    measured = _interleaved({"doStep": step_only, "doStep+get": step_get}, len(trace.times))
+    return {"doStep": measured["doStep"],
+            f"get({width}) (evaluates the block)": measured["doStep+get"] - measured["doStep"],
+            "per step": measured["doStep+get"]}
