@@ -30,6 +30,39 @@ def test_hover_command_is_an_equilibrium_of_the_symmetric_untilted_plant():
     assert accelerations == pytest.approx((0.0,) * 6, abs=1e-12)
 
 
+def test_the_command_realises_each_loops_acceleration_on_bouabdallahs_model():
+    """Rates on all three axes, three distinct inertias: the command through the untilted
+    mixer (the plant's own, alpha = 0) gives the thrust U1 and torques for which the
+    simplified model phi_ddot = ((Iyy - Izz) theta_dot psi_dot + tau_x) / Ixx (and its
+    cyclic companions) yields each attitude loop's commanded acceleration exactly."""
+    p = replace(P, Ixx=0.03, Iyy=0.05, Izz=0.07)
+    law = Backstepping(p)
+    state = [0.4, -0.8, 2.3, 0.1, -0.15, 0.5, 0.3, -0.2, 0.1, 0.7, -0.9, 1.1]
+    ref = (0.5, -1.0, 2.0, 0.3, 0.1, 0.2, -0.1, 0.4, 0.3, -0.2, 0.5, 0.6)
+    command = law.command(state, ref)
+    plant = PlantParameters(**SYMMETRIC, l=p.l, b=p.b, k_tau=p.k_tau, m=p.m)
+    fx, fy, fz, tx, ty, tz = QuadrotorDynamics(plant).body_wrench(*command)
+    _, _, _, phi, theta, psi, _, _, _, phid, thd, psid = state
+    wanted = (backstep(law.phi_d - phi, phid, 0.0, *law.gphi),
+              backstep(law.theta_d - theta, thd, 0.0, *law.gtheta),
+              backstep(ref[3] - psi, psid - ref[7], ref[11], *law.gpsi))
+    realised = (((p.Iyy - p.Izz) * thd * psid + tx) / p.Ixx,
+                ((p.Izz - p.Ixx) * phid * psid + ty) / p.Iyy,
+                ((p.Ixx - p.Iyy) * phid * thd + tz) / p.Izz)
+    assert realised == pytest.approx(wanted, rel=1e-12)
+    assert (fx, fy, fz) == pytest.approx((0.0, 0.0, law.U1), rel=1e-14, abs=1e-12)
+
+
+def test_a_yaw_acceleration_of_the_reference_is_fed_forward():
+    # Zero error in every loop: the symmetric untilted plant follows psi_r_ddot alone.
+    ref = HOVER_REF[:11] + (0.5,)
+    command = Backstepping(P).command(HOVER_STATE, ref)
+    dynamics = QuadrotorDynamics(PlantParameters(**SYMMETRIC))
+    accelerations = dynamics.accelerations(HOVER_STATE, dynamics.body_wrench(*command),
+                                           (0.0, 0.0, 0.0))
+    assert accelerations == pytest.approx((0.0,) * 5 + (0.5,), abs=1e-12)
+
+
 @pytest.mark.parametrize(("a1", "a2"), [(10.0, 10.0), (2.0, 2.0), (20.0, 5.0)])
 def test_each_loop_gives_error_dynamics_with_1_plus_a1a2_and_a1_plus_a2(a1, a2):
     """e = x1 - x1_d obeys e_ddot = -(1 + a1 a2) e - (a1 + a2) e_dot."""

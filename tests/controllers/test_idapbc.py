@@ -62,8 +62,11 @@ def expected_parts(law: IdaPbc, p: IdaPbcParameters, state, ref):
 
 
 @pytest.mark.parametrize("damping", [0, 1, 2])
-def test_command_parts_match_the_papers_equations(damping):
-    p = replace(P, damping=damping)
+@pytest.mark.parametrize("inertia_d", [{}, dict(Ixx_d=0.03, Iyy_d=0.05, Izz_d=0.07)],
+                         ids=["table 2", "three distinct design inertias"])
+def test_command_parts_match_the_papers_equations(damping, inertia_d):
+    # Table 2 has Ixx_d = Iyy_d: only distinct values tell a roll term from a pitch term.
+    p = replace(P, damping=damping, **inertia_d)
     law = IdaPbc(p)
     command = law.command(STATE, REF)
     u_me, u_aa, h_d = expected_parts(law, p, STATE, REF)

@@ -37,12 +37,15 @@ def test_every_way_of_counting_time_switches_at_the_same_step():
         assert pattern == [pulses.force(k * 1e-3) for k in range(90_000)]
 
 
-def test_a_1khz_loop_applies_each_pulse_for_100_steps_at_the_papers_instants():
-    pulses = Pulses(P)
+@pytest.mark.parametrize(("width", "amplitude", "steps"), [(0.1, 10.0, 100), (0.05, -7.5, 50)])
+def test_a_1khz_loop_applies_each_pulse_for_width_over_h_steps_at_the_papers_instants(
+        width, amplitude, steps):
+    pulses = Pulses(replace(P, width=width, amplitude=amplitude))
     forces = [(k * 1e-3, pulses.force(k * 1e-3)) for k in range(100_000)]
     for axis, start in enumerate((4.0, 48.0, 80.0)):
-        times = [t for t, f in forces if f[axis] == 10.0]
-        assert len(times) == 100
+        times = [t for t, f in forces if f[axis] != 0.0]
+        assert len(times) == steps
+        assert all(f[axis] == amplitude for t, f in forces if f[axis] != 0.0)  # sign kept
         assert times[0] == pytest.approx(start, abs=1e-12)
     assert all(sum(1 for v in f if v) <= 1 for _, f in forces)
 

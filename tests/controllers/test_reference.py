@@ -73,6 +73,22 @@ def test_lemniscate_is_a_figure_eight_of_the_given_size_height_and_period():
     np.testing.assert_allclose(points[:, 2], 1.5)
     np.testing.assert_allclose(reference.at(21.3), reference.at(31.3), atol=1e-12)
     assert reference.at(0.0)[:8] == (0.0,) * 8
+    # A figure eight, not a line: x = a sin(w t), y = a sin(w t) cos(w t) lie on the
+    # lemniscate of Gerono y^2 = x^2 (1 - x^2 / a^2), crossing itself at the origin.
+    x, y = points[:, 0], points[:, 1]
+    np.testing.assert_allclose(y**2, x**2 * (1.0 - x**2 / 9.0), atol=1e-12)
+    assert reference.at(25.0)[:2] == pytest.approx((0.0, 0.0), abs=1e-12)
+
+
+@pytest.mark.parametrize("ramp_time", [3.0, 7.0])
+def test_the_figure_eight_fades_in_over_ramp_time(ramp_time):
+    p = replace(P, path=2, lemniscate_size=2.0, lemniscate_period=20.0, ramp_time=ramp_time)
+    reference = Reference(p)
+    w = 2.0 * math.pi / 20.0
+    for t in (0.25 * ramp_time, 0.5 * ramp_time, 0.9 * ramp_time, ramp_time + 0.5):
+        x, _, z = reference.at(t)[:3]
+        assert x == pytest.approx(2.0 * s(t / ramp_time) * math.sin(w * t), rel=1e-12)
+        assert z == pytest.approx(1.0 * s(t / ramp_time), rel=1e-12)
 
 
 @pytest.mark.parametrize(("change", "names"), [

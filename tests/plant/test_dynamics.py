@@ -2,6 +2,7 @@
 
 import math
 import random
+import re
 
 import numpy as np
 import pytest
@@ -165,6 +166,29 @@ def test_saturation_clamps_and_counts():
     assert vehicle.saturated == 0 and vehicle.saturated_steps == 1
 
 
+@pytest.mark.parametrize("rotor", range(4))
+@pytest.mark.parametrize("command, applied", [(-1.0, 0.0), (5e6, 2.5e6)])
+def test_each_rotor_alone_is_clamped_exactly(rotor, command, applied):
+    p = PlantParameters()
+    assert p.Omega2_max == 2.5e6
+    omega2 = [1e5] * 4
+    omega2[rotor] = command
+    vehicle = Quadrotor(p)
+    vehicle.step(omega2, ZERO3, H)
+    assert vehicle.applied[rotor] == applied and vehicle.saturated == 1
+    assert vehicle.applied[:rotor] + vehicle.applied[rotor + 1:] == [1e5] * 3
+
+
+def test_the_ends_of_the_rotor_range_are_not_saturation():
+    # [0, Omega2_max] is closed: a rotor stopped or at full speed is a command obeyed.
+    p = PlantParameters()
+    for command in ([0.0] * 4, [p.Omega2_max] * 4):
+        vehicle = Quadrotor(p)
+        vehicle.step(command, ZERO3, H)
+        assert vehicle.applied == command
+        assert vehicle.saturated == 0 and vehicle.saturated_steps == 0
+
+
 def test_noise_is_seeded_has_the_set_std_and_one_draw_per_step():
     p = PlantParameters(noise_std_lin=0.2, noise_std_ang=0.05, noise_seed=7, **SYMMETRIC)
     vehicle = Quadrotor(p)
@@ -172,6 +196,9 @@ def test_noise_is_seeded_has_the_set_std_and_one_draw_per_step():
     stds = samples.std(axis=0)
     assert np.allclose(stds[:3], 0.2, rtol=0.05) and np.allclose(stds[3:], 0.05, rtol=0.05)
     assert np.all(np.abs(samples.mean(axis=0)) < 4 * stds / math.sqrt(10_000))
+    # Six independent draws: off the diagonal, |rho| stays within 4 standard errors (1/sqrt N).
+    rho = np.corrcoef(samples.T)
+    assert np.all(np.abs(rho[~np.eye(6, dtype=bool)]) < 4 / math.sqrt(10_000))
 
     def trajectory(substeps: int) -> list[float]:
         v = Quadrotor(PlantParameters(**{**p.__dict__, "n_substeps": substeps}))
@@ -196,12 +223,23 @@ def test_noise_enters_as_an_acceleration_held_over_the_step(lin, ang):
                                                abs=1e-15 + 2 * ang * H**2)
 
 
-def test_leaving_the_domain_names_time_and_state():
+@pytest.mark.parametrize("omega2, sign", [([0.0, 0.0, 2.0e6, 0.0], 1),   # rotor 3 pitches up
+                                          ([2.0e6, 0.0, 0.0, 0.0], -1)])  # rotor 1 down
+def test_leaving_the_domain_names_time_and_state(omega2, sign):
     p = PlantParameters(**SYMMETRIC)
     vehicle = Quadrotor(p)
-    with pytest.raises(LeftDomain, match=r"t = .* s: theta = .* deg"):
-        run(vehicle, [0.0, 0.0, 2.0e6, 0.0], 5.0)  # rotor 3 alone pitches the body over
-    assert abs(vehicle.state[4]) >= math.radians(89.0)
+    steps, pitch = [], []
+    with pytest.raises(LeftDomain, match=r"t = .* s: theta = .* deg") as failure:
+        run(vehicle, omega2, 5.0, probe=lambda v: (steps.append(v.time),
+                                                   pitch.append(v.state[4])))
+    # Refused at the first step past the limit, on the side it tipped to (tumbling by then:
+    # that step's RK4 stages straddle theta = 90 deg, so the state it leaves is far beyond).
+    assert max(abs(theta) for theta in pitch) < math.radians(89.0)
+    assert sign * vehicle.state[4] >= math.radians(89.0)
+    # The clock counts the steps taken; the message gives the end of the step that left.
+    assert steps == pytest.approx([k * H for k in range(1, len(steps) + 1)], rel=1e-12)
+    told = float(re.search(r"t = (\S+) s", str(failure.value)).group(1))
+    assert told == pytest.approx((len(steps) + 1) * H, rel=1e-6)  # 6 significant digits
 
 
 @pytest.mark.parametrize("name, value", [
