@@ -71,6 +71,18 @@ def test_unknown_variable_lists_valid_names(loop):
                for p in problems)
 
 
+def test_an_integer_wired_to_a_real_is_a_type_mismatch(loop):
+    system = rewired(loop, drop="controller.x", add=("plant.saturated", "controller.x"))
+    assert check_system(system) == ["plant.saturated -> controller.x: type mismatch "
+                                    "(Integer -> Real)"]
+
+
+def test_two_components_of_one_name_are_named(loop):
+    # Components are looked up by name: a second "plant" would silently shadow the first.
+    twin = dataclasses.replace(loop, components=[*loop.components, loop.component("plant")])
+    assert "component name 'plant' is used more than once" in check_system(twin)
+
+
 def test_input_connected_twice(loop):
     problems = check_system(rewired(loop, add=("reference.z_ref", "controller.z")))
     assert "controller.z is connected twice: from plant.z and from reference.z_ref" in problems
@@ -189,7 +201,10 @@ def test_algebraic_loop_is_reported(loop):
 def test_every_problem_is_reported_not_just_the_first(loop):
     bad = rewired(loop.with_parameters({"plant.E": 1.0, "plant.m": "x"}),
                   add=("plant.zz", "controller.z"))
-    assert len(check_system(bad)) >= 3
+    problems = check_system(bad)
+    assert [p.split(";")[0].split(" (")[0] for p in problems] == [
+        "plant.E is an output, not a parameter", "plant.m = 'x' does not parse as Real",
+        "plant.zz: no such variable"]
 
 
 @pytest.mark.parametrize("changes, why", [

@@ -11,9 +11,10 @@ COLUMNS = ([f"plant.{n}" for n in POSE] + [f"reference.{n}" for n in REFERENCE]
 
 
 def row(t: float, error: tuple[float, float, float], psi: float, psi_ref: float,
-        omega2: float = 1.0, saturated: int = 0) -> list[float]:
+        omega2: float = 1.0, saturated: int = 0, tilt: tuple[float, float] = (0.1, -0.2)
+        ) -> list[float]:
     ref = (2.0, -1.0, 3.0)
-    pose = [r + e for r, e in zip(ref, error)] + [0.1, -0.2, psi]
+    pose = [r + e for r, e in zip(ref, error)] + [*tilt, psi]
     return [t, *pose, *ref, psi_ref, *[omega2] * 4, saturated]
 
 
@@ -27,17 +28,29 @@ def metrics_of(rows: list[list[float]]) -> dict:
 
 def test_errors_split_at_the_settling_time_and_yaw_wraps():
     early = [row(0.5 * k, (0.3, 0.4, 0.0), 0.0, 0.0) for k in range(2)]  # 0.5 m, t < 1 s
-    late = [row(1.0 + 0.5 * k, (0.0, 0.03, 0.04), 3.1, -3.1) for k in range(2)]  # 5 cm
+    # From t = 1 s on (the row at 1.0 included): 5 cm, then 3 cm, each its own axes.
+    late = [row(1.0, (0.0, 0.03, 0.04), 3.1, -3.1, omega2=2.0, saturated=2),
+            row(1.5, (0.0, 0.0, 0.03), 3.1, -3.1, omega2=2.0, saturated=3, tilt=(-0.3, 0.25))]
     m = metrics_of(early + late)
-    assert m["position_error_rms_m"] == pytest.approx(math.sqrt((2 * 0.25 + 2 * 0.0025) / 4))
-    assert m["position_error_max_m"] == pytest.approx(0.5)
-    assert m["position_error_rms_after_1s_m"] == pytest.approx(0.05)
-    assert m["position_error_max_after_1s_m"] == pytest.approx(0.05)
-    assert m["y_error_rms_after_1s_m"] == pytest.approx(0.03)
-    assert m["yaw_error_rms_after_1s_rad"] == pytest.approx(2 * math.pi - 6.2)  # not 6.2
-    assert m["max_abs_phi_deg"] == pytest.approx(math.degrees(0.1))
-    assert m["max_abs_theta_deg"] == pytest.approx(math.degrees(0.2))
-    assert m["control_effort_rad2_per_s"] == pytest.approx(4.0 * 1.5)  # 4 rotors x 1.5 s
+    rel = 1e-12  # every figure is a closed form of a few exact terms
+    assert m["position_error_rms_m"] == pytest.approx(
+        math.sqrt((2 * 0.25 + 0.0025 + 0.0009) / 4), rel=rel)
+    assert m["position_error_max_m"] == pytest.approx(0.5, rel=rel)
+    assert m["position_error_rms_after_1s_m"] == pytest.approx(
+        math.sqrt((0.0025 + 0.0009) / 2), rel=rel)
+    assert m["position_error_max_after_1s_m"] == pytest.approx(0.05, rel=rel)
+    assert m["x_error_rms_after_1s_m"] == 0.0
+    assert m["y_error_rms_after_1s_m"] == pytest.approx(0.03 / math.sqrt(2), rel=rel)
+    assert m["z_error_rms_after_1s_m"] == pytest.approx(math.sqrt((0.0016 + 0.0009) / 2), rel=rel)
+    wrapped = 2 * math.pi - 6.2  # not 6.2
+    assert m["yaw_error_rms_after_1s_rad"] == pytest.approx(wrapped, rel=rel)
+    assert m["yaw_error_rms_rad"] == pytest.approx(math.sqrt(2 * wrapped**2 / 4), rel=rel)
+    assert m["max_abs_phi_deg"] == pytest.approx(math.degrees(0.3), rel=rel)  # of -0.3
+    assert m["max_abs_theta_deg"] == pytest.approx(math.degrees(0.25), rel=rel)
+    # The Omega^2 a row gives was applied in the step ending at its time: each interval is
+    # counted at its right end, 4 rotors x (1 x 0.5 s + 2 x 1 s).
+    assert m["control_effort_rad2_per_s"] == pytest.approx(4.0 * 2.5, rel=rel)
+    assert m["saturated_steps"] == 3  # the plant's count at the last row
     assert m["samples"] == 4
 
 

@@ -5,17 +5,20 @@ import os
 import re
 import shutil
 import tempfile
+import xml.etree.ElementTree as ET
 import zipfile
 from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
 import pytest
+from fmpy import read_model_description
 from fmpy.ssp.simulation import simulate_ssp
 from fmpy.ssp.ssd import Parameter, ParameterSet, read_ssd
 
 from orchestrator.checks import check_system
-from orchestrator.ssp import SSD_NAME, SspError, read_algorithm, read_ssp, write_ssp
+from orchestrator.interface import read_interface
+from orchestrator.ssp import SSC_NS, SSD_NAME, SSD_NS, SspError, read_algorithm, read_ssp, write_ssp
 from orchestrator.system import Component, Connection, Endpoint, Experiment, System
 from plant.parameters import PlantParameters
 from plant.vehicle import Quadrotor
@@ -96,6 +99,30 @@ def test_archive_holds_one_copy_per_fmu_and_libcosim_prefixes(archive: Path):
     for prefix in ("ssd", "ssc", "ssv", "osp"):
         assert f"xmlns:{prefix}=" in text
     assert 'baseStepSize="0.001"' in text
+
+
+def test_connectors_carry_the_fmus_units_and_the_ssd_defines_them(archive, plant_fmu):
+    # What an SSP tool checks a connection's units with: ssc:Real unit= on each connector,
+    # and ssd:Units giving each unit's SI exponents as the FMU's UnitDefinitions do.
+    with zipfile.ZipFile(archive) as z:
+        root = ET.fromstring(z.read(SSD_NAME))
+    ns = {"ssd": SSD_NS, "ssc": SSC_NS}
+    variables = read_interface(plant_fmu).variables
+    connectors = [(c.get("name"), k) for c in root.iterfind(".//ssd:Component", ns)
+                  for k in c.iterfind("ssd:Connectors/ssd:Connector", ns)]
+    assert ("plant_b", "F_dist_x") in [(c, k.get("name")) for c, k in connectors]
+    for component, connector in connectors:
+        variable = variables[connector.get("name")]
+        (typed,) = list(connector)
+        assert typed.tag == f"{{{SSC_NS}}}{variable.type}", (component, variable.name)
+        assert typed.get("unit") == (variable.unit or None), (component, variable.name)
+    declared = {u.get("name"): {k: int(v) for k, v in u.find("ssc:BaseUnit", ns).attrib.items()}
+                for u in root.iterfind("ssd:Units/ssc:Unit", ns)}
+    fmu_units = {u.name: u.baseUnit for u in read_model_description(plant_fmu).unitDefinitions}
+    for name in ("m", "N"):
+        exponents = {k: getattr(fmu_units[name], k) for k in declared[name]}
+        assert declared[name] == exponents and sum(map(abs, exponents.values())) > 0
+    assert declared["N"] == {"kg": 1, "m": 1, "s": -2}
 
 
 def test_same_file_name_different_fmus_get_distinct_resources(plant_fmu, tmp_path):
@@ -281,6 +308,17 @@ def test_reads_a_bare_ssd_with_any_prefixes(tmp_path, plant_fmu):
     assert system.experiment == Experiment(start=0.0, stop=2.5, step=0.002)
     assert system.name == "bare"
     assert read_algorithm(tmp_path / "system.ssd") is None
+
+
+def test_a_bindings_prefix_is_put_before_its_names(tmp_path, plant_fmu):
+    top = ('<ParameterBinding><ParameterValues>\n      <v:ParameterSet version="1.0" '
+           'name="top">')
+    assert top in SSD and 'name="other.n_substeps"' in SSD
+    prefixed = SSD.replace(top, top.replace("<ParameterBinding>",
+                                            '<ParameterBinding prefix="other.">'))
+    prefixed = prefixed.replace('name="other.n_substeps"', 'name="n_substeps"')
+    system = read_ssp(bare(tmp_path, plant_fmu, prefixed))
+    assert system.component("other").parameters == {"n_substeps": 4}
 
 
 def test_no_step_annotation_keeps_the_default_step(tmp_path, plant_fmu):
