@@ -134,9 +134,12 @@ def test_a_dead_results_writer_fails_the_run_and_keeps_the_rows_so_far(fmu_dir, 
     assert result.status == "failed" and result.end_time < 10.0
     assert result.message.startswith("CsvRecorder failed at t = ")
     assert "OSError: writing " in result.message and "results.csv failed" in result.message
+    assert (tmp_path / "results.csv").read_bytes().endswith(b"\n")
     data = read_results(tmp_path / "results.csv")
-    # Whole rows: what the writer had taken from its pipe when it died (batches of 50 rows).
-    assert round(data["time"][-1] * 100) in (49, 99, 149, 199)
+    # Whole rows, in order from the start: what the writer had taken from its pipe when it
+    # died, which may end anywhere before the kill (it formats what each read brings, and a
+    # read may end inside a 50-row batch); never a row it was not sent.
+    assert len(data) <= 200 and (len(data) == 0 or data["time"][-1] < 2.0)
     assert np.array_equal(data["time"], np.arange(len(data)) * 10 * 1e-3)  # t_k = k h
 
 
