@@ -23,13 +23,14 @@ FMU_VERSION = "0.1.0"
 FIXED_DATE = (1980, 1, 1, 0, 0, 0)  # zip timestamps: the same source gives the same archive
 
 
-def _options(spec: FmuSpec) -> dict[str, bool]:
-    return {
-        "canHandleVariableCommunicationStepSize": True,
-        "canGetAndSetFMUstate": spec.handles_state,
-        "canSerializeFMUstate": spec.handles_state,
-        "canBeInstantiatedOnlyOncePerProcess": False,
-    }
+# Every block can vary its step, save and restore its state (serialized too) and be
+# instantiated many times in one process.
+OPTIONS = {
+    "canHandleVariableCommunicationStepSize": True,
+    "canGetAndSetFMUstate": True,
+    "canSerializeFMUstate": True,
+    "canBeInstantiatedOnlyOncePerProcess": False,
+}
 
 
 def expected_guid(spec: FmuSpec) -> str:
@@ -45,7 +46,7 @@ def _build_code() -> str:
 
 
 def _bundle(spec: FmuSpec):
-    extra = (f"{pythonfmu.__version__}|{FMU_VERSION}|{sorted(_options(spec).items())}|"
+    extra = (f"{pythonfmu.__version__}|{FMU_VERSION}|{sorted(OPTIONS.items())}|"
              f"{_build_code()}")
     return bundle(spec.module, extra)
 
@@ -63,7 +64,7 @@ def build(spec: FmuSpec, out_dir: Path) -> Path:
         others = [tmp_path / name for name in b.files if name != script.name]
         try:
             built = FmuBuilder.build_FMU(script, dest=tmp_path / "out", project_files=others,
-                                         **_options(spec))
+                                         **OPTIONS)
             slave_class = getattr(importlib.import_module(b.script), spec.name)
         finally:
             if str(tmp_path) in sys.path:

@@ -7,7 +7,6 @@ from dataclasses import dataclass
 class FmuSpec:
     name: str  # model identifier, also the wrapper's class name and the .fmu file stem
     module: str  # dotted name of the wrapper module
-    handles_state: bool = True  # offers fmi2Get/SetFMUstate (and their serialization)
 
 
 CATALOG = (

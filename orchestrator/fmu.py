@@ -84,7 +84,6 @@ class FmuInstance:
         callbacks.logger = self._logger
         callbacks.allocateMemory = fmi2.defaultCallbacks.allocateMemory
         callbacks.freeMemory = fmi2.defaultCallbacks.freeMemory
-        self._callbacks = callbacks
         global _loaded_here
         _loaded_here = True
         self.slave = FMU2Slave(guid=interface.guid, unzipDirectory=str(unzip_dir),
