@@ -11,6 +11,7 @@ import shutil
 import statistics
 import tempfile
 import time
+from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -162,7 +163,7 @@ def _pointer(array, offset: int):
                        ctypes.POINTER(ctypes.c_double))
 
 
-def value_references(interface: FmuInterface, names: list[str]) -> ctypes.Array:
+def value_references(interface: FmuInterface, names: Sequence[str]) -> ctypes.Array:
     """The value references of `names`, as the array a raw fmi2Get*/fmi2Set* call takes."""
     return (ctypes.c_uint * len(names))(*(interface.variables[n].value_reference
                                           for n in names))

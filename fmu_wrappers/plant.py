@@ -104,7 +104,7 @@ class QuadrotorPlant(Fmi2Slave):
         self.vehicle = Quadrotor(self.read(PlantParameters)) if self.initialized else None
         self.energy_stale = False
 
-    def restore(self, snapshot: dict | None) -> None:
+    def restore(self, snapshot: object) -> None:
         if snapshot is not None and self.vehicle is not None:
             self.vehicle.restore(snapshot)
             self._publish()

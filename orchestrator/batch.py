@@ -14,6 +14,7 @@ import contextlib
 import logging
 import multiprocessing
 import multiprocessing.connection
+import multiprocessing.queues
 import os
 import pickle
 import queue as queues
@@ -37,7 +38,7 @@ STOP_GRACE_S = 30.0  # how long interrupted workers get to finish their files
 class QueueProgress(Observer):
     """Sends ("progress", label, simulated time) to the parent about five times a second."""
 
-    def __init__(self, queue: multiprocessing.Queue, label: str) -> None:
+    def __init__(self, queue: multiprocessing.queues.Queue, label: str) -> None:
         self.queue, self.label, self.last = queue, label, 0.0
 
     def record(self, row: list) -> None:

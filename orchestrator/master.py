@@ -1,12 +1,12 @@
 """The master algorithm: fixed communication step, Gauss-Seidel (default) or Jacobi.
 
 Per communication point t_k: the transfers of `schedule.transfer_order` (each one raw
-fmi2Get*/fmi2Set* call on preallocated buffers; a source's fmi2Get* writes straight into the
-input buffer of the destination it feeds), then the observers at output instants (a recorded
-output the exchange has just read is taken from its buffer, not asked again), then
-fmi2DoStep(t_k, h) on every component. Time is t_k = start + k h, never accumulated. A
-Discard/Error/Fatal, a failing observer or Ctrl-C stop the run cleanly: the observers are
-finished with what they have.
+fmi2Get*/fmi2Set* call on preallocated buffers; a source that feeds one destination reads
+straight into its input buffer, one that feeds several into its own, then copies), then the
+observers at output instants (a recorded output the exchange has just read is taken from its
+buffer, not asked again), then fmi2DoStep(t_k, h) on every component. Time is
+t_k = start + k h, never accumulated. A Discard/Error/Fatal, a failing observer or Ctrl-C stop
+the run cleanly: the observers are finished with what they have.
 """
 
 import contextlib
@@ -358,7 +358,7 @@ class Master:
             signal.raise_signal(signal.SIGINT)
         return result
 
-    def _run(self, observers: list[Observer]) -> RunResult:
+    def _run(self, observers: Sequence[Observer]) -> RunResult:
         experiment = self.system.experiment
         pool, self._instances = FmuPool(), {}
         wall0 = clock.perf_counter()

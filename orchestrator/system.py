@@ -79,6 +79,13 @@ class Component:
         return self.origin or str(self.fmu)
 
 
+# A run takes at most 1e9 steps (a day or more at this project's 30-200 us per step: a step
+# typed in the wrong unit, not a study), and a step spans at least 1e4 doubles of its times
+# (t = start + k h then rounds by under 1e-4 of a step).
+MAX_STEPS = 1_000_000_000
+TIME_RESOLUTION = 1e4
+
+
 @dataclass(frozen=True)
 class Experiment:
     start: float = 0.0
@@ -98,15 +105,19 @@ class Experiment:
         if not (self.step > 0 and self.stop > self.start):
             return (f"experiment needs step > 0 and stop > start (got start {self.start}, "
                     f"stop {self.stop}, step {self.step})")
-        resolution = 1e-9 * max(1.0, abs(self.stop))
-        if self.step <= resolution:
-            # Finer than communication points are checked to, the run would never end.
-            return (f"step {self.step} s is finer than the master's time resolution "
-                    f"{resolution:g} s (1e-9 of the stop time, at least 1e-9 s): a step above "
-                    f"{resolution:g} s is valid")
-        if abs(self.start + self.steps * self.step - self.stop) > resolution:
-            return (f"stop time {self.stop} s is not a whole number of {self.step} s steps "
-                    f"from {self.start} s")
+        start, stop, step = self.start, self.stop, self.step
+        near = max(abs(start), abs(stop))
+        if step < TIME_RESOLUTION * math.ulp(near):
+            return (f"step {step} s is too fine for times near {near:g} s, where doubles are "
+                    f"{math.ulp(near):g} s apart: t = start + k h needs a step of at least "
+                    f"{TIME_RESOLUTION * math.ulp(near):g} s to be exact to 1e-4 of a step")
+        if self.steps > MAX_STEPS:
+            return (f"{self.steps:.3g} steps of {step} s from {start} to {stop} s is more than "
+                    f"the {MAX_STEPS:.0e} a run may take (a step of at least "
+                    f"{(stop - start) / MAX_STEPS:g} s)")
+        if abs((stop - start) / step - self.steps) > 1e-6:
+            return (f"stop time {stop} s is not a whole number of {step} s steps "
+                    f"from {start} s")
         return None
 
 

@@ -8,6 +8,7 @@ is checked by `range_problems` and written as min/max into modelDescription.xml.
 
 import math
 from dataclasses import Field, dataclass, field, fields
+from typing import Protocol
 
 # display unit -> (the SI unit it shows, factor from SI): FMI 2.0 DisplayUnit definitions.
 DISPLAY_UNITS = {"deg": ("rad", 180.0 / math.pi), "deg/s": ("rad/s", 180.0 / math.pi)}
@@ -73,7 +74,13 @@ def range_problems(values: object, names: tuple[str, ...] | None = None) -> list
     return problems
 
 
-def require_valid(parameters: object, what: str) -> None:
+class ParameterSet(Protocol):
+    """A parameter dataclass that can say what is wrong with its values."""
+
+    def problems(self) -> list[str]: ...
+
+
+def require_valid(parameters: ParameterSet, what: str) -> None:
     """Raise ValueError listing every problem that `parameters.problems()` finds, the message
     naming the parameter set as `what` ("plant", "IDA-PBC", ...)."""
     if problems := parameters.problems():

@@ -42,7 +42,7 @@ class Quadrotor:
         """Advance by h with Omega_i^2 = omega2 (clamped to [0, Omega2_max]) and the world force
         f_dist at B. Raises LeftDomain: with the offending state in place when the step left
         the domain, with the state at the step's start when it could not be computed at all
-        (a division by cos(theta) = 0, the sine of an infinite angle)."""
+        (a stage reached an infinite angle, whose sine is undefined)."""
         top = self.omega2_max
         w1, w2, w3, w4 = omega2
         if 0.0 <= w1 <= top and 0.0 <= w2 <= top and 0.0 <= w3 <= top and 0.0 <= w4 <= top:

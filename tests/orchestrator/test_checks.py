@@ -12,7 +12,7 @@ from orchestrator import checks
 from orchestrator.checks import check_system
 from orchestrator.run import SystemCheckError
 from orchestrator.scenarios import closed_loop, load_scenario
-from orchestrator.system import Component, Connection, Endpoint, System
+from orchestrator.system import Component, Connection, Endpoint, Experiment, System
 
 
 @pytest.fixture()
@@ -207,14 +207,28 @@ def test_every_problem_is_reported_not_just_the_first(loop):
         "plant.zz: no such variable"]
 
 
+@pytest.mark.parametrize("changes", [
+    dict(start=1e6, stop=1e6 + 2, step=1e-3),  # late in a long day: 2000 steps
+    dict(start=31_536_000.0, stop=31_536_100.0, step=1e-3),  # a year in, 100 s
+    dict(start=-2.0, stop=0.5, step=1e-3),
+    dict(stop=1e-6, step=1e-9),  # 1000 steps of a nanosecond
+    dict(stop=1.0, step=1.0 / 3.0),
+    dict(stop=1000.0, step=1e-6),  # 1e9 steps: the most a run may take
+])
+def test_an_experiment_anywhere_in_time_with_a_sane_number_of_steps_is_accepted(changes):
+    assert Experiment(**changes).problem() is None
+
+
 @pytest.mark.parametrize("changes, why", [
     (dict(stop=1.0005), "stop time 1.0005 s is not a whole number of 0.001 s steps from 0.0 s"),
     (dict(step=0.0), "experiment needs step > 0 and stop > start"),
-    # A step the stop-time check cannot resolve: the run would never end.
-    (dict(stop=1.0, step=1e-300), "step 1e-300 s is finer than the master's time resolution "
-                                  "1e-09 s"),
-    (dict(stop=100.0, step=1e-7), "step 1e-07 s is finer than the master's time resolution "
-                                  "1e-07 s"),
+    # A step the times cannot resolve, or a run that would not end: refused, with the bound.
+    (dict(stop=1.0, step=1e-300), "step 1e-300 s is too fine for times near 1 s, where doubles "
+                                  "are 2.22045e-16 s apart"),
+    (dict(start=1e15, stop=1e15 + 2, step=1e-3), "step 0.001 s is too fine for times near "
+                                                 "1e+15 s, where doubles are 0.125 s apart"),
+    (dict(stop=100.0, step=1e-8), "1e+10 steps of 1e-08 s from 0.0 to 100.0 s is more than the "
+                                  "1e+09 a run may take (a step of at least 1e-07 s)"),
     (dict(start=2.0, stop=1.0), "experiment needs step > 0 and stop > start"),
 ])
 def test_an_experiment_the_master_refuses_is_a_problem_here_too(loop, changes, why):

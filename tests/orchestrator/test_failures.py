@@ -117,29 +117,34 @@ def test_a_killed_run_keeps_every_row_it_had_sent(fmu_dir, tmp_path):
 
 
 class KillWriterAt(Observer):
-    """Kills the CSV recorder's writer process at a given simulated time (a disk gone bad)."""
+    """Kills the CSV recorder's writer process at a given simulated time (a disk gone bad),
+    once it has written at least `rows` rows (the batches it was sent by then hold 200)."""
 
-    def __init__(self, recorder: CsvRecorder, t_kill: float) -> None:
-        self.recorder, self.t_kill = recorder, t_kill
+    def __init__(self, recorder: CsvRecorder, t_kill: float, rows: int) -> None:
+        self.recorder, self.t_kill, self.rows = recorder, t_kill, rows
 
     def record(self, row: list) -> None:
         if row[0] == self.t_kill:
+            deadline = time.monotonic() + 30.0
+            while (self.recorder.path.read_bytes().count(b"\n") - 1 < self.rows
+                   and time.monotonic() < deadline):
+                time.sleep(0.01)
             self.recorder.writer.kill()
 
 
 def test_a_dead_results_writer_fails_the_run_and_keeps_the_rows_so_far(fmu_dir, tmp_path):
     system = closed_loop(load_scenario(), fmu_dir, "backstepping").with_experiment(stop=10.0)
     csv = CsvRecorder(tmp_path / "results.csv", batch_rows=50)
-    result = Master(system).run([csv, KillWriterAt(csv, 2.0)])
+    result = Master(system).run([csv, KillWriterAt(csv, 2.0, rows=150)])
     assert result.status == "failed" and result.end_time < 10.0
     assert result.message.startswith("CsvRecorder failed at t = ")
     assert "OSError: writing " in result.message and "results.csv failed" in result.message
     assert (tmp_path / "results.csv").read_bytes().endswith(b"\n")
     data = read_results(tmp_path / "results.csv")
-    # Whole rows, in order from the start: what the writer had taken from its pipe when it
-    # died, which may end anywhere before the kill (it formats what each read brings, and a
-    # read may end inside a 50-row batch); never a row it was not sent.
-    assert len(data) <= 200 and (len(data) == 0 or data["time"][-1] < 2.0)
+    # Whole rows, in order from the start: every row it had written when it died, and what
+    # else it had taken from its pipe, which may end anywhere in a 50-row batch (it formats
+    # what each read brings); never a row recorded after the kill.
+    assert 150 <= len(data) <= 201 and data["time"][-1] <= 2.0
     assert np.array_equal(data["time"], np.arange(len(data)) * 10 * 1e-3)  # t_k = k h
 
 

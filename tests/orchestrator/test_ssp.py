@@ -118,10 +118,11 @@ def test_connectors_carry_the_fmus_units_and_the_ssd_defines_them(archive, plant
         assert typed.get("unit") == (variable.unit or None), (component, variable.name)
     declared = {u.get("name"): {k: int(v) for k, v in u.find("ssc:BaseUnit", ns).attrib.items()}
                 for u in root.iterfind("ssd:Units/ssc:Unit", ns)}
-    fmu_units = {u.name: u.baseUnit for u in read_model_description(plant_fmu).unitDefinitions}
-    for name in ("m", "N"):
-        exponents = {k: getattr(fmu_units[name], k) for k in declared[name]}
-        assert declared[name] == exponents and sum(map(abs, exponents.values())) > 0
+    exponents = ("kg", "m", "s", "A", "K", "mol", "cd", "rad")
+    fmu_units = {u.name: {k: getattr(u.baseUnit, k) for k in exponents
+                          if getattr(u.baseUnit, k)}
+                 for u in read_model_description(plant_fmu).unitDefinitions}
+    assert declared == fmu_units  # every unit, every nonzero exponent, nothing else
     assert declared["N"] == {"kg": 1, "m": 1, "s": -2}
 
 

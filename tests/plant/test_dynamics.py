@@ -223,23 +223,25 @@ def test_noise_enters_as_an_acceleration_held_over_the_step(lin, ang):
                                                abs=1e-15 + 2 * ang * H**2)
 
 
-@pytest.mark.parametrize("omega2, sign", [([0.0, 0.0, 2.0e6, 0.0], 1),   # rotor 3 pitches up
-                                          ([2.0e6, 0.0, 0.0, 0.0], -1)])  # rotor 1 down
-def test_leaving_the_domain_names_time_and_state(omega2, sign):
+@pytest.mark.parametrize("omega2", [[0.0, 0.0, 2.0e6, 0.0], [2.0e6, 0.0, 0.0, 0.0]],
+                         ids=["rotor 3 alone", "rotor 1 alone"])
+def test_leaving_the_domain_names_time_and_state(omega2):
     p = PlantParameters(**SYMMETRIC)
     vehicle = Quadrotor(p)
     steps, pitch = [], []
     with pytest.raises(LeftDomain, match=r"t = .* s: theta = .* deg") as failure:
         run(vehicle, omega2, 5.0, probe=lambda v: (steps.append(v.time),
                                                    pitch.append(v.state[4])))
-    # Refused at the first step past the limit, on the side it tipped to (tumbling by then:
-    # that step's RK4 stages straddle theta = 90 deg, so the state it leaves is far beyond).
+    # One rotor alone tumbles the body, pitch swinging to both sides before it passes 89 deg:
+    # refused at the first step past the limit, whichever side. The state that step leaves
+    # may lie far beyond (its RK4 stages straddle theta = 90 deg, where the model is singular).
     assert max(abs(theta) for theta in pitch) < math.radians(89.0)
-    assert sign * vehicle.state[4] >= math.radians(89.0)
+    assert min(pitch) < 0.0 < max(pitch)
+    assert abs(vehicle.state[4]) >= math.radians(89.0)
     # The clock counts the steps taken; the message gives the end of the step that left.
     assert steps == pytest.approx([k * H for k in range(1, len(steps) + 1)], rel=1e-12)
     told = float(re.search(r"t = (\S+) s", str(failure.value)).group(1))
-    assert told == pytest.approx((len(steps) + 1) * H, rel=1e-6)  # 6 significant digits
+    assert told == pytest.approx((len(steps) + 1) * H, rel=5e-6)  # rounded to 6 digits
 
 
 @pytest.mark.parametrize("name, value", [
