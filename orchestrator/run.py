@@ -153,10 +153,14 @@ def _plain(value: object) -> object:
 
 
 def _write_whole(path: Path, text: str) -> None:
-    """`text` into `path` through a file moved into place: never a truncated summary."""
+    """`text` into `path` through a file moved into place: never a truncated summary, a power
+    cut included (the data reach the disk before the name does)."""
     partial = path.with_name(f".{path.name}.part")
     try:
-        partial.write_text(text, encoding="utf-8")
+        with open(partial, "w", encoding="utf-8") as out:
+            out.write(text)
+            out.flush()
+            os.fsync(out.fileno())
         os.replace(partial, path)
     finally:
         partial.unlink(missing_ok=True)
