@@ -14,6 +14,7 @@ import pythonfmu
 from fmpy.validation import validate_fmu
 from pythonfmu import FmuBuilder
 
+from fmu_wrappers import bundle as bundler
 from fmu_wrappers import model_description
 from fmu_wrappers.bundle import bundle
 from fmu_wrappers.catalog import CATALOG, FmuSpec
@@ -39,10 +40,11 @@ def expected_guid(spec: FmuSpec) -> str:
 
 
 def _build_code() -> str:
-    """The sources that shape an archive without being bundled into it (this module and the
-    modelDescription completion): a change to them makes every FMU stale."""
+    """The sources that shape an archive without being bundled into it (this module, the
+    modelDescription completion and the bundler that renames the modules): a change to them
+    makes every FMU stale."""
     return "".join(Path(m.__file__).read_text(encoding="utf-8")
-                   for m in (sys.modules[__name__], model_description))
+                   for m in (sys.modules[__name__], model_description, bundler))
 
 
 def _bundle(spec: FmuSpec):

@@ -17,6 +17,7 @@ from fmpy.fmi1 import FMICallException
 from fmpy.fmi2 import FMU2Slave, fmi2CallbackFunctions
 from fmpy.validation import validate_fmu
 
+from fmu_wrappers import bundle as bundler
 from fmu_wrappers import model_description
 from fmu_wrappers.build import build, expected_guid, is_current
 from fmu_wrappers.catalog import CATALOG
@@ -357,11 +358,14 @@ def test_a_rebuild_gives_the_same_guid_and_the_same_bytes(rebuilt, fmu_dir, name
         fmu_dir / f"{name}.fmu")
 
 
-def test_editing_the_modeldescription_completion_makes_every_fmu_stale(fmu_dir, monkeypatch):
-    # model_description.py is build code, not bundled into the FMUs: its changes must still
-    # reach the GUID, or `make fmus` and the tests would keep archives it no longer writes.
+@pytest.mark.parametrize("module", [model_description, bundler],
+                         ids=["modelDescription completion", "bundler"])
+def test_editing_build_code_makes_every_fmu_stale(fmu_dir, monkeypatch, module):
+    # The completion and the bundler are build code, not bundled into the FMUs: their changes
+    # must still reach the GUID, or `make fmus` and the tests would keep archives they no
+    # longer write.
     assert all(is_current(spec, fmu_dir / f"{spec.name}.fmu") for spec in CATALOG)
-    edited, read_text = Path(model_description.__file__), Path.read_text
+    edited, read_text = Path(module.__file__), Path.read_text
     monkeypatch.setattr(Path, "read_text", lambda self, *args, **kwargs: read_text(
         self, *args, **kwargs) + ("# edited\n" if self == edited else ""))
     assert not any(is_current(spec, fmu_dir / f"{spec.name}.fmu") for spec in CATALOG)

@@ -10,6 +10,7 @@ import pytest
 
 from orchestrator import checks
 from orchestrator.checks import check_system
+from orchestrator.interface import read_interface
 from orchestrator.run import SystemCheckError
 from orchestrator.scenarios import closed_loop, load_scenario
 from orchestrator.system import Component, Connection, Endpoint, Experiment, System
@@ -261,6 +262,24 @@ def _edited_copy(source: Path, folder: Path, edit) -> Path:
                 data = edit(data.decode()).encode()
             dst.writestr(info, data)
     return other
+
+
+def test_feedthrough_is_read_as_fmi_2_defines_it(loop, tmp_path):
+    # Only inputs count as direct feedthrough (an output may list states or other outputs),
+    # and an Unknown without `dependencies` depends on every input (FMI 2.0, 2.2.8).
+    def edit(xml: str) -> str:
+        first, second = (xml.index('<Unknown index="25"'), xml.index('<Unknown index="26"'))
+        end = xml.index("/>", second) + 2
+        return (xml[:first] + '<Unknown index="25" dependencies="1 2 26" dependenciesKind='
+                '"dependent dependent dependent" />\n      <Unknown index="26" />' + xml[end:])
+    fmu = _edited_copy(loop.component("controller").fmu, tmp_path, edit)
+    interface = read_interface(fmu)
+    inputs = tuple(v.name for v in interface.of_causality("input"))
+    first, second, third = list(interface.feedthrough)[:3]
+    assert len(inputs) == 24
+    assert interface.feedthrough[first] == ("x", "y")
+    assert interface.feedthrough[second] == inputs
+    assert interface.feedthrough[third] == inputs  # untouched: declared on all 24
 
 
 def test_ranges_of_another_tools_fmu_a_declared_type_and_a_string_parameter(loop, tmp_path):

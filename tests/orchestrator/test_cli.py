@@ -10,6 +10,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from orchestrator.cli import parse_value
 from orchestrator.recorder import read_results
 from orchestrator.ssp import read_ssp
 
@@ -46,6 +47,19 @@ def test_run_writes_results_and_prints_the_metrics_table(fmu_dir, tmp_path):
     assert {"python", "fmpy", "pythonfmu", "numpy"} <= set(summary["versions"])
     header = (tmp_path / "bs" / "results.csv").read_text().splitlines()[0].split(",")
     assert header[0] == "time" and "plant.x" in header and "controller.Omega2_1" in header
+
+
+def test_a_run_records_its_settings_as_given(fmu_dir, tmp_path):
+    result = quadcosim("run", "--stop-time", "1", "--output-interval", "0.05", "--set",
+                       "plant.noise_seed=7", "--fmu-dir", fmu_dir, "--output", tmp_path / "r")
+    assert result.returncode == 0, result.stderr
+    summary = json.loads((tmp_path / "r" / "summary.json").read_text())
+    assert summary["settings"] == {"algorithm": "gauss-seidel", "start_time": 0.0,
+                                   "stop_time": 1.0, "step": 0.001, "output_interval": 0.05}
+    seed = summary["components"]["plant"]["parameters"]["noise_seed"]
+    assert seed == 7 and type(seed) is int
+    data = read_results(tmp_path / "r" / "results.csv")
+    np.testing.assert_allclose(data["time"], np.arange(21) * 0.05, rtol=0, atol=1e-12)
 
 
 def test_export_ssp_then_run_reproduces_the_built_in_loop_exactly(fmu_dir, tmp_path):
@@ -306,3 +320,13 @@ def test_a_scenario_of_ones_own_runs_into_its_own_folder_not_the_papers(fmu_dir,
         assert result.returncode == 0, result.stderr
     assert sorted(p.name for p in (tmp_path / "results").iterdir()) == [
         "idapbc", "mine_idapbc", "paper_idapbc"]  # a copy never overwrites the paper's run
+
+
+@pytest.mark.parametrize("text, value", [
+    ("7", 7), ("-3", -3), ("0.5", 0.5), ("1e-3", 1e-3), ("inf", float("inf")),
+    ("true", True), ("False", False), (" TRUE ", True), ("x", "x"), ("", ""),
+])
+def test_a_set_value_is_typed_as_the_fmu_variable_would_take_it(text, value):
+    # An Integer parameter (noise_seed, n_substeps) must arrive as int, a Boolean as bool.
+    parsed = parse_value(text)
+    assert parsed == value and type(parsed) is type(value)

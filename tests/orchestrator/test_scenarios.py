@@ -5,7 +5,7 @@ import json
 
 import pytest
 
-from orchestrator.scenarios import PAPER, ScenarioError, load_scenario
+from orchestrator.scenarios import PAPER, ScenarioError, closed_loop, load_scenario
 from orchestrator.system import Experiment
 
 
@@ -16,6 +16,18 @@ def test_the_paper_scenario_is_the_papers_experiment():
         "idapbc", "gauss-seidel", 0.01)
     assert scenario.parameters["plant"] == {"noise_std_lin": 0.2, "noise_std_ang": 0.2,
                                             "noise_seed": 1}
+
+
+@pytest.mark.parametrize("controller", ["idapbc", "backstepping"])
+def test_the_loop_carries_the_scenarios_parameters_to_each_component(fmu_dir, controller):
+    scenario = load_scenario(PAPER)
+    assert scenario.parameters["plant"] == {"noise_std_lin": 0.2, "noise_std_ang": 0.2,
+                                            "noise_seed": 1}
+    system = closed_loop(scenario, fmu_dir, controller)
+    assert sorted(c.name for c in system.components) == ["controller", "disturbance", "plant",
+                                                         "reference"]
+    for component in system.components:
+        assert component.parameters == scenario.parameters.get(component.name, {})
 
 
 @pytest.mark.parametrize("content, message", [

@@ -91,6 +91,21 @@ def test_fmu_trajectory_equals_the_in_process_model(plant_fmu, parameters):
     assert worst <= 1e-12
 
 
+def test_energy_output_is_the_models_energy_after_every_step_it_is_read(plant_fmu):
+    # E is computed lazily: read after some steps and not others, it must still be the energy
+    # of the state the FMU shows (the same Python code on the same floats: exact).
+    slave, vehicle = Slave(plant_fmu).start(), Quadrotor(PlantParameters())
+    for k in range(200):
+        slave.set(**dict(zip(("Omega2_1", "Omega2_2", "Omega2_3", "Omega2_4"), OMEGA2)),
+                  F_dist_x=1.0 if k < 100 else 0.0)
+        slave.fmu.doStep(k * H, H)
+        vehicle.step(list(OMEGA2), [1.0 if k < 100 else 0.0, 0.0, 0.0], H)
+        if k % 7 in (0, 1):
+            assert slave.get("E") == [vehicle.energy()]
+    assert vehicle.energy() != Quadrotor(PlantParameters()).energy()  # it did change
+    slave.close()
+
+
 def test_noise_with_the_same_seed_repeats_exactly(plant_fmu):
     assert fmu_trajectory(plant_fmu, 500, **NOISY) == fmu_trajectory(plant_fmu, 500, **NOISY)
     assert fmu_trajectory(plant_fmu, 500, **NOISY) != fmu_trajectory(
