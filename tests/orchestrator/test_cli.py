@@ -209,6 +209,8 @@ def test_bad_usage_is_one_clear_line_and_exit_code_2(fmu_dir, args, message):
                                     "columns changed"),
     ("time,plant.x\n0,1\n", "lacks the columns plant.y, plant.z,"),
     ("time,a\n", "lacks the columns plant.x,"),
+    ("time,plant.x,plant.y,plant.z\n0,1,2\n0.01,1,2\n", "3 values per row under a header of 4 "
+                                                         "columns"),
 ])
 def test_plot_names_a_results_file_it_cannot_draw(tmp_path, content, message):
     (tmp_path / "run").mkdir()

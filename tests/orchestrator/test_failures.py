@@ -1,6 +1,7 @@
 """A failing run stops cleanly: a clear message, a non-zero exit, every row so far on disk."""
 
 import json
+import logging
 import math
 import os
 import random
@@ -45,6 +46,18 @@ def test_plant_discard_stops_the_run_with_the_state_and_keeps_results(fmu_dir, t
     assert data["time"][-2] <= summary["end_time"] <= data["time"][-1]
     assert abs(data["plant.theta"][-1]) >= 1.55  # the last row shows the state that left
     assert len(data) >= round(summary["end_time"] / 0.01)
+
+
+def test_an_fmus_discard_message_is_logged_as_an_error_under_its_instance(fmu_dir, caplog):
+    # FMU messages go to logging.getLogger("quadcosim.fmu.<instance>") at the level their
+    # status maps to: what --verbose shows, and what an embedding program filters on.
+    system = closed_loop(load_scenario(), fmu_dir, "idapbc").with_experiment(stop=30.0)
+    system = system.with_parameters({"controller.damping": 1})  # flips within seconds
+    with caplog.at_level(logging.DEBUG, logger="quadcosim.fmu"):
+        result = Master(system).run([])
+    assert result.status == "failed" and "Discard" in result.message
+    told = [r for r in caplog.records if "left the model's domain" in r.getMessage()]
+    assert [(r.name, r.levelno) for r in told] == [("quadcosim.fmu.plant", logging.ERROR)]
 
 
 @pytest.fixture(scope="module")

@@ -29,7 +29,8 @@ def stable_part(table: dict) -> dict:
 @pytest.fixture(scope="module")
 def short_study(fmu_dir, tmp_path_factory) -> Path:
     out = tmp_path_factory.mktemp("study_8s")
-    run_study(fmu_dir=fmu_dir, out_dir=out, stop=8.0, progress=False, echo=lambda _: None)
+    run_study(fmu_dir=fmu_dir, out_dir=out, overrides={"plant.x0": 0.5}, stop=8.0,
+              progress=False, echo=lambda _: None)
     return out
 
 
@@ -48,11 +49,38 @@ def test_a_short_study_writes_every_file(short_study):
     assert "docs/damping.md" in report and "Bouabdallah" in report
     # 8 s ends inside the transient: the report says what was run, the settled figures are n/a
     assert "Run: 8 s at a 1 ms communication step" in report
-    assert "inside the transient from (1, 1, 0) onto the path" in report  # the plant's x0..z0
+    # The start as run: --set's x0, the scenario's (or the FMU's) y0, z0; the change is named.
+    assert "inside the transient from (0.5, 1, 0) onto the path" in report
+    assert "Changed from the scenario file: `plant.x0 = 0.5`." in report
     assert f"`quadcosim plot {short_study}/idapbc {short_study}/backstepping" in report
     assert table["idapbc"]["position_error_rms_after_10s_m"] is None
     assert "| position error RMS after 10 s [cm] | n/a | n/a |" in markdown
-    assert table["idapbc"]["position_error_rms_m"] > 0.1  # the start is 1.4 m off the path
+    assert table["idapbc"]["position_error_rms_m"] > 0.1  # the start is 1.1 m off the path
+
+
+TABLE_ROWS = (  # the table the README shows, row for row
+    "position error RMS, whole run [cm]", "position error max, whole run [cm]",
+    "position error RMS after 10 s [cm]", "position error max after 10 s [cm]",
+    "x error RMS after 10 s [cm]", "y error RMS after 10 s [cm]", "z error RMS after 10 s [cm]",
+    "yaw error RMS, whole run [rad]", "yaw error RMS after 10 s [rad]", "max abs(phi) [deg]",
+    "max abs(theta) [deg]", "steps with a clamped rotor command",
+    "control effort, integral of sum Omega_i^2 [rad2/s]", "wall time of the run [s]",
+    "real-time factor")
+
+
+def test_the_table_has_every_row_with_the_values_of_table_json(short_study):
+    table = json.loads((short_study / "table.json").read_text())
+    lines = (short_study / "table.md").read_text().splitlines()[2:]
+    cells = {line.split(" | ")[0].lstrip("| "): line.rstrip(" |").split(" | ")[1:]
+             for line in lines}
+    assert tuple(cells) == TABLE_ROWS
+    for label, key, shown in (
+            ("position error RMS, whole run [cm]", "position_error_rms_m",
+             lambda v: f"{100 * v:.2f}"),
+            ("yaw error RMS, whole run [rad]", "yaw_error_rms_rad", lambda v: f"{v:.4f}"),
+            ("max abs(phi) [deg]", "max_abs_phi_deg", lambda v: f"{v:.1f}"),
+            ("steps with a clamped rotor command", "saturated_steps", lambda v: f"{v:d}")):
+        assert cells[label] == [shown(table[c][key]) for c in ("idapbc", "backstepping")]
 
 
 def test_figures_are_redrawn_from_results_csv_alone(short_study, tmp_path):
