@@ -129,6 +129,16 @@ def test_a_killed_run_keeps_every_row_it_had_sent(fmu_dir, tmp_path):
     assert not (out / "summary.json").exists()  # the earlier one would describe this run
 
 
+def test_a_summary_that_cannot_be_written_fails_the_run_and_says_why(fmu_dir, tmp_path):
+    (tmp_path / "summary.json").mkdir()  # in the way of the file
+    system = closed_loop(load_scenario(), fmu_dir, "idapbc").with_experiment(stop=0.1)
+    outcome = run_system(system, tmp_path)
+    assert outcome.result.status == "failed" and outcome.summary["status"] == "failed"
+    assert f"writing {tmp_path / 'summary.json'} failed" in outcome.result.message
+    assert len(read_results(tmp_path / "results.csv")) == 11  # the rows are kept
+    assert not list(tmp_path.glob(".summary.json.part"))  # no partial file left behind
+
+
 class KillWriterAt(Observer):
     """Kills the CSV recorder's writer process at a given simulated time (a disk gone bad),
     once it has written at least `rows` rows (the batches it was sent by then hold 200)."""
