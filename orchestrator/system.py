@@ -99,25 +99,25 @@ class Experiment:
 
     def problem(self) -> str | None:
         """Why a fixed-step master cannot run this experiment (None: it can)."""
-        if not all(math.isfinite(v) for v in (self.start, self.stop, self.step)):
-            return (f"experiment needs finite start, stop and step (got start {self.start}, "
-                    f"stop {self.stop}, step {self.step})")
-        if not (self.step > 0 and self.stop > self.start):
-            return (f"experiment needs step > 0 and stop > start (got start {self.start}, "
-                    f"stop {self.stop}, step {self.step})")
         start, stop, step = self.start, self.stop, self.step
-        near = max(abs(start), abs(stop))
-        if step < TIME_RESOLUTION * math.ulp(near):
-            return (f"step {step} s is too fine for times near {near:g} s, where doubles are "
-                    f"{math.ulp(near):g} s apart: t = start + k h needs a step of at least "
-                    f"{TIME_RESOLUTION * math.ulp(near):g} s to be exact to 1e-4 of a step")
-        if self.steps > MAX_STEPS:
-            return (f"{self.steps:.3g} steps of {step} s from {start} to {stop} s is more than "
+        if not all(math.isfinite(v) for v in (start, stop, step)):
+            return (f"experiment needs finite start, stop and step (got start {start}, "
+                    f"stop {stop}, step {step})")
+        if not (step > 0 and stop > start):
+            return (f"experiment needs step > 0 and stop > start (got start {start}, "
+                    f"stop {stop}, step {step})")
+        spacing = math.ulp(max(abs(start), abs(stop)))
+        if step < TIME_RESOLUTION * spacing:
+            return (f"step {step} s is too fine for times near {max(abs(start), abs(stop)):g} s, "
+                    f"where doubles are {spacing:g} s apart: t = start + k h needs a step of at "
+                    f"least {TIME_RESOLUTION * spacing:g} s to be exact to 1e-4 of a step")
+        steps = self.steps
+        if steps > MAX_STEPS:
+            return (f"{steps:.3g} steps of {step} s from {start} to {stop} s is more than "
                     f"the {MAX_STEPS:.0e} a run may take (a step of at least "
                     f"{(stop - start) / MAX_STEPS:g} s)")
-        if abs((stop - start) / step - self.steps) > 1e-6:
-            return (f"stop time {stop} s is not a whole number of {step} s steps "
-                    f"from {start} s")
+        if abs((stop - start) / step - steps) > 1e-6:
+            return f"stop time {stop} s is not a whole number of {step} s steps from {start} s"
         return None
 
 
