@@ -32,8 +32,10 @@ $(STAMP): pyproject.toml
 fmus: $(STAMP)
 	$(PY) -m fmu_wrappers build --out fmus
 
+# One worker per core; a module's tests stay on one worker, so its shared fixtures (the study,
+# the benchmark's smoke run, the cross-tool runs) are computed once.
 test: $(STAMP) fmus
-	$(PY) -m pytest -q
+	$(PY) -m pytest -q -n auto --dist loadscope
 
 lint: $(STAMP)
 	$(PY) -m ruff check .

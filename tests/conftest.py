@@ -24,6 +24,12 @@ def fmu_dir(tmp_path_factory) -> Path:
     return out
 
 
+def pytest_collection_modifyitems(items: list[pytest.Item]) -> None:
+    """Slow tests first (stable otherwise): with `make test`'s workers, a minute-long module
+    started last would keep one worker busy while the other idles."""
+    items.sort(key=lambda item: item.get_closest_marker("slow") is None)
+
+
 def pytest_sessionfinish(session, exitstatus) -> None:
     session.config.stash[EXIT_STATUS] = int(exitstatus)
 

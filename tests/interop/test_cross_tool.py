@@ -44,7 +44,7 @@ from tests.interop.cosim import (
     window,
 )
 
-pytestmark = pytest.mark.interop
+pytestmark = [pytest.mark.interop, pytest.mark.slow]
 SAME = 1e-9  # agreement where the semantics are the same
 
 
