@@ -32,13 +32,35 @@ def _cell(metrics: dict, key: str, scale: float, fmt: str) -> str:
     return format(int(value) if fmt == "d" else value * scale, fmt)
 
 
+def _stopped(metrics: dict) -> str | None:
+    """'failed at t = 1.14 s' for a run that did not complete, else None."""
+    status = metrics.get("status", "completed")
+    if status == "completed":
+        return None
+    end = metrics.get("end_time_s")
+    return status if end is None else f"{status} at t = {end:.4g} s"
+
+
+def _heading(controller: str, metrics: dict) -> str:
+    stopped = _stopped(metrics)
+    label = LABELS.get(controller, controller)
+    return label if stopped is None else f"{label} ({stopped})"
+
+
 def table_markdown(table: dict[str, dict]) -> str:
+    """The metrics, one column per controller; a run that did not complete is named in its
+    column's heading and in a note under the table (its figures cover only the time it ran)."""
     controllers = list(table)
-    lines = ["| metric | " + " | ".join(LABELS.get(c, c) for c in controllers) + " |",
+    lines = ["| metric | " + " | ".join(_heading(c, table[c]) for c in controllers) + " |",
              "|---|" + "---:|" * len(controllers)]
     for key, label, scale, fmt in ROWS:
         cells = [_cell(table[c], key, scale, fmt) for c in controllers]
         lines.append(f"| {label} | " + " | ".join(cells) + " |")
+    stopped = [f"{LABELS.get(c, c)} {_stopped(table[c])}" for c in controllers
+               if _stopped(table[c])]
+    if stopped:
+        lines += ["", f"Not completed: {', '.join(stopped)}. Such a column covers its run up to "
+                  "then only (why: report.md, the run's summary.json)."]
     return "\n".join(lines) + "\n"
 
 
@@ -48,12 +70,27 @@ def write_table(table: dict[str, dict], out_dir: Path) -> None:
                                              encoding="utf-8")
 
 
+def _failures(table: dict[str, dict]) -> list[str]:
+    """One paragraph per run that did not complete: when it stopped and why."""
+    lines = []
+    for controller, metrics in table.items():
+        stopped = _stopped(metrics)
+        if stopped:
+            reason = metrics.get("message") or "see its summary.json"
+            lines += [f"**The {LABELS.get(controller, controller)} run {stopped}**: {reason}. "
+                      "Its figures and its column of the table cover the run up to then only.",
+                      ""]
+    return lines
+
+
 def _compare(table: dict[str, dict], start: str) -> list[str]:
     ida, bs = table.get("idapbc", {}), table.get("backstepping", {})
     key = "position_error_rms_after_10s_m"
     if key not in ida or key not in bs:
         return ["One of the runs has no tracking metrics; see its summary.json."]
     if ida[key] is None or bs[key] is None:
+        if _stopped(ida) or _stopped(bs):
+            return ["No comparison after 10 s: a run stopped before it had 10 s to settle."]
         return [f"The runs end before 10 s, inside the transient from {start} onto the path: "
                 "the settled figures need a longer run; the table gives the whole-run ones."]
     a, b = 100 * ida[key], 100 * bs[key]
@@ -127,6 +164,7 @@ def write_report(table: dict[str, dict], scenario: Scenario, out_dir: Path,
         "",
         "## What the runs show",
         "",
+        *_failures(table),
         *_compare(table, start_text),
         "",
         "## Table",

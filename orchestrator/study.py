@@ -41,8 +41,9 @@ def ensure_fmus(fmu_dir: Path, echo: Callable[[str], object] = print) -> None:
 
 
 def metrics_from_csv(run_dir: Path) -> dict:
-    """The tracking metrics recomputed from a run's results.csv (plus wall time from its
-    summary.json), exactly as `quadcosim run` computes them during the run."""
+    """The tracking metrics recomputed from a run's results.csv, exactly as `quadcosim run`
+    computes them during the run, plus from its summary.json the status, end time, wall time
+    and, for a run that did not complete, its message."""
     data = read_results(Path(run_dir) / "results.csv")
     observer = TrackingMetrics()
     observer.start(None, list(data.dtype.names))
@@ -52,8 +53,11 @@ def metrics_from_csv(run_dir: Path) -> dict:
     summary_path = Path(run_dir) / "summary.json"
     if summary_path.exists():
         summary = json.loads(summary_path.read_text())
-        metrics.update(status=summary["status"], wall_time_s=summary["wall_time_s"],
+        metrics.update(status=summary["status"], end_time_s=summary["end_time"],
+                       wall_time_s=summary["wall_time_s"],
                        real_time_factor=summary["real_time_factor"])
+        if summary["status"] != "completed":
+            metrics["message"] = summary["message"]
     metrics["pulses"] = [pulse_response(data, t) for t in pulse_instants(data)]
     return metrics
 

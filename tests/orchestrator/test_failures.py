@@ -48,6 +48,34 @@ def test_plant_discard_stops_the_run_with_the_state_and_keeps_results(fmu_dir, t
     assert len(data) >= round(summary["end_time"] / 0.01)
 
 
+def test_a_study_with_a_failed_run_says_so_everywhere_and_exits_1(fmu_dir, tmp_path):
+    # 20 kN along x at 1 s tips the IDA-PBC vehicle over (theta past 89 deg at t = 1.138 s);
+    # the backstepping vehicle rides it out within the 2 s.
+    out = tmp_path / "study"
+    result = quadcosim("study", "--stop-time", "2", "--set", "disturbance.t_x=1", "--set",
+                       "disturbance.amplitude=20000", "--fmu-dir", str(fmu_dir), "--output",
+                       str(out), "--quiet")
+    assert result.returncode == 1
+    error = result.stderr.strip().splitlines()
+    assert len(error) == 1 and error[0].startswith(
+        "error: the idapbc run failed: plant: fmi2DoStep returned Discard at t = 1.138 s")
+    table = json.loads((out / "table.json").read_text())
+    assert (table["idapbc"]["status"], table["backstepping"]["status"]) == ("failed",
+                                                                             "completed")
+    assert table["idapbc"]["end_time_s"] == pytest.approx(1.138, abs=1e-9)
+    assert table["backstepping"]["end_time_s"] == pytest.approx(2.0, abs=1e-9)
+    assert "left the model's domain" in table["idapbc"]["message"]
+    markdown = (out / "table.md").read_text()
+    assert markdown.startswith("| metric | IDA-PBC (failed at t = 1.138 s) | backstepping |")
+    assert "Not completed: IDA-PBC failed at t = 1.138 s." in markdown
+    assert markdown in result.stdout
+    report = (out / "report.md").read_text()
+    assert "**The IDA-PBC run failed at t = 1.138 s**: plant: fmi2DoStep returned Discard" in report
+    assert "No comparison after 10 s: a run stopped before it had 10 s to settle." in report
+    assert read_results(out / "idapbc" / "results.csv")["time"][-1] >= 1.13
+    assert all((out / name).stat().st_size > 0 for name in ("fig3_path.png", "energy.png"))
+
+
 def test_an_fmus_discard_message_is_logged_as_an_error_under_its_instance(fmu_dir, caplog):
     # FMU messages go to logging.getLogger("quadcosim.fmu.<instance>") at the level their
     # status maps to: what --verbose shows, and what an embedding program filters on.
