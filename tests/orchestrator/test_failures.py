@@ -9,6 +9,7 @@ import signal
 import subprocess
 import sys
 import time
+from collections import deque
 from dataclasses import replace
 from pathlib import Path
 
@@ -17,6 +18,7 @@ import pytest
 
 from fmu_wrappers.build import build
 from fmu_wrappers.catalog import FmuSpec
+from orchestrator.fmu import FmuInstance
 from orchestrator.master import Master, Observer
 from orchestrator.recorder import SEND_BYTES, CsvRecorder, MemoryRecorder, read_results
 from orchestrator.run import run_system
@@ -107,6 +109,24 @@ def test_an_exception_inside_a_controller_fmu_is_reported_and_results_kept(fmu_d
     data = read_results(tmp_path / "results.csv")
     assert data["time"][-1] == pytest.approx(0.2, abs=1e-9)
     assert len(data) == 21  # 0, 0.01, ..., 0.19 recorded, then the failure instant
+
+
+@pytest.mark.parametrize(("messages", "told"), [
+    # The FMU's own Error or Discard text wins over pythonfmu's Fatal wrapper logged after it,
+    ([(3, "division by zero in the torque"), (4, "Fatal py exception encountered: [doStep]"
+                                             "\nZeroDivisionError('x')")],
+     "division by zero in the torque"),
+    ([(2, "left the domain"), (0, "a later remark")], "left the domain"),
+    ([(3, "older error"), (2, "newer discard")], "newer discard"),
+    # else the last message, pythonfmu's wrapper reduced to the repr it carries.
+    ([(0, "a remark"), (4, "Fatal py exception encountered: [doStep]\nValueError('v')")],
+     "ValueError('v')"),
+    ([], ""),
+])
+def test_a_failure_names_the_fmus_own_error_text_first(messages, told):
+    instance = FmuInstance.__new__(FmuInstance)  # last_message reads only the messages
+    instance.messages = deque(messages)
+    assert instance.last_message() == told
 
 
 def test_ctrl_c_stops_cleanly_and_keeps_results(fmu_dir, tmp_path):
