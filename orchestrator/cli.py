@@ -224,13 +224,15 @@ def folder_name(name: str) -> str:
 def print_metrics(outcome: Outcome) -> None:
     result, summary = outcome.result, outcome.summary
     rtf = summary["real_time_factor"]
-    print(f"{summary['system']}: {result.status}, {result.end_time:g} s simulated in "
+    simulated = result.end_time - summary["settings"]["start_time"]
+    print(f"{summary['system']}: {result.status}, {simulated:g} s simulated in "
           f"{result.wall_time:.2f} s ({rtf:.1f}x real time)")
     m = outcome.metrics
     if m:
         def settled(key: str, scale: float, unit: str, digits: int) -> str:
             value = m[key]
-            return "n/a (run < 10 s)" if value is None else f"{scale * value:.{digits}f} {unit}"
+            return ("n/a (needs 11 s or more)" if value is None
+                    else f"{scale * value:.{digits}f} {unit}")
 
         rows = [
             ("position error RMS after 10 s", settled("position_error_rms_after_10s_m", 100,

@@ -11,7 +11,8 @@ from operator import itemgetter
 from orchestrator.master import Observer, RunResult
 from orchestrator.system import System
 
-SETTLED_AFTER = 10.0  # s: the paper's transient from (1, 1, 0) onto the path is over by then
+SETTLED_AFTER = 10.0  # s after the start: the paper's transient from (1, 1, 0) is over by then
+SETTLED_FOR = 1.0  # s: the shortest settled window whose statistics the summary gives
 POSE = ("x", "y", "z", "phi", "theta", "psi")
 REFERENCE = ("x_ref", "y_ref", "z_ref", "psi_ref")
 
@@ -30,10 +31,13 @@ def _owner(columns: list[str], names: tuple[str, ...]) -> str | None:
 
 
 class TrackingMetrics(Observer):
-    """Position/yaw error statistics, attitude peaks, saturation and control effort."""
+    """Position/yaw error statistics, attitude peaks, saturation and control effort. The
+    settled figures are over the rows from `settled_after` s after the first row on, and only
+    when those span at least `settled_for` s (else None: too few rows for a statistic)."""
 
-    def __init__(self, settled_after: float = SETTLED_AFTER) -> None:
-        self.settled_after = settled_after
+    def __init__(self, settled_after: float = SETTLED_AFTER,
+                 settled_for: float = SETTLED_FOR) -> None:
+        self.settled_after, self.settled_for = settled_after, settled_for
         self.active = False
 
     def start(self, system: System | None, columns: list[str]) -> None:
@@ -55,7 +59,8 @@ class TrackingMetrics(Observer):
         self.yaw_sq = self.yaw_sq_late = 0.0
         self.max_phi = self.max_theta = 0.0
         self.effort = 0.0
-        self.last_time = None
+        self.first_time = self.last_time = None
+        self.initial_error = math.nan
         self.saturated_steps = 0
 
     def record(self, row: list) -> None:
@@ -69,13 +74,15 @@ class TrackingMetrics(Observer):
         if not math.isfinite(e2 + psi + psir):  # the row after a failure: NaN where unread
             return
         yaw2 = wrap(psi - psir) ** 2
+        if self.first_time is None:
+            self.first_time, self.initial_error = t, math.sqrt(e2)
         self.n += 1
         self.sq += e2
         self.yaw_sq += yaw2
         self.peak = max(self.peak, e2)
         self.max_phi = max(self.max_phi, abs(phi))
         self.max_theta = max(self.max_theta, abs(theta))
-        if t >= self.settled_after:
+        if t - self.first_time >= self.settled_after:
             self.n_late += 1
             self.sq_late += e2
             self.yaw_sq_late += yaw2
@@ -92,13 +99,16 @@ class TrackingMetrics(Observer):
         """The metrics as plain data (None when the system has no reference)."""
         if not self.active or self.n == 0:
             return None
-        late = self.n_late or math.nan  # no row after settled_after: those figures are None
+        settled = (self.n_late > 0 and self.last_time - self.first_time - self.settled_after
+                   >= self.settled_for)
+        late = self.n_late if settled else math.nan  # those figures are then None
         after = f"after_{self.settled_after:g}s"
         figures = {
+            "position_error_initial_m": self.initial_error,
             "position_error_rms_m": math.sqrt(self.sq / self.n),
             "position_error_max_m": math.sqrt(self.peak),
             f"position_error_rms_{after}_m": math.sqrt(self.sq_late / late),
-            f"position_error_max_{after}_m": math.sqrt(self.peak_late) if self.n_late else None,
+            f"position_error_max_{after}_m": math.sqrt(self.peak_late) if settled else None,
             **{f"{axis}_error_rms_{after}_m": math.sqrt(s / late)
                for axis, s in zip("xyz", self.axis_sq_late)},
             "yaw_error_rms_rad": math.sqrt(self.yaw_sq / self.n),

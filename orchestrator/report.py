@@ -6,6 +6,8 @@ from pathlib import Path
 
 from orchestrator.scenarios import LABELS, Scenario
 
+TRANSIENT_M = 0.1  # an initial error from which the start transient is worth a sentence
+
 ROWS = (  # (key, label, scale, format)
     ("position_error_rms_m", "position error RMS, whole run [cm]", 100, ".2f"),
     ("position_error_max_m", "position error max, whole run [cm]", 100, ".1f"),
@@ -85,64 +87,125 @@ def _failures(table: dict[str, dict]) -> list[str]:
 
 def _compare(table: dict[str, dict], start: str) -> list[str]:
     ida, bs = table.get("idapbc", {}), table.get("backstepping", {})
+    pulses = [_pulse_sentence(LABELS.get(c, c), p) for c, metrics in table.items()
+              for p in metrics.get("pulses", [])]
+    return _settled(ida, bs, start) + pulses
+
+
+def _settled(ida: dict, bs: dict, start: str) -> list[str]:
+    """What the settled figures say, or why there are none."""
     key = "position_error_rms_after_10s_m"
     if key not in ida or key not in bs:
         return ["One of the runs has no tracking metrics; see its summary.json."]
     if ida[key] is None or bs[key] is None:
         if _stopped(ida) or _stopped(bs):
-            return ["No comparison after 10 s: a run stopped before it had 10 s to settle."]
-        return [f"The runs end before 10 s, inside the transient from {start} onto the path: "
-                "the settled figures need a longer run; the table gives the whole-run ones."]
+            return ["No comparison after 10 s: a run stopped before it had 10 s to settle "
+                    "and 1 s more to measure."]
+        return ["The runs are shorter than 11 s: the settled figures (from 10 s after the "
+                "start, over at least 1 s) need a longer run; the table gives the whole-run ones."]
     a, b = 100 * ida[key], 100 * bs[key]
     ratio = a / b if b > 0 else float("inf")
     verdict = ("tracks about as well as" if 0.67 <= ratio <= 1.5 else
                "tracks better than" if ratio < 0.67 else "tracks less tightly than")
-    lines = [
-        f"- **IDA-PBC tracks the path with a single loop.** After the first 10 s (the transient "
-        f"from the start point {start} onto the path) its position error is {a:.2f} cm RMS "
+    return [
+        f"- **IDA-PBC tracks the path with a single loop.** From 10 s after the start on, its "
+        f"position error is {a:.2f} cm RMS "
         f"(max {100 * ida['position_error_max_after_10s_m']:.2f} cm); roll and pitch are only "
         f"stabilized, never commanded, and stay within {ida['max_abs_phi_deg']:.1f} deg and "
-        f"{ida['max_abs_theta_deg']:.1f} deg.",
+        f"{ida['max_abs_theta_deg']:.1f} deg over the run.",
         f"- **Against backstepping**: the cascaded controller reaches {b:.2f} cm RMS (max "
         f"{100 * bs['position_error_max_after_10s_m']:.2f} cm) after 10 s, so IDA-PBC "
         f"{verdict} backstepping here (ratio {ratio:.2f}). Yaw error RMS after 10 s: "
         f"{ida['yaw_error_rms_after_10s_rad']:.4f} rad (IDA-PBC) vs "
         f"{bs['yaw_error_rms_after_10s_rad']:.4f} rad (backstepping).",
-        f"- **The transient** from {start} onto the path dominates the whole-run figures "
-        f"(RMS {100 * ida['position_error_rms_m']:.1f} cm for IDA-PBC, "
-        f"{100 * bs['position_error_rms_m']:.1f} cm for backstepping); the plant clamped a rotor "
-        f"command in {ida['saturated_steps']} steps of the IDA-PBC run and "
-        f"{bs['saturated_steps']} of the backstepping run.",
+        _whole_run(ida, bs, start),
     ]
-    for name, metrics in (("IDA-PBC", ida), ("backstepping", bs)):
-        lines += [_pulse_sentence(name, p) for p in metrics.get("pulses", [])]
-    return lines
+
+
+def _whole_run(ida: dict, bs: dict, start: str) -> str:
+    initial = ida.get("position_error_initial_m")
+    clamps = (f"the plant clamped a rotor command in {ida['saturated_steps']} steps of the "
+              f"IDA-PBC run and {bs['saturated_steps']} of the backstepping run")
+    whole = (f"RMS {100 * ida['position_error_rms_m']:.1f} cm for IDA-PBC, "
+             f"{100 * bs['position_error_rms_m']:.1f} cm for backstepping")
+    if initial is not None and initial >= TRANSIENT_M:
+        return (f"- **The transient** from {start}, {100 * initial:.0f} cm off the path, "
+                f"dominates the whole-run figures ({whole}); {clamps}.")
+    return f"- **Whole run** ({whole}, from {start} on the path); {clamps}."
 
 
 def _pulse_sentence(controller: str, p: dict) -> str:
-    recovery = (f"back within twice its pre-pulse error after {p['recovery_s']:.2f} s"
-                if p["recovery_s"] is not None else "not back within twice its pre-pulse "
-                "error in the 5 s after")
+    onset, peak, band = 100 * p["error_at_onset_m"], 100 * p["peak_error_m"], 100 * p["band_m"]
+    seen = f"in the {p['window_s']:.3g} s after"
     head = f"- **Pulse at {p['time_s']:g} s, {controller}**: "
-    before, peak = 100 * p["error_before_m"], 100 * p["peak_error_m"]
-    if peak <= 1.2 * before:
-        text = (f"{head}hidden in the larger error of the moment (up to {before:.2f} cm in the "
-                f"second before, at most {peak:.2f} cm in the 5 s after)")
+    if peak <= 1.2 * onset:
+        text = (f"{head}hardly shows: the position error is {onset:.2f} cm at the pulse and at "
+                f"most {peak:.2f} cm {seen}")
+    elif not p["left_band"]:
+        text = (f"{head}the position error rises from {onset:.2f} cm at the pulse to "
+                f"{peak:.2f} cm {seen}, within {band:.2f} cm (twice its value at the pulse, "
+                "at least 1 cm)")
     else:
-        text = (f"{head}the position error rises from {before:.2f} cm to {peak:.2f} cm and is "
-                f"{recovery}")
+        back = (f"back within {band:.2f} cm (twice its value at the pulse, at least 1 cm) "
+                f"{p['recovery_s']:.2f} s after the pulse" if p["recovery_s"] is not None else
+                f"not back within {band:.2f} cm (twice its value at the pulse, at least 1 cm) "
+                f"{seen}")
+        text = (f"{head}the position error rises from {onset:.2f} cm at the pulse to "
+                f"{peak:.2f} cm and is {back}")
     if "H_d_peak" in p:
         text += (f"; H_d goes from {p['H_d_at_pulse']:.3g} J to {p['H_d_peak']:.3g} J and is "
                  f"{p['H_d_later']:.3g} J {p['later_s']:.3g} s after the pulse")
     return text + "."
 
 
+def _path_bullet(reference: dict) -> str:
+    path = reference.get("path", 0)
+    if path == 1:
+        shape = (f"the hover point ({reference['x_hover']:g}, {reference['y_hover']:g}, "
+                 f"{reference['z_hover']:g}) m at yaw {reference['psi_hover']:g} rad (path 1)")
+    elif path == 2:
+        shape = (f"a figure eight (path 2) {reference['lemniscate_size']:g} m either side of "
+                 f"the origin along x, one every {reference['lemniscate_period']:g} s, at "
+                 f"{reference['lemniscate_height']:g} m, fading in over "
+                 f"{reference['ramp_time']:g} s")
+    else:
+        return ("- **Path.** Figure 3 gives no numbers; the 'paper' helix is a smooth climbing "
+                "helix from the origin (2 m radius, 25 s period, climbing to 2 m and then 2 m + "
+                "0.5 (1 - cos(pi t / 100)), yaw 0.5 sin(2 pi t / 50)), defined in "
+                "controllers/reference.py.")
+    return f"- **Path.** These runs follow {shape}, defined in controllers/reference.py."
+
+
+def _disturbance_bullet(plant: dict, pulses: dict, step_ms: float) -> str:
+    lin, ang = plant.get("noise_std_lin", 0.0), plant.get("noise_std_ang", 0.0)
+    noise = ("No acceleration noise" if lin == 0 and ang == 0 else
+             f"White noise of std {lin:g} m/s2 on the x, y, z and {ang:g} rad/s2 on the angular "
+             f"accelerations (seed {plant.get('noise_seed')}), one draw per {step_ms:g} ms step")
+    amplitude = pulses.get("amplitude", 0.0)
+    force = ("no force pulses" if amplitude == 0 or pulses.get("width", 0.0) == 0 else
+             f"force pulses of {amplitude:g} N for {pulses['width']:g} s along world +X at "
+             f"{pulses['t_x']:g} s, +Y at {pulses['t_y']:g} s, +Z at {pulses['t_z']:g} s, "
+             "acting at the rotation centre B")
+    return f"- **Disturbances.** {noise}; {force}."
+
+
+def _motion(plant: dict) -> str:
+    rates = [plant.get(f"{n}_dot0", 0.0) for n in ("x", "y", "z", "phi", "theta", "psi")]
+    return " at rest" if not any(rates) else " with the initial rates the plant is given"
+
+
 def write_report(table: dict[str, dict], scenario: Scenario, out_dir: Path,
                  figures: Iterable[str], overrides: dict[str, object] | None = None,
-                 start: tuple[float, float, float] = (1.0, 1.0, 0.0)) -> None:
+                 as_run: dict[str, dict] | None = None) -> None:
     """report.md: `scenario` as run (its stop time already the one used), `overrides` the
-    `--set` changes to its parameters, `start` the vehicle's initial position."""
-    start_text = "(" + ", ".join(f"{v:g}" for v in start) + ")"
+    `--set` changes to its parameters, `as_run` the reference's, plant's and disturbance's
+    parameters as run (study.parameters_as_run); without it, the paper's start and settings."""
+    as_run = as_run or {}
+    plant = as_run.get("plant", {"x0": 1.0, "y0": 1.0, "z0": 0.0, "noise_std_lin": 0.2,
+                                 "noise_std_ang": 0.2, "noise_seed": 1})
+    pulses = as_run.get("disturbance", {"amplitude": 10.0, "width": 0.1, "t_x": 4.0,
+                                        "t_y": 48.0, "t_z": 80.0})
+    start_text = "(" + ", ".join(f"{plant[n]:g}" for n in ("x0", "y0", "z0")) + ")"
     captions = {
         "fig3_path.png": "Fig. 3: the path in space",
         "fig4_controlled_dof.png": "Fig. 4: x, y, z, psi and their errors",
@@ -156,8 +219,11 @@ def write_report(table: dict[str, dict], scenario: Scenario, out_dir: Path,
     text = [
         "# IDA-PBC vs. backstepping: the paper's study, co-simulated",
         "",
-        f"Scenario `{scenario.name}`: {scenario.description}",
-        f"Run: {experiment.stop - experiment.start:g} s at a {step_ms:g} ms communication step, "
+        f"Scenario `{scenario.name}`"
+        + (" (as its file describes it; the changes below apply)" if changes else "")
+        + f": {scenario.description}",
+        f"Run: {experiment.stop - experiment.start:g} s from t = {experiment.start:g} s, "
+        f"starting at {start_text}{_motion(plant)}, at a {step_ms:g} ms communication step, "
         f"{scenario.algorithm} master, four FMUs per loop (reference, controller, plant, "
         "force pulses).",
         *([f"Changed from the scenario file: {changes}."] if changes else []),
@@ -181,14 +247,11 @@ def write_report(table: dict[str, dict], scenario: Scenario, out_dir: Path,
         "q_dot_e, the dimensionally consistent reading that works with Table 2. The literal "
         "readings are available as the `damping` parameter and diverge: see "
         "docs/damping.md in the quadcosim repository.",
-        "- **Path.** Figure 3 gives no numbers; the 'paper' helix is a smooth climbing helix "
-        "from the origin (2 m radius, 25 s period, climbing to 2 m and then 2 m + 0.5 (1 - "
-        "cos(pi t / 100)), yaw 0.5 sin(2 pi t / 50)), defined in controllers/reference.py.",
+        _path_bullet(as_run.get("reference", {})),
         "- **Backstepping gains** c_1..c_12 are assigned in Bouabdallah's order (phi, theta, "
         "psi, z, x, y); in q order the inner loop is slower than the outer and the loop "
         "diverges.",
-        f"- **Noise** is white noise on the six accelerations, one draw per {step_ms:g} "
-        "ms step; the pulses act at the rotation centre B in the world frame.",
+        _disturbance_bullet(plant, pulses, step_ms),
         "",
         f"Redraw the figures from these files with `quadcosim plot {out_dir}/idapbc "
         f"{out_dir}/backstepping --output {out_dir}`.",

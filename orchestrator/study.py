@@ -16,7 +16,7 @@ import numpy as np
 
 from orchestrator.batch import run_controllers, study_system
 from orchestrator.checks import check_system
-from orchestrator.interface import read_interface
+from orchestrator.interface import Variable, read_interface
 from orchestrator.master import Master
 from orchestrator.metrics import TrackingMetrics
 from orchestrator.plots import FIGURES, draw_figures, pulse_instants
@@ -26,6 +26,7 @@ from orchestrator.run import SystemCheckError
 from orchestrator.scenarios import BLOCKS, CONTROLLERS, LABELS, PAPER, Scenario, load_scenario
 
 STUDY_CONTROLLERS = tuple(CONTROLLERS)
+BAND_FLOOR_M = 0.01  # a pulse's band is twice the error at its onset, and at least 1 cm
 
 
 def ensure_fmus(fmu_dir: Path, echo: Callable[[str], object] = print) -> None:
@@ -63,35 +64,53 @@ def metrics_from_csv(run_dir: Path) -> dict:
 
 
 def pulse_response(data: np.ndarray, t_pulse: float, window: float = 5.0) -> dict:
-    """How one force pulse shows in a run: the peak position error in the `window` after it,
-    the error level just before, the time until the error is back within twice that level
-    (at least 1 cm), and the IDA-PBC energy H_d at the pulse, at its peak and after."""
+    """How one force pulse shows in a run: the position error at its onset (the last sample at
+    or before it), the peak in the `window` after it (cut at the run's end: `window_s`), and,
+    when the peak leaves the band of twice the onset error (at least 1 cm), the time until the
+    error is back in it; the IDA-PBC energy H_d at the pulse, at its peak and after."""
     t = data["time"]
     error = np.sqrt(sum((data[f"plant.{a}"] - data[f"reference.{a}_ref"]) ** 2 for a in "xyz"))
-    before = error[(t >= t_pulse - 1.0) & (t < t_pulse)]
-    level = float(before.max()) if before.size else 0.0
+    onset = max(int(np.searchsorted(t, t_pulse, side="right")) - 1, 0)
+    level = float(error[onset])
     after = (t >= t_pulse) & (t <= t_pulse + window)
     peak_index = np.flatnonzero(after)[np.argmax(error[after])]
-    back = np.flatnonzero((t > t[peak_index]) & (error <= max(2 * level, 0.01)))
-    response = {"time_s": t_pulse, "error_before_m": level,
-                "peak_error_m": float(error[peak_index]),
-                "recovery_s": float(t[back[0]] - t_pulse) if back.size else None}
+    band = max(2 * level, BAND_FLOOR_M)
+    left = bool(error[peak_index] > band)
+    back = np.flatnonzero((t > t[peak_index]) & (t <= t_pulse + window) & (error <= band))
+    response = {"time_s": t_pulse, "error_at_onset_m": level,
+                "peak_error_m": float(error[peak_index]), "band_m": band, "left_band": left,
+                "recovery_s": float(t[back[0]] - t_pulse) if left and back.size else None,
+                "window_s": float(min(t_pulse + window, t[-1]) - t_pulse)}
     if "controller.H_d" in data.dtype.names:
         h = data["controller.H_d"]
         later = min(int(np.searchsorted(t, t_pulse + window)), len(t) - 1)
-        response.update(H_d_at_pulse=float(h[np.searchsorted(t, t_pulse)]),
+        response.update(H_d_at_pulse=float(h[onset]),
                         H_d_peak=float(h[after].max()), H_d_later=float(h[later]),
                         later_s=float(t[later] - t_pulse))
     return response
 
 
-def start_position(scenario: Scenario, fmu_dir: Path, overrides: dict
-                   ) -> tuple[float, float, float]:
-    """The plant's (x0, y0, z0) as run: --set, else the scenario file, else the FMU's start."""
-    plant = read_interface(Path(fmu_dir) / BLOCKS["plant"])
-    given = {**scenario.parameters.get("plant", {}),
-             **{k.split(".", 1)[1]: v for k, v in overrides.items() if k.startswith("plant.")}}
-    return tuple(float(given.get(n, plant.variables[n].start)) for n in ("x0", "y0", "z0"))
+def parameters_as_run(scenario: Scenario, fmu_dir: Path, overrides: dict
+                      ) -> dict[str, dict[str, object]]:
+    """Every parameter of the reference, plant and disturbance as the runs have it (the
+    controllers differ): --set, else the scenario file, else the FMU's start value."""
+    as_run = {}
+    for component, fmu in BLOCKS.items():
+        interface = read_interface(Path(fmu_dir) / fmu)
+        given = {**scenario.parameters.get(component, {}),
+                 **{k.split(".", 1)[1]: v for k, v in overrides.items()
+                    if k.split(".", 1)[0] == component}}
+        as_run[component] = {v.name: given.get(v.name, _start_value(v))
+                             for v in interface.of_causality("parameter")}
+    return as_run
+
+
+def _start_value(variable: Variable) -> float | int | bool | str | None:
+    if variable.start is None or variable.type == "String":
+        return variable.start
+    if variable.type == "Real":
+        return float(variable.start)
+    return variable.start == "true" if variable.type == "Boolean" else int(variable.start)
 
 
 def check_study(scenario: Scenario, fmu_dir: Path, overrides: dict, stop: float | None) -> None:
@@ -132,7 +151,7 @@ def run_study(scenario_path: Path = PAPER, fmu_dir: Path = Path("fmus"),
     if stop is not None:
         scenario = replace(scenario, experiment=replace(scenario.experiment, stop=stop))
     write_report(table, scenario, out_dir, FIGURES, overrides or {},
-                 start_position(scenario, fmu_dir, overrides or {}))
+                 parameters_as_run(scenario, fmu_dir, overrides or {}))
     wall = clock.perf_counter() - wall0
     echo(f"study written to {out_dir}/ (figures, table.md, table.json, report.md) in "
          f"{wall:.1f} s wall time")

@@ -73,7 +73,7 @@ def test_a_study_with_a_failed_run_says_so_everywhere_and_exits_1(fmu_dir, tmp_p
     assert markdown in result.stdout
     report = (out / "report.md").read_text()
     assert "**The IDA-PBC run failed at t = 1.138 s**: plant: fmi2DoStep returned Discard" in report
-    assert "No comparison after 10 s: a run stopped before it had 10 s to settle." in report
+    assert "No comparison after 10 s: a run stopped before it had 10 s to settle" in report
     assert read_results(out / "idapbc" / "results.csv")["time"][-1] >= 1.13
     assert all((out / name).stat().st_size > 0 for name in ("fig3_path.png", "energy.png"))
 

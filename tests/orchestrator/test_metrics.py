@@ -19,7 +19,7 @@ def row(t: float, error: tuple[float, float, float], psi: float, psi_ref: float,
 
 
 def metrics_of(rows: list[list[float]]) -> dict:
-    m = TrackingMetrics(settled_after=1.0)
+    m = TrackingMetrics(settled_after=1.0, settled_for=0.5)
     m.start(None, ["time", *COLUMNS])
     for r in rows:
         m.record(r)
@@ -65,3 +65,16 @@ def test_no_row_after_the_settling_time_gives_none_not_zero():
     assert m["position_error_rms_after_1s_m"] is None
     assert m["position_error_max_after_1s_m"] is None
     assert m["position_error_rms_m"] == pytest.approx(0.1)
+
+
+def test_the_settled_window_starts_after_the_first_row_and_needs_settled_for():
+    # A run from t = 5 s: its settled rows are those from t = 6 s, not every row past t = 1 s.
+    rows = [row(5.0 + 0.5 * k, (0.1 * (k < 2), 0.0, 0.02), 0.0, 0.0) for k in range(4)]
+    m = metrics_of(rows)
+    assert m["position_error_initial_m"] == pytest.approx(math.hypot(0.1, 0.02), rel=1e-12)
+    assert m["position_error_max_after_1s_m"] == pytest.approx(0.02, rel=1e-12)
+    # Settled rows spanning less than settled_for (6 to 6.25 s): no statistic, not one of 2 rows.
+    short = metrics_of([row(5.0 + 0.25 * k, (0.0, 0.0, 0.02), 0.0, 0.0) for k in range(6)])
+    assert short["position_error_rms_after_1s_m"] is None
+    assert short["position_error_max_after_1s_m"] is None
+    assert short["yaw_error_rms_after_1s_rad"] is None
