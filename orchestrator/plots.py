@@ -1,7 +1,8 @@
 """The study's figures, drawn from results.csv files alone (so any earlier run can be redrawn).
 
-One colour per controller everywhere; the reference in black, dashed; the force-pulse instants
-(found in the recorded disturbance outputs) as grey vertical lines on every time plot.
+One colour per controller everywhere; the reference in black, dashed (runs that follow
+different references: one line style each); the force-pulse instants of every run (found in the
+recorded disturbance outputs) as grey vertical lines on every time plot.
 """
 
 from pathlib import Path
@@ -17,6 +18,7 @@ from orchestrator.recorder import ResultsError, read_results  # noqa: E402
 from orchestrator.scenarios import LABELS  # noqa: E402
 
 COLOURS = {"idapbc": "tab:blue", "backstepping": "tab:orange"}
+REFERENCE_STYLES = ("k--", "k:", "k-.")  # one per distinct reference among the runs drawn
 EXTRA_COLOURS = ("tab:green", "tab:red", "tab:purple", "tab:brown")
 DPI = 100
 FIGSIZE = (12.0, 9.0)  # inches: every PNG is 1200 x 900 px
@@ -44,6 +46,37 @@ def pulse_instants(data: np.ndarray) -> list[float]:
     return [float(data["time"][i]) for i in starts]
 
 
+def all_pulses(runs: dict[str, np.ndarray]) -> list[float]:
+    """The pulse onsets of every run, each instant once."""
+    return sorted({t for d in runs.values() for t in pulse_instants(d)})
+
+
+REFERENCE_COLUMNS = tuple(f"reference.{n}_ref" for n in ("x", "y", "z", "psi"))
+
+
+def _same_reference(a: np.ndarray, b: np.ndarray) -> bool:
+    """True when two runs follow the same reference over the time they share."""
+    n = min(len(a), len(b))
+    return n > 0 and bool(np.array_equal(a["time"][:n], b["time"][:n])) and all(
+        np.allclose(a[c][:n], b[c][:n], rtol=1e-9, atol=1e-12) for c in REFERENCE_COLUMNS)
+
+
+def references(runs: dict[str, np.ndarray]) -> list[tuple[str, np.ndarray]]:
+    """One (legend label, run) per distinct reference among the runs, the run the longest of
+    those that share it: "reference" when all runs share one, else "reference, <run>"."""
+    groups: list[list[tuple[str, np.ndarray]]] = []
+    for label, d in runs.items():
+        group = next((g for g in groups if _same_reference(g[0][1], d)), None)
+        if group is None:
+            groups.append([(label, d)])
+        else:
+            group.append((label, d))
+    chosen = [max(g, key=lambda run: len(run[1])) for g in groups]
+    if len(chosen) == 1:
+        return [("reference", chosen[0][1])]
+    return [(f"reference, {LABELS.get(label, label)}", d) for label, d in chosen]
+
+
 def _mark_pulses(ax, pulses: list[float]) -> None:
     for k, t in enumerate(pulses):
         ax.axvline(t, color="0.6", lw=0.8, ls=":", label="force pulse" if k == 0 else None)
@@ -63,15 +96,17 @@ def _save(fig, path: Path) -> None:
 def path_figure(runs: dict[str, np.ndarray], path: Path) -> None:
     fig = plt.figure(figsize=FIGSIZE, dpi=DPI)
     ax = fig.add_subplot(projection="3d")
-    first = next(iter(runs.values()))
-    ax.plot(first["reference.x_ref"], first["reference.y_ref"], first["reference.z_ref"],
-            "k--", lw=1.2, label="reference")
+    for k, (label, d) in enumerate(references(runs)):
+        ax.plot(d["reference.x_ref"], d["reference.y_ref"], d["reference.z_ref"],
+                REFERENCE_STYLES[k % len(REFERENCE_STYLES)], lw=1.2, label=label)
     for i, (label, d) in enumerate(runs.items()):
         ax.plot(d["plant.x"], d["plant.y"], d["plant.z"], color=colour(label, i), lw=1.0,
                 label=LABELS.get(label, label))
-    ax.scatter([first["plant.x"][0]], [first["plant.y"][0]], [first["plant.z"][0]], color="k",
-               marker="o", s=40, label=f"start ({first['plant.x'][0]:g}, "
-               f"{first['plant.y'][0]:g}, {first['plant.z'][0]:g})")
+    starts = sorted({(float(d["plant.x"][0]), float(d["plant.y"][0]), float(d["plant.z"][0]))
+                     for d in runs.values()})
+    for k, (x, y, z) in enumerate(starts):
+        ax.scatter([x], [y], [z], color="k", marker="os^v"[k % 4], s=40,
+                   label=f"start ({x:g}, {y:g}, {z:g})")
     ax.set_xlabel("x [m]")
     ax.set_ylabel("y [m]")
     ax.set_zlabel("z [m]")
@@ -83,12 +118,12 @@ def path_figure(runs: dict[str, np.ndarray], path: Path) -> None:
 def controlled_dof_figure(runs: dict[str, np.ndarray], path: Path) -> None:
     fig, axes = _figure(4, 2, "Fig. 4: controlled degrees of freedom (left) and their errors "
                         "(right)", sharex=True)
-    first = next(iter(runs.values()))
-    pulses = pulse_instants(first)
+    pulses = all_pulses(runs)
     for row, (name, unit) in enumerate((("x", "m"), ("y", "m"), ("z", "m"), ("psi", "rad"))):
         value, error = axes[row]
-        value.plot(first["time"], first[f"reference.{name}_ref"], "k--", lw=1.0,
-                   label="reference")
+        for k, (label, d) in enumerate(references(runs)):
+            value.plot(d["time"], d[f"reference.{name}_ref"],
+                       REFERENCE_STYLES[k % len(REFERENCE_STYLES)], lw=1.0, label=label)
         for i, (label, d) in enumerate(runs.items()):
             e = d[f"plant.{name}"] - d[f"reference.{name}_ref"]
             if name == "psi":
@@ -110,7 +145,7 @@ def controlled_dof_figure(runs: dict[str, np.ndarray], path: Path) -> None:
 def roll_pitch_figure(runs: dict[str, np.ndarray], path: Path) -> None:
     fig, axes = _figure(2, 2, "Fig. 5: the stabilized degrees of freedom: roll, pitch and their "
                         "rates", sharex=True)
-    pulses = pulse_instants(next(iter(runs.values())))
+    pulses = all_pulses(runs)
     panels = (("phi", "deg"), ("theta", "deg"), ("phi_dot", "deg/s"), ("theta_dot", "deg/s"))
     for ax, (name, unit) in zip(axes.flat, panels):
         for i, (label, d) in enumerate(runs.items()):
@@ -135,7 +170,7 @@ def _spans(time: np.ndarray, on: np.ndarray) -> list[tuple[float, float]]:
 def control_figure(runs: dict[str, np.ndarray], path: Path) -> None:
     fig, axes = _figure(4, 1, "Fig. 6: rotor commands Omega_i^2 (raw controller output; shaded: "
                         "the plant clamped a command to [0, Omega2_max])", sharex=True)
-    pulses = pulse_instants(next(iter(runs.values())))
+    pulses = all_pulses(runs)
     for rotor, ax in enumerate(axes[:, 0], 1):
         for i, (label, d) in enumerate(runs.items()):
             ax.plot(d["time"], d[f"controller.Omega2_{rotor}"], color=colour(label, i), lw=0.8,
@@ -161,7 +196,7 @@ def energy_figure(runs: dict[str, np.ndarray], path: Path) -> None:
             ax.semilogy(d["time"], np.maximum(d["controller.H_d"], 1e-12),
                         color=colour(label, i), lw=1.0, label=f"H_d, {LABELS.get(label, label)}")
             drawn = True
-    _mark_pulses(ax, pulse_instants(next(iter(runs.values()))))
+    _mark_pulses(ax, all_pulses(runs))
     ax.set_xlabel("time [s]")
     ax.set_ylabel("H_d [J]")
     ax.grid(alpha=0.3, which="both")

@@ -9,7 +9,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from orchestrator.plots import FIGURES
+from orchestrator.plots import FIGURES, all_pulses, references
 from orchestrator.report import _pulse_sentence
 from orchestrator.study import pulse_response, run_study
 
@@ -190,3 +190,27 @@ def test_a_pulse_that_stays_in_its_band_has_no_recovery_and_one_near_the_end_say
     flat = pulse_response(error_run(t, np.full(len(t), 0.05)), 10.0)
     assert _pulse_sentence("IDA-PBC", flat).startswith(
         "- **Pulse at 10 s, IDA-PBC**: hardly shows: the position error is 5.00 cm at the pulse")
+
+
+def reference_run(t: np.ndarray, x_ref: np.ndarray, pulse_at: float | None = None) -> np.ndarray:
+    names = ["time", "reference.x_ref", "reference.y_ref", "reference.z_ref",
+             "reference.psi_ref", "disturbance.F_x"]
+    data = np.zeros(len(t), dtype=[(n, float) for n in names])
+    data["time"], data["reference.x_ref"] = t, x_ref
+    if pulse_at is not None:
+        data["disturbance.F_x"] = np.where((t >= pulse_at) & (t < pulse_at + 0.1), 10.0, 0.0)
+    return data
+
+
+def test_plots_draw_every_distinct_reference_and_every_runs_pulses():
+    t = np.round(np.arange(2001) * 0.01, 10)
+    helix = reference_run(t, np.cos(t), pulse_at=4.0)
+    shorter = reference_run(t[:801], np.cos(t[:801]), pulse_at=6.0)  # the same path, 8 s of it
+    hover = reference_run(t, np.ones(len(t)))
+    # One path: drawn once, from the run that covers it longest.
+    [(label, drawn)] = references({"short": shorter, "idapbc": helix})
+    assert label == "reference" and drawn is helix
+    # Two paths: one line each, named by the run it belongs to.
+    assert [(label, len(d)) for label, d in references({"idapbc": helix, "hover": hover})] == [
+        ("reference, IDA-PBC", 2001), ("reference, hover", 2001)]
+    assert all_pulses({"idapbc": helix, "short": shorter, "hover": hover}) == [4.0, 6.0]
