@@ -359,7 +359,7 @@ def cmd_info(args: argparse.Namespace) -> int:
                          "paper loops' .ssp)")
     suffix = args.file.suffix.lower()
     if suffix in (".ssp", ".ssd"):
-        print_system(read_ssp(args.file))
+        print_system(read_ssp(args.file), read_algorithm(args.file))
         return 0
     if suffix != ".fmu" or args.file.is_dir():
         raise UsageError(f"{args.file}: info reads an .fmu, .ssp or .ssd file")
@@ -383,12 +383,14 @@ def cmd_info(args: argparse.Namespace) -> int:
     return 0
 
 
-def print_system(system: System) -> None:
-    """Components, experiment and the wiring, as `quadcosim info loop.ssp` shows them."""
+def print_system(system: System, algorithm: str | None = None) -> None:
+    """Components, experiment (and the master algorithm an SSP records, which `run` takes by
+    default) and the wiring, as `quadcosim info loop.ssp` shows them."""
     experiment = system.experiment
+    master = f", {algorithm} master" if algorithm else ""
     print(f"{system.name}: {len(system.components)} components, {len(system.connections)} "
           f"connections, {experiment.start:g} to {experiment.stop:g} s in steps of "
-          f"{experiment.step:g} s")
+          f"{experiment.step:g} s{master}")
     for c in system.components:
         values = ", ".join(f"{k}={v}" for k, v in c.parameters.items())
         print(f"  {c.name:<14}{Path(c.fmu).name:<30}{values}".rstrip())

@@ -136,8 +136,10 @@ class Master:
         self.every = round(output_interval / experiment.step) if finite else 0
         mismatch = abs(self.every * experiment.step - output_interval)
         if self.every < 1 or mismatch > 1e-9 * output_interval:
+            below = max(math.floor(output_interval / experiment.step), 1) if finite else 1
             raise RunError(f"output interval {output_interval} s must be a positive multiple of "
-                           f"the step {experiment.step} s")
+                           f"the step {experiment.step} s (nearest: {below * experiment.step:g} "
+                           f"or {(below + 1) * experiment.step:g} s)")
         self.interfaces = {c.name: read_interface(c.fmu) for c in system.components}
         self.recorded = record_selection(system, self.interfaces, record)
         self.record_groups = self._record_groups()

@@ -83,6 +83,8 @@ def test_an_exported_algorithm_is_the_default_of_a_run_of_the_ssp(fmu_dir, tmp_p
     exported = quadcosim("export-ssp", "--controller", "backstepping", "--algorithm", "jacobi",
                          "--fmu-dir", fmu_dir, "-o", ssp)
     assert exported.returncode == 0, exported.stderr
+    shown = quadcosim("info", ssp)  # what a run of it takes by default
+    assert shown.stdout.splitlines()[0].endswith("in steps of 0.001 s, jacobi master")
     for extra, algorithm in ([], "jacobi"), (["--algorithm", "gauss-seidel"], "gauss-seidel"):
         out = tmp_path / algorithm
         run = quadcosim("run", ssp, "--stop-time", "0.1", "--output", out, "--quiet", *extra)

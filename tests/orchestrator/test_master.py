@@ -119,7 +119,8 @@ def test_time_is_not_accumulated_and_the_last_instant_is_recorded(fmu_dir):
 
 @pytest.mark.parametrize("settings, message", [
     (dict(algorithm="newton"), "unknown algorithm 'newton'; valid: gauss-seidel, jacobi"),
-    (dict(output_interval=0.0015), "must be a positive multiple of the step"),
+    (dict(output_interval=0.0015), r"must be a positive multiple of the step 0\.001 s "
+                                   r"\(nearest: 0\.001 or 0\.002 s\)$"),
     (dict(record=["plant.z", "plant.nope"]), r"cannot record plant\.nope: plant has no "
                                             "variable 'nope'$"),
     (dict(record=["plnt.z"]), r"plnt\.z: no component 'plnt' \(components: reference, "
