@@ -23,6 +23,7 @@ from orchestrator.checks import archive_problems, check_system
 from orchestrator.fmu import end_process, fmu_libraries_loaded, initialization_problems
 from orchestrator.interface import InterfaceError, read_interface
 from orchestrator.master import RunError
+from orchestrator.metrics import SETTLED_AFTER, SETTLED_FOR
 from orchestrator.recorder import ResultsError
 from orchestrator.run import Outcome, SystemCheckError, interactive, run_system
 from orchestrator.scenarios import (
@@ -231,7 +232,7 @@ def print_metrics(outcome: Outcome) -> None:
     if m:
         def settled(key: str, scale: float, unit: str, digits: int) -> str:
             value = m[key]
-            return ("n/a (needs 11 s or more)" if value is None
+            return (f"n/a (needs {SETTLED_AFTER + SETTLED_FOR:g} s or more)" if value is None
                     else f"{scale * value:.{digits}f} {unit}")
 
         rows = [

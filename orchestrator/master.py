@@ -22,7 +22,7 @@ from pathlib import Path
 from orchestrator.fmu import FmuCallError, FmuInstance, FmuPool
 from orchestrator.interface import FmuInterface, Variable, read_interface
 from orchestrator.schedule import ALGORITHMS, Get, Set, transfer_order
-from orchestrator.system import Connection, Endpoint, System
+from orchestrator.system import Connection, Endpoint, Experiment, System
 
 RECORDABLE = ("Real", "Integer", "Boolean", "Enumeration")
 POLL_STEPS = 100  # Ctrl-C waits at most this many steps (0.1 s of the paper loop at 1 kHz)
@@ -120,6 +120,16 @@ def record_selection(system: System, interfaces: dict[str, FmuInterface],
     return chosen
 
 
+def _nearest(interval: float, experiment: Experiment) -> str:
+    """' (nearest: 0.008 or 0.012 s)': the multiples of the step either side of a positive
+    interval (the step alone below it); nothing for one that is not positive and finite."""
+    if not (math.isfinite(interval) and interval > 0):
+        return ""
+    below = math.floor(interval / experiment.step)
+    options = [k * experiment.step for k in (below, below + 1) if k >= 1]
+    return " (nearest: " + " or ".join(f"{v:.12g}" for v in options) + " s)"
+
+
 class Master:
     """Runs one System; `run(observers)` returns a RunResult and never raises for a failed
     simulation (it raises RunError only when the run cannot start)."""
@@ -136,10 +146,8 @@ class Master:
         self.every = round(output_interval / experiment.step) if finite else 0
         mismatch = abs(self.every * experiment.step - output_interval)
         if self.every < 1 or mismatch > 1e-9 * output_interval:
-            below = max(math.floor(output_interval / experiment.step), 1) if finite else 1
             raise RunError(f"output interval {output_interval} s must be a positive multiple of "
-                           f"the step {experiment.step} s (nearest: {below * experiment.step:g} "
-                           f"or {(below + 1) * experiment.step:g} s)")
+                           f"the step {experiment.step} s{_nearest(output_interval, experiment)}")
         self.interfaces = {c.name: read_interface(c.fmu) for c in system.components}
         self.recorded = record_selection(system, self.interfaces, record)
         self.record_groups = self._record_groups()

@@ -35,13 +35,14 @@ def colour(label: str, index: int) -> str:
 
 
 def pulse_instants(data: np.ndarray) -> list[float]:
-    """Onsets of the disturbance pulses: where any recorded F_x/F_y/F_z becomes non-zero."""
+    """Onsets of the disturbance pulses: where any recorded F_x/F_y/F_z becomes non-zero (a
+    failed run's last row may hold NaN where nothing was read: not a pulse)."""
     names = [n for n in data.dtype.names if n.rsplit(".", 1)[-1] in ("F_x", "F_y", "F_z")]
     if not names:
         return []
     on = np.zeros(len(data), dtype=bool)
     for n in names:
-        on |= data[n] != 0.0
+        on |= np.isfinite(data[n]) & (data[n] != 0.0)
     starts = np.flatnonzero(on & ~np.concatenate([[False], on[:-1]]))
     return [float(data["time"][i]) for i in starts]
 
@@ -55,10 +56,15 @@ REFERENCE_COLUMNS = tuple(f"reference.{n}_ref" for n in ("x", "y", "z", "psi"))
 
 
 def _same_reference(a: np.ndarray, b: np.ndarray) -> bool:
-    """True when two runs follow the same reference over the time they share."""
-    n = min(len(a), len(b))
-    return n > 0 and bool(np.array_equal(a["time"][:n], b["time"][:n])) and all(
-        np.allclose(a[c][:n], b[c][:n], rtol=1e-9, atol=1e-12) for c in REFERENCE_COLUMNS)
+    """True when two runs follow the same reference at the recorded instants they share
+    (to 1e-9 s: a failed run's last row lies off the recording grid) and share some."""
+    times_a, times_b = np.round(a["time"], 9), np.round(b["time"], 9)
+    _, in_a, in_b = np.intersect1d(times_a, times_b, assume_unique=True, return_indices=True)
+    ref_a = np.column_stack([a[c][in_a] for c in REFERENCE_COLUMNS])
+    ref_b = np.column_stack([b[c][in_b] for c in REFERENCE_COLUMNS])
+    both = np.isfinite(ref_a).all(axis=1) & np.isfinite(ref_b).all(axis=1)
+    return bool(both.any()) and bool(np.allclose(ref_a[both], ref_b[both], rtol=1e-9,
+                                                 atol=1e-12))
 
 
 def references(runs: dict[str, np.ndarray]) -> list[tuple[str, np.ndarray]]:
@@ -66,7 +72,7 @@ def references(runs: dict[str, np.ndarray]) -> list[tuple[str, np.ndarray]]:
     those that share it: "reference" when all runs share one, else "reference, <run>"."""
     groups: list[list[tuple[str, np.ndarray]]] = []
     for label, d in runs.items():
-        group = next((g for g in groups if _same_reference(g[0][1], d)), None)
+        group = next((g for g in groups if all(_same_reference(r, d) for _, r in g)), None)
         if group is None:
             groups.append([(label, d)])
         else:

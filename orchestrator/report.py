@@ -5,6 +5,7 @@ from collections.abc import Iterable
 from pathlib import Path
 
 from orchestrator.scenarios import LABELS, Scenario
+from orchestrator.system import Experiment
 
 TRANSIENT_M = 0.1  # an initial error from which the start transient is worth a sentence
 
@@ -98,7 +99,8 @@ def _settled(ida: dict, bs: dict, start: str) -> list[str]:
     if key not in ida or key not in bs:
         return ["One of the runs has no tracking metrics; see its summary.json."]
     if ida[key] is None or bs[key] is None:
-        if _stopped(ida) or _stopped(bs):
+        completed = [m for m in (ida, bs) if not _stopped(m)]
+        if completed and all(m[key] is not None for m in completed):
             return ["No comparison after 10 s: a run stopped before it had 10 s to settle "
                     "and 1 s more to measure."]
         return ["The runs are shorter than 11 s: the settled figures (from 10 s after the "
@@ -128,10 +130,13 @@ def _whole_run(ida: dict, bs: dict, start: str) -> str:
               f"IDA-PBC run and {bs['saturated_steps']} of the backstepping run")
     whole = (f"RMS {100 * ida['position_error_rms_m']:.1f} cm for IDA-PBC, "
              f"{100 * bs['position_error_rms_m']:.1f} cm for backstepping")
-    if initial is not None and initial >= TRANSIENT_M:
+    if initial is None:
+        return f"- **Whole run** ({whole}); {clamps}."
+    if initial >= TRANSIENT_M:
         return (f"- **The transient** from {start}, {100 * initial:.0f} cm off the path, "
                 f"dominates the whole-run figures ({whole}); {clamps}.")
-    return f"- **Whole run** ({whole}, from {start} on the path); {clamps}."
+    return (f"- **Whole run** ({whole}, from {start}, {100 * initial:.1f} cm off the path); "
+            f"{clamps}.")
 
 
 def _pulse_sentence(controller: str, p: dict) -> str:
@@ -176,16 +181,20 @@ def _path_bullet(reference: dict) -> str:
     return f"- **Path.** These runs follow {shape}, defined in controllers/reference.py."
 
 
-def _disturbance_bullet(plant: dict, pulses: dict, step_ms: float) -> str:
+def _disturbance_bullet(plant: dict, pulses: dict, experiment: Experiment) -> str:
+    """The noise and the force pulses as run: only the pulses that begin within the run."""
     lin, ang = plant.get("noise_std_lin", 0.0), plant.get("noise_std_ang", 0.0)
     noise = ("No acceleration noise" if lin == 0 and ang == 0 else
              f"White noise of std {lin:g} m/s2 on the x, y, z and {ang:g} rad/s2 on the angular "
-             f"accelerations (seed {plant.get('noise_seed')}), one draw per {step_ms:g} ms step")
-    amplitude = pulses.get("amplitude", 0.0)
-    force = ("no force pulses" if amplitude == 0 or pulses.get("width", 0.0) == 0 else
-             f"force pulses of {amplitude:g} N for {pulses['width']:g} s along world +X at "
-             f"{pulses['t_x']:g} s, +Y at {pulses['t_y']:g} s, +Z at {pulses['t_z']:g} s, "
-             "acting at the rotation centre B")
+             f"accelerations (seed {plant.get('noise_seed')}), one draw per "
+             f"{1000 * experiment.step:g} ms step")
+    amplitude, width = pulses.get("amplitude", 0.0), pulses.get("width", 0.0)
+    sign = "+" if amplitude > 0 else "-"
+    within = [f"{sign}{axis.upper()} at {pulses[f't_{axis}']:g} s" for axis in "xyz"
+              if experiment.start <= pulses[f"t_{axis}"] < experiment.stop]
+    force = ("no force pulse" if amplitude == 0 or width == 0 or not within else
+             f"force pulses of {abs(amplitude):g} N for {width:g} s along world "
+             f"{', '.join(within)}, acting at the rotation centre B")
     return f"- **Disturbances.** {noise}; {force}."
 
 
@@ -251,7 +260,7 @@ def write_report(table: dict[str, dict], scenario: Scenario, out_dir: Path,
         "- **Backstepping gains** c_1..c_12 are assigned in Bouabdallah's order (phi, theta, "
         "psi, z, x, y); in q order the inner loop is slower than the outer and the loop "
         "diverges.",
-        _disturbance_bullet(plant, pulses, step_ms),
+        _disturbance_bullet(plant, pulses, experiment),
         "",
         f"Redraw the figures from these files with `quadcosim plot {out_dir}/idapbc "
         f"{out_dir}/backstepping --output {out_dir}`.",

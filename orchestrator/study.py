@@ -59,20 +59,25 @@ def metrics_from_csv(run_dir: Path) -> dict:
                        real_time_factor=summary["real_time_factor"])
         if summary["status"] != "completed":
             metrics["message"] = summary["message"]
-    metrics["pulses"] = [pulse_response(data, t) for t in pulse_instants(data)]
+    responses = (pulse_response(data, t) for t in pulse_instants(data))
+    metrics["pulses"] = [r for r in responses if r is not None]
     return metrics
 
 
-def pulse_response(data: np.ndarray, t_pulse: float, window: float = 5.0) -> dict:
+def pulse_response(data: np.ndarray, t_pulse: float, window: float = 5.0) -> dict | None:
     """How one force pulse shows in a run: the position error at its onset (the last sample at
     or before it), the peak in the `window` after it (cut at the run's end: `window_s`), and,
     when the peak leaves the band of twice the onset error (at least 1 cm), the time until the
-    error is back in it; the IDA-PBC energy H_d at the pulse, at its peak and after."""
-    t = data["time"]
+    error is back in it; the IDA-PBC energy H_d at the pulse, at its peak and after. None when
+    the run has no row before and after the onset (a failed run's unread last row left out)."""
     error = np.sqrt(sum((data[f"plant.{a}"] - data[f"reference.{a}_ref"]) ** 2 for a in "xyz"))
-    onset = max(int(np.searchsorted(t, t_pulse, side="right")) - 1, 0)
-    level = float(error[onset])
+    data, error = data[np.isfinite(error)], error[np.isfinite(error)]
+    t = data["time"]
+    onset = int(np.searchsorted(t, t_pulse, side="right")) - 1
     after = (t >= t_pulse) & (t <= t_pulse + window)
+    if onset < 0 or not after.any():
+        return None
+    level = float(error[onset])
     peak_index = np.flatnonzero(after)[np.argmax(error[after])]
     band = max(2 * level, BAND_FLOOR_M)
     left = bool(error[peak_index] > band)
@@ -105,12 +110,11 @@ def parameters_as_run(scenario: Scenario, fmu_dir: Path, overrides: dict
     return as_run
 
 
-def _start_value(variable: Variable) -> float | int | bool | str | None:
-    if variable.start is None or variable.type == "String":
+def _start_value(variable: Variable) -> float | int | str | None:
+    """A Real's start as a float, an Integer's as an int (the blocks have no other types)."""
+    if variable.start is None or variable.type not in ("Real", "Integer"):
         return variable.start
-    if variable.type == "Real":
-        return float(variable.start)
-    return variable.start == "true" if variable.type == "Boolean" else int(variable.start)
+    return float(variable.start) if variable.type == "Real" else int(variable.start)
 
 
 def check_study(scenario: Scenario, fmu_dir: Path, overrides: dict, stop: float | None) -> None:

@@ -14,6 +14,8 @@ ISSUE_TARGETS = ("a <= 1.15 b", "d/a >= 3", "e/a >= 3", "IDA-PBC evaluation in-p
                  "plant doStep (RK4, 1 substep)", "growth with stop time",
                  "growth with vehicles", "peak RSS of the 1000 s run")
 
+pytestmark = pytest.mark.slow
+
 
 @pytest.fixture(scope="module")
 def quick_run(fmu_dir: Path, tmp_path_factory) -> tuple[dict, str]:

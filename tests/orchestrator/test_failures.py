@@ -51,8 +51,9 @@ def test_plant_discard_stops_the_run_with_the_state_and_keeps_results(fmu_dir, t
 
 
 def test_a_study_with_a_failed_run_says_so_everywhere_and_exits_1(fmu_dir, tmp_path):
-    # 20 kN along x at 1 s tips the IDA-PBC vehicle over (theta past 89 deg at t = 1.138 s);
-    # the backstepping vehicle rides it out within the 2 s.
+    # 20 kN along x at 1 s tips the IDA-PBC vehicle over: the step from 1.138 s leaves the
+    # domain (theta past 89 deg at 1.139 s). The backstepping vehicle is thrown far off too but
+    # keeps |theta| < 89 deg, so its run completes the 2 s.
     out = tmp_path / "study"
     result = quadcosim("study", "--stop-time", "2", "--set", "disturbance.t_x=1", "--set",
                        "disturbance.amplitude=20000", "--fmu-dir", str(fmu_dir), "--output",
@@ -73,7 +74,8 @@ def test_a_study_with_a_failed_run_says_so_everywhere_and_exits_1(fmu_dir, tmp_p
     assert markdown in result.stdout
     report = (out / "report.md").read_text()
     assert "**The IDA-PBC run failed at t = 1.138 s**: plant: fmi2DoStep returned Discard" in report
-    assert "No comparison after 10 s: a run stopped before it had 10 s to settle" in report
+    # 2 s could not have settled whether or not a run failed: the reason given is the length.
+    assert "The runs are shorter than 11 s" in report and "No comparison" not in report
     assert read_results(out / "idapbc" / "results.csv")["time"][-1] >= 1.13
     assert all((out / name).stat().st_size > 0 for name in ("fig3_path.png", "energy.png"))
 

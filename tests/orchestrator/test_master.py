@@ -1,5 +1,7 @@
 """The master: co-simulation of the four FMUs against the same blocks stepped in-process."""
 
+import math
+
 import numpy as np
 import pytest
 
@@ -121,6 +123,10 @@ def test_time_is_not_accumulated_and_the_last_instant_is_recorded(fmu_dir):
     (dict(algorithm="newton"), "unknown algorithm 'newton'; valid: gauss-seidel, jacobi"),
     (dict(output_interval=0.0015), r"must be a positive multiple of the step 0\.001 s "
                                    r"\(nearest: 0\.001 or 0\.002 s\)$"),
+    (dict(output_interval=0.9995), r"\(nearest: 0\.999 or 1 s\)$"),  # 12 digits, not :g's 6
+    (dict(output_interval=0.0005), r"step 0\.001 s \(nearest: 0\.001 s\)$"),
+    (dict(output_interval=-0.01), r"-0\.01 s must be a positive multiple of the step 0\.001 s$"),
+    (dict(output_interval=math.nan), r"nan s must be a positive multiple of the step 0\.001 s$"),
     (dict(record=["plant.z", "plant.nope"]), r"cannot record plant\.nope: plant has no "
                                             "variable 'nope'$"),
     (dict(record=["plnt.z"]), r"plnt\.z: no component 'plnt' \(components: reference, "

@@ -6,12 +6,10 @@ import subprocess
 import sys
 from pathlib import Path
 
-import numpy as np
 import pytest
 
-from orchestrator.plots import FIGURES, all_pulses, references
-from orchestrator.report import _pulse_sentence
-from orchestrator.study import pulse_response, run_study
+from orchestrator.plots import FIGURES
+from orchestrator.study import run_study
 
 REPO = Path(__file__).resolve().parents[2]
 OUTPUTS = (*FIGURES, "table.md", "table.json", "report.md")
@@ -59,7 +57,7 @@ def test_a_short_study_writes_every_file(short_study):
     assert "the 'paper' helix is a smooth climbing helix" in report
     assert ("White noise of std 0.2 m/s2 on the x, y, z and 0.2 rad/s2 on the angular "
             "accelerations (seed 1), one draw per 1 ms step; force pulses of 10 N for 0.1 s "
-            "along world +X at 4 s, +Y at 48 s, +Z at 80 s") in report
+            "along world +X at 4 s, acting at the rotation centre B.") in report  # in the 8 s
     # The 4 s pulse falls in the 8 s: one sentence per controller.
     assert report.count("- **Pulse at 4 s, ") == 2
     assert f"`quadcosim plot {short_study}/idapbc {short_study}/backstepping" in report
@@ -150,67 +148,3 @@ def test_on_one_core_the_runs_go_one_after_the_other_with_their_progress(fmu_dir
                                                               "backstepping": "completed"}
     assert seen == {"IDA-PBC": 11, "backstepping": 11}  # rows at 0, 0.01, ..., 0.1 s
 
-
-def error_run(t: np.ndarray, error: np.ndarray) -> np.ndarray:
-    """A results table whose position error along x is `error` (m) at the times `t`."""
-    names = ["time", "plant.x", "plant.y", "plant.z", "reference.x_ref", "reference.y_ref",
-             "reference.z_ref"]
-    data = np.zeros(len(t), dtype=[(n, float) for n in names])
-    data["time"], data["plant.x"] = t, error
-    return data
-
-
-def test_a_pulse_is_measured_from_the_error_at_its_onset_not_the_second_before():
-    # A transient decaying from 24 cm (3 s) to 4.5 cm (4 s), then a pulse at 4 s that lifts the
-    # error to 16 cm at 4.5 s, then falls back to 4.5 cm by 5.2 s: the pulse shows, plainly.
-    t = np.round(np.arange(300, 1000) * 0.01, 10)
-    error = np.where(t < 4.0, 0.24 * np.exp(-(t - 3.0) * np.log(0.24 / 0.045)), 0.045)
-    error += np.where((t >= 4.0) & (t <= 4.5), (t - 4.0) / 0.5 * 0.115, 0.0)
-    error += np.where((t > 4.5) & (t < 5.2), 0.115 - (t - 4.5) / 0.7 * 0.115, 0.0)
-    p = pulse_response(error_run(t, error), 4.0)
-    assert p["error_at_onset_m"] == pytest.approx(0.045, rel=1e-9)
-    assert p["peak_error_m"] == pytest.approx(0.16, rel=1e-9)
-    assert p["left_band"] and p["band_m"] == pytest.approx(0.09, rel=1e-9)
-    # Under 9 cm once 4.5 + 11.5 (1 - s / 0.7) <= 9 cm, s = 0.426 s after the peak: 4.93 s.
-    assert p["recovery_s"] == pytest.approx(0.93, abs=1e-9)
-    assert p["window_s"] == pytest.approx(5.0)
-    sentence = _pulse_sentence("IDA-PBC", p)
-    assert "rises from 4.50 cm at the pulse to 16.00 cm and is back within 9.00 cm" in sentence
-
-
-def test_a_pulse_that_stays_in_its_band_has_no_recovery_and_one_near_the_end_says_its_window():
-    t = np.round(np.arange(0, 1030) * 0.01, 10)  # the run ends 0.29 s after a pulse at 10 s
-    error = 0.0102 + np.where((t >= 10.0) & (t <= 10.15), (t - 10.0) / 0.15 * 0.0065, 0.0)
-    p = pulse_response(error_run(t, error), 10.0)
-    assert not p["left_band"] and p["recovery_s"] is None
-    assert p["window_s"] == pytest.approx(0.29, abs=1e-9)
-    sentence = _pulse_sentence("backstepping", p)
-    assert ("rises from 1.02 cm at the pulse to 1.67 cm in the 0.29 s after, within 2.04 cm "
-            "(twice its value at the pulse, at least 1 cm)") in sentence
-    flat = pulse_response(error_run(t, np.full(len(t), 0.05)), 10.0)
-    assert _pulse_sentence("IDA-PBC", flat).startswith(
-        "- **Pulse at 10 s, IDA-PBC**: hardly shows: the position error is 5.00 cm at the pulse")
-
-
-def reference_run(t: np.ndarray, x_ref: np.ndarray, pulse_at: float | None = None) -> np.ndarray:
-    names = ["time", "reference.x_ref", "reference.y_ref", "reference.z_ref",
-             "reference.psi_ref", "disturbance.F_x"]
-    data = np.zeros(len(t), dtype=[(n, float) for n in names])
-    data["time"], data["reference.x_ref"] = t, x_ref
-    if pulse_at is not None:
-        data["disturbance.F_x"] = np.where((t >= pulse_at) & (t < pulse_at + 0.1), 10.0, 0.0)
-    return data
-
-
-def test_plots_draw_every_distinct_reference_and_every_runs_pulses():
-    t = np.round(np.arange(2001) * 0.01, 10)
-    helix = reference_run(t, np.cos(t), pulse_at=4.0)
-    shorter = reference_run(t[:801], np.cos(t[:801]), pulse_at=6.0)  # the same path, 8 s of it
-    hover = reference_run(t, np.ones(len(t)))
-    # One path: drawn once, from the run that covers it longest.
-    [(label, drawn)] = references({"short": shorter, "idapbc": helix})
-    assert label == "reference" and drawn is helix
-    # Two paths: one line each, named by the run it belongs to.
-    assert [(label, len(d)) for label, d in references({"idapbc": helix, "hover": hover})] == [
-        ("reference, IDA-PBC", 2001), ("reference, hover", 2001)]
-    assert all_pulses({"idapbc": helix, "short": shorter, "hover": hover}) == [4.0, 6.0]

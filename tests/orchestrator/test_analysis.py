@@ -1,0 +1,188 @@
+"""The study's analysis on runs built by hand: force-pulse responses, the references and pulses
+the figures draw, the report's sentences about the settings as run."""
+
+import math
+
+import numpy as np
+import pytest
+
+from orchestrator.plots import all_pulses, references
+from orchestrator.report import (
+    _disturbance_bullet,
+    _motion,
+    _path_bullet,
+    _pulse_sentence,
+    _settled,
+    _whole_run,
+)
+from orchestrator.study import pulse_response
+from orchestrator.system import Experiment
+
+PULSES = {"amplitude": 10.0, "width": 0.1, "t_x": 4.0, "t_y": 48.0, "t_z": 80.0}
+NOISY = {"noise_std_lin": 0.2, "noise_std_ang": 0.1, "noise_seed": 3}
+
+
+def error_run(t: np.ndarray, error: np.ndarray) -> np.ndarray:
+    """A results table whose position error along x is `error` (m) at the times `t`."""
+    names = ["time", "plant.x", "plant.y", "plant.z", "reference.x_ref", "reference.y_ref",
+             "reference.z_ref"]
+    data = np.zeros(len(t), dtype=[(n, float) for n in names])
+    data["time"], data["plant.x"] = t, error
+    return data
+
+
+def test_a_pulse_is_measured_from_the_error_at_its_onset_not_the_second_before():
+    # A transient decaying from 24 cm (3 s) to 4.5 cm (4 s), then a pulse at 4 s that lifts the
+    # error to 16 cm at 4.5 s, then falls back to 4.5 cm by 5.2 s: the pulse shows, plainly.
+    t = np.round(np.arange(300, 1000) * 0.01, 10)
+    error = np.where(t < 4.0, 0.24 * np.exp(-(t - 3.0) * np.log(0.24 / 0.045)), 0.045)
+    error += np.where((t >= 4.0) & (t <= 4.5), (t - 4.0) / 0.5 * 0.115, 0.0)
+    error += np.where((t > 4.5) & (t < 5.2), 0.115 - (t - 4.5) / 0.7 * 0.115, 0.0)
+    p = pulse_response(error_run(t, error), 4.0)
+    assert p["error_at_onset_m"] == pytest.approx(0.045, rel=1e-9)
+    assert p["peak_error_m"] == pytest.approx(0.16, rel=1e-9)
+    assert p["left_band"] and p["band_m"] == pytest.approx(0.09, rel=1e-9)
+    # Under 9 cm once 4.5 + 11.5 (1 - s / 0.7) <= 9 cm, s = 0.426 s after the peak: 4.93 s.
+    assert p["recovery_s"] == pytest.approx(0.93, abs=1e-9)
+    assert p["window_s"] == pytest.approx(5.0)
+    sentence = _pulse_sentence("IDA-PBC", p)
+    assert "rises from 4.50 cm at the pulse to 16.00 cm and is back within 9.00 cm" in sentence
+
+
+def test_a_pulse_that_stays_in_its_band_has_no_recovery_and_one_near_the_end_says_its_window():
+    t = np.round(np.arange(0, 1030) * 0.01, 10)  # the run ends 0.29 s after a pulse at 10 s
+    error = 0.0102 + np.where((t >= 10.0) & (t <= 10.15), (t - 10.0) / 0.15 * 0.0065, 0.0)
+    p = pulse_response(error_run(t, error), 10.0)
+    assert not p["left_band"] and p["recovery_s"] is None
+    assert p["window_s"] == pytest.approx(0.29, abs=1e-9)
+    sentence = _pulse_sentence("backstepping", p)
+    assert ("rises from 1.02 cm at the pulse to 1.67 cm in the 0.29 s after, within 2.04 cm "
+            "(twice its value at the pulse, at least 1 cm)") in sentence
+    flat = pulse_response(error_run(t, np.full(len(t), 0.05)), 10.0)
+    assert _pulse_sentence("IDA-PBC", flat).startswith(
+        "- **Pulse at 10 s, IDA-PBC**: hardly shows: the position error is 5.00 cm at the pulse")
+
+
+def reference_run(t: np.ndarray, x_ref: np.ndarray, pulse_at: float | None = None) -> np.ndarray:
+    names = ["time", "reference.x_ref", "reference.y_ref", "reference.z_ref",
+             "reference.psi_ref", "disturbance.F_x"]
+    data = np.zeros(len(t), dtype=[(n, float) for n in names])
+    data["time"], data["reference.x_ref"] = t, x_ref
+    if pulse_at is not None:
+        data["disturbance.F_x"] = np.where((t >= pulse_at) & (t < pulse_at + 0.1), 10.0, 0.0)
+    return data
+
+
+def test_plots_draw_every_distinct_reference_and_every_runs_pulses():
+    t = np.round(np.arange(2001) * 0.01, 10)
+    helix = reference_run(t, np.cos(t), pulse_at=4.0)
+    shorter = reference_run(t[:801], np.cos(t[:801]), pulse_at=6.0)  # the same path, 8 s of it
+    hover = reference_run(t, np.ones(len(t)))
+    # One path: drawn once, from the run that covers it longest.
+    [(label, drawn)] = references({"short": shorter, "idapbc": helix})
+    assert label == "reference" and drawn is helix
+    # Two paths: one line each, named by the run it belongs to.
+    assert [(label, len(d)) for label, d in references({"idapbc": helix, "hover": hover})] == [
+        ("reference, IDA-PBC", 2001), ("reference, hover", 2001)]
+    assert all_pulses({"idapbc": helix, "short": shorter, "hover": hover}) == [4.0, 6.0]
+
+
+def failed_run(t: np.ndarray, x_ref: np.ndarray, end: float) -> np.ndarray:
+    """`reference_run` cut where a run failed: a last row off the recording grid at `end`, with
+    NaN where the failed step left nothing to read."""
+    kept = reference_run(t[t < end], x_ref[t < end], pulse_at=1.0)
+    last = np.zeros(1, dtype=kept.dtype)
+    for name in last.dtype.names:
+        last[name] = math.nan
+    last["time"] = end
+    return np.concatenate([kept, last])
+
+
+def test_a_failed_runs_unread_last_row_is_no_pulse_and_no_other_reference():
+    t = np.round(np.arange(2001) * 0.01, 10)
+    broken = failed_run(t, np.cos(t), end=1.139)
+    assert all_pulses({"idapbc": broken}) == [1.0]  # NaN forces are not a force
+    whole = reference_run(t, np.cos(t))
+    [(label, drawn)] = references({"idapbc": broken, "backstepping": whole})
+    assert label == "reference" and drawn is whole
+    # A run recorded every 0.1 s on the same path is the same reference, too.
+    sparse = reference_run(t[::10], np.cos(t[::10]))
+    assert len(references({"a": whole, "b": sparse})) == 1
+    # Two paths that differ in z_ref only are two references.
+    climbing = reference_run(t, np.cos(t))
+    climbing["reference.z_ref"] = 0.1 * t
+    assert len(references({"a": whole, "b": climbing})) == 2
+    # The same instant in two runs is one pulse line.
+    assert all_pulses({"a": reference_run(t, t, 4.0), "b": reference_run(t, t, 4.0)}) == [4.0]
+
+
+def test_a_pulse_response_leaves_out_the_unread_row_and_needs_rows_around_the_onset():
+    t = np.round(np.arange(0, 300) * 0.01, 10)
+    data = error_run(t, 0.02 + np.where(t >= 1.0, 0.05 * (t - 1.0), 0.0))
+    last = np.zeros(1, dtype=data.dtype)
+    for name in last.dtype.names:
+        last[name] = math.nan
+    last["time"] = 2.995
+    p = pulse_response(np.concatenate([data, last]), 1.0)
+    assert p["peak_error_m"] == pytest.approx(0.02 + 0.05 * 1.99, rel=1e-9)  # finite, the last
+    assert pulse_response(data, 3.5) is None  # after the last row
+    assert pulse_response(error_run(t + 2.0, np.full(len(t), 0.02)), 1.0) is None  # before
+
+
+def test_a_recovery_after_the_window_is_not_a_recovery_within_it():
+    t = np.round(np.arange(0, 1200) * 0.01, 10)
+    error = np.where((t > 2.0) & (t < 7.5), 0.2, 0.02)  # back in its band 5.5 s after
+    p = pulse_response(error_run(t, error), 2.0)
+    assert p["left_band"] and p["recovery_s"] is None
+    assert "is not back within 4.00 cm (twice its value at the pulse, at least 1 cm) in the " \
+           "5 s after" in _pulse_sentence("IDA-PBC", p)
+
+
+def test_the_path_bullet_describes_the_path_as_run():
+    hover = {"path": 1, "x_hover": 1.0, "y_hover": 2.0, "z_hover": 1.5, "psi_hover": 0.3}
+    assert _path_bullet(hover) == ("- **Path.** These runs follow the hover point (1, 2, 1.5) m "
+                                   "at yaw 0.3 rad (path 1), defined in controllers/reference.py.")
+    eight = {"path": 2, "lemniscate_size": 2.0, "lemniscate_period": 20.0,
+             "lemniscate_height": 1.0, "ramp_time": 5.0}
+    assert "a figure eight (path 2) 2 m either side of the origin along x, one every 20 s, at " \
+           "1 m, fading in over 5 s" in _path_bullet(eight)
+    assert "the 'paper' helix" in _path_bullet({"path": 0})
+
+
+def test_the_disturbance_bullet_names_the_noise_and_the_pulses_within_the_run():
+    run = Experiment(0.0, 100.0, 0.001)
+    assert _disturbance_bullet(NOISY, PULSES, run) == (
+        "- **Disturbances.** White noise of std 0.2 m/s2 on the x, y, z and 0.1 rad/s2 on the "
+        "angular accelerations (seed 3), one draw per 1 ms step; force pulses of 10 N for 0.1 s "
+        "along world +X at 4 s, +Y at 48 s, +Z at 80 s, acting at the rotation centre B.")
+    quiet = {"noise_std_lin": 0.0, "noise_std_ang": 0.0}
+    pushed_back = {**PULSES, "amplitude": -5.0}
+    assert _disturbance_bullet(quiet, pushed_back, Experiment(40.0, 60.0, 0.002)) == (
+        "- **Disturbances.** No acceleration noise; force pulses of 5 N for 0.1 s along world "
+        "-Y at 48 s, acting at the rotation centre B.")
+    assert _disturbance_bullet(quiet, PULSES, Experiment(0.0, 3.0, 0.001)).endswith(
+        "No acceleration noise; no force pulse.")
+    assert _disturbance_bullet(quiet, {**PULSES, "amplitude": 0.0}, run).endswith(
+        "no force pulse.")
+
+
+def test_the_start_and_the_whole_run_are_told_as_they_were():
+    assert _motion({"x_dot0": 0.0}) == " at rest"
+    assert _motion({"z_dot0": 0.5}) == " with the initial rates the plant is given"
+    ida = {"position_error_rms_m": 0.142, "saturated_steps": 373}
+    bs = {"position_error_rms_m": 0.095, "saturated_steps": 0}
+    far = _whole_run({**ida, "position_error_initial_m": 1.414}, bs, "(1, 1, 0)")
+    assert far.startswith("- **The transient** from (1, 1, 0), 141 cm off the path, dominates")
+    near = _whole_run({**ida, "position_error_initial_m": 0.004}, bs, "(1, 1, 1)")
+    assert near.startswith("- **Whole run** (RMS 14.2 cm for IDA-PBC, 9.5 cm for backstepping, "
+                           "from (1, 1, 1), 0.4 cm off the path)")
+    assert _whole_run(ida, bs, "(1, 1, 0)").startswith("- **Whole run** (RMS 14.2 cm")
+
+
+def test_no_settled_comparison_is_blamed_on_a_failure_only_when_the_run_was_long_enough():
+    key = "position_error_rms_after_10s_m"
+    failed = {key: None, "status": "failed", "end_time_s": 5.0}
+    assert _settled(failed, {key: 0.01}, "(1, 1, 0)")[0].startswith(
+        "No comparison after 10 s: a run stopped before it had 10 s to settle")
+    assert _settled(failed, {key: None}, "(1, 1, 0)")[0].startswith(
+        "The runs are shorter than 11 s")
