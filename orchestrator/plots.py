@@ -1,8 +1,9 @@
 """The study's figures, drawn from results.csv files alone (so any earlier run can be redrawn).
 
 One colour per controller everywhere; the reference in black, dashed (runs that follow
-different references: one line style each); the force-pulse instants of every run (found in the
-recorded disturbance outputs) as grey vertical lines on every time plot.
+different references: one line style each); the force-pulse instants as grey vertical lines on
+every time plot: a study's from its parameters, else every run's from its recorded disturbance
+outputs (which miss a pulse shorter than the recording interval between two rows).
 """
 
 from pathlib import Path
@@ -121,10 +122,9 @@ def path_figure(runs: dict[str, np.ndarray], path: Path) -> None:
     _save(fig, path)
 
 
-def controlled_dof_figure(runs: dict[str, np.ndarray], path: Path) -> None:
+def controlled_dof_figure(runs: dict[str, np.ndarray], path: Path, pulses: list[float]) -> None:
     fig, axes = _figure(4, 2, "Fig. 4: controlled degrees of freedom (left) and their errors "
                         "(right)", sharex=True)
-    pulses = all_pulses(runs)
     for row, (name, unit) in enumerate((("x", "m"), ("y", "m"), ("z", "m"), ("psi", "rad"))):
         value, error = axes[row]
         for k, (label, d) in enumerate(references(runs)):
@@ -148,10 +148,9 @@ def controlled_dof_figure(runs: dict[str, np.ndarray], path: Path) -> None:
     _save(fig, path)
 
 
-def roll_pitch_figure(runs: dict[str, np.ndarray], path: Path) -> None:
+def roll_pitch_figure(runs: dict[str, np.ndarray], path: Path, pulses: list[float]) -> None:
     fig, axes = _figure(2, 2, "Fig. 5: the stabilized degrees of freedom: roll, pitch and their "
                         "rates", sharex=True)
-    pulses = all_pulses(runs)
     panels = (("phi", "deg"), ("theta", "deg"), ("phi_dot", "deg/s"), ("theta_dot", "deg/s"))
     for ax, (name, unit) in zip(axes.flat, panels):
         for i, (label, d) in enumerate(runs.items()):
@@ -173,10 +172,9 @@ def _spans(time: np.ndarray, on: np.ndarray) -> list[tuple[float, float]]:
     return [(float(time[a]), float(time[b])) for a, b in zip(starts, ends)]
 
 
-def control_figure(runs: dict[str, np.ndarray], path: Path) -> None:
+def control_figure(runs: dict[str, np.ndarray], path: Path, pulses: list[float]) -> None:
     fig, axes = _figure(4, 1, "Fig. 6: rotor commands Omega_i^2 (raw controller output; shaded: "
                         "the plant clamped a command to [0, Omega2_max])", sharex=True)
-    pulses = all_pulses(runs)
     for rotor, ax in enumerate(axes[:, 0], 1):
         for i, (label, d) in enumerate(runs.items()):
             ax.plot(d["time"], d[f"controller.Omega2_{rotor}"], color=colour(label, i), lw=0.8,
@@ -193,7 +191,7 @@ def control_figure(runs: dict[str, np.ndarray], path: Path) -> None:
     _save(fig, path)
 
 
-def energy_figure(runs: dict[str, np.ndarray], path: Path) -> None:
+def energy_figure(runs: dict[str, np.ndarray], path: Path, pulses: list[float]) -> None:
     fig, axes = _figure(1, 1, "IDA-PBC desired energy H_d (the closed-loop Lyapunov candidate)")
     ax = axes[0][0]
     drawn = False
@@ -202,7 +200,7 @@ def energy_figure(runs: dict[str, np.ndarray], path: Path) -> None:
             ax.semilogy(d["time"], np.maximum(d["controller.H_d"], 1e-12),
                         color=colour(label, i), lw=1.0, label=f"H_d, {LABELS.get(label, label)}")
             drawn = True
-    _mark_pulses(ax, all_pulses(runs))
+    _mark_pulses(ax, pulses)
     ax.set_xlabel("time [s]")
     ax.set_ylabel("H_d [J]")
     ax.grid(alpha=0.3, which="both")
@@ -226,14 +224,18 @@ def read_run(csv: Path) -> np.ndarray:
     return data
 
 
-def draw_figures(run_dirs: dict[str, Path], out_dir: Path) -> list[Path]:
-    """Every figure for the runs {label: folder with results.csv}; returns the files."""
+def draw_figures(run_dirs: dict[str, Path], out_dir: Path,
+                 pulses: list[float] | None = None) -> list[Path]:
+    """Every figure for the runs {label: folder with results.csv}; returns the files. The
+    pulse lines are at `pulses` when given (a study knows its parameters), else where the
+    recorded disturbance outputs show them."""
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     runs = {label: read_run(Path(d) / "results.csv") for label, d in run_dirs.items()}
+    pulses = all_pulses(runs) if pulses is None else pulses
     path_figure(runs, out_dir / FIGURES[0])
-    controlled_dof_figure(runs, out_dir / FIGURES[1])
-    roll_pitch_figure(runs, out_dir / FIGURES[2])
-    control_figure(runs, out_dir / FIGURES[3])
-    energy_figure(runs, out_dir / FIGURES[4])
+    controlled_dof_figure(runs, out_dir / FIGURES[1], pulses)
+    roll_pitch_figure(runs, out_dir / FIGURES[2], pulses)
+    control_figure(runs, out_dir / FIGURES[3], pulses)
+    energy_figure(runs, out_dir / FIGURES[4], pulses)
     return [out_dir / f for f in FIGURES]

@@ -4,7 +4,7 @@ import json
 from collections.abc import Iterable
 from pathlib import Path
 
-from orchestrator.scenarios import LABELS, Scenario
+from orchestrator.scenarios import LABELS, Scenario, pulse_onsets
 from orchestrator.system import Experiment
 
 TRANSIENT_M = 0.1  # an initial error from which the start transient is worth a sentence
@@ -188,12 +188,11 @@ def _disturbance_bullet(plant: dict, pulses: dict, experiment: Experiment) -> st
              f"White noise of std {lin:g} m/s2 on the x, y, z and {ang:g} rad/s2 on the angular "
              f"accelerations (seed {plant.get('noise_seed')}), one draw per "
              f"{1000 * experiment.step:g} ms step")
-    amplitude, width = pulses.get("amplitude", 0.0), pulses.get("width", 0.0)
+    amplitude = pulses.get("amplitude", 0.0)
     sign = "+" if amplitude > 0 else "-"
-    within = [f"{sign}{axis.upper()} at {pulses[f't_{axis}']:g} s" for axis in "xyz"
-              if experiment.start <= pulses[f"t_{axis}"] < experiment.stop]
-    force = ("no force pulse" if amplitude == 0 or width == 0 or not within else
-             f"force pulses of {abs(amplitude):g} N for {width:g} s along world "
+    within = [f"{sign}{axis.upper()} at {t:g} s" for axis, t in pulse_onsets(pulses, experiment)]
+    force = ("no force pulse" if not within else
+             f"force pulses of {abs(amplitude):g} N for {pulses['width']:g} s along world "
              f"{', '.join(within)}, acting at the rotation centre B")
     return f"- **Disturbances.** {noise}; {force}."
 

@@ -23,7 +23,15 @@ from orchestrator.plots import FIGURES, draw_figures, pulse_instants
 from orchestrator.recorder import read_results
 from orchestrator.report import write_report, write_table
 from orchestrator.run import SystemCheckError
-from orchestrator.scenarios import BLOCKS, CONTROLLERS, LABELS, PAPER, Scenario, load_scenario
+from orchestrator.scenarios import (
+    BLOCKS,
+    CONTROLLERS,
+    LABELS,
+    PAPER,
+    Scenario,
+    load_scenario,
+    pulse_onsets,
+)
 
 STUDY_CONTROLLERS = tuple(CONTROLLERS)
 BAND_FLOOR_M = 0.01  # a pulse's band is twice the error at its onset, and at least 1 cm
@@ -41,10 +49,11 @@ def ensure_fmus(fmu_dir: Path, echo: Callable[[str], object] = print) -> None:
             build(spec, fmu_dir)
 
 
-def metrics_from_csv(run_dir: Path) -> dict:
+def metrics_from_csv(run_dir: Path, pulses: list[float] | None = None) -> dict:
     """The tracking metrics recomputed from a run's results.csv, exactly as `quadcosim run`
     computes them during the run, plus from its summary.json the status, end time, wall time
-    and, for a run that did not complete, its message."""
+    and, for a run that did not complete, its message; the response to each pulse at `pulses`
+    (default: where the recorded disturbance outputs show one)."""
     data = read_results(Path(run_dir) / "results.csv")
     observer = TrackingMetrics()
     observer.start(None, list(data.dtype.names))
@@ -59,7 +68,8 @@ def metrics_from_csv(run_dir: Path) -> dict:
                        real_time_factor=summary["real_time_factor"])
         if summary["status"] != "completed":
             metrics["message"] = summary["message"]
-    responses = (pulse_response(data, t) for t in pulse_instants(data))
+    onsets = pulse_instants(data) if pulses is None else pulses
+    responses = (pulse_response(data, t) for t in onsets)
     metrics["pulses"] = [r for r in responses if r is not None]
     return metrics
 
@@ -148,14 +158,16 @@ def run_study(scenario_path: Path = PAPER, fmu_dir: Path = Path("fmus"),
                                 else "interrupted before any run had begun")
     run_dirs = {c: out_dir / c for c in STUDY_CONTROLLERS}
     failed = {c: s["message"] for c, s in summaries.items() if s["status"] != "completed"}
-    draw_figures(run_dirs, out_dir)
-    table = {c: metrics_from_csv(d) for c, d in run_dirs.items()}
-    write_table(table, out_dir)
     scenario = load_scenario(scenario_path)
     if stop is not None:
         scenario = replace(scenario, experiment=replace(scenario.experiment, stop=stop))
-    write_report(table, scenario, out_dir, FIGURES, overrides or {},
-                 parameters_as_run(scenario, fmu_dir, overrides or {}))
+    as_run = parameters_as_run(scenario, fmu_dir, overrides or {})
+    # From the parameters, not the recorded force: a pulse may fall between two recorded rows.
+    pulses = sorted({t for _, t in pulse_onsets(as_run["disturbance"], scenario.experiment)})
+    draw_figures(run_dirs, out_dir, pulses)
+    table = {c: metrics_from_csv(d, pulses) for c, d in run_dirs.items()}
+    write_table(table, out_dir)
+    write_report(table, scenario, out_dir, FIGURES, overrides or {}, as_run)
     wall = clock.perf_counter() - wall0
     echo(f"study written to {out_dir}/ (figures, table.md, table.json, report.md) in "
          f"{wall:.1f} s wall time")

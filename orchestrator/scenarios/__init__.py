@@ -24,6 +24,16 @@ SCENARIO_KEYS = {"name", "description", "controller", "algorithm", "experiment",
                  "output_interval", "parameters"}
 
 
+def pulse_onsets(disturbance: dict, experiment: Experiment) -> list[tuple[str, float]]:
+    """(axis, onset) of every force pulse the disturbance's parameters start within the run, in
+    time order; none when its amplitude or width is 0."""
+    if disturbance.get("amplitude", 0.0) == 0 or disturbance.get("width", 0.0) == 0:
+        return []
+    onsets = [(axis, float(disturbance[f"t_{axis}"])) for axis in "xyz"]
+    return sorted(((axis, t) for axis, t in onsets if experiment.start <= t < experiment.stop),
+                  key=lambda onset: onset[1])
+
+
 class ScenarioError(ValueError):
     """A scenario file that cannot be read or names something that does not exist."""
 

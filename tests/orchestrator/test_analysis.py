@@ -15,6 +15,7 @@ from orchestrator.report import (
     _settled,
     _whole_run,
 )
+from orchestrator.scenarios import pulse_onsets
 from orchestrator.study import pulse_response
 from orchestrator.system import Experiment
 
@@ -186,3 +187,11 @@ def test_no_settled_comparison_is_blamed_on_a_failure_only_when_the_run_was_long
         "No comparison after 10 s: a run stopped before it had 10 s to settle")
     assert _settled(failed, {key: None}, "(1, 1, 0)")[0].startswith(
         "The runs are shorter than 11 s")
+
+
+def test_pulse_onsets_are_the_parameters_pulses_within_the_run_in_time_order():
+    late_x = {**PULSES, "t_x": 90.0}
+    assert pulse_onsets(late_x, Experiment(0.0, 100.0, 0.001)) == [
+        ("y", 48.0), ("z", 80.0), ("x", 90.0)]
+    assert pulse_onsets(PULSES, Experiment(4.0, 48.0, 0.001)) == [("x", 4.0)]  # [start, stop)
+    assert pulse_onsets({**PULSES, "width": 0.0}, Experiment(0.0, 100.0, 0.001)) == []

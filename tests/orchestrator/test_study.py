@@ -148,3 +148,19 @@ def test_on_one_core_the_runs_go_one_after_the_other_with_their_progress(fmu_dir
                                                               "backstepping": "completed"}
     assert seen == {"IDA-PBC": 11, "backstepping": 11}  # rows at 0, 0.01, ..., 0.1 s
 
+
+
+def test_a_pulse_between_two_recorded_rows_is_still_analysed(fmu_dir, tmp_path):
+    # Hovering where it starts, no noise; 4 ms of 100 N from 2.005 s: no 10 ms row sees the
+    # force, the vehicle does (its error more than doubles).
+    narrow = {"reference.path": 1, "plant.z0": 1.0, "plant.noise_std_lin": 0.0,
+              "plant.noise_std_ang": 0.0, "disturbance.t_x": 2.005, "disturbance.width": 0.004,
+              "disturbance.amplitude": 100.0}
+    outcome = run_study(fmu_dir=fmu_dir, out_dir=tmp_path, overrides=narrow, stop=3.0,
+                        progress=False, echo=lambda _: None)
+    for controller, metrics in outcome["table"].items():
+        [pulse] = metrics["pulses"]
+        assert pulse["time_s"] == 2.005 and pulse["left_band"], controller
+    report = (tmp_path / "report.md").read_text()
+    assert report.count("- **Pulse at 2.005 s, ") == 2
+    assert "force pulses of 100 N for 0.004 s along world +X at 2.005 s" in report
