@@ -8,10 +8,12 @@ and, fed the rows of results.csv, for the study.
 import math
 from operator import itemgetter
 
+from orchestrator.interface import read_interface
 from orchestrator.master import Observer, RunResult
 from orchestrator.system import System
 
-SETTLED_AFTER = 10.0  # s after the start: the paper's transient from (1, 1, 0) is over by then
+SETTLED_AFTER = 10.0  # s after the start: the position transient from (1, 1, 0) is over by
+# then (IDA-PBC's yaw still rings until about 20 s: README "Against the paper")
 SETTLED_FOR = 1.0  # s: the shortest settled window whose statistics the summary gives
 POSE = ("x", "y", "z", "phi", "theta", "psi")
 REFERENCE = ("x_ref", "y_ref", "z_ref", "psi_ref")
@@ -30,14 +32,32 @@ def _owner(columns: list[str], names: tuple[str, ...]) -> str | None:
     return None
 
 
+def hover_omega2(system: System, plant: str) -> float | None:
+    """Each rotor's Omega^2 in hover, m g / (4 b), from the plant component's parameters (else
+    its FMU's start values); None when the plant has no m, g and b."""
+    component = next((c for c in system.components if c.name == plant), None)
+    if component is None:
+        return None
+    variables = read_interface(component.fmu).variables
+    values = {}
+    for name in ("m", "g", "b"):
+        given = component.parameters.get(name, variables[name].start if name in variables
+                                         else None)
+        if given is None:
+            return None
+        values[name] = float(given)
+    return values["m"] * values["g"] / (4.0 * values["b"])
+
+
 class TrackingMetrics(Observer):
     """Position/yaw error statistics, attitude peaks, saturation and control effort. The
     settled figures are over the rows from `settled_after` s after the first row on, and only
     when those span at least `settled_for` s (else None: too few rows for a statistic)."""
 
-    def __init__(self, settled_after: float = SETTLED_AFTER,
-                 settled_for: float = SETTLED_FOR) -> None:
+    def __init__(self, settled_after: float = SETTLED_AFTER, settled_for: float = SETTLED_FOR,
+                 hover_omega2: float | None = None) -> None:
         self.settled_after, self.settled_for = settled_after, settled_for
+        self.hover_omega2 = hover_omega2  # else from the plant's m, g, b when the run gives them
         self.active = False
 
     def start(self, system: System | None, columns: list[str]) -> None:
@@ -53,12 +73,14 @@ class TrackingMetrics(Observer):
         self.applied = (itemgetter(*(at[n] for n in applied)) if all(n in at for n in applied)
                         else None)
         self.saturation = at.get(f"{plant}.saturated_steps")
+        self.hover = (self.hover_omega2 if self.hover_omega2 is not None or system is None
+                      else hover_omega2(system, plant))
         self.n = self.n_late = 0
         self.sq = self.sq_late = self.peak = self.peak_late = 0.0
         self.axis_sq_late = [0.0, 0.0, 0.0]
         self.yaw_sq = self.yaw_sq_late = 0.0
         self.max_phi = self.max_theta = 0.0
-        self.effort = 0.0
+        self.effort = self.effort_beyond_hover = 0.0
         self.first_time = self.last_time = None
         self.initial_error = math.nan
         self.saturated_steps = 0
@@ -90,7 +112,10 @@ class TrackingMetrics(Observer):
             for k, e in enumerate((ex, ey, ez)):
                 self.axis_sq_late[k] += e * e
         if self.applied and self.last_time is not None:
-            self.effort += sum(self.applied(row)) * (t - self.last_time)
+            applied, dt = self.applied(row), t - self.last_time
+            self.effort += sum(applied) * dt
+            if self.hover is not None:
+                self.effort_beyond_hover += sum(abs(a - self.hover) for a in applied) * dt
         self.last_time = t
         if self.saturation is not None:
             self.saturated_steps = int(row[self.saturation])
@@ -117,6 +142,8 @@ class TrackingMetrics(Observer):
             "max_abs_theta_deg": math.degrees(self.max_theta),
             "saturated_steps": self.saturated_steps,
             "control_effort_rad2_per_s": self.effort,
+            "control_effort_beyond_hover_rad2_per_s": (self.effort_beyond_hover
+                                                       if self.hover is not None else None),
             "samples": self.n,
         }
         return {k: None if isinstance(v, float) and math.isnan(v) else v

@@ -122,11 +122,27 @@ def path_figure(runs: dict[str, np.ndarray], path: Path) -> None:
     _save(fig, path)
 
 
+def _after_transient(errors: list[tuple[np.ndarray, np.ndarray]]) -> tuple[float, float] | None:
+    """Error-axis limits that show the errors from 5 s after each run's start, when the start
+    transient would otherwise squash them (its range 3 times theirs or more); else None."""
+    late = [e[(t >= t[0] + 5.0) & np.isfinite(e)] for t, e in errors]
+    late = [e for e in late if e.size]
+    if not late:
+        return None
+    low, high = min(float(e.min()) for e in late), max(float(e.max()) for e in late)
+    whole = [e[np.isfinite(e)] for _, e in errors]
+    span = max(float(e.max()) for e in whole if e.size) - min(float(e.min()) for e in whole
+                                                             if e.size)
+    margin = 0.1 * (high - low) or 1e-3
+    return (low - margin, high + margin) if span >= 3 * (high - low) else None
+
+
 def controlled_dof_figure(runs: dict[str, np.ndarray], path: Path, pulses: list[float]) -> None:
     fig, axes = _figure(4, 2, "Fig. 4: controlled degrees of freedom (left) and their errors "
                         "(right)", sharex=True)
     for row, (name, unit) in enumerate((("x", "m"), ("y", "m"), ("z", "m"), ("psi", "rad"))):
         value, error = axes[row]
+        errors: list[tuple[np.ndarray, np.ndarray]] = []
         for k, (label, d) in enumerate(references(runs)):
             value.plot(d["time"], d[f"reference.{name}_ref"],
                        REFERENCE_STYLES[k % len(REFERENCE_STYLES)], lw=1.0, label=label)
@@ -137,8 +153,14 @@ def controlled_dof_figure(runs: dict[str, np.ndarray], path: Path, pulses: list[
             value.plot(d["time"], d[f"plant.{name}"], color=colour(label, i), lw=1.0,
                        label=LABELS.get(label, label))
             error.plot(d["time"], e, color=colour(label, i), lw=0.8)
+            errors.append((d["time"], e))
         value.set_ylabel(f"{name} [{unit}]")
         error.set_ylabel(f"{name} - {name}_ref [{unit}]")
+        limits = _after_transient(errors)
+        if limits is not None:
+            error.set_ylim(*limits)
+            error.text(0.99, 0.96, "scale: the errors from 5 s on", transform=error.transAxes,
+                       ha="right", va="top", fontsize="small", color="0.4")
         for ax in (value, error):
             _mark_pulses(ax, pulses)
             ax.grid(alpha=0.3)
@@ -149,13 +171,18 @@ def controlled_dof_figure(runs: dict[str, np.ndarray], path: Path, pulses: list[
 
 
 def roll_pitch_figure(runs: dict[str, np.ndarray], path: Path, pulses: list[float]) -> None:
-    fig, axes = _figure(2, 2, "Fig. 5: the stabilized degrees of freedom: roll, pitch and their "
-                        "rates", sharex=True)
+    fig, axes = _figure(2, 2, "Fig. 5: roll, pitch and their rates (IDA-PBC only stabilizes "
+                        "them; backstepping tracks its phi_d, theta_d, dashed)", sharex=True)
     panels = (("phi", "deg"), ("theta", "deg"), ("phi_dot", "deg/s"), ("theta_dot", "deg/s"))
     for ax, (name, unit) in zip(axes.flat, panels):
         for i, (label, d) in enumerate(runs.items()):
+            on_top = len(runs) - i  # the first run drawn last: it is not hidden by the others
             ax.plot(d["time"], np.degrees(d[f"plant.{name}"]), color=colour(label, i), lw=0.8,
-                    label=LABELS.get(label, label))
+                    label=LABELS.get(label, label), zorder=on_top, alpha=0.85)
+            if f"controller.{name}_d" in d.dtype.names:
+                ax.plot(d["time"], np.degrees(d[f"controller.{name}_d"]), "--",
+                        color=colour(label, i), lw=0.8, zorder=on_top,
+                        label=f"{LABELS.get(label, label)} {name}_d")
         _mark_pulses(ax, pulses)
         ax.set_ylabel(f"{name} [{unit}]")
         ax.grid(alpha=0.3)
@@ -174,7 +201,8 @@ def _spans(time: np.ndarray, on: np.ndarray) -> list[tuple[float, float]]:
 
 def control_figure(runs: dict[str, np.ndarray], path: Path, pulses: list[float]) -> None:
     fig, axes = _figure(4, 1, "Fig. 6: rotor commands Omega_i^2 (raw controller output; shaded: "
-                        "the plant clamped a command to [0, Omega2_max])", sharex=True)
+                        "steps in which the plant clamped any of the four commands to "
+                        "[0, Omega2_max])", sharex=True)
     for rotor, ax in enumerate(axes[:, 0], 1):
         for i, (label, d) in enumerate(runs.items()):
             ax.plot(d["time"], d[f"controller.Omega2_{rotor}"], color=colour(label, i), lw=0.8,
@@ -192,7 +220,8 @@ def control_figure(runs: dict[str, np.ndarray], path: Path, pulses: list[float])
 
 
 def energy_figure(runs: dict[str, np.ndarray], path: Path, pulses: list[float]) -> None:
-    fig, axes = _figure(1, 1, "IDA-PBC desired energy H_d (the closed-loop Lyapunov candidate)")
+    fig, axes = _figure(1, 1, "IDA-PBC desired energy H_d (not a Lyapunov function of this "
+                        "loop: it rises between pulses too, see docs/damping.md)")
     ax = axes[0][0]
     drawn = False
     for i, (label, d) in enumerate(runs.items()):

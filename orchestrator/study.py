@@ -49,13 +49,15 @@ def ensure_fmus(fmu_dir: Path, echo: Callable[[str], object] = print) -> None:
             build(spec, fmu_dir)
 
 
-def metrics_from_csv(run_dir: Path, pulses: list[float] | None = None) -> dict:
+def metrics_from_csv(run_dir: Path, pulses: list[float] | None = None,
+                     hover_omega2: float | None = None) -> dict:
     """The tracking metrics recomputed from a run's results.csv, exactly as `quadcosim run`
     computes them during the run, plus from its summary.json the status, end time, wall time
     and, for a run that did not complete, its message; the response to each pulse at `pulses`
-    (default: where the recorded disturbance outputs show one)."""
+    (default: where the recorded disturbance outputs show one); the effort beyond hover when
+    `hover_omega2` (a rotor's Omega^2 in hover) is given."""
     data = read_results(Path(run_dir) / "results.csv")
-    observer = TrackingMetrics()
+    observer = TrackingMetrics(hover_omega2=hover_omega2)
     observer.start(None, list(data.dtype.names))
     for row in data.tolist():
         observer.record(list(row))
@@ -165,7 +167,9 @@ def run_study(scenario_path: Path = PAPER, fmu_dir: Path = Path("fmus"),
     # From the parameters, not the recorded force: a pulse may fall between two recorded rows.
     pulses = sorted({t for _, t in pulse_onsets(as_run["disturbance"], scenario.experiment)})
     draw_figures(run_dirs, out_dir, pulses)
-    table = {c: metrics_from_csv(d, pulses) for c, d in run_dirs.items()}
+    plant = as_run["plant"]
+    hover = plant["m"] * plant["g"] / (4.0 * plant["b"])
+    table = {c: metrics_from_csv(d, pulses, hover) for c, d in run_dirs.items()}
     write_table(table, out_dir)
     write_report(table, scenario, out_dir, FIGURES, overrides or {}, as_run)
     wall = clock.perf_counter() - wall0

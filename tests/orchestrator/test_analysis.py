@@ -6,7 +6,7 @@ import math
 import numpy as np
 import pytest
 
-from orchestrator.plots import all_pulses, references
+from orchestrator.plots import _after_transient, all_pulses, references
 from orchestrator.report import (
     _disturbance_bullet,
     _motion,
@@ -195,3 +195,13 @@ def test_pulse_onsets_are_the_parameters_pulses_within_the_run_in_time_order():
         ("y", 48.0), ("z", 80.0), ("x", 90.0)]
     assert pulse_onsets(PULSES, Experiment(4.0, 48.0, 0.001)) == [("x", 4.0)]  # [start, stop)
     assert pulse_onsets({**PULSES, "width": 0.0}, Experiment(0.0, 100.0, 0.001)) == []
+
+
+def test_the_error_axes_show_the_errors_after_the_transient_when_it_would_squash_them():
+    t = np.round(np.arange(2001) * 0.01, 10)
+    transient = np.where(t < 3.0, 1.0, 0.01 * np.sin(t))
+    low, high = _after_transient([(t, transient), (t, 0.5 * transient)])
+    # +-1 cm, and 10 % of that 2 cm range either side
+    assert low == pytest.approx(-0.012, abs=1e-4) and high == pytest.approx(0.012, abs=1e-4)
+    assert _after_transient([(t, 0.01 * np.sin(t))]) is None  # nothing to squash them
+    assert _after_transient([(t[:300], transient[:300])]) is None  # no row 5 s after the start

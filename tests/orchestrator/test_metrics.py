@@ -4,7 +4,8 @@ import math
 
 import pytest
 
-from orchestrator.metrics import POSE, REFERENCE, TrackingMetrics
+from orchestrator.metrics import POSE, REFERENCE, TrackingMetrics, hover_omega2
+from orchestrator.scenarios import closed_loop, load_scenario
 
 COLUMNS = ([f"plant.{n}" for n in POSE] + [f"reference.{n}" for n in REFERENCE]
            + [f"plant.Omega2_applied_{i}" for i in range(1, 5)] + ["plant.saturated_steps"])
@@ -18,8 +19,8 @@ def row(t: float, error: tuple[float, float, float], psi: float, psi_ref: float,
     return [t, *pose, *ref, psi_ref, *[omega2] * 4, saturated]
 
 
-def metrics_of(rows: list[list[float]]) -> dict:
-    m = TrackingMetrics(settled_after=1.0, settled_for=0.5)
+def metrics_of(rows: list[list[float]], hover: float | None = None) -> dict:
+    m = TrackingMetrics(settled_after=1.0, settled_for=0.5, hover_omega2=hover)
     m.start(None, ["time", *COLUMNS])
     for r in rows:
         m.record(r)
@@ -78,3 +79,21 @@ def test_the_settled_window_starts_after_the_first_row_and_needs_settled_for():
     assert short["position_error_rms_after_1s_m"] is None
     assert short["position_error_max_after_1s_m"] is None
     assert short["yaw_error_rms_after_1s_rad"] is None
+
+
+def test_the_effort_beyond_hover_counts_every_rotor_off_hover_either_way():
+    # Rows at 0, 0.5, 1, 1.5 s with Omega^2 = 1, 1, 2, 2 on every rotor, hover at 1.5: each
+    # interval at its right end, 4 rotors x 0.5 s x (|1 - 1.5| + |2 - 1.5| + |2 - 1.5|).
+    rows = [row(0.5 * k, (0.0, 0.0, 0.0), 0.0, 0.0, omega2=1.0 + (k >= 2)) for k in range(4)]
+    assert metrics_of(rows, hover=1.5)["control_effort_beyond_hover_rad2_per_s"] == \
+        pytest.approx(4 * 0.5 * 1.5, rel=1e-12)
+    assert metrics_of(rows)["control_effort_beyond_hover_rad2_per_s"] is None  # no plant known
+
+
+def test_hover_is_m_g_over_4_b_of_the_plant_as_run(fmu_dir):
+    system = closed_loop(load_scenario(), fmu_dir, "idapbc")
+    assert hover_omega2(system, "plant") == pytest.approx(2.24 * 9.81 / (4 * 9.5e-6), rel=1e-12)
+    heavier = system.with_parameters({"plant.m": 3.0, "plant.b": 1e-5})
+    assert hover_omega2(heavier, "plant") == pytest.approx(3.0 * 9.81 / 4e-5, rel=1e-12)
+    assert hover_omega2(system, "rotorcraft") is None  # no such component
+    assert hover_omega2(system, "reference") is None  # no m, g, b

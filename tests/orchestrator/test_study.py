@@ -72,7 +72,9 @@ TABLE_ROWS = (  # the table the README shows, row for row
     "x error RMS after 10 s [cm]", "y error RMS after 10 s [cm]", "z error RMS after 10 s [cm]",
     "yaw error RMS, whole run [rad]", "yaw error RMS after 10 s [rad]", "max abs(phi) [deg]",
     "max abs(theta) [deg]", "steps with a clamped rotor command",
-    "control effort, integral of sum Omega_i^2 [rad2/s]", "wall time of the run [s]",
+    "control effort, integral of sum Omega_i^2 [rad2/s]",
+    "control effort beyond hover, integral of sum abs(Omega_i^2 - m g / 4b) [rad2/s]",
+    "wall time of the run [s]",
     "real-time factor")
 
 
