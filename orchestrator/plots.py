@@ -171,7 +171,7 @@ def controlled_dof_figure(runs: dict[str, np.ndarray], path: Path, pulses: list[
 
 
 def roll_pitch_figure(runs: dict[str, np.ndarray], path: Path, pulses: list[float]) -> None:
-    fig, axes = _figure(2, 2, "Fig. 5: roll, pitch and their rates (IDA-PBC only stabilizes "
+    fig, axes = _figure(2, 2, "Fig. 5: roll, pitch and their rates\n(IDA-PBC only stabilizes "
                         "them; backstepping tracks its phi_d, theta_d, dashed)", sharex=True)
     panels = (("phi", "deg"), ("theta", "deg"), ("phi_dot", "deg/s"), ("theta_dot", "deg/s"))
     for ax, (name, unit) in zip(axes.flat, panels):
@@ -200,9 +200,9 @@ def _spans(time: np.ndarray, on: np.ndarray) -> list[tuple[float, float]]:
 
 
 def control_figure(runs: dict[str, np.ndarray], path: Path, pulses: list[float]) -> None:
-    fig, axes = _figure(4, 1, "Fig. 6: rotor commands Omega_i^2 (raw controller output; shaded: "
-                        "steps in which the plant clamped any of the four commands to "
-                        "[0, Omega2_max])", sharex=True)
+    fig, axes = _figure(4, 1, "Fig. 6: rotor commands Omega_i^2, raw controller output\n(shaded: "
+                        "steps in which the plant clamped any of the four to [0, Omega2_max])",
+                        sharex=True)
     for rotor, ax in enumerate(axes[:, 0], 1):
         for i, (label, d) in enumerate(runs.items()):
             ax.plot(d["time"], d[f"controller.Omega2_{rotor}"], color=colour(label, i), lw=0.8,
@@ -220,7 +220,7 @@ def control_figure(runs: dict[str, np.ndarray], path: Path, pulses: list[float])
 
 
 def energy_figure(runs: dict[str, np.ndarray], path: Path, pulses: list[float]) -> None:
-    fig, axes = _figure(1, 1, "IDA-PBC desired energy H_d (not a Lyapunov function of this "
+    fig, axes = _figure(1, 1, "IDA-PBC desired energy H_d\n(not a Lyapunov function of this "
                         "loop: it rises between pulses too, see docs/damping.md)")
     ax = axes[0][0]
     drawn = False
