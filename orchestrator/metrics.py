@@ -6,6 +6,7 @@ and, fed the rows of results.csv, for the study.
 """
 
 import math
+from collections.abc import Mapping
 from operator import itemgetter
 
 from orchestrator.interface import read_interface
@@ -32,21 +33,23 @@ def _owner(columns: list[str], names: tuple[str, ...]) -> str | None:
     return None
 
 
-def hover_omega2(system: System, plant: str) -> float | None:
-    """Each rotor's Omega^2 in hover, m g / (4 b), from the plant component's parameters (else
-    its FMU's start values); None when the plant has no m, g and b."""
+def hover_omega2(plant: Mapping[str, object]) -> float | None:
+    """Each rotor's Omega^2 in hover, m g / (4 b), from the plant's parameters; None when they
+    hold no positive m, g and b."""
+    try:
+        m, g, b = (float(plant[name]) for name in ("m", "g", "b"))
+    except (KeyError, TypeError, ValueError):
+        return None
+    return m * g / (4.0 * b) if m > 0 and g > 0 and b > 0 else None
+
+
+def plant_parameters(system: System, plant: str) -> dict[str, object]:
+    """The plant component's parameters as run: given, else its FMU's start values."""
     component = next((c for c in system.components if c.name == plant), None)
     if component is None:
-        return None
-    variables = read_interface(component.fmu).variables
-    values = {}
-    for name in ("m", "g", "b"):
-        given = component.parameters.get(name, variables[name].start if name in variables
-                                         else None)
-        if given is None:
-            return None
-        values[name] = float(given)
-    return values["m"] * values["g"] / (4.0 * values["b"])
+        return {}
+    starts = {v.name: v.start for v in read_interface(component.fmu).of_causality("parameter")}
+    return {**starts, **component.parameters}
 
 
 class TrackingMetrics(Observer):
@@ -74,7 +77,7 @@ class TrackingMetrics(Observer):
                         else None)
         self.saturation = at.get(f"{plant}.saturated_steps")
         self.hover = (self.hover_omega2 if self.hover_omega2 is not None or system is None
-                      else hover_omega2(system, plant))
+                      else hover_omega2(plant_parameters(system, plant)))
         self.n = self.n_late = 0
         self.sq = self.sq_late = self.peak = self.peak_late = 0.0
         self.axis_sq_late = [0.0, 0.0, 0.0]

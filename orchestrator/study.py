@@ -18,7 +18,7 @@ from orchestrator.batch import run_controllers, study_system
 from orchestrator.checks import check_system
 from orchestrator.interface import Variable, read_interface
 from orchestrator.master import Master
-from orchestrator.metrics import TrackingMetrics
+from orchestrator.metrics import TrackingMetrics, hover_omega2
 from orchestrator.plots import FIGURES, draw_figures, pulse_instants
 from orchestrator.recorder import read_results
 from orchestrator.report import write_report, write_table
@@ -167,8 +167,7 @@ def run_study(scenario_path: Path = PAPER, fmu_dir: Path = Path("fmus"),
     # From the parameters, not the recorded force: a pulse may fall between two recorded rows.
     pulses = sorted({t for _, t in pulse_onsets(as_run["disturbance"], scenario.experiment)})
     draw_figures(run_dirs, out_dir, pulses)
-    plant = as_run["plant"]
-    hover = plant["m"] * plant["g"] / (4.0 * plant["b"])
+    hover = hover_omega2(as_run["plant"])
     table = {c: metrics_from_csv(d, pulses, hover) for c, d in run_dirs.items()}
     write_table(table, out_dir)
     write_report(table, scenario, out_dir, FIGURES, overrides or {}, as_run)

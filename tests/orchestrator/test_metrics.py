@@ -4,7 +4,13 @@ import math
 
 import pytest
 
-from orchestrator.metrics import POSE, REFERENCE, TrackingMetrics, hover_omega2
+from orchestrator.metrics import (
+    POSE,
+    REFERENCE,
+    TrackingMetrics,
+    hover_omega2,
+    plant_parameters,
+)
 from orchestrator.scenarios import closed_loop, load_scenario
 
 COLUMNS = ([f"plant.{n}" for n in POSE] + [f"reference.{n}" for n in REFERENCE]
@@ -92,8 +98,11 @@ def test_the_effort_beyond_hover_counts_every_rotor_off_hover_either_way():
 
 def test_hover_is_m_g_over_4_b_of_the_plant_as_run(fmu_dir):
     system = closed_loop(load_scenario(), fmu_dir, "idapbc")
-    assert hover_omega2(system, "plant") == pytest.approx(2.24 * 9.81 / (4 * 9.5e-6), rel=1e-12)
+    table_1 = hover_omega2(plant_parameters(system, "plant"))  # the FMU's start values
+    assert table_1 == pytest.approx(2.24 * 9.81 / (4 * 9.5e-6), rel=1e-12)
     heavier = system.with_parameters({"plant.m": 3.0, "plant.b": 1e-5})
-    assert hover_omega2(heavier, "plant") == pytest.approx(3.0 * 9.81 / 4e-5, rel=1e-12)
-    assert hover_omega2(system, "rotorcraft") is None  # no such component
-    assert hover_omega2(system, "reference") is None  # no m, g, b
+    assert hover_omega2(plant_parameters(heavier, "plant")) == pytest.approx(
+        3.0 * 9.81 / 4e-5, rel=1e-12)
+    assert plant_parameters(system, "rotorcraft") == {}  # no such component
+    assert hover_omega2(plant_parameters(system, "reference")) is None  # no m, g, b
+    assert hover_omega2({"m": 2.0, "g": 9.81, "b": 0.0}) is None  # refused by the plant anyway
