@@ -8,6 +8,7 @@ values, declared ranges, value references, direct feedthrough) comes from here. 
 import math
 import xml.etree.ElementTree as ET
 import zipfile
+from collections.abc import Mapping
 from dataclasses import dataclass
 from functools import lru_cache
 from pathlib import Path
@@ -40,6 +41,13 @@ class Variable:
             return f">= {low:g}"
         return "" if high is None else f"<= {high:g}"
 
+    @property
+    def start_value(self) -> float | int | str | None:
+        """The start value typed: a Real's a float, an Integer's an int, else as declared."""
+        if self.start is None or self.type not in ("Real", "Integer"):
+            return self.start
+        return float(self.start) if self.type == "Real" else int(self.start)
+
     def bound_problem(self, value: object) -> str | None:
         """Why `value`, which `system.value_problem` accepts for this variable's type, lies
         outside the declared range (None when it does not, or when none is declared)."""
@@ -71,6 +79,11 @@ class FmuInterface:
 
     def of_causality(self, causality: str) -> list[Variable]:
         return [v for v in self.variables.values() if v.causality == causality]
+
+    def parameters_as_run(self, given: Mapping[str, object]) -> dict[str, object]:
+        """Every parameter's value in a run: `given`, else its start value (a Real's as a
+        float, an Integer's as an int)."""
+        return {v.name: given.get(v.name, v.start_value) for v in self.of_causality("parameter")}
 
     @property
     def has_direct_feedthrough(self) -> bool:

@@ -48,8 +48,7 @@ def plant_parameters(system: System, plant: str) -> dict[str, object]:
     component = next((c for c in system.components if c.name == plant), None)
     if component is None:
         return {}
-    starts = {v.name: v.start for v in read_interface(component.fmu).of_causality("parameter")}
-    return {**starts, **component.parameters}
+    return read_interface(component.fmu).parameters_as_run(component.parameters)
 
 
 class TrackingMetrics(Observer):

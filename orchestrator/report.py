@@ -145,19 +145,17 @@ def _whole_run(ida: dict, bs: dict, start: str) -> str:
 def _pulse_sentence(controller: str, p: dict) -> str:
     onset, peak, band = 100 * p["error_at_onset_m"], 100 * p["peak_error_m"], 100 * p["band_m"]
     seen = f"in the {p['window_s']:.3g} s after"
+    band_text = f"{band:.2f} cm (twice its value at the pulse, at least 1 cm)"
     head = f"- **Pulse at {p['time_s']:g} s, {controller}**: "
     if peak <= 1.2 * onset:
         text = (f"{head}hardly shows: the position error is {onset:.2f} cm at the pulse and at "
                 f"most {peak:.2f} cm {seen}")
     elif not p["left_band"]:
         text = (f"{head}the position error rises from {onset:.2f} cm at the pulse to "
-                f"{peak:.2f} cm {seen}, within {band:.2f} cm (twice its value at the pulse, "
-                "at least 1 cm)")
+                f"{peak:.2f} cm {seen}, within {band_text}")
     else:
-        back = (f"back within {band:.2f} cm (twice its value at the pulse, at least 1 cm) "
-                f"{p['recovery_s']:.2f} s after the pulse" if p["recovery_s"] is not None else
-                f"not back within {band:.2f} cm (twice its value at the pulse, at least 1 cm) "
-                f"{seen}")
+        back = (f"back within {band_text} {p['recovery_s']:.2f} s after the pulse"
+                if p["recovery_s"] is not None else f"not back within {band_text} {seen}")
         text = (f"{head}the position error rises from {onset:.2f} cm at the pulse to "
                 f"{peak:.2f} cm and is {back}")
     if "H_d_peak" in p:
@@ -206,16 +204,12 @@ def _motion(plant: dict) -> str:
 
 
 def write_report(table: dict[str, dict], scenario: Scenario, out_dir: Path,
-                 figures: Iterable[str], overrides: dict[str, object] | None = None,
-                 as_run: dict[str, dict] | None = None) -> None:
+                 figures: Iterable[str], overrides: dict[str, object],
+                 as_run: dict[str, dict]) -> None:
     """report.md: `scenario` as run (its stop time already the one used), `overrides` the
     `--set` changes to its parameters, `as_run` the reference's, plant's and disturbance's
-    parameters as run (study.parameters_as_run); without it, the paper's start and settings."""
-    as_run = as_run or {}
-    plant = as_run.get("plant", {"x0": 1.0, "y0": 1.0, "z0": 0.0, "noise_std_lin": 0.2,
-                                 "noise_std_ang": 0.2, "noise_seed": 1})
-    pulses = as_run.get("disturbance", {"amplitude": 10.0, "width": 0.1, "t_x": 4.0,
-                                        "t_y": 48.0, "t_z": 80.0})
+    parameters as run (study.parameters_as_run)."""
+    plant, pulses = as_run["plant"], as_run["disturbance"]
     start_text = "(" + ", ".join(f"{plant[n]:g}" for n in ("x0", "y0", "z0")) + ")"
     captions = {
         "fig3_path.png": "Fig. 3: the path in space",
@@ -226,7 +220,7 @@ def write_report(table: dict[str, dict], scenario: Scenario, out_dir: Path,
     }
     experiment = scenario.experiment
     step_ms = 1000 * experiment.step
-    changes = ", ".join(f"`{k} = {v}`" for k, v in (overrides or {}).items())
+    changes = ", ".join(f"`{k} = {v}`" for k, v in overrides.items())
     text = [
         "# IDA-PBC vs. backstepping: the paper's study, co-simulated",
         "",
@@ -258,7 +252,7 @@ def write_report(table: dict[str, dict], scenario: Scenario, out_dir: Path,
         "q_dot_e, the dimensionally consistent reading that works with Table 2. The literal "
         "readings are available as the `damping` parameter and diverge: see "
         "docs/damping.md in the quadcosim repository.",
-        _path_bullet(as_run.get("reference", {})),
+        _path_bullet(as_run["reference"]),
         "- **Backstepping gains** c_1..c_12 are assigned in Bouabdallah's order (phi, theta, "
         "psi, z, x, y); in q order the inner loop is slower than the outer and the loop "
         "diverges.",

@@ -16,7 +16,7 @@ import numpy as np
 
 from orchestrator.batch import run_controllers, study_system
 from orchestrator.checks import check_system
-from orchestrator.interface import Variable, read_interface
+from orchestrator.interface import read_interface
 from orchestrator.master import Master
 from orchestrator.metrics import TrackingMetrics, hover_omega2
 from orchestrator.plots import FIGURES, draw_figures, pulse_instants
@@ -117,16 +117,8 @@ def parameters_as_run(scenario: Scenario, fmu_dir: Path, overrides: dict
         given = {**scenario.parameters.get(component, {}),
                  **{k.split(".", 1)[1]: v for k, v in overrides.items()
                     if k.split(".", 1)[0] == component}}
-        as_run[component] = {v.name: given.get(v.name, _start_value(v))
-                             for v in interface.of_causality("parameter")}
+        as_run[component] = interface.parameters_as_run(given)
     return as_run
-
-
-def _start_value(variable: Variable) -> float | int | str | None:
-    """A Real's start as a float, an Integer's as an int (the blocks have no other types)."""
-    if variable.start is None or variable.type not in ("Real", "Integer"):
-        return variable.start
-    return float(variable.start) if variable.type == "Real" else int(variable.start)
 
 
 def check_study(scenario: Scenario, fmu_dir: Path, overrides: dict, stop: float | None) -> None:
