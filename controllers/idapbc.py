@@ -12,10 +12,20 @@ m_d, Ixx_d, Iyy_d, Izz_d) and U_d of eq. (24). docs/damping.md explains the choi
 """
 
 import math
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
+from types import MethodType
 
-from controllers.design_model import DesignConstants, DesignModel, attitude, wrap_angle
+from controllers.design_model import (
+    ATTITUDE_GRADIENT,
+    PSEUDO_INVERSE,
+    TO_BODY,
+    TRANSPOSE,
+    DesignConstants,
+    DesignModel,
+    wrap_angle,
+)
+from plant.compiled import compiled_function
 from plant.quantity import NON_NEGATIVE, POSITIVE, Bounds, quantity, require_valid
 
 DAMPING_READINGS = {
@@ -62,66 +72,82 @@ class IdaPbcParameters(DesignConstants):
         choices=DAMPING_READINGS)
 
 
+# The damping readings as two lines of text each: what enters B_J' (v0..v5, from the velocity
+# errors e0..e5) and u_aa (aa0..aa3, from B_J' v in bt0..bt3).
+_DAMPED_INPUT = {
+    0: "v0, v1, v2, v3, v4, v5 = k1 * e0, k2 * e1, k3 * e2, k4 * e3, k5 * e4, k6 * e5",
+    1: "v0, v1, v2, v3, v4, v5 = e0, e1, e2, e3, e4, e5",
+    2: "v0, v1, v2, v3, v4, v5 = e0, e1, e2, e3, e4, e5",
+}
+_DAMPED_OUTPUT = {
+    0: "aa0, aa1, aa2, aa3 = -bt0, -bt1, -bt2, -bt3",
+    1: "aa0, aa1, aa2, aa3 = -k1 * bt0, -k2 * bt1, -k3 * bt2, -k4 * bt3",
+    2: "aa0, aa1, aa2, aa3 = (-kv_passive * bt0, -kv_passive * bt1, -kv_passive * bt2,\n"
+       "                          -kv_passive * bt3)",
+}
+
+_COMMAND_START = '''def command(self, state: "Sequence[float]",
+            ref: "Sequence[float]") -> "tuple[float, float, float, float]":
+    """Omega_i^2 (raw, unsaturated) for the measured state (12, plant.signals.STATE order)
+    and the reference (12, controllers.signals.REFERENCE_SIGNALS order)."""
+    x, y, z, phi, theta, psi, x_dot, y_dot, z_dot, phi_dot, theta_dot, psi_dot = state
+    xr, yr, zr, psir, xrd, yrd, zrd, psird, xrdd, yrdd, zrdd, psirdd = ref
+    m_d, Ixx_d, Iyy_d, Izz_d, kp1, kp2, kp3, kp4, k1, k2, k3, k4, k5, k6, kv_passive = (
+        self.law_terms)
+    model = self.model
+    weight, Ixx, Iyy, Izz, Izz_Iyy = model.gradient_terms
+    sigma, s, per_collective, per_yaw, per_pair = model.pseudo_inverse_terms
+    S, C, L, K = model.transpose_terms
+    sf, cf, st, ct, sp, cp = sin(phi), cos(phi), sin(theta), cos(theta), sin(psi), cos(psi)
+    ex, ey, ez, epsi = x - xr, y - yr, z - zr, wrap_angle(psi - psir)
+    e0, e1, e2 = x_dot - xrd, y_dot - yrd, z_dot - zrd
+    e3, e4, e5 = phi_dot, theta_dot, psi_dot - psird
+'''
+
+_COMMAND_END = '''
+    # H_d = 1/2 q_dot_e' M_d q_dot_e + U_d(q_e), the closed-loop storage function.
+    kinetic = (m_d * (e0 * e0 + e1 * e1 + e2 * e2) + Ixx_d * e3 * e3 + Iyy_d * e4 * e4
+               + Izz_d * e5 * e5)
+    potential = kp1 * ex * ex + kp2 * ey * ey + kp3 * ez * ez + kp4 * epsi * epsi
+    self.H_d = 0.5 * (kinetic + potential)
+    self.u_me, self.u_aa = (u0, u1, u2, u3), (aa0, aa1, aa2, aa3)
+    return (u0 + aa0, u1 + aa1, u2 + aa2, u3 + aa3)
+'''
+
+
+def _command_source(damping: int) -> str:
+    """IdaPbc.command for one damping reading, with the design model's maps spliced in: one
+    call where there were seven, a fifth of the law's time (plant/compiled.py)."""
+    return (_COMMAND_START + ATTITUDE_GRADIENT
+            + "\n    # u_me = B_J^# (grad_q H - grad U_d + M_d q_r_ddot), eq. (23).\n"
+            "    v0, v1 = m_d * xrdd - kp1 * ex, m_d * yrdd - kp2 * ey\n"
+            "    v2 = weight + m_d * zrdd - kp3 * ez\n"
+            "    v3, v4, v5 = d_phi, d_theta, Izz_d * psirdd - kp4 * epsi\n"
+            + TO_BODY + PSEUDO_INVERSE
+            + f"\n    # u_aa, the damping term in reading {damping}.\n"
+            f"    {_DAMPED_INPUT[damping]}\n"
+            + TO_BODY + TRANSPOSE + f"    {_DAMPED_OUTPUT[damping]}\n" + _COMMAND_END)
+
+
+_COMMANDS = {damping: compiled_function(
+    "command", _command_source(damping), __name__,
+    {"sin": math.sin, "cos": math.cos, "wrap_angle": wrap_angle}) for damping in DAMPING_READINGS}
+
+
 class IdaPbc:
-    """The law for one parameter set; after each `command` the attributes H_d, u_me and u_aa
+    """The law for one parameter set. `command(state, ref)` gives Omega_i^2 (raw,
+    unsaturated) for the measured state (12, plant.signals.STATE order) and the reference (12,
+    controllers.signals.REFERENCE_SIGNALS order); after it the attributes H_d, u_me and u_aa
     hold the desired energy and the two parts of the command for those inputs."""
+
+    command: Callable[[Sequence[float], Sequence[float]], tuple[float, float, float, float]]
 
     def __init__(self, p: IdaPbcParameters) -> None:
         require_valid(p, "IDA-PBC")
         self.model = DesignModel(p.m, p.l, p.b, p.k_tau, p.g, p.Ixx, p.Iyy, p.Izz, p.alpha_d)
-        self.m_d, self.Ixx_d, self.Iyy_d, self.Izz_d = p.m_d, p.Ixx_d, p.Iyy_d, p.Izz_d
-        self.kp = (p.kp_1, p.kp_2, p.kp_3, p.kp_4)
-        self.kv = (p.kv_1, p.kv_2, p.kv_3, p.kv_4, p.kv_5, p.kv_6)
-        self.kv_passive = p.kv_passive
-        self.damping_term = (self._damping_six_gains, self._damping_four_gains,
-                             self._damping_scalar)[p.damping]
+        self.law_terms = (p.m_d, p.Ixx_d, p.Iyy_d, p.Izz_d, p.kp_1, p.kp_2, p.kp_3, p.kp_4,
+                          p.kv_1, p.kv_2, p.kv_3, p.kv_4, p.kv_5, p.kv_6, p.kv_passive)
+        self.command = MethodType(_COMMANDS[p.damping], self)
         self.H_d = 0.0
         self.u_me: tuple[float, ...] = (0.0, 0.0, 0.0, 0.0)
         self.u_aa: tuple[float, ...] = (0.0, 0.0, 0.0, 0.0)
-
-    def command(self, state: Sequence[float],
-                ref: Sequence[float]) -> tuple[float, float, float, float]:
-        """Omega_i^2 (raw, unsaturated) for the measured state (12, plant.signals.STATE order)
-        and the reference (12, controllers.signals.REFERENCE_SIGNALS order)."""
-        x, y, z, phi, theta, psi, xd, yd, zd, phid, thd, psid = state
-        xr, yr, zr, psir, xrd, yrd, zrd, psird, xrdd, yrdd, zrdd, psirdd = ref
-        att = attitude(phi, theta, psi)
-        ex, ey, ez, epsi = x - xr, y - yr, z - zr, wrap_angle(psi - psir)
-        velocity_error = (xd - xrd, yd - yrd, zd - zrd, phid, thd, psid - psird)
-        model, kp1, kp2, kp3, kp4 = self.model, *self.kp
-        grad_h = model.grad_q_hamiltonian(att, phid, thd, psid)
-        m_d = self.m_d
-        shaping = (m_d * xrdd - kp1 * ex, m_d * yrdd - kp2 * ey,
-                   grad_h[2] + m_d * zrdd - kp3 * ez, grad_h[3], grad_h[4],
-                   self.Izz_d * psirdd - kp4 * epsi)
-        u_me = model.pseudo_inverse_times(att, shaping)
-        u_aa = self.damping_term(att, velocity_error)
-        self.u_me, self.u_aa = u_me, u_aa
-        self.H_d = self._desired_energy(ex, ey, ez, epsi, velocity_error)
-        return (u_me[0] + u_aa[0], u_me[1] + u_aa[1], u_me[2] + u_aa[2], u_me[3] + u_aa[3])
-
-    def _desired_energy(self, ex: float, ey: float, ez: float, epsi: float,
-                        ve: tuple[float, ...]) -> float:
-        """H_d = 1/2 q_dot_e' M_d q_dot_e + U_d(q_e), the closed-loop storage function."""
-        v0, v1, v2, v3, v4, v5 = ve
-        kp1, kp2, kp3, kp4 = self.kp
-        kinetic = (self.m_d * (v0 * v0 + v1 * v1 + v2 * v2) + self.Ixx_d * v3 * v3
-                   + self.Iyy_d * v4 * v4 + self.Izz_d * v5 * v5)
-        potential = kp1 * ex * ex + kp2 * ey * ey + kp3 * ez * ez + kp4 * epsi * epsi
-        return 0.5 * (kinetic + potential)
-
-    def _damping_six_gains(self, att, ve) -> tuple[float, ...]:
-        k0, k1, k2, k3, k4, k5 = self.kv
-        y = self.model.transpose_times(
-            att, (k0 * ve[0], k1 * ve[1], k2 * ve[2], k3 * ve[3], k4 * ve[4], k5 * ve[5]))
-        return (-y[0], -y[1], -y[2], -y[3])
-
-    def _damping_four_gains(self, att, ve) -> tuple[float, ...]:
-        k0, k1, k2, k3 = self.kv[:4]
-        y = self.model.transpose_times(att, ve)
-        return (-k0 * y[0], -k1 * y[1], -k2 * y[2], -k3 * y[3])
-
-    def _damping_scalar(self, att, ve) -> tuple[float, ...]:
-        k = self.kv_passive
-        y = self.model.transpose_times(att, ve)
-        return (-k * y[0], -k * y[1], -k * y[2], -k * y[3])

@@ -19,11 +19,11 @@ and its inverse; tests/plant checks the result against M, C and G built independ
 the RK4 step holds four times over: the innermost loop of every simulation, without calls.
 """
 
-import linecache
 import math
-from collections.abc import Callable, Sequence
+from collections.abc import Sequence
 from math import cos, sin
 
+from plant.compiled import compiled_function
 from plant.parameters import PlantParameters
 
 QUIET = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0)  # no process noise
@@ -139,16 +139,6 @@ _RK4_STEP = (
 """)
 
 
-def _compiled(name: str, source: str) -> Callable:
-    """The function `name` that `source` defines; its lines are registered with linecache so
-    that tracebacks and debuggers show them."""
-    filename = f"<{__name__}.{name}>"
-    linecache.cache[filename] = (len(source), None, source.splitlines(True), filename)
-    namespace = {"__name__": __name__, "sin": sin, "cos": cos}
-    exec(compile(source, filename, "exec"), namespace)
-    return namespace[name]
-
-
 class QuadrotorDynamics:
     """Accelerations, energy and the RK4 step for one parameter set (validated by the caller)."""
 
@@ -207,8 +197,9 @@ class QuadrotorDynamics:
         return (bs_m * d13, bs_m * d24, bc_m * total, x24 * d24 - x_all * total,
                 y13 * d13 + y_all * total, kc * (w1 - w2 + w3 - w4) - z24 * d24 + z13 * d13)
 
-    stage_accelerations = _compiled("stage_accelerations", _STAGE_ACCELERATIONS)
-    rk4_step = _compiled("rk4_step", _RK4_STEP)
+    stage_accelerations = compiled_function("stage_accelerations", _STAGE_ACCELERATIONS,
+                                            __name__, {"sin": sin, "cos": cos})
+    rk4_step = compiled_function("rk4_step", _RK4_STEP, __name__, {"sin": sin, "cos": cos})
 
     def _with_disturbance(self, sp, cp, st, ct, sf, cf, load, f_dist) -> tuple[float, ...]:
         """`load` with the world force f_dist at B added: R' F joins the specific force, and its

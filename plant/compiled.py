@@ -1,0 +1,19 @@
+"""Functions compiled from source text, for the hot paths that splice one formula into several
+functions (plant/dynamics.py, controllers/design_model.py, controllers/idapbc.py): there a
+Python call costs as much as ten float operations, so a formula that two functions need is
+written once, as text, and spliced into both instead of being called."""
+
+import linecache
+from collections.abc import Callable
+
+
+def compiled_function(name: str, source: str, module: str,
+                      namespace: dict[str, object]) -> Callable:
+    """The function `name` that `source` defines, with `namespace` as its globals (and
+    `module` as its __name__); its lines are registered with linecache, so that tracebacks and
+    debuggers show them."""
+    filename = f"<{module}.{name}>"
+    linecache.cache[filename] = (len(source), None, source.splitlines(True), filename)
+    scope = {"__name__": module, **namespace}
+    exec(compile(source, filename, "exec"), scope)
+    return scope[name]
