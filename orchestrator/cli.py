@@ -169,7 +169,8 @@ def build_parser() -> argparse.ArgumentParser:
     study.add_argument("--output", type=path_argument, default=Path("results/paper"))
     study.add_argument("--quiet", action="store_true", help="no progress display")
 
-    plot = command("plot", "redraw the study's figures from results.csv of earlier runs")
+    plot = command("plot", "redraw the study's figures from results.csv and summary.json of "
+                   "earlier runs")
     plot.add_argument("runs", nargs="+", type=path_argument,
                       help="run folders holding results.csv")
     plot.add_argument("--output", type=path_argument, help="figure folder (default: the single "

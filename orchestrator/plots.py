@@ -1,11 +1,14 @@
-"""The study's figures, drawn from results.csv files alone (so any earlier run can be redrawn).
+"""The study's figures, drawn from the files of earlier runs (so any run can be redrawn): each
+run's results.csv, and from its summary.json the parameters it ran with, when it has them.
 
 One colour per controller everywhere; the reference in black, dashed (runs that follow
 different references: one line style each); the force-pulse instants as grey vertical lines on
-every time plot: a study's from its parameters, else every run's from its recorded disturbance
-outputs (which miss a pulse shorter than the recording interval between two rows).
+every time plot: a study's from its parameters, else every run's from the disturbance's
+parameters in its summary.json, else from its recorded disturbance outputs (which miss a pulse
+shorter than the recording interval between two rows: a run killed before writing its summary).
 """
 
+import json
 from pathlib import Path
 
 import matplotlib
@@ -16,7 +19,8 @@ import numpy as np  # noqa: E402
 
 from orchestrator.metrics import wrap  # noqa: E402
 from orchestrator.recorder import ResultsError, read_results  # noqa: E402
-from orchestrator.scenarios import LABELS  # noqa: E402
+from orchestrator.scenarios import LABELS, pulse_onsets  # noqa: E402
+from orchestrator.system import Experiment  # noqa: E402
 
 COLOURS = {"idapbc": "tab:blue", "backstepping": "tab:orange"}
 REFERENCE_STYLES = ("k--", "k:", "k-.")  # one per distinct reference among the runs drawn
@@ -48,9 +52,13 @@ def pulse_instants(data: np.ndarray) -> list[float]:
     return [float(data["time"][i]) for i in starts]
 
 
-def all_pulses(runs: dict[str, np.ndarray]) -> list[float]:
-    """The pulse onsets of every run, each instant once."""
-    return sorted({t for d in runs.values() for t in pulse_instants(d)})
+def all_pulses(runs: dict[str, np.ndarray],
+               summaries: dict[str, dict | None] | None = None) -> list[float]:
+    """The pulse onsets of every run, each instant once: from the disturbance's parameters in
+    its summary where that holds them (pulses_as_run), else from its recorded outputs."""
+    found = {label: pulses_as_run((summaries or {}).get(label)) for label in runs}
+    return sorted({t for label, d in runs.items()
+                   for t in (pulse_instants(d) if found[label] is None else found[label])})
 
 
 REFERENCE_COLUMNS = tuple(f"reference.{n}_ref" for n in ("x", "y", "z", "psi"))
@@ -199,17 +207,35 @@ def _spans(time: np.ndarray, on: np.ndarray) -> list[tuple[float, float]]:
     return [(float(time[a]), float(time[b])) for a, b in zip(starts, ends)]
 
 
-def control_figure(runs: dict[str, np.ndarray], path: Path, pulses: list[float]) -> None:
-    fig, axes = _figure(4, 1, "Fig. 6: rotor commands Omega_i^2, raw controller output\n(shaded: "
-                        "steps in which the plant clamped any of the four to [0, Omega2_max])",
-                        sharex=True)
+def clamped_rows(d: np.ndarray, rotor: int, limit: float | None) -> np.ndarray:
+    """The rows whose command to `rotor` the plant clamps over the step that follows: outside
+    [0, limit]; with no limit known, the rows after a step in which any rotor was clamped."""
+    if limit is None:
+        return d["plant.saturated"] > 0
+    command = d[f"controller.Omega2_{rotor}"]
+    return (command < 0.0) | (command > limit)
+
+
+def control_figure(runs: dict[str, np.ndarray], path: Path, pulses: list[float],
+                   limits: dict[str, float | None]) -> None:
+    """The four commands; shaded where the plant clamps them: per rotor, the rows whose command
+    lies outside [0, Omega2_max] (the plant applies that row's command over the next step),
+    when every run's Omega2_max is known (`limits`), else the steps in which any was clamped."""
+    per_rotor = all(limits.get(label) is not None for label in runs)
+    shading = ("rows in which the plant clamps that rotor's command to [0, Omega2_max]"
+               if per_rotor else "steps in which the plant clamped any of the four to "
+               "[0, Omega2_max]")
+    fig, axes = _figure(4, 1, f"Fig. 6: rotor commands Omega_i^2, raw controller output\n"
+                        f"(shaded: {shading})", sharex=True)
     for rotor, ax in enumerate(axes[:, 0], 1):
         for i, (label, d) in enumerate(runs.items()):
-            ax.plot(d["time"], d[f"controller.Omega2_{rotor}"], color=colour(label, i), lw=0.8,
+            command = d[f"controller.Omega2_{rotor}"]
+            ax.plot(d["time"], command, color=colour(label, i), lw=0.8,
                     label=LABELS.get(label, label))
-            for k, (a, b) in enumerate(_spans(d["time"], d["plant.saturated"] > 0)):
+            clamped = clamped_rows(d, rotor, limits[label] if per_rotor else None)
+            for k, (a, b) in enumerate(_spans(d["time"], clamped)):
                 ax.axvspan(a, b + 1e-3, color=colour(label, i), alpha=0.2, lw=0,
-                           label=f"{LABELS.get(label, label)} saturated" if k == 0 else None)
+                           label=f"{LABELS.get(label, label)} clamped" if k == 0 else None)
         ax.axhline(0.0, color="r", lw=0.8, ls="--", label="lower limit 0")
         _mark_pulses(ax, pulses)
         ax.set_ylabel(f"Omega2_{rotor} [rad2/s2]")
@@ -253,18 +279,62 @@ def read_run(csv: Path) -> np.ndarray:
     return data
 
 
+def read_summary(run_dir: Path) -> dict | None:
+    """The run's summary.json, or None when it has none (a killed run) or it cannot be read."""
+    try:
+        summary = json.loads((Path(run_dir) / "summary.json").read_text(encoding="utf-8"))
+    except (OSError, ValueError):
+        return None
+    return summary if isinstance(summary, dict) else None
+
+
+def _as_run(summary: dict | None, component: str) -> dict | None:
+    """A component's parameters as run, from a summary (None when it does not record them:
+    written before quadcosim did, or the system has no such component)."""
+    try:
+        parameters = summary["components"][component]["parameters_as_run"]
+    except (KeyError, TypeError):
+        return None
+    return parameters if isinstance(parameters, dict) else None
+
+
+def pulses_as_run(summary: dict | None) -> list[float] | None:
+    """The pulse onsets the run's disturbance parameters give, or None when its summary does
+    not hold them."""
+    disturbance = _as_run(summary, "disturbance")
+    try:
+        settings = summary["settings"]
+        experiment = Experiment(float(settings["start_time"]), float(settings["stop_time"]),
+                                float(settings["step"]))
+        return [t for _, t in pulse_onsets(disturbance, experiment)]
+    except (KeyError, TypeError, ValueError, AttributeError):
+        return None
+
+
+def rotor_limit(summary: dict | None) -> float | None:
+    """The plant's Omega2_max as run, or None when the summary does not hold it."""
+    plant = _as_run(summary, "plant")
+    try:
+        return float(plant["Omega2_max"])
+    except (KeyError, TypeError, ValueError):
+        return None
+
+
 def draw_figures(run_dirs: dict[str, Path], out_dir: Path,
                  pulses: list[float] | None = None) -> list[Path]:
     """Every figure for the runs {label: folder with results.csv}; returns the files. The
-    pulse lines are at `pulses` when given (a study knows its parameters), else where the
-    recorded disturbance outputs show them."""
+    pulse lines are at `pulses` when given (a study knows its parameters), else where each
+    run's parameters (its summary.json) or, failing those, its recorded disturbance outputs
+    put them."""
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     runs = {label: read_run(Path(d) / "results.csv") for label, d in run_dirs.items()}
-    pulses = all_pulses(runs) if pulses is None else pulses
+    summaries = {label: read_summary(Path(d)) for label, d in run_dirs.items()}
+    pulses = all_pulses(runs, summaries) if pulses is None else pulses
+    limits = {label: rotor_limit(summary) for label, summary in summaries.items()}
     path_figure(runs, out_dir / FIGURES[0])
     controlled_dof_figure(runs, out_dir / FIGURES[1], pulses)
     roll_pitch_figure(runs, out_dir / FIGURES[2], pulses)
-    control_figure(runs, out_dir / FIGURES[3], pulses)
+    control_figure(runs, out_dir / FIGURES[3], pulses, limits)
     energy_figure(runs, out_dir / FIGURES[4], pulses)
     return [out_dir / f for f in FIGURES]

@@ -21,6 +21,7 @@ from pathlib import Path
 import numpy as np
 
 from orchestrator.checks import check_system
+from orchestrator.interface import read_interface
 from orchestrator.master import Master, Observer, RunResult
 from orchestrator.metrics import TrackingMetrics
 from orchestrator.recorder import CsvRecorder, MemoryRecorder, Progress, read_results
@@ -82,7 +83,9 @@ def summarize(system: System, result: RunResult, metrics: dict | None, algorithm
                      "stop_time": experiment.stop, "step": experiment.step,
                      "output_interval": output_interval},
         "components": {c.name: {"fmu": Path(c.fmu).name, "guid": result.guids.get(c.name),
-                                "sha256": _sha256(c.fmu), "parameters": c.parameters}
+                                "sha256": _sha256(c.fmu), "parameters": c.parameters,
+                                "parameters_as_run": read_interface(c.fmu).parameters_as_run(
+                                    c.parameters)}
                        for c in system.components},
         "end_time": result.end_time,
         "steps": result.steps,

@@ -6,7 +6,13 @@ import math
 import numpy as np
 import pytest
 
-from orchestrator.plots import _after_transient, all_pulses, references
+from orchestrator.plots import (
+    _after_transient,
+    all_pulses,
+    clamped_rows,
+    references,
+    rotor_limit,
+)
 from orchestrator.report import (
     _disturbance_bullet,
     _motion,
@@ -86,6 +92,47 @@ def test_plots_draw_every_distinct_reference_and_every_runs_pulses():
     assert [(label, len(d)) for label, d in references({"idapbc": helix, "hover": hover})] == [
         ("reference, IDA-PBC", 2001), ("reference, hover", 2001)]
     assert all_pulses({"idapbc": helix, "short": shorter, "hover": hover}) == [4.0, 6.0]
+
+
+def summary_with(disturbance: dict | None, plant: dict | None, stop: float = 20.0) -> dict:
+    """A summary.json as `quadcosim run` writes it, as far as the figures read it."""
+    components = {name: {"parameters": {}, "parameters_as_run": parameters}
+                  for name, parameters in (("disturbance", disturbance), ("plant", plant))
+                  if parameters is not None}
+    return {"settings": {"start_time": 0.0, "stop_time": stop, "step": 0.001},
+            "components": components}
+
+
+def test_the_figures_take_a_runs_pulses_from_its_parameters_when_its_summary_holds_them():
+    t = np.round(np.arange(2001) * 0.01, 10)
+    # A 2 ms pulse at 4.003 s falls between two rows recorded every 10 ms: only the parameters
+    # tell it.
+    unseen = reference_run(t, np.cos(t))
+    brief = {**PULSES, "width": 0.002, "t_x": 4.003, "t_y": 48.0, "t_z": 80.0}
+    assert all_pulses({"a": unseen}) == []
+    assert all_pulses({"a": unseen}, {"a": summary_with(brief, None)}) == [4.003]
+    # Pulses after the run's stop time are not the run's; an older summary (no parameters as
+    # run) or none at all leaves the recorded outputs to tell.
+    seen = reference_run(t, np.cos(t), pulse_at=6.0)
+    assert all_pulses({"a": unseen, "b": seen},
+                      {"a": summary_with(brief, None, stop=4.0), "b": {"settings": {}}}) == [6.0]
+    assert all_pulses({"b": seen}, {"b": None}) == [6.0]
+    assert all_pulses({"a": unseen}, {"a": summary_with({**brief, "amplitude": 0.0}, None)}) == []
+
+
+def test_a_rotor_is_shaded_where_its_own_command_lies_outside_the_plants_limits():
+    names = ["time", "plant.saturated", *(f"controller.Omega2_{i}" for i in range(1, 5))]
+    d = np.zeros(5, dtype=[(n, float) for n in names])
+    d["time"] = np.arange(5) * 0.01
+    d["controller.Omega2_1"] = [1.0, -2.0, 3.0, 7.0, math.nan]  # below 0, above 5; NaN: unread
+    d["controller.Omega2_2"] = [1.0, 1.0, 1.0, 1.0, 1.0]
+    d["plant.saturated"] = [0, 0, 1, 0, 1]  # the step before each row: rotor 1's, one late
+    limit = rotor_limit(summary_with(None, {"Omega2_max": 5.0}))
+    assert limit == 5.0 and rotor_limit(summary_with(None, {})) is None
+    assert clamped_rows(d, 1, limit).tolist() == [False, True, False, True, False]
+    assert clamped_rows(d, 2, limit).tolist() == [False] * 5
+    # Without the limit, every rotor shows the plant's own flag.
+    assert clamped_rows(d, 2, None).tolist() == [False, False, True, False, True]
 
 
 def failed_run(t: np.ndarray, x_ref: np.ndarray, end: float) -> np.ndarray:

@@ -11,6 +11,7 @@ import numpy as np
 import pytest
 
 from orchestrator.cli import parse_value
+from orchestrator.interface import read_interface
 from orchestrator.recorder import read_results
 from orchestrator.ssp import read_ssp
 
@@ -58,6 +59,14 @@ def test_a_run_records_its_settings_as_given(fmu_dir, tmp_path):
                                    "stop_time": 1.0, "step": 0.001, "output_interval": 0.05}
     seed = summary["components"]["plant"]["parameters"]["noise_seed"]
     assert seed == 7 and type(seed) is int
+    # Every parameter as run too: the given ones, the FMU's start values for the rest.
+    for name, component in summary["components"].items():
+        face = read_interface(fmu_dir / component["fmu"])
+        assert component["parameters_as_run"] == {
+            v.name: component["parameters"].get(v.name, v.start_value)
+            for v in face.of_causality("parameter")}, name
+    plant = summary["components"]["plant"]["parameters_as_run"]
+    assert (plant["noise_seed"], plant["Omega2_max"], plant["noise_std_lin"]) == (7, 2.5e6, 0.2)
     data = read_results(tmp_path / "r" / "results.csv")
     np.testing.assert_allclose(data["time"], np.arange(21) * 0.05, rtol=0, atol=1e-12)
 
