@@ -8,11 +8,15 @@ Euler angles, R = Rz Ry Rx, omega = W(eta) eta_dot, rotors 1..4 at +x_B, +y_B, -
     H(q, p) = 1/2 p' M(q)^-1 p + m g z,
     q_dot = M^-1 p,  p_dot = -grad_q H + B_J(q) u,  B_J(q) = blockdiag(R, W') B_M(alpha).
 
-Everything here runs once per control call, so it works on plain floats and takes the attitude
-as the precomputed tuple `(sin phi, cos phi, sin theta, cos theta, sin psi, cos psi)`.
+The maps the IDA-PBC law needs at every control call (B_J' v, B_J^# v, grad_q H) are written
+once each as text, spliced into the law's compiled `command` (controllers/idapbc.py) and
+compiled here into the DesignModel methods, which take the attitude as the precomputed tuple
+`(sin phi, cos phi, sin theta, cos theta, sin psi, cos psi)`: the methods are the maps on their
+own, for the tests and for any use outside the law; all of it on plain floats.
 """
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 from plant.compiled import compiled_function
@@ -91,10 +95,10 @@ PSEUDO_INVERSE = """
     tau1 = (c11 * h1 + c12 * h2 + c13 * h3) * inv_det
     tau2 = (c12 * h1 + c22 * h2 + c23 * h3) * inv_det
     tau3 = (c13 * h1 + c23 * h2 + c33 * h3) * inv_det
-    collective, yaw = fz * per_collective, tau3 * per_yaw
+    collective, w_yaw = fz * per_collective, tau3 * per_yaw
     w13, w24 = -tau2 * per_pair, tau1 * per_pair
-    u0, u1 = collective + yaw + w13, collective - yaw + w24
-    u2, u3 = collective + yaw - w13, collective - yaw - w24
+    u0, u1 = collective + w_yaw + w13, collective - w_yaw + w24
+    u2, u3 = collective + w_yaw - w13, collective - w_yaw - w24
 """
 
 # The roll and pitch entries of grad_q H, into d_phi and d_theta; the z entry is `weight`.
@@ -108,6 +112,8 @@ ATTITUDE_GRADIENT = """
     d_phi = Izz_Iyy * wy * wz
     d_theta = psi_dot * (Ixx * wx * ct + st * (Iyy * wy * sf + Izz * wz * cf))
 """
+
+_NAMES = {"Sequence": Sequence}  # what the compiled methods' annotations name
 
 _TRANSPOSE_TIMES = ('''def transpose_times(self, att: "tuple[float, ...]",
                     v: "Sequence[float]") -> "tuple[float, float, float, float]":
@@ -183,8 +189,8 @@ class DesignModel:
                              for j in range(4)) for i in range(3))
         return top + bottom
 
-    transpose_times = compiled_function("transpose_times", _TRANSPOSE_TIMES, __name__, {})
+    transpose_times = compiled_function("transpose_times", _TRANSPOSE_TIMES, __name__, _NAMES)
     pseudo_inverse_times = compiled_function("pseudo_inverse_times", _PSEUDO_INVERSE_TIMES,
-                                             __name__, {})
+                                             __name__, _NAMES)
     grad_q_hamiltonian = compiled_function("grad_q_hamiltonian", _GRAD_Q_HAMILTONIAN, __name__,
-                                           {})
+                                           _NAMES)

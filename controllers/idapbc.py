@@ -116,8 +116,9 @@ _COMMAND_END = '''
 
 
 def _command_source(damping: int) -> str:
-    """IdaPbc.command for one damping reading, with the design model's maps spliced in: one
-    call where there were seven, a fifth of the law's time (plant/compiled.py)."""
+    """IdaPbc.command for one damping reading, with the design model's maps spliced in: of
+    its seven calls only wrap_angle is left, which saves a fifth of the law's time
+    (plant/compiled.py)."""
     return (_COMMAND_START + ATTITUDE_GRADIENT
             + "\n    # u_me = B_J^# (grad_q H - grad U_d + M_d q_r_ddot), eq. (23).\n"
             "    v0, v1 = m_d * xrdd - kp1 * ex, m_d * yrdd - kp2 * ey\n"
@@ -131,7 +132,8 @@ def _command_source(damping: int) -> str:
 
 _COMMANDS = {damping: compiled_function(
     "command", _command_source(damping), __name__,
-    {"sin": math.sin, "cos": math.cos, "wrap_angle": wrap_angle}) for damping in DAMPING_READINGS}
+    {"sin": math.sin, "cos": math.cos, "wrap_angle": wrap_angle, "Sequence": Sequence},
+    variant=f"damping={damping}") for damping in DAMPING_READINGS}
 
 
 class IdaPbc:

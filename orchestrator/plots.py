@@ -9,6 +9,7 @@ shorter than the recording interval between two rows: a run killed before writin
 """
 
 import json
+import math
 from pathlib import Path
 
 import matplotlib
@@ -208,8 +209,10 @@ def _spans(time: np.ndarray, on: np.ndarray) -> list[tuple[float, float]]:
 
 
 def clamped_rows(d: np.ndarray, rotor: int, limit: float | None) -> np.ndarray:
-    """The rows whose command to `rotor` the plant clamps over the step that follows: outside
-    [0, limit]; with no limit known, the rows after a step in which any rotor was clamped."""
+    """The rows whose command to `rotor` lies outside [0, limit], so that the plant clamps it
+    (Gauss-Seidel: over the step from that row; Jacobi: over the step after, as the plant gets
+    a command one exchange late); with no limit known, the rows after a step in which any
+    rotor was clamped (the plant's `saturated`)."""
     if limit is None:
         return d["plant.saturated"] > 0
     command = d[f"controller.Omega2_{rotor}"]
@@ -219,10 +222,10 @@ def clamped_rows(d: np.ndarray, rotor: int, limit: float | None) -> np.ndarray:
 def control_figure(runs: dict[str, np.ndarray], path: Path, pulses: list[float],
                    limits: dict[str, float | None]) -> None:
     """The four commands; shaded where the plant clamps them: per rotor, the rows whose command
-    lies outside [0, Omega2_max] (the plant applies that row's command over the next step),
-    when every run's Omega2_max is known (`limits`), else the steps in which any was clamped."""
+    lies outside [0, Omega2_max] (clamped_rows), when every run's Omega2_max is known
+    (`limits`), else the steps in which any rotor was clamped."""
     per_rotor = all(limits.get(label) is not None for label in runs)
-    shading = ("rows in which the plant clamps that rotor's command to [0, Omega2_max]"
+    shading = ("rows whose command to that rotor the plant clamps to [0, Omega2_max]"
                if per_rotor else "steps in which the plant clamped any of the four to "
                "[0, Omega2_max]")
     fig, axes = _figure(4, 1, f"Fig. 6: rotor commands Omega_i^2, raw controller output\n"
@@ -279,11 +282,14 @@ def read_run(csv: Path) -> np.ndarray:
     return data
 
 
+PULSE_PARAMETERS = {"amplitude", "width", "t_x", "t_y", "t_z"}  # ForcePulses' own
+
+
 def read_summary(run_dir: Path) -> dict | None:
     """The run's summary.json, or None when it has none (a killed run) or it cannot be read."""
     try:
         summary = json.loads((Path(run_dir) / "summary.json").read_text(encoding="utf-8"))
-    except (OSError, ValueError):
+    except (OSError, ValueError, RecursionError):  # RecursionError: absurdly nested JSON
         return None
     return summary if isinstance(summary, dict) else None
 
@@ -300,24 +306,27 @@ def _as_run(summary: dict | None, component: str) -> dict | None:
 
 def pulses_as_run(summary: dict | None) -> list[float] | None:
     """The pulse onsets the run's disturbance parameters give, or None when its summary does
-    not hold them."""
+    not hold them (nor when its disturbance is not a ForcePulses FMU)."""
     disturbance = _as_run(summary, "disturbance")
+    if disturbance is None or not disturbance.keys() >= PULSE_PARAMETERS:
+        return None
     try:
         settings = summary["settings"]
         experiment = Experiment(float(settings["start_time"]), float(settings["stop_time"]),
                                 float(settings["step"]))
         return [t for _, t in pulse_onsets(disturbance, experiment)]
-    except (KeyError, TypeError, ValueError, AttributeError):
+    except (KeyError, TypeError, ValueError):
         return None
 
 
 def rotor_limit(summary: dict | None) -> float | None:
-    """The plant's Omega2_max as run, or None when the summary does not hold it."""
+    """The plant's Omega2_max as run, or None when the summary does not hold a valid one."""
     plant = _as_run(summary, "plant")
     try:
-        return float(plant["Omega2_max"])
+        limit = float(plant["Omega2_max"])
     except (KeyError, TypeError, ValueError):
         return None
+    return limit if math.isfinite(limit) and limit >= 0.0 else None
 
 
 def draw_figures(run_dirs: dict[str, Path], out_dir: Path,

@@ -1,5 +1,6 @@
 """The IDA-PBC law: hover equilibrium, the parts of the command against numpy, parameters."""
 
+import inspect
 import math
 from dataclasses import replace
 
@@ -10,7 +11,7 @@ from controllers.idapbc import IdaPbc, IdaPbcParameters
 from plant.dynamics import QuadrotorDynamics
 from plant.parameters import PlantParameters
 from tests.controllers.named_problems import assert_one_named_problem
-from tests.controllers.paper_matrices import paper_input_matrix
+from tests.controllers.paper_matrices import hamiltonian, paper_input_matrix
 
 P = IdaPbcParameters()
 SYMMETRIC = dict(rx=0.0, ry=0.0, rz=0.0, Ixy=0.0, Ixz=0.0, Iyz=0.0)
@@ -39,6 +40,19 @@ def test_hover_command_is_an_equilibrium_of_the_symmetric_plant_with_the_design_
     assert accelerations == pytest.approx((0.0,) * 6, abs=1e-12)
 
 
+def grad_q_hamiltonian(q: np.ndarray, q_dot: np.ndarray) -> np.ndarray:
+    """grad_q H at constant momentum p = M(q) q_dot, by complex-step derivatives of the paper's
+    Hamiltonian (tests/controllers/paper_matrices.py), not by the design model's code."""
+    _, mass = hamiltonian(q.astype(complex), np.zeros(6, dtype=complex))
+    p = (mass.real @ q_dot).astype(complex)
+    grad = []
+    for k in range(6):
+        shifted = q.astype(complex)
+        shifted[k] += 1e-30j
+        grad.append(hamiltonian(shifted, p)[0].imag / 1e-30)
+    return np.array(grad)
+
+
 def expected_parts(law: IdaPbc, p: IdaPbcParameters, state, ref):
     """u_me and u_aa of eqs. (23) and (16) built with numpy from the definitions."""
     q, q_dot = np.array(state[:6]), np.array(state[6:])
@@ -49,8 +63,7 @@ def expected_parts(law: IdaPbc, p: IdaPbcParameters, state, ref):
     q_e[5] = (q_e[5] + math.pi) % (2 * math.pi) - math.pi
     m_d = np.diag([p.m_d, p.m_d, p.m_d, p.Ixx_d, p.Iyy_d, p.Izz_d])
     grad_ud = np.array([p.kp_1, p.kp_2, p.kp_3, 0.0, 0.0, p.kp_4]) * q_e
-    grad_h = np.array(law.model.grad_q_hamiltonian(
-        (math.sin(q[3]), math.cos(q[3]), math.sin(q[4]), math.cos(q[4]), 0.0, 1.0), *q_dot[3:]))
+    grad_h = grad_q_hamiltonian(q, q_dot)
     bj = paper_input_matrix(*q[3:])
     u_me = np.linalg.pinv(bj) @ (grad_h - grad_ud + m_d @ q_r_ddot)
     e_dot = q_dot - q_r_dot
@@ -61,12 +74,18 @@ def expected_parts(law: IdaPbc, p: IdaPbcParameters, state, ref):
     return u_me, u_aa, h_d
 
 
+DISTINCT_GAINS = dict(kv_1=1e10, kv_2=2e10, kv_3=3e10, kv_4=4e10, kv_5=5e10, kv_6=6e10,
+                      kv_passive=7e10, kp_1=1.0, kp_2=2.0, kp_3=3.0, kp_4=4.0)
+
+
 @pytest.mark.parametrize("damping", [0, 1, 2])
-@pytest.mark.parametrize("inertia_d", [{}, dict(Ixx_d=0.03, Iyy_d=0.05, Izz_d=0.07)],
-                         ids=["table 2", "three distinct design inertias"])
-def test_command_parts_match_the_papers_equations(damping, inertia_d):
-    # Table 2 has Ixx_d = Iyy_d: only distinct values tell a roll term from a pitch term.
-    p = replace(P, damping=damping, **inertia_d)
+@pytest.mark.parametrize("changes", [{}, dict(Ixx_d=0.03, Iyy_d=0.05, Izz_d=0.07),
+                                     DISTINCT_GAINS],
+                         ids=["table 2", "three distinct design inertias", "distinct gains"])
+def test_command_parts_match_the_papers_equations(damping, changes):
+    # Table 2 has Ixx_d = Iyy_d and kv_4 = kv_5: only distinct values tell a roll term from a
+    # pitch term, or one gain from another.
+    p = replace(P, damping=damping, **changes)
     law = IdaPbc(p)
     command = law.command(STATE, REF)
     u_me, u_aa, h_d = expected_parts(law, p, STATE, REF)
@@ -135,3 +154,18 @@ def test_only_the_literal_damping_readings_are_passive(attitude):
                for d, f in F.items()}
     assert largest[0] > 0.01  # measured 0.046 at hover, 0.31 at the tilted attitude
     assert largest[1] <= 1e-12 and largest[2] <= 1e-12
+
+
+@pytest.mark.parametrize(("damping", "line"), [
+    (0, "v0, v1, v2, v3, v4, v5 = k1 * e0, k2 * e1, k3 * e2, k4 * e3, k5 * e4, k6 * e5"),
+    (1, "aa0, aa1, aa2, aa3 = -k1 * bt0, -k2 * bt1, -k3 * bt2, -k4 * bt3"),
+    (2, "aa0, aa1, aa2, aa3 = (-kv_passive * bt0, -kv_passive * bt1, -kv_passive * bt2,"),
+])
+def test_each_compiled_reading_shows_its_own_source(damping, line):
+    """The three readings are three functions named `command`: a traceback, a debugger or
+    inspect.getsource must show the one that runs."""
+    source = inspect.getsource(IdaPbc(replace(P, damping=damping)).command)
+    assert line in source
+    others = [reading for reading in (0, 1, 2) if reading != damping]
+    assert all(line not in inspect.getsource(IdaPbc(replace(P, damping=d)).command)
+               for d in others)

@@ -10,6 +10,7 @@ from orchestrator.plots import (
     _after_transient,
     all_pulses,
     clamped_rows,
+    read_summary,
     references,
     rotor_limit,
 )
@@ -118,6 +119,18 @@ def test_the_figures_take_a_runs_pulses_from_its_parameters_when_its_summary_hol
                       {"a": summary_with(brief, None, stop=4.0), "b": {"settings": {}}}) == [6.0]
     assert all_pulses({"b": seen}, {"b": None}) == [6.0]
     assert all_pulses({"a": unseen}, {"a": summary_with({**brief, "amplitude": 0.0}, None)}) == []
+    # Parameters that hold them are the run's pulses, whatever the rows happened to catch; a
+    # disturbance that is not a ForcePulses FMU leaves the rows to tell.
+    assert all_pulses({"b": seen}, {"b": summary_with(brief, None)}) == [4.003]
+    assert all_pulses({"b": seen}, {"b": summary_with({"force": 3.0}, None)}) == [6.0]
+
+
+@pytest.mark.parametrize("content", [b"{not json", b"[1, 2]", b"\xff\xfe", b"[" * 200000],
+                         ids=["garbage", "a list", "not UTF-8", "nested 200000 deep"])
+def test_a_summary_that_cannot_be_read_is_none(tmp_path, content):
+    (tmp_path / "summary.json").write_bytes(content)
+    assert read_summary(tmp_path) is None
+    assert read_summary(tmp_path / "no such run") is None
 
 
 def test_a_rotor_is_shaded_where_its_own_command_lies_outside_the_plants_limits():
@@ -125,10 +138,11 @@ def test_a_rotor_is_shaded_where_its_own_command_lies_outside_the_plants_limits(
     d = np.zeros(5, dtype=[(n, float) for n in names])
     d["time"] = np.arange(5) * 0.01
     d["controller.Omega2_1"] = [1.0, -2.0, 3.0, 7.0, math.nan]  # below 0, above 5; NaN: unread
-    d["controller.Omega2_2"] = [1.0, 1.0, 1.0, 1.0, 1.0]
+    d["controller.Omega2_2"] = [0.0, 1.0, 5.0, 1.0, 1.0]  # the limits themselves pass unclamped
     d["plant.saturated"] = [0, 0, 1, 0, 1]  # the step before each row: rotor 1's, one late
     limit = rotor_limit(summary_with(None, {"Omega2_max": 5.0}))
     assert limit == 5.0 and rotor_limit(summary_with(None, {})) is None
+    assert rotor_limit(summary_with(None, {"Omega2_max": math.nan})) is None
     assert clamped_rows(d, 1, limit).tolist() == [False, True, False, True, False]
     assert clamped_rows(d, 2, limit).tolist() == [False] * 5
     # Without the limit, every rotor shows the plant's own flag.
