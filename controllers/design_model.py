@@ -62,8 +62,12 @@ def wrap_angle(angle: float) -> float:
 
 # The design model's maps, each written once as text: the DesignModel methods below are compiled
 # from them, and IdaPbc.command splices them in (plant/compiled.py says why). They read the
-# attitude as sf, cf, st, ct, sp, cp (sin phi, cos phi, ...) and their constants by the names
-# the `*_terms` tuples of DesignModel unpack to.
+# attitude as sf, cf, st, ct, sp, cp (sin phi, cos phi, ...) with the products sf_ct, cf_ct
+# (ATTITUDE: once per call, however many maps follow) and their constants by the names the
+# `*_terms` tuples of DesignModel unpack to.
+ATTITUDE = """
+    sf_ct, cf_ct = sf * ct, cf * ct
+"""
 
 # A generalized vector v0..v5 in body axes: f = R' v_xi in fx, fy, fz and t = W v_eta in tx,
 # ty, tz.
@@ -72,7 +76,6 @@ TO_BODY = """
     b = cp * v1 - sp * v0
     c = st * a + ct * v2
     fx, fy, fz = ct * a - st * v2, sf * c + cf * b, cf * c - sf * b
-    sf_ct, cf_ct = sf * ct, cf * ct
     tx, ty, tz = v3 - st * v5, cf * v4 + sf_ct * v5, cf_ct * v5 - sf * v4
 """
 
@@ -107,8 +110,8 @@ PSEUDO_INVERSE = """
 # sf st, cf st).
 ATTITUDE_GRADIENT = """
     wx = phi_dot - st * psi_dot
-    wy = cf * theta_dot + sf * ct * psi_dot
-    wz = cf * ct * psi_dot - sf * theta_dot
+    wy = cf * theta_dot + sf_ct * psi_dot
+    wz = cf_ct * psi_dot - sf * theta_dot
     d_phi = Izz_Iyy * wy * wz
     d_theta = psi_dot * (Ixx * wx * ct + st * (Iyy * wy * sf + Izz * wz * cf))
 """
@@ -121,7 +124,7 @@ _TRANSPOSE_TIMES = ('''def transpose_times(self, att: "tuple[float, ...]",
     sf, cf, st, ct, sp, cp = att
     v0, v1, v2, v3, v4, v5 = v
     S, C, L, K = self.transpose_terms
-''' + TO_BODY + TRANSPOSE + """    return (bt0, bt1, bt2, bt3)
+''' + ATTITUDE + TO_BODY + TRANSPOSE + """    return (bt0, bt1, bt2, bt3)
 """)
 
 _PSEUDO_INVERSE_TIMES = ('''def pseudo_inverse_times(self, att: "tuple[float, ...]",
@@ -139,7 +142,7 @@ _PSEUDO_INVERSE_TIMES = ('''def pseudo_inverse_times(self, att: "tuple[float, ..
     sf, cf, st, ct, sp, cp = att
     v0, v1, v2, v3, v4, v5 = v
     sigma, s, per_collective, per_yaw, per_pair = self.pseudo_inverse_terms
-''' + TO_BODY + PSEUDO_INVERSE + """    return (u0, u1, u2, u3)
+''' + ATTITUDE + TO_BODY + PSEUDO_INVERSE + """    return (u0, u1, u2, u3)
 """)
 
 _GRAD_Q_HAMILTONIAN = ('''def grad_q_hamiltonian(self, att: "tuple[float, ...]", phi_dot: float,
@@ -148,7 +151,7 @@ _GRAD_Q_HAMILTONIAN = ('''def grad_q_hamiltonian(self, att: "tuple[float, ...]",
     and pitch; nothing depends on x, y or psi."""
     sf, cf, st, ct = att[0], att[1], att[2], att[3]
     weight, Ixx, Iyy, Izz, Izz_Iyy = self.gradient_terms
-''' + ATTITUDE_GRADIENT + """    return (0.0, 0.0, weight, d_phi, d_theta, 0.0)
+''' + ATTITUDE + ATTITUDE_GRADIENT + """    return (0.0, 0.0, weight, d_phi, d_theta, 0.0)
 """)
 
 

@@ -17,6 +17,7 @@ from dataclasses import dataclass
 from types import MethodType
 
 from controllers.design_model import (
+    ATTITUDE,
     ATTITUDE_GRADIENT,
     PSEUDO_INVERSE,
     TO_BODY,
@@ -119,7 +120,7 @@ def _command_source(damping: int) -> str:
     """IdaPbc.command for one damping reading, with the design model's maps spliced in: of
     its seven calls only wrap_angle is left, which saves a fifth of the law's time
     (plant/compiled.py)."""
-    return (_COMMAND_START + ATTITUDE_GRADIENT
+    return (_COMMAND_START + ATTITUDE + ATTITUDE_GRADIENT
             + "\n    # u_me = B_J^# (grad_q H - grad U_d + M_d q_r_ddot), eq. (23).\n"
             "    v0, v1 = m_d * xrdd - kp1 * ex, m_d * yrdd - kp2 * ey\n"
             "    v2 = weight + m_d * zrdd - kp3 * ez\n"
