@@ -60,7 +60,8 @@ COLUMNS = {
          "tracking metrics, summary.json",
     "b": "floor: raw ctypes (PyDLL handle, ready C arguments, as the master calls) over the "
          "same FMUs, same exchanges and order, preallocated arrays, no recording, no status "
-         "checks",
+         "checks; run interleaved with (a): at each row (a) records, the floor's own instances "
+         "take the 10 steps (a) just took, each column timed without the other's turns",
     "c": "the same blocks in-process, no FMI, no recording",
     "d": "fmpy.ssp.simulate_ssp on the exported .ssp (Jacobi, records every step itself)",
     "e": "libcosimpy on the exported .ssp (Jacobi, last-value observer)",
@@ -170,28 +171,35 @@ def closed_loop_section(scenario, fmu_dir: Path, ssp_dir: Path, stop: float, rep
     for c in CONTROLLERS:
         ssps[c], ssp_notes[c] = paper_ssp(scenario, fmu_dir, ssp_dir, c, scratch)
     runs = {c: {k: [] for k in COLUMNS} for c in CONTROLLERS}
+    turn_ratios = {c: [] for c in CONTROLLERS}  # per repetition: a/b of each 10 ms turn
+
+    def interleaved(c: str) -> tuple[loops.Run, loops.Run]:
+        both = loops.run_interleaved(systems[c])
+        turn_ratios[c].append(statistics.median(both.ratios))
+        return both.a, both.floors[0]
+
     runners = {
-        "a": lambda c: loops.run_quadcosim(systems[c]),
-        "b": lambda c: loops.run_floor(systems[c]),
-        "c": lambda c: loops.run_in_process(local, c),
-        "d": lambda c: loops.run_fmpy_ssp(ssps[c], systems[c]),
-        "e": lambda c: loops.run_libcosim(ssps[c], systems[c]),
+        "ab": interleaved,
+        "c": lambda c: (loops.run_in_process(local, c),),
+        "d": lambda c: (loops.run_fmpy_ssp(ssps[c], systems[c]),),
+        "e": lambda c: (loops.run_libcosim(ssps[c], systems[c]),),
     }
+    for c in CONTROLLERS:
+        # Untimed: the first instance of an FMU in this process imports its modules (tenths of
+        # a second), and the floor, opened first, would pay for that in the first repetition.
+        loops.run_interleaved(systems[c].with_experiment(stop=0.05))
     for rep in range(max(reps, peer_reps)):
-        # (a) and (b) swap places every repetition: a steady drift of the VM's speed then
-        # favours each of them equally often in the paired ratios.
-        order = "abcde" if rep % 2 == 0 else "bacde"
         for c in CONTROLLERS:
-            for k, run in ((k, runners[k]) for k in order):
-                if rep >= (peer_reps if k in "de" else reps):
+            for ks, run in runners.items():
+                if rep >= (peer_reps if ks in "de" else reps):
                     continue
                 gc.collect()  # every run starts from a collected heap
-                r = run(c)
-                runs[c][k].append(r)
-                loop = f", loop {r.loop_us:7.1f}" if r.loop else ""
-                log(f"  rep {rep + 1} {c:12s} ({k}) {r.total / r.steps * 1e6:7.1f} us/step"
-                    f"{loop}  [{r.total:5.2f} s]")
-                if k == "e":
+                for k, r in zip(ks, run(c)):
+                    runs[c][k].append(r)
+                    loop = f", loop {r.loop_us:7.1f}" if r.loop else ""
+                    log(f"  rep {rep + 1} {c:12s} ({k}) {r.total / r.steps * 1e6:7.1f} us/step"
+                        f"{loop}  [{r.total:5.2f} s]")
+                if ks == "e":
                     # Measured: the first run after a libcosim execution is about 40 % slower
                     # when it starts at once, normal after 2 s idle (libcosim's threads wind
                     # down); without the pause, (a) of the next controller would pay for it.
@@ -211,8 +219,9 @@ def closed_loop_section(scenario, fmu_dir: Path, ssp_dir: Path, stop: float, rep
         loop_med = {k: res[k]["loop_us_per_step"]["median"] for k in "abc"}
 
         def paired(x: str, y: str, loop: bool = False, c: str = c) -> dict:
-            """x/y of the runs of the same repetition (seconds apart), over repetitions: the
-            VM's speed drifts between repetitions, much less within one."""
+            """x/y of the runs of the same repetition, over repetitions: the VM's speed drifts
+            between repetitions, much less within one ((a) and (b) take turns within a
+            run)."""
             pairs = zip(runs[c][x], runs[c][y])  # zip stops at the shorter (d, e)
             return summary([(p.loop if loop else p.total) / p.steps
                             / ((q.loop if loop else q.total) / q.steps) for p, q in pairs])
@@ -229,7 +238,8 @@ def closed_loop_section(scenario, fmu_dir: Path, ssp_dir: Path, stop: float, rep
             "columns": res,
             "ratios": {"a/b": paired("a", "b"), "a/c": paired("a", "c"),
                        "d/a": paired("d", "a"), "e/a": paired("e", "a"),
-                       "a/b loop": paired("a", "b", True), "a/c loop": paired("a", "c", True)},
+                       "a/b loop": paired("a", "b", True), "a/c loop": paired("a", "c", True),
+                       "a/b per turn": summary(turn_ratios[c])},
             "ratios_of_medians": {"a/b": med["a"] / med["b"], "a/c": med["a"] / med["c"],
                                   "d/a": med["d"] / med["a"], "e/a": med["e"] / med["a"],
                                   "a/b loop": loop_med["a"] / loop_med["b"],
@@ -276,34 +286,44 @@ def paper_ssp(scenario, fmu_dir: Path, ssp_dir: Path, controller: str,
     return fresh, f"{shown(path)}: {problem}; exported afresh to a temporary file"
 
 
+BREAKDOWN = {  # variant: (the master's record argument, the floors beside it: keep_gil each)
+    "a0 Master.run, record=[] (no recording)": ([], (True, False)),
+    "a1 Master.run, every output read every 10 ms, no observer": (None, (True,)),
+    "a  run_system (+ results.csv, metrics, summary)": ("run_system", (True,)),
+}
+FLOORS = ("b  floor (PyDLL handle: calls keep the GIL)",
+          "b' floor through fmpy's CDLL handle (argtypes, GIL released per call)")
+
+
 def breakdown_section(scenario, fmu_dir: Path, stop: float, reps: int) -> dict:
-    """Where (a) - (b) goes, loop only, IDA-PBC: the floor, the master with nothing recorded, the
-    master reading every output every 10 ms (rows handed to no one), run_system (CSV + metrics)."""
+    """Where (a) - (b) goes, loop only, IDA-PBC: the master with nothing recorded, the master
+    reading every output every 10 ms (rows handed to no one), run_system (CSV + metrics), each
+    run with the floor (b) taking turns beside it (loops.run_interleaved); beside the first, also
+    the floor through fmpy's own handle (b')."""
     system = closed_loop(scenario, fmu_dir, "idapbc").with_experiment(stop=stop)
-    variants = {
-        "b  floor (PyDLL handle: calls keep the GIL)": lambda: loops.run_floor(system),
-        "b' floor through fmpy's CDLL handle (argtypes, GIL released per call)":
-            lambda: loops.run_floor(system, keep_gil=False),
-        "a0 Master.run, record=[] (no recording)": lambda: loops.run_master(system, []),
-        "a1 Master.run, every output read every 10 ms, no observer":
-            lambda: loops.run_master(system, None),
-        "a  run_system (+ results.csv, metrics, summary)": lambda: loops.run_quadcosim(system),
-    }
-    runs = {k: [] for k in variants}
-    names = list(variants)
+    found = {k: [] for k in (FLOORS[0], FLOORS[1], *BREAKDOWN)}  # (run, the floor beside it)
+    names = list(BREAKDOWN)
     for rep in range(reps):
         # Each repetition starts one variant later: a drift of the VM's pace within a
         # repetition then favours no variant.
         for k in names[rep % len(names):] + names[:rep % len(names)]:
             gc.collect()
-            runs[k].append(variants[k]())
-    floor = runs[next(iter(variants))]
-    out = {k: {"loop_us_per_step": summary([r.loop_us for r in rs]),
-               "minus_floor_us_per_step": summary([(r.loop / r.steps - f.loop / f.steps) * 1e6
-                                                   for r, f in zip(rs, floor)]),
-               "setup_s": summary([r.total - r.loop for r in rs])} for k, rs in runs.items()}
+            record, floors = BREAKDOWN[k]
+            both = loops.run_interleaved(system, record, floors)
+            floor = both.floors[0]
+            found[k].append((both.a, floor))
+            if len(floors) > 1:
+                found[FLOORS[0]].append((floor, floor))
+                found[FLOORS[1]].append((both.floors[1], floor))
+    out = {k: {"loop_us_per_step": summary([r.loop_us for r, _ in pairs]),
+               "minus_floor_us_per_step": summary([(r.loop - f.loop) / r.steps * 1e6
+                                                   for r, f in pairs]),
+               "over_floor": summary([r.loop / f.loop for r, f in pairs]),
+               "setup_s": summary([r.total - r.loop for r, _ in pairs])}
+           for k, pairs in found.items()}
     for k, v in out.items():
-        log(f"  {k:60s} loop {fmt(v['loop_us_per_step'])} us/step")
+        log(f"  {k:60s} loop {fmt(v['loop_us_per_step'])} us/step, over (b) "
+            f"{fmt(v['over_floor'], 3)}")
     return {"stop_s": stop, "rows": out}
 
 
@@ -517,7 +537,8 @@ def targets(r: dict) -> list[dict]:
             "stop time)", e, f"<= {EQUAL:g}", e <= EQUAL)
     for c in CONTROLLERS:
         ratio = {k: v["median"] for k, v in r["closed_loop"][c]["ratios"].items()}
-        add(f"{c}: a <= 1.15 b (whole run per step, paired by repetition)", ratio["a/b"],
+        add(f"{c}: a <= 1.15 b (whole run per step, (a) and (b) interleaved; median over "
+            "repetitions)", ratio["a/b"],
             "<= 1.15", ratio["a/b"] <= 1.15)
         add(f"{c}: d/a >= 3 (fmpy.ssp 3x slower)", ratio["d/a"], ">= 3", ratio["d/a"] >= 3)
         add(f"{c}: e/a >= 3 (libcosim 3x slower)", ratio["e/a"], ">= 3", ratio["e/a"] >= 3)
@@ -653,10 +674,13 @@ def _closed_loop_md(r: dict) -> list[str]:
                                                      "us/step, loop", "setup + teardown [s]",
                                                      "steps", "rows recorded"]), ""]
         ra, rm, ch = cl["ratios"], cl["ratios_of_medians"], cl["checks"]
-        lines += ["Ratios, each repetition's runs paired (they run seconds apart), median "
-                  f"[min, max]: a/b = {fmt(ra['a/b'], 3)}, a/c = {fmt(ra['a/c'], 2)}, d/a = "
+        lines += ["Ratios, each repetition's runs paired ((a) and (b) take turns in one run, "
+                  "(c), (d), (e) run seconds apart), median [min, max]: a/b = "
+                  f"{fmt(ra['a/b'], 3)}, a/c = {fmt(ra['a/c'], 2)}, d/a = "
                   f"{fmt(ra['d/a'], 2)}, e/a = {fmt(ra['e/a'], 2)}; loop only: a/b = "
-                  f"{fmt(ra['a/b loop'], 3)}, a/c = {fmt(ra['a/c loop'], 2)}. Ratios of the "
+                  f"{fmt(ra['a/b loop'], 3)}, a/c = {fmt(ra['a/c loop'], 2)}; a/b of the "
+                  "10 ms turns (each repetition's median): "
+                  f"{fmt(ra.get('a/b per turn'), 3)}. Ratios of the "
                   f"medians: a/b = {rm['a/b']:.3f}, a/c = {rm['a/c']:.2f}, d/a = "
                   f"{rm['d/a']:.2f}, e/a = {rm['e/a']:.2f}. Real-time factor of (a): "
                   f"{cl['real_time_factor']:.1f}x at {s['stop']:g} s, "
@@ -678,11 +702,14 @@ def _closed_loop_md(r: dict) -> list[str]:
               "(it cannot be turned off); (e) keeps a last-value observer (libcosim copies "
               "every variable after every step into it).", ""]
     bd = r["breakdown"]
-    lines += [f"### Where (a) - (b) goes (IDA-PBC, {bd['stop_s']:g} s, loop only)", ""]
+    lines += [f"### Where (a) - (b) goes (IDA-PBC, {bd['stop_s']:g} s, loop only)", "",
+              "Each variant runs with the floor (b) taking turns beside it, as in the table "
+              "above; (b') takes its turns beside a0, after (b).", ""]
     rows = [[k, fmt(v["loop_us_per_step"]), fmt(v["minus_floor_us_per_step"]),
-             fmt(v["setup_s"], 3)] for k, v in bd["rows"].items()]
-    lines += [print_table(rows, ["variant", "loop us/step", "minus (b), same repetition",
-                                 "setup + teardown [s]"]), ""]
+             fmt(v.get("over_floor"), 3), fmt(v["setup_s"], 3)]
+            for k, v in bd["rows"].items()]
+    lines += [print_table(rows, ["variant", "loop us/step", "minus (b), same run",
+                                 "over (b), same run", "setup + teardown [s]"]), ""]
     return lines
 
 

@@ -5,6 +5,7 @@ simulate, free), the wall time of the stepping loop alone where it can be separa
 of macro steps and the plant state at the stop time (for the equality checks).
 """
 
+import contextlib
 import ctypes
 import gc
 import shutil
@@ -21,7 +22,7 @@ from controllers.pulses import PulseParameters, Pulses
 from controllers.reference import Reference, ReferenceParameters
 from orchestrator.fmu import FmuPool
 from orchestrator.interface import FmuInterface, read_interface
-from orchestrator.master import Observer
+from orchestrator.master import Master, Observer
 from orchestrator.run import run_system
 from orchestrator.system import System
 from plant.parameters import PlantParameters
@@ -141,8 +142,6 @@ def run_master(system: System, record: list[str] | None) -> Run:
     """Master.run alone, without run_system's checks, files and metrics: `record=[]` records
     nothing (the loop's machinery only), `record=None` reads every output every 10 ms and hands
     the rows to no one (diagnostics of where (a) - (b) goes)."""
-    from orchestrator.master import Master
-
     interval = 0.01
     clock = LoopClock()
     t0 = time.perf_counter()
@@ -214,33 +213,47 @@ def release_library(library, slave) -> None:
         freeLibrary(library._handle)
 
 
-def run_floor(system: System, keep_gil: bool = True) -> Run:
-    """A hand-written Gauss-Seidel loop: fmpy loads and instantiates, then the FMI functions
-    straight from the shared libraries (see raw_library; quadcosim's master calls the same way)
-    with preallocated arrays and arguments, no status checks, no recording.
-    Per step, in quadcosim's Gauss-Seidel order (orchestrator.schedule): get reference (12) and
-    plant (12) into the controller's input array, get disturbance (3) into the plant's input
-    array, set controller (24), get controller (4) into the plant's input array, set plant (7),
-    doStep reference, controller, plant, disturbance."""
-    comps = {c.name: c for c in system.components}
-    faces = {name: read_interface(c.fmu) for name, c in comps.items()}
-    wires = {}  # (source, target) -> [(source variable, target variable)]
-    for c in system.connections:
-        wires.setdefault((c.source.component, c.target.component), []).append(
-            (c.source.variable, c.target.variable))
-    ref_ctrl, plant_ctrl = wires["reference", "controller"], wires["plant", "controller"]
-    ctrl_plant, dist_plant = wires["controller", "plant"], wires["disturbance", "plant"]
-    if len(wires) != 4:
-        raise ValueError(f"the floor loop is written for the paper's 4 links, got {sorted(wires)}")
+class FloorLoop:
+    """(b) with its FMUs open: fmpy loads and instantiates them, then the FMI functions are
+    called straight from the shared libraries (see raw_library; quadcosim's master calls the
+    same way) with preallocated arrays and arguments, no status checks, no recording.
+    `advance(k0, k1)` takes macro steps k0 .. k1 - 1, each in quadcosim's Gauss-Seidel order
+    (orchestrator.schedule): get reference (12) and plant (12) into the controller's input array,
+    get disturbance (3) into the plant's input array, set controller (24), get controller (4)
+    into the plant's input array, set plant (7), doStep reference, controller, plant,
+    disturbance. A context manager: leaving it terminates and frees the instances."""
 
-    x = system.experiment
-    pool = FmuPool()
-    t0 = time.perf_counter()
-    slaves, libraries = {}, {}
-    try:
+    def __init__(self, system: System, keep_gil: bool = True) -> None:
+        self.experiment, self.steps = system.experiment, system.experiment.steps
+        self.pool = FmuPool()
+        self.slaves, self.libraries = {}, {}
+        try:
+            self._open(system, keep_gil)
+        except BaseException:
+            self.close()
+            raise
+
+    def __enter__(self) -> "FloorLoop":
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
+
+    def _open(self, system: System, keep_gil: bool) -> None:
+        comps = {c.name: c for c in system.components}
+        faces = {name: read_interface(c.fmu) for name, c in comps.items()}
+        wires = {}  # (source, target) -> [(source variable, target variable)]
+        for c in system.connections:
+            wires.setdefault((c.source.component, c.target.component), []).append(
+                (c.source.variable, c.target.variable))
+        if len(wires) != 4:
+            raise ValueError("the floor loop is written for the paper's 4 links, got "
+                             f"{sorted(wires)}")
+        ref_ctrl, plant_ctrl = wires["reference", "controller"], wires["plant", "controller"]
+        ctrl_plant, dist_plant = wires["controller", "plant"], wires["disturbance", "plant"]
         for name in ("reference", "controller", "plant", "disturbance"):
-            slaves[name] = open_slave(comps[name], pool, x.start)
-            libraries[name] = raw_library(slaves[name], keep_gil)
+            self.slaves[name] = open_slave(comps[name], self.pool, self.experiment.start)
+            self.libraries[name] = raw_library(self.slaves[name], keep_gil)
         ctrl_in = (ctypes.c_double * (len(ref_ctrl) + len(plant_ctrl)))()
         plant_in = (ctypes.c_double * (len(ctrl_plant) + len(dist_plant)))()
         ref_vr = value_references(faces["reference"], [s for s, _ in ref_ctrl])
@@ -250,37 +263,52 @@ def run_floor(system: System, keep_gil: bool = True) -> Run:
         ctrl_out_vr = value_references(faces["controller"], [s for s, _ in ctrl_plant])
         plant_in_vr = value_references(faces["plant"], [t for _, t in ctrl_plant + dist_plant])
         size = ctypes.c_size_t
-        n_ref, n_pl, n_di = size(len(ref_vr)), size(len(plant_vr)), size(len(dist_vr))
-        n_ci, n_co = size(len(ctrl_in_vr)), size(len(ctrl_out_vr))
-        n_pi = size(len(plant_in_vr))
-        ref_dst, plant_dst = _pointer(ctrl_in, 0), _pointer(ctrl_in, len(ref_vr))
-        ctrl_dst, dist_dst = _pointer(plant_in, 0), _pointer(plant_in, len(ctrl_plant))
-        r, c, p, d = (ctypes.c_void_p(slaves[n].component)
+        r, c, p, d = (ctypes.c_void_p(self.slaves[n].component)
                       for n in ("reference", "controller", "plant", "disturbance"))
-        dll = libraries
+        dll = self.libraries
         get_r, get_c = dll["reference"].fmi2GetReal, dll["controller"].fmi2GetReal
         get_p, get_d = dll["plant"].fmi2GetReal, dll["disturbance"].fmi2GetReal
         set_c, set_p = dll["controller"].fmi2SetReal, dll["plant"].fmi2SetReal
         step_r, step_c = dll["reference"].fmi2DoStep, dll["controller"].fmi2DoStep
         step_p, step_d = dll["plant"].fmi2DoStep, dll["disturbance"].fmi2DoStep
-
-        def exchange() -> None:
-            get_r(r, ref_vr, n_ref, ref_dst)
-            get_p(p, plant_vr, n_pl, plant_dst)
-            get_d(d, dist_vr, n_di, dist_dst)
-            set_c(c, ctrl_in_vr, n_ci, ctrl_in)
-            get_c(c, ctrl_out_vr, n_co, ctrl_dst)
-            set_p(p, plant_in_vr, n_pi, plant_in)
-
-        exchange()  # start values along the connections, as the master's initialization does
-        for slave in slaves.values():
+        # Every function and argument of a step, ready: advance() unpacks them once per call.
+        self._step_terms = (
+            get_r, get_p, get_d, set_c, get_c, set_p, step_r, step_c, step_p, step_d, r, c, p, d,
+            ref_vr, size(len(ref_vr)), _pointer(ctrl_in, 0),
+            plant_vr, size(len(plant_vr)), _pointer(ctrl_in, len(ref_vr)),
+            dist_vr, size(len(dist_vr)), _pointer(plant_in, len(ctrl_plant)),
+            ctrl_in_vr, size(len(ctrl_in_vr)), ctrl_in,
+            ctrl_out_vr, size(len(ctrl_out_vr)), _pointer(plant_in, 0),
+            plant_in_vr, size(len(plant_in_vr)), plant_in,
+        )
+        self._state = (get_p, p, value_references(faces["plant"], list(STATE)))
+        self._exchange()  # start values along the connections, as the master's initialization
+        for slave in self.slaves.values():
             slave.exitInitializationMode()
-        start, h, steps = x.start, x.step, x.steps
+
+    def _exchange(self) -> None:
+        (get_r, get_p, get_d, set_c, get_c, set_p, _, _, _, _, r, c, p, d,
+         ref_vr, n_ref, ref_dst, plant_vr, n_pl, plant_dst, dist_vr, n_di, dist_dst,
+         ctrl_in_vr, n_ci, ctrl_in, ctrl_out_vr, n_co, ctrl_dst, plant_in_vr, n_pi,
+         plant_in) = self._step_terms
+        get_r(r, ref_vr, n_ref, ref_dst)
+        get_p(p, plant_vr, n_pl, plant_dst)
+        get_d(d, dist_vr, n_di, dist_dst)
+        set_c(c, ctrl_in_vr, n_ci, ctrl_in)
+        get_c(c, ctrl_out_vr, n_co, ctrl_dst)
+        set_p(p, plant_in_vr, n_pi, plant_in)
+
+    def advance(self, k0: int, k1: int) -> None:
+        """Macro steps k0 .. k1 - 1 (the step starting at start + k h is step k)."""
+        (get_r, get_p, get_d, set_c, get_c, set_p, step_r, step_c, step_p, step_d, r, c, p, d,
+         ref_vr, n_ref, ref_dst, plant_vr, n_pl, plant_dst, dist_vr, n_di, dist_dst,
+         ctrl_in_vr, n_ci, ctrl_in, ctrl_out_vr, n_co, ctrl_dst, plant_in_vr, n_pi,
+         plant_in) = self._step_terms
+        start, h = self.experiment.start, self.experiment.step
         step, one = ctypes.c_double(h), ctypes.c_int(1)
-        t1 = time.perf_counter()
-        for k in range(steps):
+        for k in range(k0, k1):
             t = ctypes.c_double(start + k * h)
-            # exchange() written out again: the floor pays no Python call per step for it.
+            # The exchange written out again: the floor pays no Python call per step for it.
             get_r(r, ref_vr, n_ref, ref_dst)
             get_p(p, plant_vr, n_pl, plant_dst)
             get_d(d, dist_vr, n_di, dist_dst)
@@ -291,20 +319,138 @@ def run_floor(system: System, keep_gil: bool = True) -> Run:
             step_c(c, t, step, one)
             step_p(p, t, step, one)
             step_d(d, t, step, one)
-        loop = time.perf_counter() - t1
-        state_vr = value_references(faces["plant"], list(STATE))
-        state = (ctypes.c_double * len(STATE))()
-        if get_p(p, state_vr, size(len(STATE)), state) != 0:
-            raise RuntimeError("floor loop: the plant refused fmi2GetReal at the end")
-        state = list(state)
-    finally:
-        for name, slave in slaves.items():
+
+    def state(self) -> list[float]:
+        """The plant's state now, plant.signals.STATE order."""
+        get_p, p, state_vr = self._state
+        values = (ctypes.c_double * len(STATE))()
+        if get_p(p, state_vr, ctypes.c_size_t(len(STATE)), values) != 0:
+            raise RuntimeError("floor loop: the plant refused fmi2GetReal")
+        return list(values)
+
+    def close(self) -> None:
+        for name, slave in self.slaves.items():
             slave.terminate()
             slave.freeInstance()
-            if name in libraries:
-                release_library(libraries[name], slave)
-        pool.close()
-    return Run(time.perf_counter() - t0, loop, steps, state)
+            if name in self.libraries:
+                release_library(self.libraries[name], slave)
+        self.slaves, self.libraries = {}, {}
+        self.pool.close()
+
+
+def run_floor(system: System, keep_gil: bool = True) -> Run:
+    """(b) alone: open, every macro step in one advance(), the plant's final state, close."""
+    t0 = time.perf_counter()
+    with FloorLoop(system, keep_gil) as floor:
+        t1 = time.perf_counter()
+        floor.advance(0, floor.steps)
+        loop = time.perf_counter() - t1
+        state = floor.state()
+    return Run(time.perf_counter() - t0, loop, floor.steps, state)
+
+
+# --- (a) and (b) interleaved ---------------------------------------------------------------------
+
+
+class FloorBeside(Observer):
+    """Runs open FloorLoops in the gaps of a master's run: at each recorded row after the
+    first, each floor in turn takes the macro steps the master took since the row before, and
+    each turn's time is noted. The loops then take turns every `steps_per_row` steps (10 ms of
+    simulated time, about 1 ms of wall time), so a change of the machine's pace, which on a
+    shared VM lasts seconds, reaches them alike; one run after the other, it can fall on one
+    of them only."""
+
+    def __init__(self, floors: Sequence[FloorLoop], steps_per_row: int) -> None:
+        self.floors, self.steps_per_row = floors, steps_per_row
+
+    def start(self, system, columns) -> None:
+        self.done = -1  # steps each floor has taken; -1 until the first row
+        self.turns: list[list[float]] = [[] for _ in self.floors]  # s, each floor's turns
+
+    def record(self, row) -> None:
+        if self.done < 0:
+            self.done = 0
+            return
+        k0, k1 = self.done, min(self.done + self.steps_per_row, self.floors[0].steps)
+        for floor, turns in zip(self.floors, self.turns):
+            t0 = time.perf_counter()
+            floor.advance(k0, k1)
+            turns.append(time.perf_counter() - t0)
+        self.done = k1
+
+    @property
+    def time(self) -> float:
+        """s spent in every floor's turns."""
+        return sum(map(sum, self.turns))
+
+
+@dataclass
+class Interleaved:
+    a: Run  # the master's run, every floor's turns left out of its times
+    floors: list[Run]  # each floor: its opening and closing, and its turns
+    ratios: list[float]  # a over the first floor, per recording interval and the turn after it
+
+
+def run_interleaved(system: System, record: list[str] | None | str = "run_system",
+                    floors: Sequence[bool] = (True,), output_interval: float = 0.01
+                    ) -> Interleaved:
+    """A master's run with FloorBeside over the same FMUs (other instances), each column's
+    times without the others'. record "run_system": what `quadcosim run` does (results.csv,
+    metrics, summary.json); a list or None: Master.run alone with that record argument (see
+    run_master). floors: one FloorLoop per entry, its keep_gil."""
+    every = round(output_interval / system.experiment.step)
+    with contextlib.ExitStack() as stack:
+        openings = []
+        for keep_gil in floors:
+            t0 = time.perf_counter()
+            floor = stack.enter_context(FloorLoop(system, keep_gil))
+            openings.append((floor, time.perf_counter() - t0))
+        beside, clock = FloorBeside([f for f, _ in openings], every), LoopClock()
+        if record == "run_system":
+            wall, a_state, rows, steps = _run_system_beside(system, output_interval,
+                                                            [clock, beside])
+        else:
+            t1 = time.perf_counter()
+            result = Master(system, "gauss-seidel", output_interval, record).run([clock, beside])
+            wall = time.perf_counter() - t1
+            if not result.ok:
+                raise RuntimeError(f"master run failed: {result.message}")
+            a_state, rows, steps = [], 0, result.steps
+        a_total = wall - beside.time
+        if beside.done != steps:
+            raise RuntimeError(f"the floors took {beside.done} of {steps} steps")
+        runs = []
+        for (floor, opening), turns in zip(openings, beside.turns):
+            t2 = time.perf_counter()
+            state = floor.state()
+            floor.close()
+            runs.append(Run(opening + sum(turns) + time.perf_counter() - t2, sum(turns),
+                            steps, state, steady=statistics.median(turns) / every))
+    # The turns at row i take the steps the master took from row i-1 to row i; they run inside
+    # the next gap (row i to row i+1), the last ones after every gap.
+    gaps = clock._gaps()
+    in_gap = [sum(t) for t in zip(*beside.turns)]
+    a_gaps = gaps[:1] + [g - c for g, c in zip(gaps[1:], in_gap)]
+    a = Run(a_total, sum(a_gaps), steps, a_state, rows, statistics.median(a_gaps) / every)
+    return Interleaved(a, runs, [g / c for g, c in zip(a_gaps, beside.turns[0])])
+
+
+def _run_system_beside(system: System, output_interval: float, observers: list[Observer]
+                       ) -> tuple[float, list[float], int, int]:
+    """run_system into a scratch folder: its wall time, the plant's final state (read back
+    from results.csv afterwards), rows, steps."""
+    out = Path(tempfile.mkdtemp(prefix="qcs_bench_"))
+    try:
+        t0 = time.perf_counter()
+        outcome = run_system(system, out, "gauss-seidel", output_interval, observers=observers)
+        wall = time.perf_counter() - t0
+        if not outcome.result.ok:
+            raise RuntimeError(f"quadcosim run failed: {outcome.result.message}")
+        data = outcome.data
+        return (wall, [float(data[-1][f"plant.{n}"]) for n in STATE], len(data),
+                outcome.result.steps)
+    finally:
+        shutil.rmtree(out, ignore_errors=True)
 
 
 # --- (c) the same blocks in-process -------------------------------------------------------------

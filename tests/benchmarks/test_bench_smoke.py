@@ -3,6 +3,7 @@ run, and the report names every target of issue 7. Its timings are not checked (
 a shared machine); `make bench` is where speed is measured."""
 
 import json
+import math
 import subprocess
 import sys
 from pathlib import Path
@@ -41,6 +42,19 @@ def test_every_column_runs_the_same_simulation(quick_run, controller: str) -> No
     steps = {k: c["steps"] for k, c in columns.items()}
     assert steps["a"] == steps["b"] == steps["c"] == steps["e"] == 2000
     assert steps["d"] in (2000, 2001)  # it accumulates time by addition
+    # (a) and (b) took turns in one run: a ratio per 10 ms turn, its median per repetition.
+    assert loop["ratios"]["a/b per turn"]["n"] == 1
+    assert 0.0 < loop["ratios"]["a/b per turn"]["median"] < math.inf
+
+
+def test_breakdown_measures_every_variant_beside_the_floor(quick_run) -> None:
+    rows = quick_run[0]["breakdown"]["rows"]
+    assert len(rows) == 5
+    floor = next(v for k, v in rows.items() if k.startswith("b  "))
+    assert floor["over_floor"]["median"] == 1.0
+    assert floor["minus_floor_us_per_step"]["median"] == 0.0
+    for row in rows.values():
+        assert row["loop_us_per_step"]["median"] > 0.0
 
 
 def test_report_names_every_target_and_section(quick_run) -> None:
