@@ -11,6 +11,7 @@ the run cleanly: the observers are finished with what they have.
 
 import contextlib
 import ctypes
+import linecache
 import math
 import signal
 import threading
@@ -26,6 +27,34 @@ from orchestrator.system import Connection, Endpoint, Experiment, System
 
 RECORDABLE = ("Real", "Integer", "Boolean", "Enumeration")
 POLL_STEPS = 100  # Ctrl-C waits at most this many steps (0.1 s of the paper loop at 1 kHz)
+
+
+# The stepping loop, compiled per system (Master._steps_function). Per step: the transfers in
+# order, the observers at output instants, fmi2DoStep on every component; the first refusal
+# ends the run.
+_STEPS = """
+def take_steps(master, observers, steps, start, h, every, poll, terms=terms):
+    {terms}, = terms
+    step_size, no_rejection = c_double(h), c_int(1)
+    for k in range(steps):
+        t = start + k * h
+{transfers}
+        if k % poll == 0:
+            if master.stop_requested:
+                master._record(t, observers)  # the state where the run stops
+                raise KeyboardInterrupt
+            if k % every == 0:
+                master._record(t, observers)
+        now = c_double(t)
+{do_steps}
+        master.completed = k + 1
+"""
+_TRANSFER = """        status = f{i}(c{i}, refs{i}, n{i}, values{i})
+        if status > 1:
+            master._fail(name{i}, f{i}.__name__, status, t)"""
+_DO_STEP = """        status = do_step{i}(s{i}, now, step_size, no_rejection)
+        if status > 1:
+            master._fail(stepper{i}, "fmi2DoStep", status, t)"""
 
 
 def _copy(dst, src, nbytes: ctypes.c_size_t, _unused) -> int:
@@ -321,34 +350,33 @@ class Master:
     def _simulate(self, observers) -> None:
         """Step to the stop time (self.completed counts the steps done)."""
         experiment = self.system.experiment
-        start, h, every = experiment.start, experiment.step, self.every
-        ops, steppers = self.ops, self.steppers
-        step_size, no_rejection = ctypes.c_double(h), ctypes.c_int(1)
         # Ctrl-C is looked at every `poll` steps, a divisor of `every` (one test per step
         # covers both), at least every POLL_STEPS steps whatever the output interval.
-        poll = math.gcd(every, POLL_STEPS)
+        poll = math.gcd(self.every, POLL_STEPS)
         self.completed = 0
-        for k in range(experiment.steps):
-            t = start + k * h
-            for f, c, refs, n, values, name in ops:
-                status = f(c, refs, n, values)
-                if status > 1:
-                    self._fail(name, f.__name__, status, t)
-            if k % poll == 0:
-                if self.stop_requested:
-                    self._record(t, observers)  # the state where the run stops
-                    raise KeyboardInterrupt
-                if k % every == 0:
-                    self._record(t, observers)
-            now = ctypes.c_double(t)
-            for do_step, c, name in steppers:
-                status = do_step(c, now, step_size, no_rejection)
-                if status > 1:
-                    self._fail(name, "fmi2DoStep", status, t)
-            self.completed = k + 1
-        t_end = start + experiment.steps * h
+        self._steps_function()(self, observers, experiment.steps, experiment.start,
+                               experiment.step, self.every, poll)
+        t_end = experiment.start + experiment.steps * experiment.step
         self._exchange(t_end)
         self._record(t_end, observers)
+
+    def _steps_function(self):
+        """The stepping loop with this system's transfers and doSteps written out one by one
+        (_STEPS): a loop over them costs the master 1.5 % of the paper loop's time (measured
+        beside the floor loop of benchmarks/loops.py, which has them written out)."""
+        transfers = "\n".join(_TRANSFER.format(i=i) for i in range(len(self.ops)))
+        do_steps = "\n".join(_DO_STEP.format(i=i) for i in range(len(self.steppers)))
+        terms = ", ".join([f"f{i}, c{i}, refs{i}, n{i}, values{i}, name{i}"
+                           for i in range(len(self.ops))]
+                          + [f"do_step{i}, s{i}, stepper{i}" for i in range(len(self.steppers))])
+        source = _STEPS.format(terms=terms, transfers=transfers, do_steps=do_steps)
+        filename = f"<quadcosim master steps: {self.system.name}>"
+        linecache.cache[filename] = (len(source), None, source.splitlines(True), filename)
+        scope = {"c_double": ctypes.c_double, "c_int": ctypes.c_int,
+                 "terms": (*(x for op in self.ops for x in op),
+                           *(x for stepper in self.steppers for x in stepper))}
+        exec(compile(source, filename, "exec"), scope)
+        return scope["take_steps"]
 
     def run(self, observers: Sequence[Observer] = ()) -> RunResult:
         """Instantiate, initialize, simulate, free; observers see every recorded row. Ctrl-C

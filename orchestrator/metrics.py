@@ -111,13 +111,16 @@ class TrackingMetrics(Observer):
             self.sq_late += e2
             self.yaw_sq_late += yaw2
             self.peak_late = max(self.peak_late, e2)
-            for k, e in enumerate((ex, ey, ez)):
-                self.axis_sq_late[k] += e * e
+            axes = self.axis_sq_late
+            axes[0] += ex * ex
+            axes[1] += ey * ey
+            axes[2] += ez * ez
         if self.applied and self.last_time is not None:
-            applied, dt = self.applied(row), t - self.last_time
-            self.effort += sum(applied) * dt
-            if self.hover is not None:
-                self.effort_beyond_hover += sum(abs(a - self.hover) for a in applied) * dt
+            (w1, w2, w3, w4), dt = self.applied(row), t - self.last_time
+            self.effort += (w1 + w2 + w3 + w4) * dt
+            if (hover := self.hover) is not None:
+                self.effort_beyond_hover += (abs(w1 - hover) + abs(w2 - hover) + abs(w3 - hover)
+                                             + abs(w4 - hover)) * dt
         self.last_time = t
         if self.saturation is not None:
             self.saturated_steps = int(row[self.saturation])
