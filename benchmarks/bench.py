@@ -7,8 +7,10 @@
 
 Sections (every figure a median over repetitions, with min and max):
  1. the paper closed loop (4 FMUs, 1 ms, 20 s) per controller, by (a) quadcosim's run_system,
-    (b) a raw-ctypes floor loop over the same FMUs, (c) the same blocks in-process, (d) fmpy.ssp
-    and (e) libcosim on the exported SSP; outputs checked equal where the algorithm is the same;
+    (b) a raw-ctypes floor loop over the same FMUs (taking turns with (a) in one run, every
+    10 ms of simulated time, so that both see the machine at the same pace), (c) the same blocks
+    in-process, (d) fmpy.ssp and (e) libcosim on the exported SSP; outputs checked equal where
+    the algorithm is the same;
  2. per block, in-process and through FMI;
  3. growth with the stop time and with the number of vehicles in one system;
  4. peak memory of 100 s and 1000 s runs (streaming and in-memory), each in its own process;
