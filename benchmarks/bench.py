@@ -168,7 +168,7 @@ def closed_loop_section(scenario, fmu_dir: Path, ssp_dir: Path, stop: float, rep
     order = Master(systems["idapbc"]).order
     if order != FLOOR_ORDER:
         raise RuntimeError(f"quadcosim's Gauss-Seidel order changed to {order}; update the "
-                           "floor loop (benchmarks/loops.py run_floor) to match")
+                           "floor loop (benchmarks/loops.py FloorLoop.advance) to match")
     ssps, ssp_notes = {}, {}
     for c in CONTROLLERS:
         ssps[c], ssp_notes[c] = paper_ssp(scenario, fmu_dir, ssp_dir, c, scratch)
@@ -706,7 +706,10 @@ def _closed_loop_md(r: dict) -> list[str]:
     bd = r["breakdown"]
     lines += [f"### Where (a) - (b) goes (IDA-PBC, {bd['stop_s']:g} s, loop only)", "",
               "Each variant runs with the floor (b) taking turns beside it, as in the table "
-              "above; (b') takes its turns beside a0, after (b).", ""]
+              "above, and is compared with the floor of its own run; (b') takes its turns "
+              "beside a0, with (b) (the two swap places every turn). The (b) row is the floor "
+              "of the a0 runs; each row's runs met their own pace, so compare rows by the two "
+              "columns against (b), not by their loop us/step.", ""]
     rows = [[k, fmt(v["loop_us_per_step"]), fmt(v["minus_floor_us_per_step"]),
              fmt(v.get("over_floor"), 3), fmt(v["setup_s"], 3)]
             for k, v in bd["rows"].items()]

@@ -1,8 +1,10 @@
 """The five ways the benchmark runs the paper closed loop (columns a-e of benchmarks/bench.py).
 
-Each runner returns a `Run`: the wall time of the whole call (load, instantiate, initialize,
-simulate, free), the wall time of the stepping loop alone where it can be separated, the number
-of macro steps and the plant state at the stop time (for the equality checks).
+Each column's figures are a `Run`: the wall time of the whole call (load, instantiate,
+initialize, simulate, free), the wall time of the stepping loop alone where it can be separated,
+the number of macro steps and the plant state at the stop time (for the equality checks).
+(a) and (b) come from one call, run_interleaved, in which they take turns; (a) also runs alone
+(run_quadcosim) where the benchmark times it against itself (growth).
 """
 
 import contextlib
@@ -136,21 +138,6 @@ def run_quadcosim(system: System, algorithm: str = "gauss-seidel",
                    len(data), clock.steady(every), clock.steady_in_probes(every))
     finally:
         shutil.rmtree(out, ignore_errors=True)
-
-
-def run_master(system: System, record: list[str] | None) -> Run:
-    """Master.run alone, without run_system's checks, files and metrics: `record=[]` records
-    nothing (the loop's machinery only), `record=None` reads every output every 10 ms and hands
-    the rows to no one (diagnostics of where (a) - (b) goes)."""
-    interval = 0.01
-    clock = LoopClock()
-    t0 = time.perf_counter()
-    result = Master(system, "gauss-seidel", interval, record).run([clock])
-    total = time.perf_counter() - t0
-    if not result.ok:
-        raise RuntimeError(f"master run failed: {result.message}")
-    every = round(interval / system.experiment.step)
-    return Run(total, clock.loop, result.steps, [], steady=clock.steady(every))
 
 
 # --- (b) the floor: raw ctypes over the same FMUs ------------------------------------------------
@@ -329,24 +316,15 @@ class FloorLoop:
         return list(values)
 
     def close(self) -> None:
-        for name, slave in self.slaves.items():
+        """Terminate and free every instance (each once, even if an earlier close failed)."""
+        while self.slaves:
+            name, slave = self.slaves.popitem()
+            library = self.libraries.pop(name, None)
             slave.terminate()
             slave.freeInstance()
-            if name in self.libraries:
-                release_library(self.libraries[name], slave)
-        self.slaves, self.libraries = {}, {}
+            if library is not None:
+                release_library(library, slave)
         self.pool.close()
-
-
-def run_floor(system: System, keep_gil: bool = True) -> Run:
-    """(b) alone: open, every macro step in one advance(), the plant's final state, close."""
-    t0 = time.perf_counter()
-    with FloorLoop(system, keep_gil) as floor:
-        t1 = time.perf_counter()
-        floor.advance(0, floor.steps)
-        loop = time.perf_counter() - t1
-        state = floor.state()
-    return Run(time.perf_counter() - t0, loop, floor.steps, state)
 
 
 # --- (a) and (b) interleaved ---------------------------------------------------------------------
@@ -356,9 +334,10 @@ class FloorBeside(Observer):
     """Runs open FloorLoops in the gaps of a master's run: at each recorded row after the
     first, each floor in turn takes the macro steps the master took since the row before, and
     each turn's time is noted. The loops then take turns every `steps_per_row` steps (10 ms of
-    simulated time, about 1 ms of wall time), so a change of the machine's pace, which on a
-    shared VM lasts seconds, reaches them alike; one run after the other, it can fall on one
-    of them only."""
+    simulated time, 1-2 ms of wall time), so a change of the machine's pace, which on a shared
+    VM lasts seconds, reaches them alike; one run after the other, it can fall on one of them
+    only. Two or more floors swap their order every row: the loop that runs right after the
+    master was measured about 1 % slower (two identical floors beside it)."""
 
     def __init__(self, floors: Sequence[FloorLoop], steps_per_row: int) -> None:
         self.floors, self.steps_per_row = floors, steps_per_row
@@ -372,7 +351,8 @@ class FloorBeside(Observer):
             self.done = 0
             return
         k0, k1 = self.done, min(self.done + self.steps_per_row, self.floors[0].steps)
-        for floor, turns in zip(self.floors, self.turns):
+        order = zip(self.floors, self.turns)
+        for floor, turns in (order if len(self.turns[0]) % 2 == 0 else reversed(list(order))):
             t0 = time.perf_counter()
             floor.advance(k0, k1)
             turns.append(time.perf_counter() - t0)
@@ -396,8 +376,9 @@ def run_interleaved(system: System, record: list[str] | None | str = "run_system
                     ) -> Interleaved:
     """A master's run with FloorBeside over the same FMUs (other instances), each column's
     times without the others'. record "run_system": what `quadcosim run` does (results.csv,
-    metrics, summary.json); a list or None: Master.run alone with that record argument (see
-    run_master). floors: one FloorLoop per entry, its keep_gil."""
+    metrics, summary.json); otherwise Master.run alone with that record argument: [] records
+    nothing (the loop's machinery only), None reads every output every 10 ms and hands the
+    rows to no one. floors: one FloorLoop per entry, its keep_gil (see raw_library)."""
     every = round(output_interval / system.experiment.step)
     with contextlib.ExitStack() as stack:
         openings = []

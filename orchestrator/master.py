@@ -11,6 +11,7 @@ the run cleanly: the observers are finished with what they have.
 
 import contextlib
 import ctypes
+import hashlib
 import linecache
 import math
 import signal
@@ -34,7 +35,7 @@ POLL_STEPS = 100  # Ctrl-C waits at most this many steps (0.1 s of the paper loo
 # ends the run.
 _STEPS = """
 def take_steps(master, observers, steps, start, h, every, poll, terms=terms):
-    {terms}, = terms
+    [{terms}] = terms
     step_size, no_rejection = c_double(h), c_int(1)
     for k in range(steps):
         t = start + k * h
@@ -362,17 +363,21 @@ class Master:
 
     def _steps_function(self):
         """The stepping loop with this system's transfers and doSteps written out one by one
-        (_STEPS): a loop over them costs the master 1.5 % of the paper loop's time (measured
-        beside the floor loop of benchmarks/loops.py, which has them written out)."""
+        (_STEPS): loops over them cost the master 1.5 % of the paper loop's time (twelve
+        paired runs of the old and the new master, each beside the floor loop of
+        benchmarks/loops.py, which has them written out: 1.027 -> 1.011 x the floor)."""
         transfers = "\n".join(_TRANSFER.format(i=i) for i in range(len(self.ops)))
         do_steps = "\n".join(_DO_STEP.format(i=i) for i in range(len(self.steppers)))
         terms = ", ".join([f"f{i}, c{i}, refs{i}, n{i}, values{i}, name{i}"
                            for i in range(len(self.ops))]
                           + [f"do_step{i}, s{i}, stepper{i}" for i in range(len(self.steppers))])
-        source = _STEPS.format(terms=terms, transfers=transfers, do_steps=do_steps)
-        filename = f"<quadcosim master steps: {self.system.name}>"
+        source = _STEPS.format(terms=terms, transfers=transfers or "        pass",
+                               do_steps=do_steps or "        pass")
+        # Filed by its text: two systems of one name but other wiring keep their own lines.
+        digest = hashlib.sha256(source.encode()).hexdigest()[:10]
+        filename = f"<quadcosim master steps: {self.system.name} {digest}>"
         linecache.cache[filename] = (len(source), None, source.splitlines(True), filename)
-        scope = {"c_double": ctypes.c_double, "c_int": ctypes.c_int,
+        scope = {"__name__": __name__, "c_double": ctypes.c_double, "c_int": ctypes.c_int,
                  "terms": (*(x for op in self.ops for x in op),
                            *(x for stepper in self.steppers for x in stepper))}
         exec(compile(source, filename, "exec"), scope)

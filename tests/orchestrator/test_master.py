@@ -1,5 +1,6 @@
 """The master: co-simulation of the four FMUs against the same blocks stepped in-process."""
 
+import inspect
 import math
 
 import numpy as np
@@ -13,6 +14,7 @@ from orchestrator.master import Master, RunError
 from orchestrator.recorder import MemoryRecorder
 from orchestrator.scenarios import closed_loop, load_scenario
 from orchestrator.schedule import Get, Set
+from orchestrator.system import Experiment, System
 from plant.parameters import PlantParameters
 from plant.signals import STATE
 from plant.vehicle import Quadrotor
@@ -143,3 +145,25 @@ def test_stop_time_must_be_whole_steps(fmu_dir):
                                                                                step=1e-3)
     with pytest.raises(RunError, match="not a whole number"):
         Master(system)
+
+
+def test_a_system_without_components_steps_through_time():
+    # The stepping loop is compiled per system: with nothing to transfer or step it is still one.
+    system = System([], [], Experiment(stop=0.01))
+    memory = MemoryRecorder()
+    result = Master(system, output_interval=0.005).run([memory])
+    assert result.ok and result.steps == 10
+    assert [row[0] for row in memory.rows] == pytest.approx([0.0, 0.005, 0.01])
+
+
+def test_each_wiring_files_its_own_stepping_loop_source(fmu_dir):
+    # Two systems of one name, other wiring: a traceback or inspect shows each its own lines.
+    full = closed_loop(load_scenario(), fmu_dir, "idapbc").with_experiment(stop=0.002)
+    alone = System([full.component("disturbance")], [], full.experiment, full.name)
+    sources = []
+    for system in (full, alone):
+        master = Master(system, output_interval=H)
+        assert master.run().ok
+        sources.append(inspect.getsource(master._steps_function()))
+    assert sources[0].count("fmi2DoStep") == 4 and sources[1].count("fmi2DoStep") == 1
+    assert "status = f0(" in sources[0] and "status = f0(" not in sources[1]
