@@ -409,8 +409,16 @@ def test_a_press_while_an_interrupted_run_winds_up_loses_no_row(fmu_dir, tmp_pat
 def test_a_press_as_a_run_ends_is_passed_on_once_its_files_are_whole(fmu_dir, tmp_path):
     # Passed on: a study running one controller after the other must not start the next.
     system = closed_loop(load_scenario(), fmu_dir, "backstepping").with_experiment(stop=1.0)
-    with pytest.raises(KeyboardInterrupt):
-        run_system(system, tmp_path, observers=[PressOnFinish()])
+    handler = signal.getsignal(signal.SIGINT)
+    try:
+        outcome = run_system(system, tmp_path, observers=[PressOnFinish()])
+    except KeyboardInterrupt:
+        pass
+    else:  # seen once in a full parallel run, never alone: say what the run and process saw
+        pytest.fail(f"the press was not passed on: the run ended {outcome.result.status} "
+                    f"({outcome.result.message!r}); SIGINT handler before the run {handler!r}, "
+                    f"now {signal.getsignal(signal.SIGINT)!r}, blocked "
+                    f"{signal.pthread_sigmask(signal.SIG_BLOCK, [])}")
     assert json.loads((tmp_path / "summary.json").read_text())["status"] == "completed"
     assert len(read_results(tmp_path / "results.csv")) == 101
 
