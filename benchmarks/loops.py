@@ -258,44 +258,34 @@ class FloorLoop:
         set_c, set_p = dll["controller"].fmi2SetReal, dll["plant"].fmi2SetReal
         step_r, step_c = dll["reference"].fmi2DoStep, dll["controller"].fmi2DoStep
         step_p, step_d = dll["plant"].fmi2DoStep, dll["disturbance"].fmi2DoStep
-        # Every function and argument of a step, ready: advance() unpacks them once per call.
-        self._step_terms = (
-            get_r, get_p, get_d, set_c, get_c, set_p, step_r, step_c, step_p, step_d, r, c, p, d,
-            ref_vr, size(len(ref_vr)), _pointer(ctrl_in, 0),
-            plant_vr, size(len(plant_vr)), _pointer(ctrl_in, len(ref_vr)),
-            dist_vr, size(len(dist_vr)), _pointer(plant_in, len(ctrl_plant)),
-            ctrl_in_vr, size(len(ctrl_in_vr)), ctrl_in,
-            ctrl_out_vr, size(len(ctrl_out_vr)), _pointer(plant_in, 0),
-            plant_in_vr, size(len(plant_in_vr)), plant_in,
+        # The six transfers of a step as (function, its arguments), in order; advance() has
+        # them written out (no Python call per transfer), the initial exchange loops over them.
+        self._transfers = (
+            (get_r, (r, ref_vr, size(len(ref_vr)), _pointer(ctrl_in, 0))),
+            (get_p, (p, plant_vr, size(len(plant_vr)), _pointer(ctrl_in, len(ref_vr)))),
+            (get_d, (d, dist_vr, size(len(dist_vr)), _pointer(plant_in, len(ctrl_plant)))),
+            (set_c, (c, ctrl_in_vr, size(len(ctrl_in_vr)), ctrl_in)),
+            (get_c, (c, ctrl_out_vr, size(len(ctrl_out_vr)), _pointer(plant_in, 0))),
+            (set_p, (p, plant_in_vr, size(len(plant_in_vr)), plant_in)),
         )
+        self._do_steps = ((step_r, r), (step_c, c), (step_p, p), (step_d, d))
         self._state = (get_p, p, value_references(faces["plant"], list(STATE)))
-        self._exchange()  # start values along the connections, as the master's initialization
+        for call, args in self._transfers:  # start values along the connections, as the
+            call(*args)  # master's initialization propagates them
         for slave in self.slaves.values():
             slave.exitInitializationMode()
 
-    def _exchange(self) -> None:
-        (get_r, get_p, get_d, set_c, get_c, set_p, _, _, _, _, r, c, p, d,
-         ref_vr, n_ref, ref_dst, plant_vr, n_pl, plant_dst, dist_vr, n_di, dist_dst,
-         ctrl_in_vr, n_ci, ctrl_in, ctrl_out_vr, n_co, ctrl_dst, plant_in_vr, n_pi,
-         plant_in) = self._step_terms
-        get_r(r, ref_vr, n_ref, ref_dst)
-        get_p(p, plant_vr, n_pl, plant_dst)
-        get_d(d, dist_vr, n_di, dist_dst)
-        set_c(c, ctrl_in_vr, n_ci, ctrl_in)
-        get_c(c, ctrl_out_vr, n_co, ctrl_dst)
-        set_p(p, plant_in_vr, n_pi, plant_in)
-
     def advance(self, k0: int, k1: int) -> None:
         """Macro steps k0 .. k1 - 1 (the step starting at start + k h is step k)."""
-        (get_r, get_p, get_d, set_c, get_c, set_p, step_r, step_c, step_p, step_d, r, c, p, d,
-         ref_vr, n_ref, ref_dst, plant_vr, n_pl, plant_dst, dist_vr, n_di, dist_dst,
-         ctrl_in_vr, n_ci, ctrl_in, ctrl_out_vr, n_co, ctrl_dst, plant_in_vr, n_pi,
-         plant_in) = self._step_terms
+        ((get_r, (r, ref_vr, n_ref, ref_dst)), (get_p, (p, plant_vr, n_pl, plant_dst)),
+         (get_d, (d, dist_vr, n_di, dist_dst)), (set_c, (c, ctrl_in_vr, n_ci, ctrl_in)),
+         (get_c, (_, ctrl_out_vr, n_co, ctrl_dst)),
+         (set_p, (_, plant_in_vr, n_pi, plant_in))) = self._transfers
+        (step_r, _), (step_c, _), (step_p, _), (step_d, _) = self._do_steps
         start, h = self.experiment.start, self.experiment.step
         step, one = ctypes.c_double(h), ctypes.c_int(1)
         for k in range(k0, k1):
             t = ctypes.c_double(start + k * h)
-            # The exchange written out again: the floor pays no Python call per step for it.
             get_r(r, ref_vr, n_ref, ref_dst)
             get_p(p, plant_vr, n_pl, plant_dst)
             get_d(d, dist_vr, n_di, dist_dst)
