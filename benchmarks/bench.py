@@ -384,34 +384,87 @@ def vehicles_system(base: System, n: int) -> System:
 
 def growth_section(scenario, fmu_dir: Path, stops: list[float], vehicles: list[int],
                    vehicle_stop: float, reps: int, stop_reps: int, scratch: Path) -> dict:
-    """Each repetition runs every stop time (the first `stop_reps` repetitions), then every
-    vehicle count, back to back; the stop times and the vehicle counts run in ascending order,
-    then descending, so that a drift within a repetition does not bend every result the same
-    way. A run's cost is its steady cost (the median over its 10 ms recording intervals, setup
-    left out), counted in speed probes, each interval by the probes timed at its two ends: this
-    VM's pace flips by 2x for seconds at a time, which moves microseconds by as much as any
-    growth would, and probes much less (loops.LoopClock; the probes' time is left out of every
-    figure). Verdicts: for the stop time the spread across stop times of the median cost (a
-    median interval is the cost at about half the run, so a cost per step that grew along the
-    run would show in it); for the vehicles the largest residual of the fit a + b FMUs to the
-    median costs (the fits per repetition are kept too). The systems of n vehicles are written
-    as SSP files and read back, as the issue has them."""
+    """Cost against the stop time and against the number of vehicles, with the IDA-PBC loop."""
     base = closed_loop(scenario, fmu_dir, "idapbc")
-    fleets = {n: read_ssp(write_ssp(vehicles_system(base.with_experiment(stop=vehicle_stop), n),
-                                    scratch / f"paper_idapbc_x{n}.ssp")) for n in vehicles}
+    return {"stop_time": stop_time_growth(base, stops, stop_reps),
+            "vehicles": vehicle_growth(base, vehicles, vehicle_stop, reps, scratch)}
+
+
+def stop_time_growth(base: System, stops: list[float], reps: int) -> dict:
+    """Each repetition runs every stop time, ascending, then descending in the next. Each run is
+    quadcosim's run_system with the floor taking turns beside it (loops.run_interleaved), the
+    floor renewed every shortest stop time (`life`): a reference that is never older than that,
+    sees the machine at the same pace and cannot grow with the run. A run's cost is its median
+    over the 10 ms turns of quadcosim's time over the floor's (a/b); a cost per step that rose
+    along a run, in the master, its recording or the FMUs, would raise a/b in the later
+    segments (each `life` long) and in the longer runs. Verdict: the larger of the spread
+    across stop times of the median a/b and the spread across the longest run's segments."""
+    life = min(stops)
+    life_steps = round(life / base.experiment.step)
+    every = round(0.01 / base.experiment.step)  # steps per turn (a row every 10 ms)
     per_stop = {s: [] for s in stops}
+    for rep in range(reps):
+        for s in stops if rep % 2 == 0 else stops[::-1]:
+            gc.collect()
+            run = loops.run_interleaved(base.with_experiment(stop=s), life=life_steps)
+            turns = life_steps // every
+            segments = [statistics.median(run.ratios[i:i + turns])
+                        for i in range(0, len(run.ratios), turns)]
+            per_stop[s].append((run, statistics.median(run.ratios), segments))
+            log(f"  rep {rep + 1} stop {s:5.0f} s: {run.a.total:6.2f} s, steady "
+                f"{run.a.steady * 1e6:6.1f} us/step, a/b {statistics.median(run.ratios):.3f}, "
+                f"per {life:g} s: {' '.join(f'{x:.3f}' for x in segments)}")
+
+    def row(runs: list) -> dict:
+        return {"wall_s": summary([r.a.total for r, _, _ in runs]),
+                "steady_us_per_step": summary([r.a.steady * 1e6 for r, _, _ in runs]),
+                "floor_us_per_step": summary([r.floors[0].steady * 1e6 for r, _, _ in runs]),
+                "a_over_b": summary([ratio for _, ratio, _ in runs]),
+                "a_over_b_per_segment": [summary(list(x)) for x in
+                                         zip(*(segments for _, _, segments in runs))],
+                "setup_s": summary([r.a.total - r.a.loop for r, _, _ in runs])}
+
+    rows = {s: row(runs) for s, runs in per_stop.items()}
+    ratios = [v["a_over_b"]["median"] for v in rows.values()]
+    longest = [x["median"] for x in rows[max(stops)]["a_over_b_per_segment"]]
+    us = [v["steady_us_per_step"]["median"] for v in rows.values()]
+    fits = [affine_fit(stops, [per_stop[s][rep][0].a.total for s in stops])
+            for rep in range(reps)]
+    return {"rows": rows, "segment_s": life,
+            "fit_wall_s_vs_stop_s": fit_summary(fits),
+            "a_over_b_spread": spread(ratios), "segment_spread": spread(longest),
+            "growth": max(spread(ratios), spread(longest)), "us_spread": spread(us)}
+
+
+def fit_summary(found: list[dict]) -> dict:
+    """affine_fit results of every repetition, and each of their figures over repetitions."""
+    return {"per_repetition": found,
+            **{k: summary([f[k] for f in found])
+               for k in ("max_relative_residual", "slope", "intercept")}}
+
+
+def spread(values: list[float]) -> float:
+    """max/min - 1."""
+    return max(values) / min(values) - 1.0
+
+
+def vehicle_growth(base: System, vehicles: list[int], stop: float, reps: int,
+                   scratch: Path) -> dict:
+    """Each repetition runs every vehicle count, ascending, then descending in the next, so
+    that a drift within a repetition does not bend every result the same way. A run's cost is
+    its steady cost (the median over its 10 ms recording intervals, setup left out), counted in
+    speed probes, each interval by the probes timed at its two ends: this VM's pace flips by 2x
+    for seconds at a time, which moves microseconds by as much as any growth would, and probes
+    much less (loops.LoopClock; the probes' time is left out of every figure). Verdict: the
+    largest residual of the fit a + b FMUs to the median costs (the fits per repetition are
+    kept too). The systems of n vehicles are written as SSP files and read back, as the issue
+    has them."""
+    fleets = {n: read_ssp(write_ssp(vehicles_system(base.with_experiment(stop=stop), n),
+                                    scratch / f"paper_idapbc_x{n}.ssp")) for n in vehicles}
     per_n = {n: [] for n in vehicles}
     fmus = {n: 4 * n for n in vehicles}
-    stop_fits, n_fits, n_us_fits = [], [], []
+    n_fits, n_us_fits = [], []
     for rep in range(reps):
-        for s in (stops if rep % 2 == 0 else stops[::-1]) if rep < stop_reps else ():
-            gc.collect()
-            r = loops.run_quadcosim(base.with_experiment(stop=s), paced=True)
-            per_stop[s].append(r)
-            log(f"  rep {rep + 1} stop {s:5.0f} s: {r.total:6.2f} s, steady "
-                f"{r.steady * 1e6:6.1f} us/step = {r.steady_probes:.3f} probes")
-        if rep < stop_reps:
-            stop_fits.append(affine_fit(stops, [per_stop[s][-1].total for s in stops]))
         for n in vehicles if rep % 2 == 0 else vehicles[::-1]:
             gc.collect()
             r = loops.run_quadcosim(fleets[n], paced=True)
@@ -430,35 +483,13 @@ def growth_section(scenario, fmu_dir: Path, stops: list[float], vehicles: list[i
                 "steady_probes_per_step": summary([r.steady_probes for r in rs]),
                 "setup_s": summary([r.total - r.loop for r in rs])}
 
-    stop_rows = {s: row(rs) for s, rs in per_stop.items()}
     n_rows = {n: {"fmus": fmus[n], **row(rs)} for n, rs in per_n.items()}
-
-    def medians(rows: dict, key: str) -> list[float]:
-        return [v[key]["median"] for v in rows.values()]
-
-    def spread(values: list[float]) -> float:
-        return max(values) / min(values) - 1.0
-
-    probes, us = (medians(stop_rows, k) for k in ("steady_probes_per_step", "steady_us_per_step"))
-    per_fmu = [c / f for c, f in zip(medians(n_rows, "steady_probes_per_step"), fmus.values())]
-
-    def fits(found: list[dict]) -> dict:
-        return {"per_repetition": found,
-                "max_relative_residual": summary([f["max_relative_residual"] for f in found]),
-                "slope": summary([f["slope"] for f in found]),
-                "intercept": summary([f["intercept"] for f in found])}
-
-    return {
-        "stop_time": {"rows": stop_rows, "fit_wall_s_vs_stop_s": fits(stop_fits),
-                      "probes_spread": spread(probes), "us_spread": spread(us),
-                      "longest_over_shortest": {"probes": probes[-1] / probes[0],
-                                                "us": us[-1] / us[0]}},
-        "vehicles": {"stop_s": vehicle_stop, "rows": n_rows,
-                     "fit_medians": affine_fit(list(fmus.values()),
-                                               medians(n_rows, "steady_probes_per_step")),
-                     "fit_probes_vs_fmus": fits(n_fits), "fit_us_vs_fmus": fits(n_us_fits),
-                     "per_fmu_spread": spread(per_fmu)},
-    }
+    medians = [v["steady_probes_per_step"]["median"] for v in n_rows.values()]
+    per_fmu = [c / f for c, f in zip(medians, fmus.values())]
+    return {"stop_s": stop, "rows": n_rows,
+            "fit_medians": affine_fit(list(fmus.values()), medians),
+            "fit_probes_vs_fmus": fit_summary(n_fits), "fit_us_vs_fmus": fit_summary(n_us_fits),
+            "per_fmu_spread": spread(per_fmu)}
 
 
 # --- 4. memory ----------------------------------------------------------------------------------
@@ -558,12 +589,15 @@ def targets(r: dict) -> list[dict]:
         add(f"{c}: real-time factor, 100 s at 1 kHz (projected from section 1)", rtf,
             f">= {limit}", rtf >= limit, "x", informational=True)
     g = r["growth"]
-    spread = g["stop_time"]["probes_spread"]
-    add("growth with stop time 10/20/40 s: steady cost per step in speed probes, spread "
-        "across stop times (max/min - 1)", spread * 100, "<= 10", spread <= 0.10, "%")
-    spread = g["stop_time"]["us_spread"]
-    add("contrast: the same in us per step (the VM's pace flips included)", spread * 100,
-        "<= 10", spread <= 0.10, "%", informational=True)
+    st = g["stop_time"]
+    stops = "/".join(f"{float(stop):g}" for stop in st["rows"])
+    add(f"growth with stop time {stops} s: quadcosim over a floor renewed every "
+        f"{st['segment_s']:g} s beside it (a/b), the larger spread (max/min - 1) across stop "
+        "times and across the longest run's segments", st["growth"] * 100, "<= 10",
+        st["growth"] <= 0.10, "%")
+    add("contrast: steady us per step, spread across stop times (the VM's pace flips "
+        "included)", st["us_spread"] * 100, "<= 10", st["us_spread"] <= 0.10, "%",
+        informational=True)
     worst = g["vehicles"]["fit_medians"]["max_relative_residual"]
     add("growth with vehicles 1/2/4/8: median steady probes per step = a + b FMUs (largest "
         "residual)", worst * 100, "<= 10", worst <= 0.10, "%")
@@ -740,29 +774,39 @@ def _growth_md(r: dict) -> list[str]:
     g = r["growth"]
     st, vh = g["stop_time"], g["vehicles"]
     lines += ["## 3. Growth (quadcosim, IDA-PBC)", "",
-              "A run's cost is its steady cost: the median over its 10 ms recording intervals "
-              "(setup left out), in us and in speed probes, each interval counted in the probes "
-              "timed at its two ends (this VM's pace flips by 2x for seconds at a time; a cost "
-              "in probes holds across the flips). The verdicts use the probes.", "",
-              "With the stop time:", ""]
+              f"With the stop time: each run takes turns every 10 ms with the floor (b), which "
+              f"is renewed every {st['segment_s']:g} s of simulated time, so it is never older "
+              "than that, sees the machine at the same pace and cannot grow with the run. A "
+              "run's cost is the median over the turns of (a)'s time over the floor's (a/b); a "
+              "cost per step that rose along a run (in the master, its recording or the FMUs) "
+              "would raise a/b in the later segments and the longer runs. The verdict uses "
+              "a/b.", ""]
     rows = [[f"{float(stop):g} s", fmt(row["wall_s"], 2), fmt(row["steady_us_per_step"]),
-             fmt(row["steady_probes_per_step"], 3), fmt(row["setup_s"], 3)]
+             fmt(row["floor_us_per_step"]), fmt(row["a_over_b"], 3),
+             " / ".join(f"{x['median']:.3f}" for x in row["a_over_b_per_segment"]),
+             fmt(row["setup_s"], 3)]
             for stop, row in st["rows"].items()]
     fit = st["fit_wall_s_vs_stop_s"]
-    lines += [print_table(rows, ["stop time", "wall time [s]", "steady us/step",
-                                 "steady probes/step", "setup [s]"]), "",
-              f"Spread of the median cost across stop times (max/min - 1): "
-              f"{st['probes_spread'] * 100:.1f} % in probes, {st['us_spread'] * 100:.1f} % in "
-              f"us; {max(map(float, st['rows'])):g} s over {min(map(float, st['rows'])):g} s: "
-              f"{st['longest_over_shortest']['probes']:.3f} in probes, "
-              f"{st['longest_over_shortest']['us']:.3f} in us. Fit per repetition, "
-              f"wall = a + b T: a = {fmt(fit['intercept'], 3)} s, b = "
+    lines += [print_table(rows, ["stop time", "wall time [s]", "steady us/step (a)",
+                                 "floor us/step (b)", "a/b",
+                                 f"a/b per {st['segment_s']:g} s segment (medians)",
+                                 "setup [s]"]), "",
+              f"Spread (max/min - 1) of the median a/b across stop times: "
+              f"{st['a_over_b_spread'] * 100:.1f} %; across the {max(map(float, st['rows'])):g}"
+              f" s run's segments: {st['segment_spread'] * 100:.1f} %. In us per step, across "
+              f"stop times: {st['us_spread'] * 100:.1f} % (the machine's pace included). Fit "
+              f"per repetition, wall = a + b T: a = {fmt(fit['intercept'], 3)} s, b = "
               f"{fmt(scaled(fit['slope'], 1e3))} ms per simulated s, largest residual "
-              f"{fmt(scaled(fit['max_relative_residual']), 1)} % (its free intercept can absorb "
-              "a per-step cost that grows, so it is no verdict).", "",
+              f"{fmt(scaled(fit['max_relative_residual']), 1)} % (the floor's turns left out; "
+              "its free intercept can absorb a per-step cost that grows, so it is no "
+              "verdict).", "",
               f"With the number of vehicles in one system ({vh['stop_s']:g} s each, read back "
               "from the SSP file it was written to; every vehicle its own reference, "
-              "controller, plant, disturbance):", ""]
+              "controller, plant, disturbance), each run alone: its cost is its steady cost, "
+              "the median over its 10 ms recording intervals (setup left out), in us and in "
+              "speed probes, each interval counted in the probes timed at its two ends (this "
+              "VM's pace flips by 2x for seconds at a time; a cost in probes holds across the "
+              "flips). The verdict uses the probes.", ""]
     rows = [[n, row["fmus"], fmt(row["steady_us_per_step"]),
              fmt(row["steady_probes_per_step"], 3),
              f"{row['steady_probes_per_step']['median'] / row['fmus']:.3f}",
@@ -866,8 +910,9 @@ def main() -> int:
     parser.add_argument("--block-reps", type=int, default=7)
     parser.add_argument("--block-steps", type=int, default=1500)
     parser.add_argument("--growth-reps", type=int, default=7, help="repetitions of the vehicles")
-    parser.add_argument("--stop-growth-reps", type=int, default=3,
-                        help="repetitions of the stop times (steadier, and 70 s simulated each)")
+    parser.add_argument("--stop-growth-reps", type=int, default=2,
+                        help="repetitions of the stop times (each 70 s simulated by (a) and "
+                             "by the floor beside it; a/b is steady)")
     parser.add_argument("--vehicle-stop", type=float, default=1.0)
     parser.add_argument("--profile-stop", type=float, default=5.0)
     parser.add_argument("--long", choices=("auto", "yes", "no"), default="auto",
@@ -923,7 +968,8 @@ def benchmark(args: argparse.Namespace, scratch: Path) -> int:
     log("2. per block")
     r["blocks"] = blocks_section(scenario, fmu_dir, args.block_steps, args.block_reps)
     log("3. growth")
-    r["growth"] = growth_section(scenario, fmu_dir, [10.0, 20.0, 40.0], [1, 2, 4, 8],
+    stops = [1.0, 2.0, 4.0] if args.quick else [10.0, 20.0, 40.0]
+    r["growth"] = growth_section(scenario, fmu_dir, stops, [1, 2, 4, 8],
                                  args.vehicle_stop, args.growth_reps, args.stop_growth_reps,
                                  scratch)
     log("profile of (a)")

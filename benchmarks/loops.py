@@ -4,7 +4,7 @@ Each column's figures are a `Run`: the wall time of the whole call (load, instan
 initialize, simulate, free), the wall time of the stepping loop alone where it can be separated,
 the number of macro steps and the plant state at the stop time (for the equality checks).
 (a) and (b) come from one call, run_interleaved, in which they take turns; (a) also runs alone
-(run_quadcosim) where the benchmark times it against itself (growth).
+(run_quadcosim) where the benchmark times it against itself (growth with the vehicles).
 """
 
 import contextlib
@@ -211,6 +211,7 @@ class FloorLoop:
     disturbance. A context manager: leaving it terminates and frees the instances."""
 
     def __init__(self, system: System, keep_gil: bool = True) -> None:
+        self.system, self.keep_gil = system, keep_gil
         self.experiment, self.steps = system.experiment, system.experiment.steps
         self.pool = FmuPool()
         self.slaves, self.libraries = {}, {}
@@ -305,8 +306,18 @@ class FloorLoop:
             raise RuntimeError("floor loop: the plant refused fmi2GetReal")
         return list(values)
 
+    def renew(self) -> None:
+        """Free the instances and open new ones: a floor that has taken no step yet, which
+        advance() then takes from step 0 again (the FMUs stay unzipped)."""
+        self._free()
+        self._open(self.system, self.keep_gil)
+
     def close(self) -> None:
         """Terminate and free every instance (each once, even if an earlier close failed)."""
+        self._free()
+        self.pool.close()
+
+    def _free(self) -> None:
         while self.slaves:
             name, slave = self.slaves.popitem()
             library = self.libraries.pop(name, None)
@@ -314,7 +325,6 @@ class FloorLoop:
             slave.freeInstance()
             if library is not None:
                 release_library(library, slave)
-        self.pool.close()
 
 
 # --- (a) and (b) interleaved ---------------------------------------------------------------------
@@ -327,31 +337,47 @@ class FloorBeside(Observer):
     simulated time, 1-2 ms of wall time), so a change of the machine's pace, which on a shared
     VM lasts seconds, reaches them alike; one run after the other, it can fall on one of them
     only. Two or more floors swap their order every row: the loop that runs right after the
-    master was measured about 1 % slower (two identical floors beside it)."""
+    master was measured about 1 % slower (two identical floors beside it).
 
-    def __init__(self, floors: Sequence[FloorLoop], steps_per_row: int) -> None:
-        self.floors, self.steps_per_row = floors, steps_per_row
+    With `life` (steps), the floors are renewed (FloorLoop.renew) each time they have taken
+    that many steps, so that they are never older than that: beside a long run, a floor that
+    cannot grow with the run's length (a cost per step that rose along a run, in the master or
+    in the FMUs, would show as the master's cost over the floor's rising). The renewals are
+    nobody's time."""
+
+    def __init__(self, floors: Sequence[FloorLoop], steps_per_row: int,
+                 life: int | None = None) -> None:
+        self.floors, self.steps_per_row, self.life = floors, steps_per_row, life
 
     def start(self, system, columns) -> None:
-        self.done = -1  # steps each floor has taken; -1 until the first row
+        self.done = -1  # steps the master has taken by the row before; -1 until the first row
+        self.born = 0  # the master's step at which the floors were last renewed
         self.turns: list[list[float]] = [[] for _ in self.floors]  # s, each floor's turns
+        self.renewals: list[float] = []  # s spent renewing the floors before each turn
 
     def record(self, row) -> None:
         if self.done < 0:
             self.done = 0
             return
+        renewing = 0.0
+        if self.life is not None and self.done - self.born == self.life:
+            t0 = time.perf_counter()
+            for floor in self.floors:
+                floor.renew()
+            self.born, renewing = self.done, time.perf_counter() - t0
+        self.renewals.append(renewing)
         k0, k1 = self.done, min(self.done + self.steps_per_row, self.floors[0].steps)
         order = zip(self.floors, self.turns)
         for floor, turns in (order if len(self.turns[0]) % 2 == 0 else reversed(list(order))):
             t0 = time.perf_counter()
-            floor.advance(k0, k1)
+            floor.advance(k0 - self.born, k1 - self.born)
             turns.append(time.perf_counter() - t0)
         self.done = k1
 
     @property
     def time(self) -> float:
-        """s spent in every floor's turns."""
-        return sum(map(sum, self.turns))
+        """s spent in every floor's turns and renewals."""
+        return sum(map(sum, self.turns)) + sum(self.renewals)
 
 
 @dataclass
@@ -362,13 +388,15 @@ class Interleaved:
 
 
 def run_interleaved(system: System, record: list[str] | None | str = "run_system",
-                    floors: Sequence[bool] = (True,), output_interval: float = 0.01
-                    ) -> Interleaved:
+                    floors: Sequence[bool] = (True,), output_interval: float = 0.01,
+                    life: int | None = None) -> Interleaved:
     """A master's run with FloorBeside over the same FMUs (other instances), each column's
     times without the others'. record "run_system": what `quadcosim run` does (results.csv,
     metrics, summary.json); otherwise Master.run alone with that record argument: [] records
     nothing (the loop's machinery only), None reads every output every 10 ms and hands the
-    rows to no one. floors: one FloorLoop per entry, its keep_gil (see raw_library)."""
+    rows to no one. floors: one FloorLoop per entry, its keep_gil (see raw_library). life:
+    the floors are renewed every that many steps (FloorBeside); a floor's state is then that of
+    its last life."""
     every = round(output_interval / system.experiment.step)
     with contextlib.ExitStack() as stack:
         openings = []
@@ -376,7 +404,7 @@ def run_interleaved(system: System, record: list[str] | None | str = "run_system
             t0 = time.perf_counter()
             floor = stack.enter_context(FloorLoop(system, keep_gil))
             openings.append((floor, time.perf_counter() - t0))
-        beside, clock = FloorBeside([f for f, _ in openings], every), LoopClock()
+        beside, clock = FloorBeside([f for f, _ in openings], every, life), LoopClock()
         if record == "run_system":
             wall, a_state, rows, steps = _run_system_beside(system, output_interval,
                                                             [clock, beside])
@@ -398,9 +426,9 @@ def run_interleaved(system: System, record: list[str] | None | str = "run_system
             runs.append(Run(opening + sum(turns) + time.perf_counter() - t2, sum(turns),
                             steps, state, steady=statistics.median(turns) / every))
     # The turns at row i take the steps the master took from row i-1 to row i; they run inside
-    # the next gap (row i to row i+1), the last ones after every gap.
+    # the next gap (row i to row i+1), the last ones after every gap; so do the renewals.
     gaps = clock._gaps()
-    in_gap = [sum(t) for t in zip(*beside.turns)]
+    in_gap = [sum(t) + renewing for *t, renewing in zip(*beside.turns, beside.renewals)]
     a_gaps = gaps[:1] + [g - c for g, c in zip(gaps[1:], in_gap)]
     a = Run(a_total, sum(a_gaps), steps, a_state, rows, statistics.median(a_gaps) / every)
     return Interleaved(a, runs, [g / c for g, c in zip(a_gaps, beside.turns[0])])

@@ -57,6 +57,16 @@ def test_breakdown_measures_every_variant_beside_the_floor(quick_run) -> None:
         assert row["loop_us_per_step"]["median"] > 0.0
 
 
+def test_stop_time_growth_is_measured_against_a_renewed_floor(quick_run) -> None:
+    st = quick_run[0]["growth"]["stop_time"]
+    # the quick run's stop times are 1, 2, 4 s; the floor lives as long as the shortest run
+    assert st["segment_s"] == 1.0
+    for stop, row in st["rows"].items():
+        assert len(row["a_over_b_per_segment"]) == round(float(stop))
+        assert 0.0 < row["a_over_b"]["median"] < math.inf
+    assert st["growth"] == max(st["a_over_b_spread"], st["segment_spread"]) >= 0.0
+
+
 def test_report_names_every_target_and_section(quick_run) -> None:
     results, text = quick_run
     names = [t["target"] for t in results["targets"]]
