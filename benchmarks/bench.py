@@ -450,46 +450,46 @@ def spread(values: list[float]) -> float:
 
 def vehicle_growth(base: System, vehicles: list[int], stop: float, reps: int,
                    scratch: Path) -> dict:
-    """Each repetition runs every vehicle count, ascending, then descending in the next, so
-    that a drift within a repetition does not bend every result the same way. A run's cost is
-    its steady cost (the median over its 10 ms recording intervals, setup left out), counted in
-    speed probes, each interval by the probes timed at its two ends: this VM's pace flips by 2x
-    for seconds at a time, which moves microseconds by as much as any growth would, and probes
-    much less (loops.LoopClock; the probes' time is left out of every figure). Verdict: the
-    largest residual of the fit a + b FMUs to the median costs (the fits per repetition are
-    kept too). The systems of n vehicles are written as SSP files and read back, as the issue
-    has them."""
-    fleets = {n: read_ssp(write_ssp(vehicles_system(base.with_experiment(stop=stop), n),
+    """Each repetition runs every vehicle count, ascending, then descending in the next. Each
+    run is quadcosim's run_system of n vehicles with the floor of one vehicle (the paper loop)
+    taking turns beside it (loops.run_interleaved): a reference of fixed work that sees the
+    machine at the same pace. A run's cost is its median over the 10 ms turns of quadcosim's
+    time over the floor's (a/b, in floors per step). Verdict: the largest residual of the fit
+    a/b = a + b FMUs to the median costs (the fits per repetition are kept too, and the same
+    in us per step, which the machine's pace moves). The systems of n vehicles are written as
+    SSP files and read back, as the issue has them."""
+    one = base.with_experiment(stop=stop)
+    fleets = {n: read_ssp(write_ssp(vehicles_system(one, n),
                                     scratch / f"paper_idapbc_x{n}.ssp")) for n in vehicles}
     per_n = {n: [] for n in vehicles}
-    fmus = {n: 4 * n for n in vehicles}
-    n_fits, n_us_fits = [], []
+    fmus = [4 * n for n in vehicles]
     for rep in range(reps):
         for n in vehicles if rep % 2 == 0 else vehicles[::-1]:
             gc.collect()
-            r = loops.run_quadcosim(fleets[n], paced=True)
-            per_n[n].append(r)
+            run = loops.run_interleaved(fleets[n], floor_system=one)
+            per_n[n].append((run, statistics.median(run.ratios)))
             log(f"  rep {rep + 1} {n} vehicle(s) ({4 * n} FMUs): steady "
-                f"{r.steady * 1e6:7.1f} us/step = {r.steady_probes:.3f} probes, setup "
-                f"{r.total - r.loop:5.2f} s")
-        n_fits.append(affine_fit(list(fmus.values()),
-                                 [per_n[n][-1].steady_probes for n in vehicles]))
-        n_us_fits.append(affine_fit(list(fmus.values()),
-                                    [per_n[n][-1].steady * 1e6 for n in vehicles]))
+                f"{run.a.steady * 1e6:7.1f} us/step, a/b {per_n[n][-1][1]:.3f}, setup "
+                f"{run.a.total - run.a.loop:5.2f} s")
 
-    def row(rs: list) -> dict:
-        return {"wall_s": summary([r.total for r in rs]),
-                "steady_us_per_step": summary([r.steady * 1e6 for r in rs]),
-                "steady_probes_per_step": summary([r.steady_probes for r in rs]),
-                "setup_s": summary([r.total - r.loop for r in rs])}
+    def row(runs: list) -> dict:
+        return {"wall_s": summary([r.a.total for r, _ in runs]),
+                "steady_us_per_step": summary([r.a.steady * 1e6 for r, _ in runs]),
+                "floor_us_per_step": summary([r.floors[0].steady * 1e6 for r, _ in runs]),
+                "a_over_b": summary([ratio for _, ratio in runs]),
+                "setup_s": summary([r.a.total - r.a.loop for r, _ in runs])}
 
-    n_rows = {n: {"fmus": fmus[n], **row(rs)} for n, rs in per_n.items()}
-    medians = [v["steady_probes_per_step"]["median"] for v in n_rows.values()]
-    per_fmu = [c / f for c, f in zip(medians, fmus.values())]
-    return {"stop_s": stop, "rows": n_rows,
-            "fit_medians": affine_fit(list(fmus.values()), medians),
-            "fit_probes_vs_fmus": fit_summary(n_fits), "fit_us_vs_fmus": fit_summary(n_us_fits),
-            "per_fmu_spread": spread(per_fmu)}
+    rows = {n: {"fmus": f, **row(per_n[n])} for n, f in zip(vehicles, fmus)}
+    medians = [v["a_over_b"]["median"] for v in rows.values()]
+
+    def fits(cost) -> dict:
+        return fit_summary([affine_fit(fmus, [cost(per_n[n][rep]) for n in vehicles])
+                            for rep in range(reps)])
+
+    return {"stop_s": stop, "rows": rows, "fit_medians": affine_fit(fmus, medians),
+            "fit_a_over_b_vs_fmus": fits(lambda run: run[1]),
+            "fit_us_vs_fmus": fits(lambda run: run[0].a.steady * 1e6),
+            "per_fmu_spread": spread([c / f for c, f in zip(medians, fmus)])}
 
 
 # --- 4. memory ----------------------------------------------------------------------------------
@@ -598,9 +598,11 @@ def targets(r: dict) -> list[dict]:
     add("contrast: steady us per step, spread across stop times (the VM's pace flips "
         "included)", st["us_spread"] * 100, "<= 10", st["us_spread"] <= 0.10, "%",
         informational=True)
+    vehicles = "/".join(str(n) for n in g["vehicles"]["rows"])
     worst = g["vehicles"]["fit_medians"]["max_relative_residual"]
-    add("growth with vehicles 1/2/4/8: median steady probes per step = a + b FMUs (largest "
-        "residual)", worst * 100, "<= 10", worst <= 0.10, "%")
+    add(f"growth with vehicles {vehicles}: quadcosim over the one-vehicle floor beside it "
+        "(a/b), median = a + b FMUs (largest residual)", worst * 100, "<= 10", worst <= 0.10,
+        "%")
     worst = g["vehicles"]["fit_us_vs_fmus"]["max_relative_residual"]["median"]
     add("contrast: the fit in us per step, per repetition (the VM's pace flips included)",
         worst * 100, "<= 10", worst <= 0.10, "%", informational=True)
@@ -802,29 +804,27 @@ def _growth_md(r: dict) -> list[str]:
               "verdict).", "",
               f"With the number of vehicles in one system ({vh['stop_s']:g} s each, read back "
               "from the SSP file it was written to; every vehicle its own reference, "
-              "controller, plant, disturbance), each run alone: its cost is its steady cost, "
-              "the median over its 10 ms recording intervals (setup left out), in us and in "
-              "speed probes, each interval counted in the probes timed at its two ends (this "
-              "VM's pace flips by 2x for seconds at a time; a cost in probes holds across the "
-              "flips). The verdict uses the probes.", ""]
-    rows = [[n, row["fmus"], fmt(row["steady_us_per_step"]),
-             fmt(row["steady_probes_per_step"], 3),
-             f"{row['steady_probes_per_step']['median'] / row['fmus']:.3f}",
+              "controller, plant, disturbance): each run takes turns every 10 ms with the "
+              "floor of one vehicle (the paper loop), a reference of fixed work at the same "
+              "pace; a run's cost is the median over the turns of (a)'s time over the floor's "
+              "(a/b, in floors per step). The verdict uses a/b.", ""]
+    rows = [[n, row["fmus"], fmt(row["steady_us_per_step"]), fmt(row["floor_us_per_step"]),
+             fmt(row["a_over_b"], 3), f"{row['a_over_b']['median'] / row['fmus']:.3f}",
              fmt(row["setup_s"], 3)] for n, row in vh["rows"].items()]
-    fp, fu = vh["fit_probes_vs_fmus"], vh["fit_us_vs_fmus"]
-    lines += [print_table(rows, ["vehicles", "FMUs", "steady us/step", "steady probes/step",
-                                 "probes/step per FMU", "setup [s]"]), "",
-              f"Fit to the median costs, probes/step = a + b FMUs: a = "
+    fa, fu = vh["fit_a_over_b_vs_fmus"], vh["fit_us_vs_fmus"]
+    lines += [print_table(rows, ["vehicles", "FMUs", "steady us/step (a)", "floor us/step (b)",
+                                 "a/b", "a/b per FMU", "setup [s]"]), "",
+              f"Fit to the median costs, a/b = a + b FMUs: a = "
               f"{vh['fit_medians']['intercept']:.3f}, b = {vh['fit_medians']['slope']:.4f} per "
               f"FMU; largest residual {vh['fit_medians']['max_relative_residual'] * 100:.1f} %. "
-              f"The same fit per repetition: a = {fmt(fp['intercept'], 3)}, "
-              f"b = {fmt(fp['slope'], 4)} per FMU; largest residual "
-              f"{fmt(scaled(fp['max_relative_residual']), 1)} %. In us, per repetition: largest "
-              f"residual {fmt(scaled(fu['max_relative_residual']), 1)} %. Spread of the median "
-              f"per-FMU cost: {vh['per_fmu_spread'] * 100:.1f} % (max/min - 1; the master's "
-              "fixed cost per step is spread over more FMUs as they grow). The median interval "
-              "leaves out costs paid on fewer than half of the intervals (a results.csv send, "
-              f"once per {SEND_BYTES // 1024} KiB of rows).", ""]
+              f"The same fit per repetition: a = {fmt(fa['intercept'], 3)}, "
+              f"b = {fmt(fa['slope'], 4)} per FMU; largest residual "
+              f"{fmt(scaled(fa['max_relative_residual']), 1)} %. In us, per repetition: largest "
+              f"residual {fmt(scaled(fu['max_relative_residual']), 1)} % (the machine's pace "
+              f"included). Spread of the median per-FMU cost: {vh['per_fmu_spread'] * 100:.1f} "
+              "% (max/min - 1; the master's fixed cost per step is spread over more FMUs as "
+              "they grow). The median interval leaves out costs paid on fewer than half of the "
+              f"intervals (a results.csv send, once per {SEND_BYTES // 1024} KiB of rows).", ""]
     return lines
 
 
@@ -909,7 +909,7 @@ def main() -> int:
     parser.add_argument("--breakdown-stop", type=float, default=5.0)
     parser.add_argument("--block-reps", type=int, default=7)
     parser.add_argument("--block-steps", type=int, default=1500)
-    parser.add_argument("--growth-reps", type=int, default=7, help="repetitions of the vehicles")
+    parser.add_argument("--growth-reps", type=int, default=5, help="repetitions of the vehicles")
     parser.add_argument("--stop-growth-reps", type=int, default=2,
                         help="repetitions of the stop times (each 70 s simulated by (a) and "
                              "by the floor beside it; a/b is steady)")

@@ -3,8 +3,8 @@
 Each column's figures are a `Run`: the wall time of the whole call (load, instantiate,
 initialize, simulate, free), the wall time of the stepping loop alone where it can be separated,
 the number of macro steps and the plant state at the stop time (for the equality checks).
-(a) and (b) come from one call, run_interleaved, in which they take turns; (a) also runs alone
-(run_quadcosim) where the benchmark times it against itself (growth with the vehicles).
+(a) and (b) come from one call, run_interleaved, in which they take turns; so do (a) and the
+floor in the growth runs.
 """
 
 import contextlib
@@ -43,7 +43,6 @@ class Run:
     state: list[float]  # plant state at the stop time, plant.signals.STATE order
     rows: int = 0  # rows recorded
     steady: float | None = None  # s per step, median over the recorded intervals (see LoopClock)
-    steady_probes: float | None = None  # the same in speed probes (LoopClock(paced=True))
 
     @property
     def loop_us(self) -> float | None:
@@ -68,34 +67,16 @@ class LoopClock(Observer):
     initialization at t = start, the last one after the last step, so last - first is the
     stepping loop (with its recording). The median interval between rows is the loop's steady
     cost, which a burst of load from elsewhere during part of the run does not move. Costs one
-    perf_counter() and one append per recorded row.
-
-    With `paced`, each row also times one speed probe, and each interval is also counted in
-    probes (its time over the mean of the probes at its two ends): this VM's pace flips by 2x
-    for seconds at a time, and a cost in probes holds across the flips where seconds do not
-    (the growth section's verdicts). The probes' own time is left out of every figure."""
-
-    def __init__(self, paced: bool = False) -> None:
-        self.paced = paced
+    perf_counter() and one append per recorded row."""
 
     def start(self, system, columns) -> None:
-        self.marks: list[tuple[float, float]] = []  # (row arrived, probe done)
+        self.marks: list[float] = []  # s, when each row arrived
 
     def record(self, row) -> None:
-        arrived = time.perf_counter()
-        if self.paced:
-            speed_probe(0, 1)
-            self.marks.append((arrived, time.perf_counter()))
-        else:
-            self.marks.append((arrived, arrived))
-
-    @property
-    def probes(self) -> float:
-        """s spent in the probes."""
-        return sum(b - a for a, b in self.marks)
+        self.marks.append(time.perf_counter())
 
     def _gaps(self) -> list[float]:
-        return [a1 - b0 for (_, b0), (a1, _) in zip(self.marks, self.marks[1:])]
+        return [b - a for a, b in zip(self.marks, self.marks[1:])]
 
     @property
     def loop(self) -> float:
@@ -106,38 +87,6 @@ class LoopClock(Observer):
         intervals but the last are that long; the last may be shorter)."""
         gaps = self._gaps()
         return statistics.median(gaps) / steps_per_row if gaps else None
-
-    def steady_in_probes(self, steps_per_row: int) -> float | None:
-        """Probes per step: the median over intervals of each one in the probes beside it."""
-        if not self.paced or len(self.marks) < 2:
-            return None
-        probes = [b - a for a, b in self.marks]
-        return statistics.median(gap / (0.5 * (p0 + p1)) for gap, p0, p1
-                                 in zip(self._gaps(), probes, probes[1:])) / steps_per_row
-
-
-def run_quadcosim(system: System, algorithm: str = "gauss-seidel",
-                  output_interval: float = 0.01, keep_in_memory: bool = False,
-                  paced: bool = False) -> Run:
-    """What `quadcosim run` does: run_system, results.csv + summary.json into a folder;
-    `paced`: also the steady cost in speed probes (LoopClock)."""
-    out = Path(tempfile.mkdtemp(prefix="qcs_bench_"))
-    try:
-        clock = LoopClock(paced)
-        t0 = time.perf_counter()
-        outcome = run_system(system, out, algorithm, output_interval, observers=[clock],
-                             keep_in_memory=keep_in_memory)
-        total = time.perf_counter() - t0 - clock.probes
-        if not outcome.result.ok:
-            raise RuntimeError(f"quadcosim run failed: {outcome.result.message}")
-        data = outcome.data
-        last = data[-1]
-        steps = outcome.result.steps
-        every = round(output_interval / system.experiment.step)
-        return Run(total, clock.loop, steps, [float(last[f"plant.{n}"]) for n in STATE],
-                   len(data), clock.steady(every), clock.steady_in_probes(every))
-    finally:
-        shutil.rmtree(out, ignore_errors=True)
 
 
 # --- (b) the floor: raw ctypes over the same FMUs ------------------------------------------------
@@ -389,20 +338,22 @@ class Interleaved:
 
 def run_interleaved(system: System, record: list[str] | None | str = "run_system",
                     floors: Sequence[bool] = (True,), output_interval: float = 0.01,
-                    life: int | None = None) -> Interleaved:
+                    life: int | None = None, floor_system: System | None = None
+                    ) -> Interleaved:
     """A master's run with FloorBeside over the same FMUs (other instances), each column's
     times without the others'. record "run_system": what `quadcosim run` does (results.csv,
     metrics, summary.json); otherwise Master.run alone with that record argument: [] records
     nothing (the loop's machinery only), None reads every output every 10 ms and hands the
     rows to no one. floors: one FloorLoop per entry, its keep_gil (see raw_library). life:
     the floors are renewed every that many steps (FloorBeside); a floor's state is then that of
-    its last life."""
+    its last life. floor_system: the floors' system when it is not the master's (the paper
+    loop beside a system of several vehicles; same step and stop time)."""
     every = round(output_interval / system.experiment.step)
     with contextlib.ExitStack() as stack:
         openings = []
         for keep_gil in floors:
             t0 = time.perf_counter()
-            floor = stack.enter_context(FloorLoop(system, keep_gil))
+            floor = stack.enter_context(FloorLoop(floor_system or system, keep_gil))
             openings.append((floor, time.perf_counter() - t0))
         beside, clock = FloorBeside([f for f, _ in openings], every, life), LoopClock()
         if record == "run_system":
