@@ -48,7 +48,6 @@ import blocks  # noqa: E402
 import loops  # noqa: E402
 
 from orchestrator.master import Master  # noqa: E402
-from orchestrator.recorder import SEND_BYTES  # noqa: E402
 from orchestrator.scenarios import closed_loop, load_scenario  # noqa: E402
 from orchestrator.schedule import Get, Set  # noqa: E402
 from orchestrator.ssp import read_ssp, write_ssp  # noqa: E402
@@ -274,7 +273,7 @@ def paper_ssp(scenario, fmu_dir: Path, ssp_dir: Path, controller: str,
             for comp in system.components:
                 entry = f"resources/{Path(comp.fmu).name}"
                 if entry not in names or archive.read(entry) != Path(comp.fmu).read_bytes():
-                    problem = f"its {Path(comp.fmu).name} differs from {comp.fmu}"
+                    problem = f"its {Path(comp.fmu).name} differs from {shown(comp.fmu)}"
                     break
         if problem is None:
             theirs = read_ssp(path)
@@ -390,50 +389,78 @@ def growth_section(scenario, fmu_dir: Path, stops: list[float], vehicles: list[i
             "vehicles": vehicle_growth(base, vehicles, vehicle_stop, reps, scratch)}
 
 
+def over_floor(run: "loops.Interleaved", lo: int = 0, hi: int | None = None
+               ) -> tuple[float, float]:
+    """(a)'s cost over its floors' in turns lo .. hi - 1 of an interleaved run, as (whole,
+    steady): all of (a)'s time over all of the floors' mean time (rare costs included: a
+    collection, a results.csv send), and the median over the turns of the same ratio. The
+    turns alternate every 1-2 ms of wall time, so both see the machine at the same pace."""
+    n = len(run.turns)
+    a = run.a_gaps[lo:hi]
+    b = [sum(t) / n for t in zip(*(turns[lo:hi] for turns in run.turns))]
+    return sum(a) / sum(b), statistics.median(x / y for x, y in zip(a, b))
+
+
+def floor_state_check(run: "loops.Interleaved") -> float:
+    """Max abs difference of the plant state at the stop time, (a)'s against its first
+    floor's: both ran the same loop (a renewed floor goes on with its old state)."""
+    return max_diff(run.a.state, run.floors[0].state)
+
+
 def stop_time_growth(base: System, stops: list[float], reps: int) -> dict:
     """Each repetition runs every stop time, ascending, then descending in the next. Each run is
     quadcosim's run_system with the floor taking turns beside it (loops.run_interleaved), the
-    floor renewed every shortest stop time (`life`): a reference that is never older than that,
-    sees the machine at the same pace and cannot grow with the run. A run's cost is its median
-    over the 10 ms turns of quadcosim's time over the floor's (a/b); a cost per step that rose
-    along a run, in the master, its recording or the FMUs, would raise a/b in the later
-    segments (each `life` long) and in the longer runs. Verdict: the larger of the spread
-    across stop times of the median a/b and the spread across the longest run's segments."""
+    floor renewed every shortest stop time (`life`), its new instances given the old ones'
+    state: a reference that is never older than that, does the same work on the same
+    trajectory, sees the machine at the same pace and cannot grow with the run. A run's cost
+    is (a)'s time over the floor's, whole (all of it) and steady (median over the 10 ms
+    turns); a cost that rose along a run, in the master, its recording or the FMUs, would
+    raise it in the later segments (each `life` long) and in the longer runs. Verdict: the
+    larger of the spread across stop times of the median whole cost and the spread across the
+    longest run's segments."""
     life = min(stops)
     life_steps = round(life / base.experiment.step)
-    every = round(0.01 / base.experiment.step)  # steps per turn (a row every 10 ms)
+    per_segment = life_steps // round(0.01 / base.experiment.step)  # turns (a row per 10 ms)
     per_stop = {s: [] for s in stops}
+    checks = []
     for rep in range(reps):
         for s in stops if rep % 2 == 0 else stops[::-1]:
             gc.collect()
             run = loops.run_interleaved(base.with_experiment(stop=s), life=life_steps)
-            turns = life_steps // every
-            segments = [statistics.median(run.ratios[i:i + turns])
-                        for i in range(0, len(run.ratios), turns)]
-            per_stop[s].append((run, statistics.median(run.ratios), segments))
+            checks.append(floor_state_check(run))
+            segments = [over_floor(run, i, i + per_segment)
+                        for i in range(0, len(run.ratios), per_segment)]
+            per_stop[s].append((run, over_floor(run), segments))
             log(f"  rep {rep + 1} stop {s:5.0f} s: {run.a.total:6.2f} s, steady "
-                f"{run.a.steady * 1e6:6.1f} us/step, a/b {statistics.median(run.ratios):.3f}, "
-                f"per {life:g} s: {' '.join(f'{x:.3f}' for x in segments)}")
+                f"{run.a.steady * 1e6:6.1f} us/step, a/b whole {per_stop[s][-1][1][0]:.3f}, "
+                f"per {life:g} s: {' '.join(f'{w:.3f}' for w, _ in segments)}")
 
     def row(runs: list) -> dict:
         return {"wall_s": summary([r.a.total for r, _, _ in runs]),
                 "steady_us_per_step": summary([r.a.steady * 1e6 for r, _, _ in runs]),
                 "floor_us_per_step": summary([r.floors[0].steady * 1e6 for r, _, _ in runs]),
-                "a_over_b": summary([ratio for _, ratio, _ in runs]),
-                "a_over_b_per_segment": [summary(list(x)) for x in
-                                         zip(*(segments for _, _, segments in runs))],
+                **{f"a_over_b_{kind}": summary([cost[i] for _, cost, _ in runs])
+                   for i, kind in enumerate(("whole", "steady"))},
+                **{f"a_over_b_{kind}_per_segment":
+                   [summary([x[i] for x in costs])
+                    for costs in zip(*(segments for _, _, segments in runs))]
+                   for i, kind in enumerate(("whole", "steady"))},
                 "setup_s": summary([r.a.total - r.a.loop for r, _, _ in runs])}
 
     rows = {s: row(runs) for s, runs in per_stop.items()}
-    ratios = [v["a_over_b"]["median"] for v in rows.values()]
-    longest = [x["median"] for x in rows[max(stops)]["a_over_b_per_segment"]]
-    us = [v["steady_us_per_step"]["median"] for v in rows.values()]
+
+    def spreads(kind: str) -> tuple[float, float]:
+        return (spread([v[f"a_over_b_{kind}"]["median"] for v in rows.values()]),
+                spread([x["median"] for x in rows[max(stops)][f"a_over_b_{kind}_per_segment"]]))
+
     fits = [affine_fit(stops, [per_stop[s][rep][0].a.total for s in stops])
             for rep in range(reps)]
-    return {"rows": rows, "segment_s": life,
+    return {"rows": rows, "segment_s": life, "a_vs_floor_state": max(checks),
             "fit_wall_s_vs_stop_s": fit_summary(fits),
-            "a_over_b_spread": spread(ratios), "segment_spread": spread(longest),
-            "growth": max(spread(ratios), spread(longest)), "us_spread": spread(us)}
+            "spreads": {kind: dict(zip(("stop_times", "segments"), spreads(kind)))
+                        for kind in ("whole", "steady")},
+            "growth": max(spreads("whole")),
+            "us_spread": spread([v["steady_us_per_step"]["median"] for v in rows.values()])}
 
 
 def fit_summary(found: list[dict]) -> dict:
@@ -451,43 +478,51 @@ def spread(values: list[float]) -> float:
 def vehicle_growth(base: System, vehicles: list[int], stop: float, reps: int,
                    scratch: Path) -> dict:
     """Each repetition runs every vehicle count, ascending, then descending in the next. Each
-    run is quadcosim's run_system of n vehicles with the floor of one vehicle (the paper loop)
-    taking turns beside it (loops.run_interleaved): a reference of fixed work that sees the
-    machine at the same pace. A run's cost is its median over the 10 ms turns of quadcosim's
-    time over the floor's (a/b, in floors per step). Verdict: the largest residual of the fit
-    a/b = a + b FMUs to the median costs (the fits per repetition are kept too, and the same
-    in us per step, which the machine's pace moves). The systems of n vehicles are written as
-    SSP files and read back, as the issue has them."""
+    run is quadcosim's run_system of n vehicles with n floors of one vehicle (the paper loop,
+    each its own instances) taking turns beside it (loops.run_interleaved): a reference that
+    does the same work as the n vehicles by n independent loops, at the same pace and with as
+    much else in the caches. A run's cost is (a)'s time over one floor's (the floors' mean),
+    in one-vehicle floors per step, whole and steady (see over_floor). Verdict: the largest
+    residual of the fit cost = a + b FMUs to the median whole costs (the fits per repetition
+    are kept too, and the same in us per step, which the machine's pace moves). The systems of
+    n vehicles are written as SSP files and read back, as the issue has them."""
     one = base.with_experiment(stop=stop)
     fleets = {n: read_ssp(write_ssp(vehicles_system(one, n),
                                     scratch / f"paper_idapbc_x{n}.ssp")) for n in vehicles}
     per_n = {n: [] for n in vehicles}
     fmus = [4 * n for n in vehicles]
+    checks = []
     for rep in range(reps):
         for n in vehicles if rep % 2 == 0 else vehicles[::-1]:
             gc.collect()
-            run = loops.run_interleaved(fleets[n], floor_system=one)
-            per_n[n].append((run, statistics.median(run.ratios)))
+            run = loops.run_interleaved(fleets[n], floors=(True,) * n, floor_system=one)
+            checks.append(floor_state_check(run))
+            per_n[n].append((run, over_floor(run)))
             log(f"  rep {rep + 1} {n} vehicle(s) ({4 * n} FMUs): steady "
-                f"{run.a.steady * 1e6:7.1f} us/step, a/b {per_n[n][-1][1]:.3f}, setup "
-                f"{run.a.total - run.a.loop:5.2f} s")
+                f"{run.a.steady * 1e6:7.1f} us/step, over one floor {per_n[n][-1][1][0]:.3f} "
+                f"whole, {per_n[n][-1][1][1]:.3f} steady, setup {run.a.total - run.a.loop:5.2f} s")
 
     def row(runs: list) -> dict:
         return {"wall_s": summary([r.a.total for r, _ in runs]),
                 "steady_us_per_step": summary([r.a.steady * 1e6 for r, _ in runs]),
-                "floor_us_per_step": summary([r.floors[0].steady * 1e6 for r, _ in runs]),
-                "a_over_b": summary([ratio for _, ratio in runs]),
+                "floor_us_per_step": summary([statistics.mean(f.steady for f in r.floors) * 1e6
+                                              for r, _ in runs]),
+                "a_over_b_whole": summary([cost[0] for _, cost in runs]),
+                "a_over_b_steady": summary([cost[1] for _, cost in runs]),
                 "setup_s": summary([r.a.total - r.a.loop for r, _ in runs])}
 
     rows = {n: {"fmus": f, **row(per_n[n])} for n, f in zip(vehicles, fmus)}
-    medians = [v["a_over_b"]["median"] for v in rows.values()]
+    medians = [v["a_over_b_whole"]["median"] for v in rows.values()]
 
     def fits(cost) -> dict:
         return fit_summary([affine_fit(fmus, [cost(per_n[n][rep]) for n in vehicles])
                             for rep in range(reps)])
 
-    return {"stop_s": stop, "rows": rows, "fit_medians": affine_fit(fmus, medians),
-            "fit_a_over_b_vs_fmus": fits(lambda run: run[1]),
+    return {"stop_s": stop, "rows": rows, "a_vs_floor_state": max(checks),
+            "fit_medians": affine_fit(fmus, medians),
+            "fit_steady_medians": affine_fit(
+                fmus, [v["a_over_b_steady"]["median"] for v in rows.values()]),
+            "fit_a_over_b_vs_fmus": fits(lambda run: run[1][0]),
             "fit_us_vs_fmus": fits(lambda run: run[0].a.steady * 1e6),
             "per_fmu_spread": spread([c / f for c, f in zip(medians, fmus)])}
 
@@ -589,20 +624,24 @@ def targets(r: dict) -> list[dict]:
         add(f"{c}: real-time factor, 100 s at 1 kHz (projected from section 1)", rtf,
             f">= {limit}", rtf >= limit, "x", informational=True)
     g = r["growth"]
-    st = g["stop_time"]
+    st, vh = g["stop_time"], g["vehicles"]
+    same = max(st["a_vs_floor_state"], vh["a_vs_floor_state"])
+    add("growth runs: quadcosim and the floors beside it ran the same loop (plant state at the "
+        "stop time, max abs difference)", same,
+        f"<= {EQUAL:g}", same <= EQUAL)
     stops = "/".join(f"{float(stop):g}" for stop in st["rows"])
-    add(f"growth with stop time {stops} s: quadcosim over a floor renewed every "
+    add(f"growth with stop time {stops} s: quadcosim's whole time over a floor renewed every "
         f"{st['segment_s']:g} s beside it (a/b), the larger spread (max/min - 1) across stop "
         "times and across the longest run's segments", st["growth"] * 100, "<= 10",
         st["growth"] <= 0.10, "%")
     add("contrast: steady us per step, spread across stop times (the VM's pace flips "
         "included)", st["us_spread"] * 100, "<= 10", st["us_spread"] <= 0.10, "%",
         informational=True)
-    vehicles = "/".join(str(n) for n in g["vehicles"]["rows"])
-    worst = g["vehicles"]["fit_medians"]["max_relative_residual"]
-    add(f"growth with vehicles {vehicles}: quadcosim over the one-vehicle floor beside it "
-        "(a/b), median = a + b FMUs (largest residual)", worst * 100, "<= 10", worst <= 0.10,
-        "%")
+    vehicles = "/".join(str(n) for n in vh["rows"])
+    worst = vh["fit_medians"]["max_relative_residual"]
+    add(f"growth with vehicles {vehicles}: quadcosim's whole time over one of the n one-vehicle "
+        "floors beside it, median = a + b FMUs (largest residual)", worst * 100, "<= 10",
+        worst <= 0.10, "%")
     worst = g["vehicles"]["fit_us_vs_fmus"]["max_relative_residual"]["median"]
     add("contrast: the fit in us per step, per repetition (the VM's pace flips included)",
         worst * 100, "<= 10", worst <= 0.10, "%", informational=True)
@@ -777,54 +816,66 @@ def _growth_md(r: dict) -> list[str]:
     st, vh = g["stop_time"], g["vehicles"]
     lines += ["## 3. Growth (quadcosim, IDA-PBC)", "",
               f"With the stop time: each run takes turns every 10 ms with the floor (b), which "
-              f"is renewed every {st['segment_s']:g} s of simulated time, so it is never older "
-              "than that, sees the machine at the same pace and cannot grow with the run. A "
-              "run's cost is the median over the turns of (a)'s time over the floor's (a/b); a "
-              "cost per step that rose along a run (in the master, its recording or the FMUs) "
-              "would raise a/b in the later segments and the longer runs. The verdict uses "
-              "a/b.", ""]
+              f"is renewed every {st['segment_s']:g} s of simulated time (new instances given "
+              "the old ones' FMU state), so it is never older than that, does the same work on "
+              "the same trajectory, sees the machine at the same pace and cannot grow with the "
+              "run. "
+              "A run's cost is (a)'s time over the floor's: whole (all of it, rare costs such "
+              "as a collection or a results.csv send included) and steady (the median over the "
+              "turns). A cost that rose along a run (in the master, its recording or the FMUs) "
+              "would raise it in the later segments and the longer runs. The verdict uses the "
+              "whole cost. A slowdown shared by (a) and the floor (the whole process, the "
+              "machine) does not show in a/b; it would in us per step, which the machine's pace "
+              "moves as much.", ""]
     rows = [[f"{float(stop):g} s", fmt(row["wall_s"], 2), fmt(row["steady_us_per_step"]),
-             fmt(row["floor_us_per_step"]), fmt(row["a_over_b"], 3),
-             " / ".join(f"{x['median']:.3f}" for x in row["a_over_b_per_segment"]),
+             fmt(row["floor_us_per_step"]), fmt(row["a_over_b_whole"], 3),
+             fmt(row["a_over_b_steady"], 3),
+             " / ".join(f"{x['median']:.3f}" for x in row["a_over_b_whole_per_segment"]),
              fmt(row["setup_s"], 3)]
             for stop, row in st["rows"].items()]
-    fit = st["fit_wall_s_vs_stop_s"]
+    fit, sp = st["fit_wall_s_vs_stop_s"], st["spreads"]
+    longest = f"{max(map(float, st['rows'])):g} s"
     lines += [print_table(rows, ["stop time", "wall time [s]", "steady us/step (a)",
-                                 "floor us/step (b)", "a/b",
-                                 f"a/b per {st['segment_s']:g} s segment (medians)",
+                                 "floor us/step (b)", "a/b whole", "a/b steady",
+                                 f"a/b whole per {st['segment_s']:g} s segment (medians)",
                                  "setup [s]"]), "",
               f"Spread (max/min - 1) of the median a/b across stop times: "
-              f"{st['a_over_b_spread'] * 100:.1f} %; across the {max(map(float, st['rows'])):g}"
-              f" s run's segments: {st['segment_spread'] * 100:.1f} %. In us per step, across "
-              f"stop times: {st['us_spread'] * 100:.1f} % (the machine's pace included). Fit "
-              f"per repetition, wall = a + b T: a = {fmt(fit['intercept'], 3)} s, b = "
+              f"{sp['whole']['stop_times'] * 100:.1f} % whole, "
+              f"{sp['steady']['stop_times'] * 100:.1f} % steady; across the {longest} run's "
+              f"segments: {sp['whole']['segments'] * 100:.1f} % whole, "
+              f"{sp['steady']['segments'] * 100:.1f} % steady. In us per step, across stop "
+              f"times: {st['us_spread'] * 100:.1f} % (the machine's pace included). Fit per "
+              f"repetition, wall = a + b T: a = {fmt(fit['intercept'], 3)} s, b = "
               f"{fmt(scaled(fit['slope'], 1e3))} ms per simulated s, largest residual "
               f"{fmt(scaled(fit['max_relative_residual']), 1)} % (the floor's turns left out; "
               "its free intercept can absorb a per-step cost that grows, so it is no "
               "verdict).", "",
               f"With the number of vehicles in one system ({vh['stop_s']:g} s each, read back "
               "from the SSP file it was written to; every vehicle its own reference, "
-              "controller, plant, disturbance): each run takes turns every 10 ms with the "
-              "floor of one vehicle (the paper loop), a reference of fixed work at the same "
-              "pace; a run's cost is the median over the turns of (a)'s time over the floor's "
-              "(a/b, in floors per step). The verdict uses a/b.", ""]
+              "controller, plant, disturbance): beside each run of n vehicles, n floors of one "
+              "vehicle (the paper loop, each its own instances) take turns every 10 ms, the "
+              "same work by n independent loops, at the same pace and with as much else in the "
+              "caches. A run's cost is (a)'s time over one floor's (their mean), in one-vehicle "
+              "floors per step, whole and steady as above. The verdict uses the whole cost.",
+              ""]
     rows = [[n, row["fmus"], fmt(row["steady_us_per_step"]), fmt(row["floor_us_per_step"]),
-             fmt(row["a_over_b"], 3), f"{row['a_over_b']['median'] / row['fmus']:.3f}",
+             fmt(row["a_over_b_whole"], 3), fmt(row["a_over_b_steady"], 3),
+             f"{row['a_over_b_whole']['median'] / row['fmus']:.3f}",
              fmt(row["setup_s"], 3)] for n, row in vh["rows"].items()]
-    fa, fu = vh["fit_a_over_b_vs_fmus"], vh["fit_us_vs_fmus"]
-    lines += [print_table(rows, ["vehicles", "FMUs", "steady us/step (a)", "floor us/step (b)",
-                                 "a/b", "a/b per FMU", "setup [s]"]), "",
-              f"Fit to the median costs, a/b = a + b FMUs: a = "
-              f"{vh['fit_medians']['intercept']:.3f}, b = {vh['fit_medians']['slope']:.4f} per "
-              f"FMU; largest residual {vh['fit_medians']['max_relative_residual'] * 100:.1f} %. "
-              f"The same fit per repetition: a = {fmt(fa['intercept'], 3)}, "
-              f"b = {fmt(fa['slope'], 4)} per FMU; largest residual "
-              f"{fmt(scaled(fa['max_relative_residual']), 1)} %. In us, per repetition: largest "
-              f"residual {fmt(scaled(fu['max_relative_residual']), 1)} % (the machine's pace "
-              f"included). Spread of the median per-FMU cost: {vh['per_fmu_spread'] * 100:.1f} "
-              "% (max/min - 1; the master's fixed cost per step is spread over more FMUs as "
-              "they grow). The median interval leaves out costs paid on fewer than half of the "
-              f"intervals (a results.csv send, once per {SEND_BYTES // 1024} KiB of rows).", ""]
+    fa, fu, fm = vh["fit_a_over_b_vs_fmus"], vh["fit_us_vs_fmus"], vh["fit_medians"]
+    lines += [print_table(rows, ["vehicles", "FMUs", "steady us/step (a)",
+                                 "one floor us/step (b)", "a/b whole", "a/b steady",
+                                 "a/b whole per FMU", "setup [s]"]), "",
+              f"Fit to the median whole costs, a/b = a + b FMUs: a = {fm['intercept']:.3f}, "
+              f"b = {fm['slope']:.4f} per FMU ({fm['slope'] * 4:.3f} floors per vehicle); "
+              f"largest residual {fm['max_relative_residual'] * 100:.1f} %; to the steady "
+              f"costs: {vh['fit_steady_medians']['max_relative_residual'] * 100:.1f} %. The "
+              f"fit per repetition: a = {fmt(fa['intercept'], 3)}, b = {fmt(fa['slope'], 4)} "
+              f"per FMU; largest residual {fmt(scaled(fa['max_relative_residual']), 1)} %. In "
+              f"us, per repetition: largest residual "
+              f"{fmt(scaled(fu['max_relative_residual']), 1)} % (the machine's pace included). "
+              f"Spread of the median per-FMU cost: {vh['per_fmu_spread'] * 100:.1f} % (max/min "
+              "- 1).", ""]
     return lines
 
 

@@ -20,7 +20,6 @@ from loops import (
     open_slave,
     raw_library,
     release_library,
-    speed_probe,
     value_references,
 )
 
@@ -33,6 +32,15 @@ from plant.vehicle import Quadrotor
 PLANT_STEP = "plant.step (saturation, noise, RK4 1 substep)"
 QUIET_PLANT_STEP = "plant.step, noise off (saturation, RK4 1 substep)"
 SPEED_PROBE = "speed probe: 1000 float updates, no model (the machine's pace)"
+
+
+def speed_probe(k0: int, k1: int) -> None:
+    """A fixed pure-Python float loop timed beside the blocks: on a shared VM whose speed moves
+    by up to 2x within minutes, it tells at what pace the absolute figures were taken."""
+    for _ in range(k0, k1):
+        x = 0.1
+        for _ in range(1000):
+            x = x * 1.0000001 + 0.5 - x * 0.3
 
 
 @dataclass

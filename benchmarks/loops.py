@@ -42,7 +42,7 @@ class Run:
     steps: int
     state: list[float]  # plant state at the stop time, plant.signals.STATE order
     rows: int = 0  # rows recorded
-    steady: float | None = None  # s per step, median over the recorded intervals (see LoopClock)
+    steady: float | None = None  # s per step, median over the recording intervals or turns
 
     @property
     def loop_us(self) -> float | None:
@@ -53,21 +53,11 @@ class Run:
 # --- (a) quadcosim ------------------------------------------------------------------------------
 
 
-def speed_probe(k0: int, k1: int) -> None:
-    """A fixed pure-Python float loop timed beside the blocks: on a shared VM whose speed moves
-    by up to 2x within minutes, it tells at what pace the absolute figures were taken."""
-    for _ in range(k0, k1):
-        x = 0.1
-        for _ in range(1000):
-            x = x * 1.0000001 + 0.5 - x * 0.3
-
-
 class LoopClock(Observer):
     """Notes the wall time of every recorded row: the first row is recorded after
-    initialization at t = start, the last one after the last step, so last - first is the
-    stepping loop (with its recording). The median interval between rows is the loop's steady
-    cost, which a burst of load from elsewhere during part of the run does not move. Costs one
-    perf_counter() and one append per recorded row."""
+    initialization at t = start, the last one after the last step, so the gaps between rows
+    are the stepping loop (with its recording). Costs one perf_counter() and one append per
+    recorded row."""
 
     def start(self, system, columns) -> None:
         self.marks: list[float] = []  # s, when each row arrived
@@ -75,18 +65,9 @@ class LoopClock(Observer):
     def record(self, row) -> None:
         self.marks.append(time.perf_counter())
 
-    def _gaps(self) -> list[float]:
+    def gaps(self) -> list[float]:
+        """s between consecutive rows."""
         return [b - a for a, b in zip(self.marks, self.marks[1:])]
-
-    @property
-    def loop(self) -> float:
-        return sum(self._gaps())
-
-    def steady(self, steps_per_row: int) -> float | None:
-        """s per step: the median interval between rows over the steps per interval (all
-        intervals but the last are that long; the last may be shorter)."""
-        gaps = self._gaps()
-        return statistics.median(gaps) / steps_per_row if gaps else None
 
 
 # --- (b) the floor: raw ctypes over the same FMUs ------------------------------------------------
@@ -165,7 +146,7 @@ class FloorLoop:
         self.pool = FmuPool()
         self.slaves, self.libraries = {}, {}
         try:
-            self._open(system, keep_gil)
+            self._open(self.experiment.start)
         except BaseException:
             self.close()
             raise
@@ -176,7 +157,8 @@ class FloorLoop:
     def __exit__(self, *exc) -> None:
         self.close()
 
-    def _open(self, system: System, keep_gil: bool) -> None:
+    def _open(self, start: float) -> None:
+        system, keep_gil = self.system, self.keep_gil
         comps = {c.name: c for c in system.components}
         faces = {name: read_interface(c.fmu) for name, c in comps.items()}
         wires = {}  # (source, target) -> [(source variable, target variable)]
@@ -189,7 +171,7 @@ class FloorLoop:
         ref_ctrl, plant_ctrl = wires["reference", "controller"], wires["plant", "controller"]
         ctrl_plant, dist_plant = wires["controller", "plant"], wires["disturbance", "plant"]
         for name in ("reference", "controller", "plant", "disturbance"):
-            self.slaves[name] = open_slave(comps[name], self.pool, self.experiment.start)
+            self.slaves[name] = open_slave(comps[name], self.pool, start)
             self.libraries[name] = raw_library(self.slaves[name], keep_gil)
         ctrl_in = (ctypes.c_double * (len(ref_ctrl) + len(plant_ctrl)))()
         plant_in = (ctypes.c_double * (len(ctrl_plant) + len(dist_plant)))()
@@ -255,11 +237,22 @@ class FloorLoop:
             raise RuntimeError("floor loop: the plant refused fmi2GetReal")
         return list(values)
 
-    def renew(self) -> None:
-        """Free the instances and open new ones: a floor that has taken no step yet, which
-        advance() then takes from step 0 again (the FMUs stay unzipped)."""
+    def renew(self, step: int) -> None:
+        """New instances in place of the old ones, which are freed (the FMUs stay unzipped),
+        set up to start at step `step` and given the old ones' FMU state (fmi2SerializeFMUstate
+        into the new instance): young instances that go on with the same trajectory, the
+        plant's noise included; advance() goes on from that step."""
+        states = {}
+        for name, slave in self.slaves.items():
+            state = slave.getFMUstate()
+            states[name] = slave.serializeFMUstate(state)
+            slave.freeFMUstate(state)
         self._free()
-        self._open(self.system, self.keep_gil)
+        self._open(self.experiment.start + step * self.experiment.step)
+        for name, slave in self.slaves.items():
+            state = slave.deSerializeFMUstate(states[name])
+            slave.setFMUstate(state)
+            slave.freeFMUstate(state)
 
     def close(self) -> None:
         """Terminate and free every instance (each once, even if an earlier close failed)."""
@@ -288,19 +281,22 @@ class FloorBeside(Observer):
     only. Two or more floors swap their order every row: the loop that runs right after the
     master was measured about 1 % slower (two identical floors beside it).
 
-    With `life` (steps), the floors are renewed (FloorLoop.renew) each time they have taken
-    that many steps, so that they are never older than that: beside a long run, a floor that
-    cannot grow with the run's length (a cost per step that rose along a run, in the master or
-    in the FMUs, would show as the master's cost over the floor's rising). The renewals are
-    nobody's time."""
+    With `life` (steps, a whole number of rows), the floors are renewed (FloorLoop.renew)
+    each time they have taken that many steps, so that they are never older than that: beside
+    a long run, a floor that cannot grow with the run's length (a cost per step that rose along
+    a run, in the master or in the FMUs, would show as the master's cost over the floor's
+    rising). A renewed floor goes on with the same trajectory (FloorLoop.renew). The renewals
+    are nobody's time."""
 
     def __init__(self, floors: Sequence[FloorLoop], steps_per_row: int,
                  life: int | None = None) -> None:
+        if life is not None and (life <= 0 or life % steps_per_row):
+            raise ValueError(f"a floor's life of {life} steps is not a positive whole number "
+                             f"of rows of {steps_per_row} steps")
         self.floors, self.steps_per_row, self.life = floors, steps_per_row, life
 
     def start(self, system, columns) -> None:
         self.done = -1  # steps the master has taken by the row before; -1 until the first row
-        self.born = 0  # the master's step at which the floors were last renewed
         self.turns: list[list[float]] = [[] for _ in self.floors]  # s, each floor's turns
         self.renewals: list[float] = []  # s spent renewing the floors before each turn
 
@@ -309,17 +305,17 @@ class FloorBeside(Observer):
             self.done = 0
             return
         renewing = 0.0
-        if self.life is not None and self.done - self.born == self.life:
+        if self.life is not None and self.done and self.done % self.life == 0:
             t0 = time.perf_counter()
             for floor in self.floors:
-                floor.renew()
-            self.born, renewing = self.done, time.perf_counter() - t0
+                floor.renew(self.done)
+            renewing = time.perf_counter() - t0
         self.renewals.append(renewing)
         k0, k1 = self.done, min(self.done + self.steps_per_row, self.floors[0].steps)
         order = zip(self.floors, self.turns)
         for floor, turns in (order if len(self.turns[0]) % 2 == 0 else reversed(list(order))):
             t0 = time.perf_counter()
-            floor.advance(k0 - self.born, k1 - self.born)
+            floor.advance(k0, k1)
             turns.append(time.perf_counter() - t0)
         self.done = k1
 
@@ -333,7 +329,9 @@ class FloorBeside(Observer):
 class Interleaved:
     a: Run  # the master's run, every floor's turns left out of its times
     floors: list[Run]  # each floor: its opening and closing, and its turns
-    ratios: list[float]  # a over the first floor, per recording interval and the turn after it
+    a_gaps: list[float]  # s, the master's time for steps [10 i, 10 i + 10) (10 = steps per row)
+    turns: list[list[float]]  # s, each floor's time for the same steps
+    ratios: list[float]  # a over the first floor, per turn
 
 
 def run_interleaved(system: System, record: list[str] | None | str = "run_system",
@@ -345,9 +343,12 @@ def run_interleaved(system: System, record: list[str] | None | str = "run_system
     metrics, summary.json); otherwise Master.run alone with that record argument: [] records
     nothing (the loop's machinery only), None reads every output every 10 ms and hands the
     rows to no one. floors: one FloorLoop per entry, its keep_gil (see raw_library). life:
-    the floors are renewed every that many steps (FloorBeside); a floor's state is then that of
-    its last life. floor_system: the floors' system when it is not the master's (the paper
-    loop beside a system of several vehicles; same step and stop time)."""
+    the floors are renewed every that many steps (FloorBeside). floor_system: the floors'
+    system when it is not the master's (the paper
+    loop beside a system of several vehicles; same experiment)."""
+    if floor_system is not None and floor_system.experiment != system.experiment:
+        raise ValueError(f"the floors' experiment {floor_system.experiment} is not the "
+                         f"master's {system.experiment}")
     every = round(output_interval / system.experiment.step)
     with contextlib.ExitStack() as stack:
         openings = []
@@ -378,11 +379,12 @@ def run_interleaved(system: System, record: list[str] | None | str = "run_system
                             steps, state, steady=statistics.median(turns) / every))
     # The turns at row i take the steps the master took from row i-1 to row i; they run inside
     # the next gap (row i to row i+1), the last ones after every gap; so do the renewals.
-    gaps = clock._gaps()
+    gaps = clock.gaps()
     in_gap = [sum(t) + renewing for *t, renewing in zip(*beside.turns, beside.renewals)]
     a_gaps = gaps[:1] + [g - c for g, c in zip(gaps[1:], in_gap)]
     a = Run(a_total, sum(a_gaps), steps, a_state, rows, statistics.median(a_gaps) / every)
-    return Interleaved(a, runs, [g / c for g, c in zip(a_gaps, beside.turns[0])])
+    return Interleaved(a, runs, a_gaps, beside.turns,
+                       [g / c for g, c in zip(a_gaps, beside.turns[0])])
 
 
 def _run_system_beside(system: System, output_interval: float, observers: list[Observer]

@@ -57,14 +57,20 @@ def test_breakdown_measures_every_variant_beside_the_floor(quick_run) -> None:
         assert row["loop_us_per_step"]["median"] > 0.0
 
 
-def test_stop_time_growth_is_measured_against_a_renewed_floor(quick_run) -> None:
-    st = quick_run[0]["growth"]["stop_time"]
+def test_growth_is_measured_against_floors_that_ran_the_same_loop(quick_run) -> None:
+    growth = quick_run[0]["growth"]
+    st, vh = growth["stop_time"], growth["vehicles"]
     # the quick run's stop times are 1, 2, 4 s; the floor lives as long as the shortest run
     assert st["segment_s"] == 1.0
     for stop, row in st["rows"].items():
-        assert len(row["a_over_b_per_segment"]) == round(float(stop))
-        assert 0.0 < row["a_over_b"]["median"] < math.inf
-    assert st["growth"] == max(st["a_over_b_spread"], st["segment_spread"]) >= 0.0
+        assert len(row["a_over_b_whole_per_segment"]) == round(float(stop))
+        assert 0.0 < row["a_over_b_whole"]["median"] < math.inf
+    assert st["growth"] == max(st["spreads"]["whole"].values())
+    # the floors, renewed or not, end where quadcosim does, bit for bit
+    assert st["a_vs_floor_state"] == 0.0 and vh["a_vs_floor_state"] == 0.0
+    # n vehicles beside n one-vehicle floors: about n floors per step (quadcosim adds 5-10 %)
+    for n, row in vh["rows"].items():
+        assert 0.8 * int(n) < row["a_over_b_whole"]["median"] < 1.5 * int(n)
 
 
 def test_report_names_every_target_and_section(quick_run) -> None:

@@ -1,14 +1,23 @@
-"""benchmarks/loops.py FloorBeside: the floors take, turn by turn, exactly the steps the master
-took, two floors swap places every turn, and a floor with a life is renewed when it has taken
-that many steps, then steps from 0 again."""
+"""benchmarks/loops.py FloorBeside and run_interleaved: the floors take, turn by turn, exactly
+the steps the master took, two floors swap places every turn, a floor with a life is renewed
+when it has taken that many steps and goes on from there; each column's time is its own, the
+renewals nobody's; and the growth verdicts of benchmarks/bench.py see a cost that rises along a
+run, steady or rare, and not the machine's pace (a fake clock). That a renewed floor goes on
+with the same trajectory is checked on the real FMUs (test_bench_smoke)."""
 
 import sys
 import time
 from pathlib import Path
+from types import SimpleNamespace
+
+import pytest
+
+from orchestrator.system import Experiment
 
 REPO = Path(__file__).resolve().parents[2]
 sys.path.insert(0, str(REPO / "benchmarks"))
 try:
+    import bench
     import loops
 finally:
     sys.path.remove(str(REPO / "benchmarks"))
@@ -21,9 +30,9 @@ class FakeFloor:
     def advance(self, k0: int, k1: int) -> None:
         self.log.append((self.name, k0, k1))
 
-    def renew(self) -> None:
+    def renew(self, step: int) -> None:
         time.sleep(0.001)  # a renewal takes time, which FloorBeside notes
-        self.log.append((self.name, "renew"))
+        self.log.append((self.name, "renew", step))
 
 
 def test_turns_cover_the_masters_steps_once_and_floors_alternate() -> None:
@@ -42,15 +51,148 @@ def test_turns_cover_the_masters_steps_once_and_floors_alternate() -> None:
     assert firsts == ["b", "b'"] * 10 + ["b"]  # who runs right after the master alternates
 
 
-def test_a_floor_with_a_life_is_renewed_and_steps_from_zero_again() -> None:
+def test_a_floor_with_a_life_is_renewed_and_goes_on_from_there() -> None:
     log: list = []
-    floor = FakeFloor("b", 95, log)
-    beside = loops.FloorBeside([floor], 10, life=30)
+    beside = loops.FloorBeside([FakeFloor("b", 95, log)], 10, life=30)
     beside.start(None, [])
     for _ in range(11):  # rows at steps 0, 10, ..., 90 and the last one at 95
         beside.record([0.0])
-    renewals = [i for i, entry in enumerate(log) if entry[1] == "renew"]
-    assert renewals == [3, 7, 11]  # after 30, 60 and 90 of the master's steps
-    assert [e[1:] for e in log if e[1] != "renew"] == [(0, 10), (10, 20), (20, 30)] * 3 + [(0, 5)]
+    assert [e[2] for e in log if e[1] == "renew"] == [30, 60, 90]
+    assert [i for i, e in enumerate(log) if e[1] == "renew"] == [3, 7, 11]
+    assert [e[1:] for e in log if e[1] != "renew"] == [(k, min(k + 10, 95))
+                                                        for k in range(0, 95, 10)]
     assert beside.done == 95 and len(beside.turns[0]) == len(beside.renewals) == 10
     assert [r > 0.0 for r in beside.renewals] == [False] * 3 + [True, False, False] * 2 + [True]
+
+
+@pytest.mark.parametrize("life", [25, 0, -10])
+def test_a_life_that_is_not_a_whole_number_of_rows_is_refused(life: int) -> None:
+    with pytest.raises(ValueError, match=f"life of {life} steps"):
+        loops.FloorBeside([FakeFloor("b", 100, [])], 10, life=life)
+
+
+# --- a fake clock: the master, the floors and the renewals cost what the test says ---
+
+
+class Clock:
+    def __init__(self) -> None:
+        self.now = 0.0
+
+    def perf_counter(self) -> float:
+        return self.now
+
+
+@pytest.fixture
+def fake(monkeypatch):
+    """loops with a fake clock, floors that cost `costs.b(k)` per step k (`costs.renew` per
+    renewal) and a master that costs `costs.a(k, rows)` per step, rows recorded every 10 steps;
+    `costs.pace(now)` scales every cost (the machine's pace)."""
+    clock = Clock()
+    costs = SimpleNamespace(a=lambda k, rows: 1e-4, b=lambda k: 1e-4, renew=0.05,
+                            pace=lambda now: 1.0)
+    monkeypatch.setattr(loops, "time", clock)
+
+    class Floor:
+        def __init__(self, system, keep_gil=True) -> None:
+            self.steps = system.experiment.steps
+            self.renewed_at: list[int] = []
+
+        def __enter__(self):
+            return self
+
+        def __exit__(self, *exc) -> None:
+            pass
+
+        def advance(self, k0: int, k1: int) -> None:
+            for k in range(k0, k1):
+                clock.now += costs.b(k) * costs.pace(clock.now)
+
+        def renew(self, step: int) -> None:
+            clock.now += costs.renew
+            self.renewed_at.append(step)
+
+        def state(self) -> list[float]:
+            return [0.0]
+
+        def close(self) -> None:
+            pass
+
+    def run_system(system, output_interval, observers):
+        steps, t0 = system.experiment.steps, clock.now
+        for o in observers:
+            o.start(system, [])
+        for k in range(steps):
+            if k % 10 == 0:
+                for o in observers:
+                    o.record([k])
+            clock.now += costs.a(k, k // 10) * costs.pace(clock.now)
+        for o in observers:
+            o.record([steps])
+        return clock.now - t0, [0.0], steps // 10 + 1, steps
+
+    monkeypatch.setattr(loops, "FloorLoop", Floor)
+    monkeypatch.setattr(loops, "_run_system_beside", run_system)
+    monkeypatch.setattr(bench, "log", lambda text: None)
+    return costs
+
+
+class FakeSystem:
+    def __init__(self, stop: float) -> None:
+        self.experiment = Experiment(0.0, stop, 1e-3)
+
+    def with_experiment(self, stop: float) -> "FakeSystem":
+        return FakeSystem(stop)
+
+
+def test_each_turn_pairs_both_columns_time_for_the_same_steps(fake) -> None:
+    fake.a = lambda k, rows: 3e-4 if k >= 1234 else 2e-4
+    fake.b = lambda k: 2e-4 if k % 1000 >= 345 else 1e-4
+    run = loops.run_interleaved(FakeSystem(2.5), life=1000)  # renewed at 1 and 2 s
+
+    def turn(cost, i: int) -> float:
+        return sum(cost(k) for k in range(10 * i, 10 * i + 10))
+
+    assert run.ratios == [pytest.approx(turn(lambda k: fake.a(k, 0), i) / turn(fake.b, i))
+                          for i in range(250)]
+    assert run.a_gaps == [pytest.approx(turn(lambda k: fake.a(k, 0), i)) for i in range(250)]
+    assert run.a.loop == pytest.approx(sum(fake.a(k, 0) for k in range(2500)))
+    assert run.floors[0].loop == pytest.approx(sum(fake.b(k) for k in range(2500)))
+
+
+def test_renewals_are_in_neither_columns_time(fake) -> None:
+    run = loops.run_interleaved(FakeSystem(4.0), life=1000)  # renewed at 1, 2 and 3 s
+    assert run.a.loop == pytest.approx(4000 * 1e-4)
+    assert run.floors[0].loop == pytest.approx(4000 * 1e-4)
+    assert run.a.total == pytest.approx(4000 * 1e-4)  # the fake master has no setup
+    assert run.ratios == [pytest.approx(1.0)] * 400
+
+
+def test_stop_time_growth_sees_a_steady_cost_that_rises_along_the_run(fake) -> None:
+    fake.a = lambda k, rows: 1e-4 * (1.0 + k / 40000)  # 2x by 40 s
+    fake.pace = lambda now: 1.0 + (int(now * 3) % 2)
+    st = bench.stop_time_growth(FakeSystem(10.0), [1.0, 2.0, 4.0], 1)
+    assert st["growth"] > 0.05 and st["spreads"]["steady"]["segments"] > 0.05
+
+
+def test_stop_time_growth_sees_a_rare_cost_that_rises_along_the_run(fake) -> None:
+    # every 100 rows a pass over every row so far: the median turn never sees it
+    fake.a = lambda k, rows: 1e-4 + (1e-4 * rows if rows % 100 == 99 and k % 10 == 9 else 0.0)
+    st = bench.stop_time_growth(FakeSystem(10.0), [1.0, 2.0, 4.0], 1)
+    assert st["spreads"]["steady"]["segments"] == pytest.approx(0.0, abs=1e-9)
+    assert st["growth"] > 0.05
+
+
+def test_stop_time_growth_is_blind_to_the_machines_pace(fake) -> None:
+    fake.pace = lambda now: 2.0 if 0.2 <= now < 1.0 else 1.0  # from the 2 s run on, 2x slower
+    st = bench.stop_time_growth(FakeSystem(10.0), [1.0, 2.0, 4.0], 1)
+    assert st["us_spread"] > 0.2
+    # only the flips inside a turn, falling on one column, are left
+    assert st["growth"] < 0.01
+
+
+def test_a_cost_of_the_simulated_time_is_not_taken_for_growth(fake) -> None:
+    # both loops dearer in the first simulated second: a renewed floor that started from t = 0
+    # again would pay it in every segment, and the master only in the first
+    fake.b = fake.a = lambda k, *rows: 2e-4 if k < 1000 else 1e-4
+    st = bench.stop_time_growth(FakeSystem(10.0), [1.0, 2.0, 4.0], 1)
+    assert st["growth"] == pytest.approx(0.0, abs=1e-9)
