@@ -392,9 +392,10 @@ def growth_section(scenario, fmu_dir: Path, stops: list[float], vehicles: list[i
 def over_floor(run: "loops.Interleaved", lo: int = 0, hi: int | None = None
                ) -> tuple[float, float]:
     """(a)'s cost over its floors' in turns lo .. hi - 1 of an interleaved run, as (whole,
-    steady): all of (a)'s time over all of the floors' mean time (rare costs included: a
-    collection, a results.csv send), and the median over the turns of the same ratio. The
-    turns alternate every 1-2 ms of wall time, so both see the machine at the same pace."""
+    steady): all of (a)'s stepping time over all of the floors' mean time (rare costs
+    included: a collection, a results.csv send; setup left out), and the median over the
+    turns of the same ratio. The turns alternate every 1-10 ms of wall time, so both see the
+    machine at the same pace."""
     n = len(run.turns)
     a = run.a_gaps[lo:hi]
     b = [sum(t) / n for t in zip(*(turns[lo:hi] for turns in run.turns))]
@@ -413,21 +414,24 @@ def stop_time_growth(base: System, stops: list[float], reps: int) -> dict:
     floor renewed every shortest stop time (`life`), its new instances given the old ones'
     state: a reference that is never older than that, does the same work on the same
     trajectory, sees the machine at the same pace and cannot grow with the run. A run's cost
-    is (a)'s time over the floor's, whole (all of it) and steady (median over the 10 ms
-    turns); a cost that rose along a run, in the master, its recording or the FMUs, would
-    raise it in the later segments (each `life` long) and in the longer runs. Verdict: the
-    larger of the spread across stop times of the median whole cost and the spread across the
-    longest run's segments."""
+    is (a)'s stepping time over the floor's, whole (all of it) and steady (median over the
+    10 ms turns); a cost that rose along a run, in the master, its recording or the FMU
+    instances, would raise it in the later segments (each `life` long) and in the longer runs.
+    One that rose with the FMUs' state would not (the floor carries it): the serialized state's
+    size at each renewal is reported instead. Verdict: the larger of the spread across stop
+    times of the median whole cost and the spread across the longest run's segments."""
     life = min(stops)
     life_steps = round(life / base.experiment.step)
     per_segment = life_steps // round(0.01 / base.experiment.step)  # turns (a row per 10 ms)
     per_stop = {s: [] for s in stops}
-    checks = []
+    checks, state_growth = [], []
     for rep in range(reps):
         for s in stops if rep % 2 == 0 else stops[::-1]:
             gc.collect()
             run = loops.run_interleaved(base.with_experiment(stop=s), life=life_steps)
             checks.append(floor_state_check(run))
+            if run.state_bytes:
+                state_growth.append(max(run.state_bytes) / run.state_bytes[0] - 1.0)
             segments = [over_floor(run, i, i + per_segment)
                         for i in range(0, len(run.ratios), per_segment)]
             per_stop[s].append((run, over_floor(run), segments))
@@ -456,6 +460,7 @@ def stop_time_growth(base: System, stops: list[float], reps: int) -> dict:
     fits = [affine_fit(stops, [per_stop[s][rep][0].a.total for s in stops])
             for rep in range(reps)]
     return {"rows": rows, "segment_s": life, "a_vs_floor_state": max(checks),
+            "fmu_state_growth": max(state_growth, default=0.0),
             "fit_wall_s_vs_stop_s": fit_summary(fits),
             "spreads": {kind: dict(zip(("stop_times", "segments"), spreads(kind)))
                         for kind in ("whole", "steady")},
@@ -630,18 +635,18 @@ def targets(r: dict) -> list[dict]:
         "stop time, max abs difference)", same,
         f"<= {EQUAL:g}", same <= EQUAL)
     stops = "/".join(f"{float(stop):g}" for stop in st["rows"])
-    add(f"growth with stop time {stops} s: quadcosim's whole time over a floor renewed every "
-        f"{st['segment_s']:g} s beside it (a/b), the larger spread (max/min - 1) across stop "
-        "times and across the longest run's segments", st["growth"] * 100, "<= 10",
+    add(f"growth with stop time {stops} s: quadcosim's whole stepping time over a floor "
+        f"renewed every {st['segment_s']:g} s beside it (a/b), the larger spread (max/min - 1) "
+        "across stop times and across the longest run's segments", st["growth"] * 100, "<= 10",
         st["growth"] <= 0.10, "%")
     add("contrast: steady us per step, spread across stop times (the VM's pace flips "
         "included)", st["us_spread"] * 100, "<= 10", st["us_spread"] <= 0.10, "%",
         informational=True)
     vehicles = "/".join(str(n) for n in vh["rows"])
     worst = vh["fit_medians"]["max_relative_residual"]
-    add(f"growth with vehicles {vehicles}: quadcosim's whole time over one of the n one-vehicle "
-        "floors beside it, median = a + b FMUs (largest residual)", worst * 100, "<= 10",
-        worst <= 0.10, "%")
+    add(f"growth with vehicles {vehicles}: quadcosim's whole stepping time over one of the n "
+        "one-vehicle floors beside it, median = a + b FMUs (largest residual)", worst * 100,
+        "<= 10", worst <= 0.10, "%")
     worst = g["vehicles"]["fit_us_vs_fmus"]["max_relative_residual"]["median"]
     add("contrast: the fit in us per step, per repetition (the VM's pace flips included)",
         worst * 100, "<= 10", worst <= 0.10, "%", informational=True)
@@ -820,13 +825,15 @@ def _growth_md(r: dict) -> list[str]:
               "the old ones' FMU state), so it is never older than that, does the same work on "
               "the same trajectory, sees the machine at the same pace and cannot grow with the "
               "run. "
-              "A run's cost is (a)'s time over the floor's: whole (all of it, rare costs such "
-              "as a collection or a results.csv send included) and steady (the median over the "
-              "turns). A cost that rose along a run (in the master, its recording or the FMUs) "
-              "would raise it in the later segments and the longer runs. The verdict uses the "
-              "whole cost. A slowdown shared by (a) and the floor (the whole process, the "
-              "machine) does not show in a/b; it would in us per step, which the machine's pace "
-              "moves as much.", ""]
+              "A run's cost is (a)'s stepping time (setup left out) over the floor's: whole "
+              "(all of it, rare costs such as a collection or a results.csv send included) and "
+              "steady (the median over the turns). A cost that rose along a run (in the "
+              "master, its recording or the FMU instances) would raise it in the later "
+              "segments and the longer runs. The verdict uses the whole cost. Not seen in a/b: "
+              "a cost that rose with the FMUs' state, which the renewed floor carries (its "
+              "serialized size at each renewal is given below instead), and a slowdown shared "
+              "by (a) and the floor (the whole process, the machine), which would show in us "
+              "per step only, where the machine's pace moves as much.", ""]
     rows = [[f"{float(stop):g} s", fmt(row["wall_s"], 2), fmt(row["steady_us_per_step"]),
              fmt(row["floor_us_per_step"]), fmt(row["a_over_b_whole"], 3),
              fmt(row["a_over_b_steady"], 3),
@@ -849,7 +856,9 @@ def _growth_md(r: dict) -> list[str]:
               f"{fmt(scaled(fit['slope'], 1e3))} ms per simulated s, largest residual "
               f"{fmt(scaled(fit['max_relative_residual']), 1)} % (the floor's turns left out; "
               "its free intercept can absorb a per-step cost that grows, so it is no "
-              "verdict).", "",
+              "verdict). The FMUs' serialized state grew by at most "
+              f"{st['fmu_state_growth'] * 100:.2f} % from a run's first renewal to its later "
+              "ones.", "",
               f"With the number of vehicles in one system ({vh['stop_s']:g} s each, read back "
               "from the SSP file it was written to; every vehicle its own reference, "
               "controller, plant, disturbance): beside each run of n vehicles, n floors of one "
@@ -961,7 +970,7 @@ def main() -> int:
     parser.add_argument("--block-reps", type=int, default=7)
     parser.add_argument("--block-steps", type=int, default=1500)
     parser.add_argument("--growth-reps", type=int, default=5, help="repetitions of the vehicles")
-    parser.add_argument("--stop-growth-reps", type=int, default=2,
+    parser.add_argument("--stop-growth-reps", type=int, default=3,
                         help="repetitions of the stop times (each 70 s simulated by (a) and "
                              "by the floor beside it; a/b is steady)")
     parser.add_argument("--vehicle-stop", type=float, default=1.0)

@@ -4,7 +4,7 @@ Each column's figures are a `Run`: the wall time of the whole call (load, instan
 initialize, simulate, free), the wall time of the stepping loop alone where it can be separated,
 the number of macro steps and the plant state at the stop time (for the equality checks).
 (a) and (b) come from one call, run_interleaved, in which they take turns; so do (a) and the
-floor in the growth runs.
+floors in the growth runs.
 """
 
 import contextlib
@@ -94,14 +94,18 @@ def open_slave(component, pool: FmuPool, start: float):
     slave = FMU2Slave(guid=face.guid, unzipDirectory=str(pool.unzip(component.fmu)),
                       modelIdentifier=face.model_identifier, instanceName=component.name)
     slave.instantiate()
-    slave.setupExperiment(startTime=start)
-    for key, value in component.parameters.items():
-        v = face.variables[key]
-        if v.type == "Real":
-            slave.setReal([v.value_reference], [float(value)])
-        else:
-            slave.setInteger([v.value_reference], [int(value)])
-    slave.enterInitializationMode()
+    try:
+        slave.setupExperiment(startTime=start)
+        for key, value in component.parameters.items():
+            v = face.variables[key]
+            if v.type == "Real":
+                slave.setReal([v.value_reference], [float(value)])
+            else:
+                slave.setInteger([v.value_reference], [int(value)])
+        slave.enterInitializationMode()
+    except BaseException:
+        slave.freeInstance()
+        raise
     return slave
 
 
@@ -145,6 +149,8 @@ class FloorLoop:
         self.experiment, self.steps = system.experiment, system.experiment.steps
         self.pool = FmuPool()
         self.slaves, self.libraries = {}, {}
+        self.stepping = False  # past initialization (fmi2Terminate is allowed)
+        self.state_bytes: list[int] = []  # the FMUs' serialized state at each renewal
         try:
             self._open(self.experiment.start)
         except BaseException:
@@ -206,6 +212,7 @@ class FloorLoop:
             call(*args)  # master's initialization propagates them
         for slave in self.slaves.values():
             slave.exitInitializationMode()
+        self.stepping = True
 
     def advance(self, k0: int, k1: int) -> None:
         """Macro steps k0 .. k1 - 1 (the step starting at start + k h is step k)."""
@@ -238,21 +245,28 @@ class FloorLoop:
         return list(values)
 
     def renew(self, step: int) -> None:
-        """New instances in place of the old ones, which are freed (the FMUs stay unzipped),
-        set up to start at step `step` and given the old ones' FMU state (fmi2SerializeFMUstate
-        into the new instance): young instances that go on with the same trajectory, the
-        plant's noise included; advance() goes on from that step."""
+        """New FMU instances in place of the old ones, which are freed, set up to start at step
+        `step` and given the old ones' FMU state (serialized, then set into the new instance):
+        the same trajectory, the plant's noise included, on fresh per-instance objects (the
+        slaves, their models, pythonfmu's instances; the modules, the shared libraries and
+        the interpreter stay). advance() goes on from that step. The serialized state's size
+        is noted (state_bytes): a model state that grew would be carried along."""
         states = {}
         for name, slave in self.slaves.items():
             state = slave.getFMUstate()
-            states[name] = slave.serializeFMUstate(state)
-            slave.freeFMUstate(state)
+            try:
+                states[name] = slave.serializeFMUstate(state)
+            finally:
+                slave.freeFMUstate(state)
+        self.state_bytes.append(sum(map(len, states.values())))
         self._free()
         self._open(self.experiment.start + step * self.experiment.step)
         for name, slave in self.slaves.items():
             state = slave.deSerializeFMUstate(states[name])
-            slave.setFMUstate(state)
-            slave.freeFMUstate(state)
+            try:
+                slave.setFMUstate(state)
+            finally:
+                slave.freeFMUstate(state)
 
     def close(self) -> None:
         """Terminate and free every instance (each once, even if an earlier close failed)."""
@@ -260,13 +274,19 @@ class FloorLoop:
         self.pool.close()
 
     def _free(self) -> None:
+        """Each instance once: terminated if it got past initialization, then freed."""
+        stepping, self.stepping = self.stepping, False
+        self._transfers = self._do_steps = self._state = None  # no call into a freed instance
         while self.slaves:
             name, slave = self.slaves.popitem()
             library = self.libraries.pop(name, None)
-            slave.terminate()
-            slave.freeInstance()
-            if library is not None:
-                release_library(library, slave)
+            try:
+                if stepping:
+                    slave.terminate()
+            finally:
+                slave.freeInstance()
+                if library is not None:
+                    release_library(library, slave)
 
 
 # --- (a) and (b) interleaved ---------------------------------------------------------------------
@@ -276,17 +296,17 @@ class FloorBeside(Observer):
     """Runs open FloorLoops in the gaps of a master's run: at each recorded row after the
     first, each floor in turn takes the macro steps the master took since the row before, and
     each turn's time is noted. The loops then take turns every `steps_per_row` steps (10 ms of
-    simulated time, 1-2 ms of wall time), so a change of the machine's pace, which on a shared
-    VM lasts seconds, reaches them alike; one run after the other, it can fall on one of them
-    only. Two or more floors swap their order every row: the loop that runs right after the
-    master was measured about 1 % slower (two identical floors beside it).
+    simulated time, 1-2 ms of wall time for one vehicle), so a change of the machine's pace,
+    which on a shared VM lasts seconds, reaches them alike; one run after the other, it can
+    fall on one of them only. Two or more floors reverse their order every row: the loop that
+    runs right after the master was measured about 1 % slower (two identical floors beside it).
 
     With `life` (steps, a whole number of rows), the floors are renewed (FloorLoop.renew)
-    each time they have taken that many steps, so that they are never older than that: beside
-    a long run, a floor that cannot grow with the run's length (a cost per step that rose along
-    a run, in the master or in the FMUs, would show as the master's cost over the floor's
-    rising). A renewed floor goes on with the same trajectory (FloorLoop.renew). The renewals
-    are nobody's time."""
+    each time they have taken that many steps, so that their instances are never older than
+    that: beside a long run, a floor whose instances cannot grow with the run's length (a cost
+    per step that rose along a run, in the master, its recording or the FMU instances, would
+    show as the master's cost over the floor's rising; one that rose with the FMUs' state
+    would not, as the renewed floor carries that state). The renewals are nobody's time."""
 
     def __init__(self, floors: Sequence[FloorLoop], steps_per_row: int,
                  life: int | None = None) -> None:
@@ -332,6 +352,7 @@ class Interleaved:
     a_gaps: list[float]  # s, the master's time for steps [10 i, 10 i + 10) (10 = steps per row)
     turns: list[list[float]]  # s, each floor's time for the same steps
     ratios: list[float]  # a over the first floor, per turn
+    state_bytes: list[int]  # the first floor's serialized FMU state at each renewal
 
 
 def run_interleaved(system: System, record: list[str] | None | str = "run_system",
@@ -344,8 +365,8 @@ def run_interleaved(system: System, record: list[str] | None | str = "run_system
     nothing (the loop's machinery only), None reads every output every 10 ms and hands the
     rows to no one. floors: one FloorLoop per entry, its keep_gil (see raw_library). life:
     the floors are renewed every that many steps (FloorBeside). floor_system: the floors'
-    system when it is not the master's (the paper
-    loop beside a system of several vehicles; same experiment)."""
+    system when it is not the master's (the paper loop beside a system of several vehicles;
+    same experiment)."""
     if floor_system is not None and floor_system.experiment != system.experiment:
         raise ValueError(f"the floors' experiment {floor_system.experiment} is not the "
                          f"master's {system.experiment}")
@@ -384,7 +405,8 @@ def run_interleaved(system: System, record: list[str] | None | str = "run_system
     a_gaps = gaps[:1] + [g - c for g, c in zip(gaps[1:], in_gap)]
     a = Run(a_total, sum(a_gaps), steps, a_state, rows, statistics.median(a_gaps) / every)
     return Interleaved(a, runs, a_gaps, beside.turns,
-                       [g / c for g, c in zip(a_gaps, beside.turns[0])])
+                       [g / c for g, c in zip(a_gaps, beside.turns[0])],
+                       openings[0][0].state_bytes)
 
 
 def _run_system_beside(system: System, output_interval: float, observers: list[Observer]

@@ -1,6 +1,7 @@
 """`benchmarks/bench.py --quick` end to end: every section runs, every column computes the same
 run, and the report names every target of issue 7. Its timings are not checked (a smoke run on
-a shared machine); `make bench` is where speed is measured."""
+a shared machine), beyond loops that take turns and so hold their ratio at any pace; `make
+bench` is where speed is measured."""
 
 import json
 import math

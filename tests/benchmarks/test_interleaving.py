@@ -89,13 +89,14 @@ def fake(monkeypatch):
     `costs.pace(now)` scales every cost (the machine's pace)."""
     clock = Clock()
     costs = SimpleNamespace(a=lambda k, rows: 1e-4, b=lambda k: 1e-4, renew=0.05,
-                            pace=lambda now: 1.0)
+                            pace=lambda now: 1.0, state_bytes=lambda step: 1000)
     monkeypatch.setattr(loops, "time", clock)
 
     class Floor:
         def __init__(self, system, keep_gil=True) -> None:
             self.steps = system.experiment.steps
             self.renewed_at: list[int] = []
+            self.state_bytes: list[int] = []
 
         def __enter__(self):
             return self
@@ -110,6 +111,7 @@ def fake(monkeypatch):
         def renew(self, step: int) -> None:
             clock.now += costs.renew
             self.renewed_at.append(step)
+            self.state_bytes.append(costs.state_bytes(step))
 
         def state(self) -> list[float]:
             return [0.0]
@@ -190,9 +192,56 @@ def test_stop_time_growth_is_blind_to_the_machines_pace(fake) -> None:
     assert st["growth"] < 0.01
 
 
+def test_a_model_state_that_grows_is_reported(fake) -> None:
+    fake.state_bytes = lambda step: 1000 + step // 100  # 1010, 1020, 1030 at 1, 2, 3 s
+    st = bench.stop_time_growth(FakeSystem(10.0), [1.0, 2.0, 4.0], 1)
+    assert st["fmu_state_growth"] == pytest.approx(1030 / 1010 - 1)
+
+
 def test_a_cost_of_the_simulated_time_is_not_taken_for_growth(fake) -> None:
     # both loops dearer in the first simulated second: a renewed floor that started from t = 0
     # again would pay it in every segment, and the master only in the first
     fake.b = fake.a = lambda k, *rows: 2e-4 if k < 1000 else 1e-4
     st = bench.stop_time_growth(FakeSystem(10.0), [1.0, 2.0, 4.0], 1)
     assert st["growth"] == pytest.approx(0.0, abs=1e-9)
+
+
+def test_a_floor_system_of_another_experiment_is_refused(fake) -> None:
+    with pytest.raises(ValueError, match="is not the master's"):
+        loops.run_interleaved(FakeSystem(2.0), floor_system=FakeSystem(3.0))
+
+
+def test_the_cost_over_the_floors_is_over_their_mean_turn() -> None:
+    # two floors, one twice as dear: a over their mean, whole and per turn
+    run = SimpleNamespace(a_gaps=[3.0, 3.0, 6.0, 30.0], turns=[[1.0, 1.0, 2.0, 1.0],
+                                                               [2.0, 2.0, 4.0, 2.0]])
+    whole, steady = bench.over_floor(run)
+    assert whole == pytest.approx(42.0 / 7.5)  # a rare dear turn counts in the whole
+    assert steady == pytest.approx(2.0)  # and not in the median turn
+    assert bench.over_floor(run, 1, 3) == (pytest.approx(9.0 / 4.5), pytest.approx(2.0))
+
+
+def test_the_state_check_compares_quadcosim_with_its_first_floor() -> None:
+    run = SimpleNamespace(a=SimpleNamespace(state=[1.0, 2.0]),
+                          floors=[SimpleNamespace(state=[1.0, 2.5]), SimpleNamespace(state=[])])
+    assert bench.floor_state_check(run) == 0.5
+
+
+def test_n_vehicles_run_beside_n_floors_of_one_vehicle(fmu_dir, monkeypatch, tmp_path) -> None:
+    from orchestrator.scenarios import closed_loop, load_scenario
+
+    seen = []
+
+    def spy(system, floors=(True,), floor_system=None, **kwargs):
+        seen.append((len(system.components), len(floors), len(floor_system.components)))
+        n = len(floors)
+        return SimpleNamespace(a_gaps=[2.0 * n] * 10, turns=[[1.0] * 10] * n, ratios=[2.0 * n],
+                               a=SimpleNamespace(total=1.0, loop=0.5, steady=1e-4, state=[0.0]),
+                               floors=[SimpleNamespace(steady=1e-4, state=[0.0])] * n)
+
+    monkeypatch.setattr(loops, "run_interleaved", spy)
+    monkeypatch.setattr(bench, "log", lambda text: None)
+    base = closed_loop(load_scenario(), fmu_dir, "idapbc")
+    vh = bench.vehicle_growth(base, [1, 2, 4], 0.1, 1, tmp_path)
+    assert sorted(seen) == [(4, 1, 4), (8, 2, 4), (16, 4, 4)]
+    assert vh["fit_medians"]["slope"] == pytest.approx(0.5)  # 2 floors per vehicle
