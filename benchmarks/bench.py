@@ -858,7 +858,7 @@ def _growth_md(r: dict) -> list[str]:
               "its free intercept can absorb a per-step cost that grows, so it is no "
               "verdict). The FMUs' serialized state grew by at most "
               f"{st['fmu_state_growth'] * 100:.2f} % from a run's first renewal to its later "
-              "ones.", "",
+              "ones (it is JSON text, whose numbers take more or fewer digits).", "",
               f"With the number of vehicles in one system ({vh['stop_s']:g} s each, read back "
               "from the SSP file it was written to; every vehicle its own reference, "
               "controller, plant, disturbance): beside each run of n vehicles, n floors of one "
