@@ -402,6 +402,17 @@ def over_floor(run: "loops.Interleaved", lo: int = 0, hi: int | None = None
     return sum(a) / sum(b), statistics.median(x / y for x, y in zip(a, b))
 
 
+def beside_row(runs: list[tuple["loops.Interleaved", tuple[float, float]]]) -> dict:
+    """Summaries over the repetitions of one growth point, each run with its over_floor."""
+    return {"wall_s": summary([r.a.total for r, _ in runs]),
+            "steady_us_per_step": summary([r.a.steady * 1e6 for r, _ in runs]),
+            "floor_us_per_step": summary([statistics.mean(f.steady for f in r.floors) * 1e6
+                                          for r, _ in runs]),
+            "a_over_b_whole": summary([cost[0] for _, cost in runs]),
+            "a_over_b_steady": summary([cost[1] for _, cost in runs]),
+            "setup_s": summary([r.a.total - r.a.loop for r, _ in runs])}
+
+
 def floor_state_check(run: "loops.Interleaved") -> float:
     """Max abs difference of the plant state at the stop time, (a)'s against its first
     floor's: both ran the same loop (a renewed floor goes on with its old state)."""
@@ -433,23 +444,18 @@ def stop_time_growth(base: System, stops: list[float], reps: int) -> dict:
             if run.state_bytes:
                 state_growth.append(max(run.state_bytes) / run.state_bytes[0] - 1.0)
             segments = [over_floor(run, i, i + per_segment)
-                        for i in range(0, len(run.ratios), per_segment)]
+                        for i in range(0, len(run.a_gaps), per_segment)]
             per_stop[s].append((run, over_floor(run), segments))
             log(f"  rep {rep + 1} stop {s:5.0f} s: {run.a.total:6.2f} s, steady "
                 f"{run.a.steady * 1e6:6.1f} us/step, a/b whole {per_stop[s][-1][1][0]:.3f}, "
                 f"per {life:g} s: {' '.join(f'{w:.3f}' for w, _ in segments)}")
 
     def row(runs: list) -> dict:
-        return {"wall_s": summary([r.a.total for r, _, _ in runs]),
-                "steady_us_per_step": summary([r.a.steady * 1e6 for r, _, _ in runs]),
-                "floor_us_per_step": summary([r.floors[0].steady * 1e6 for r, _, _ in runs]),
-                **{f"a_over_b_{kind}": summary([cost[i] for _, cost, _ in runs])
-                   for i, kind in enumerate(("whole", "steady"))},
+        return {**beside_row([(r, cost) for r, cost, _ in runs]),
                 **{f"a_over_b_{kind}_per_segment":
                    [summary([x[i] for x in costs])
                     for costs in zip(*(segments for _, _, segments in runs))]
-                   for i, kind in enumerate(("whole", "steady"))},
-                "setup_s": summary([r.a.total - r.a.loop for r, _, _ in runs])}
+                   for i, kind in enumerate(("whole", "steady"))}}
 
     rows = {s: row(runs) for s, runs in per_stop.items()}
 
@@ -507,16 +513,7 @@ def vehicle_growth(base: System, vehicles: list[int], stop: float, reps: int,
                 f"{run.a.steady * 1e6:7.1f} us/step, over one floor {per_n[n][-1][1][0]:.3f} "
                 f"whole, {per_n[n][-1][1][1]:.3f} steady, setup {run.a.total - run.a.loop:5.2f} s")
 
-    def row(runs: list) -> dict:
-        return {"wall_s": summary([r.a.total for r, _ in runs]),
-                "steady_us_per_step": summary([r.a.steady * 1e6 for r, _ in runs]),
-                "floor_us_per_step": summary([statistics.mean(f.steady for f in r.floors) * 1e6
-                                              for r, _ in runs]),
-                "a_over_b_whole": summary([cost[0] for _, cost in runs]),
-                "a_over_b_steady": summary([cost[1] for _, cost in runs]),
-                "setup_s": summary([r.a.total - r.a.loop for r, _ in runs])}
-
-    rows = {n: {"fmus": f, **row(per_n[n])} for n, f in zip(vehicles, fmus)}
+    rows = {n: {"fmus": f, **beside_row(per_n[n])} for n, f in zip(vehicles, fmus)}
     medians = [v["a_over_b_whole"]["median"] for v in rows.values()]
 
     def fits(cost) -> dict:

@@ -351,8 +351,12 @@ class Interleaved:
     floors: list[Run]  # each floor: its opening and closing, and its turns
     a_gaps: list[float]  # s, the master's time for steps [10 i, 10 i + 10) (10 = steps per row)
     turns: list[list[float]]  # s, each floor's time for the same steps
-    ratios: list[float]  # a over the first floor, per turn
     state_bytes: list[int]  # the first floor's serialized FMU state at each renewal
+
+    @property
+    def ratios(self) -> list[float]:
+        """a over the first floor, per turn."""
+        return [a / b for a, b in zip(self.a_gaps, self.turns[0])]
 
 
 def run_interleaved(system: System, record: list[str] | None | str = "run_system",
@@ -404,9 +408,7 @@ def run_interleaved(system: System, record: list[str] | None | str = "run_system
     in_gap = [sum(t) + renewing for *t, renewing in zip(*beside.turns, beside.renewals)]
     a_gaps = gaps[:1] + [g - c for g, c in zip(gaps[1:], in_gap)]
     a = Run(a_total, sum(a_gaps), steps, a_state, rows, statistics.median(a_gaps) / every)
-    return Interleaved(a, runs, a_gaps, beside.turns,
-                       [g / c for g, c in zip(a_gaps, beside.turns[0])],
-                       openings[0][0].state_bytes)
+    return Interleaved(a, runs, a_gaps, beside.turns, openings[0][0].state_bytes)
 
 
 def _run_system_beside(system: System, output_interval: float, observers: list[Observer]

@@ -235,7 +235,7 @@ def test_n_vehicles_run_beside_n_floors_of_one_vehicle(fmu_dir, monkeypatch, tmp
     def spy(system, floors=(True,), floor_system=None, **kwargs):
         seen.append((len(system.components), len(floors), len(floor_system.components)))
         n = len(floors)
-        return SimpleNamespace(a_gaps=[2.0 * n] * 10, turns=[[1.0] * 10] * n, ratios=[2.0 * n],
+        return SimpleNamespace(a_gaps=[2.0 * n] * 10, turns=[[1.0] * 10] * n,
                                a=SimpleNamespace(total=1.0, loop=0.5, steady=1e-4, state=[0.0]),
                                floors=[SimpleNamespace(steady=1e-4, state=[0.0])] * n)
 
