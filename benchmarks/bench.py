@@ -961,12 +961,16 @@ def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     parser.add_argument("--fmus", type=Path, default=REPO / "fmus")
     parser.add_argument("--stop", type=float, default=20.0, help="section 1 horizon [s]")
-    parser.add_argument("--reps", type=int, default=5, help="repetitions of a, b, c")
+    # Three repetitions: taking turns, (a) and (b) see the same pace, and each run's a/b
+    # is already paired over its 2000 turns (five repetitions agreed within 0.03 in every
+    # run since); five put `make bench` 45 s further over its 5 minutes.
+    parser.add_argument("--reps", type=int, default=3,
+                        help="repetitions of a, b, c and of the breakdown")
     parser.add_argument("--peer-reps", type=int, default=2, help="repetitions of d, e")
     parser.add_argument("--breakdown-stop", type=float, default=5.0)
     parser.add_argument("--block-reps", type=int, default=7)
     parser.add_argument("--block-steps", type=int, default=1500)
-    parser.add_argument("--growth-reps", type=int, default=5, help="repetitions of the vehicles")
+    parser.add_argument("--growth-reps", type=int, default=3, help="repetitions of the vehicles")
     parser.add_argument("--stop-growth-reps", type=int, default=3,
                         help="repetitions of the stop times (each 70 s simulated by (a) and "
                              "by the floor beside it; a/b is steady)")
