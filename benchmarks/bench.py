@@ -14,7 +14,8 @@ Sections (every figure a median over repetitions, with min and max):
  2. per block, in-process and through FMI;
  3. growth with the stop time and with the number of vehicles in one system;
  4. peak memory of 100 s and 1000 s runs (streaming and in-memory), each in its own process;
-plus a cProfile of (a). Writes benchmarks/results.json and benchmarks/results.md.
+plus a cProfile of (a). Writes benchmarks/results.json and benchmarks/results.md; a run that
+fails or is interrupted keeps the sections before it in benchmarks/results.partial.json.
 """
 
 import argparse
@@ -30,6 +31,7 @@ import subprocess
 import sys
 import tempfile
 import time
+import traceback
 import zipfile
 from importlib import metadata
 from pathlib import Path
@@ -48,10 +50,16 @@ import blocks  # noqa: E402
 import loops  # noqa: E402
 
 from orchestrator.master import Master  # noqa: E402
-from orchestrator.scenarios import closed_loop, load_scenario  # noqa: E402
+from orchestrator.scenarios import ScenarioError, closed_loop, load_scenario  # noqa: E402
 from orchestrator.schedule import Get, Set  # noqa: E402
 from orchestrator.ssp import read_ssp, write_ssp  # noqa: E402
-from orchestrator.system import Component, Connection, Endpoint, System  # noqa: E402
+from orchestrator.system import (  # noqa: E402
+    Component,
+    Connection,
+    Endpoint,
+    Experiment,
+    System,
+)
 
 CONTROLLERS = ("idapbc", "backstepping")
 IDA_PBC_US, PLANT_STEP_US = 15.0, 12.0  # issue 7's absolute in-process targets
@@ -545,9 +553,22 @@ def memory_section(fmu_dir: Path, long: bool, jacobi_stop: float) -> dict:
         jobs[f"jacobi_{c}"] = ["--stop", str(jacobi_stop), "--controller", c,
                                "--algorithm", "jacobi"]
     procs = {}
-    for label, extra in jobs.items():
-        p = subprocess.Popen(child + extra, stdout=subprocess.PIPE, text=True)
-        procs[p.pid] = (label, p)
+    try:
+        for label, extra in jobs.items():
+            # Their own session: Ctrl-C reaches the benchmark alone, which stops them below.
+            p = subprocess.Popen(child + extra, stdout=subprocess.PIPE, text=True,
+                                 start_new_session=True)
+            procs[p.pid] = (label, p)
+        return memory_results(procs)
+    finally:
+        for _, p in procs.values():  # those still running when a run failed or Ctrl-C
+            p.kill()
+            p.wait()
+            p.stdout.close()
+
+
+def memory_results(procs: dict[int, tuple[str, subprocess.Popen]]) -> dict:
+    """Each child's report as it exits (popped from `procs`), with wait4's rusage of it."""
     results = {}
     while procs:
         pid, status, usage = os.wait4(-1, 0)
@@ -958,6 +979,28 @@ def decide_long(args, r: dict, elapsed: float) -> tuple[bool, str]:
 
 
 def main() -> int:
+    parser = build_parser()
+    args = parser.parse_args()
+    if args.quick:
+        args.stop, args.reps, args.peer_reps, args.block_reps, args.growth_reps = 2.0, 1, 1, 1, 1
+        args.stop_growth_reps = 1
+        args.block_steps, args.vehicle_stop, args.breakdown_stop, args.long = 300, 0.5, 1, "no"
+    try:
+        scenario = load_scenario()
+        for c in CONTROLLERS:
+            closed_loop(scenario, args.fmus.resolve(), c)
+    except ScenarioError as error:
+        parser.error(str(error))
+    problems = argument_problems(args, scenario.experiment.step)
+    if problems:
+        parser.error("\n  ".join(["options out of range:", *problems]))
+    if args.out is None:
+        args.out = Path(tempfile.mkdtemp(prefix="qcs_bench_quick_")) if args.quick else HERE
+    with tempfile.TemporaryDirectory(prefix="qcs_bench_") as scratch:
+        return benchmark(args, scenario, Path(scratch))
+
+
+def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     parser.add_argument("--fmus", type=Path, default=REPO / "fmus")
     parser.add_argument("--stop", type=float, default=20.0, help="section 1 horizon [s]")
@@ -979,7 +1022,7 @@ def main() -> int:
     parser.add_argument("--long", choices=("auto", "yes", "no"), default="auto",
                         help="the 1000 s memory runs (streaming and in-memory, about 2-3 min "
                              "on 2 cores): auto = only if the whole benchmark then stays within "
-                             "--budget, judged from the speed measured in section 1")
+                             "--budget, judged from the speed of the growth section's 40 s runs")
     parser.add_argument("--budget", type=float, default=275.0,
                         help="seconds the script may take when --long auto (default 275: with "
                              "the venv and the FMU builds, `make bench` from a fresh clone then "
@@ -991,23 +1034,36 @@ def main() -> int:
                         help="folder of results.json and results.md (default: benchmarks/; "
                              "with --quick a temporary folder, so a smoke run never replaces "
                              "the committed figures)")
-    args = parser.parse_args()
-    if args.out is None:
-        args.out = Path(tempfile.mkdtemp(prefix="qcs_bench_quick_")) if args.quick else HERE
-    with tempfile.TemporaryDirectory(prefix="qcs_bench_") as scratch:
-        return benchmark(args, Path(scratch))
+    return parser
 
 
-def benchmark(args: argparse.Namespace, scratch: Path) -> int:
-    """The whole run; `scratch` takes the SSP files it writes."""
-    if args.quick:
-        args.stop, args.reps, args.peer_reps, args.block_reps, args.growth_reps = 2.0, 1, 1, 1, 1
-        args.stop_growth_reps = 1
-        args.block_steps, args.vehicle_stop, args.breakdown_stop, args.long = 300, 0.5, 1, "no"
+COUNTS = ("reps", "peer_reps", "block_reps", "block_steps", "growth_reps", "stop_growth_reps")
+HORIZONS = ("stop", "breakdown_stop", "vehicle_stop", "profile_stop")
 
+
+def argument_problems(args: argparse.Namespace, step: float) -> list[str]:
+    """Every option out of its range, each named with what it may be (all, not the first);
+    `step` is the scenario's communication step."""
+    def option(name: str) -> str:
+        return "--" + name.replace("_", "-")
+
+    problems = [f"{option(n)} {getattr(args, n)}: must be a whole number >= 1"
+                for n in COUNTS if getattr(args, n) < 1]
+    for n in HORIZONS:
+        why = Experiment(stop=getattr(args, n), step=step).problem()
+        if why:
+            problems.append(f"{option(n)} {getattr(args, n):g}: must be a simulated time > 0 s "
+                            f"in whole {step:g} s steps ({why})")
+    if not args.budget >= 0.0:
+        problems.append(f"--budget {args.budget:g}: must be a number of seconds >= 0")
+    return problems
+
+
+def benchmark(args: argparse.Namespace, scenario, scratch: Path) -> int:
+    """The whole run; `scratch` takes the SSP files it writes. A section that fails or is
+    interrupted ends the run, the sections before it kept in results.partial.json."""
     wall0 = time.perf_counter()
     fmu_dir = args.fmus.resolve()
-    scenario = load_scenario()
     r = {"date": datetime.datetime.now().isoformat(timespec="seconds"), "machine": machine(),
          "settings": {"stop": args.stop, "reps": args.reps, "peer_reps": args.peer_reps,
                       "block_reps": args.block_reps, "block_steps": args.block_steps,
@@ -1021,25 +1077,46 @@ def benchmark(args: argparse.Namespace, scratch: Path) -> int:
     if stale:
         log(f"WARNING: {', '.join(stale)} not built from the current sources (make fmus)")
     log(f"quadcosim benchmark on {r['machine']['cpu']} ({r['machine']['cores']} cores)")
-    log(f"1. closed loop, {args.stop:g} s at 1 ms")
-    r["closed_loop"] = closed_loop_section(scenario, fmu_dir, fmu_dir, args.stop, args.reps,
-                                           args.peer_reps, scratch)
-    log("1b. breakdown of (a) - (b)")
-    r["breakdown"] = breakdown_section(scenario, fmu_dir, args.breakdown_stop, args.reps)
-    log("2. per block")
-    r["blocks"] = blocks_section(scenario, fmu_dir, args.block_steps, args.block_reps)
-    log("3. growth")
+
+    def memory() -> dict:
+        long, why = decide_long(args, r, time.perf_counter() - wall0)
+        r["long_runs"] = {"included": long, "why": why}
+        log(f"  1000 s runs: {'yes' if long else 'no'} ({why})")
+        return memory_section(fmu_dir, long, args.stop)
+
     stops = [1.0, 2.0, 4.0] if args.quick else [10.0, 20.0, 40.0]
-    r["growth"] = growth_section(scenario, fmu_dir, stops, [1, 2, 4, 8],
-                                 args.vehicle_stop, args.growth_reps, args.stop_growth_reps,
-                                 scratch)
-    log("profile of (a)")
-    r["profile"] = profile_section(fmu_dir, args.profile_stop)
-    log("4. memory (and the Jacobi reference runs for d and e), concurrently")
-    long, why = decide_long(args, r, time.perf_counter() - wall0)
-    r["long_runs"] = {"included": long, "why": why}
-    log(f"  1000 s runs: {'yes' if long else 'no'} ({why})")
-    r["memory"] = memory_section(fmu_dir, long, args.stop)
+    sections = [
+        ("closed_loop", f"1. closed loop, {args.stop:g} s at 1 ms",
+         lambda: closed_loop_section(scenario, fmu_dir, fmu_dir, args.stop, args.reps,
+                                     args.peer_reps, scratch)),
+        ("breakdown", "1b. breakdown of (a) - (b)",
+         lambda: breakdown_section(scenario, fmu_dir, args.breakdown_stop, args.reps)),
+        ("blocks", "2. per block",
+         lambda: blocks_section(scenario, fmu_dir, args.block_steps, args.block_reps)),
+        ("growth", "3. growth",
+         lambda: growth_section(scenario, fmu_dir, stops, [1, 2, 4, 8], args.vehicle_stop,
+                                args.growth_reps, args.stop_growth_reps, scratch)),
+        ("profile", "profile of (a)", lambda: profile_section(fmu_dir, args.profile_stop)),
+        ("memory", "4. memory (and the Jacobi reference runs for d and e), concurrently",
+         memory),
+    ]
+    for key, title, run in sections:
+        log(title)
+        try:
+            r[key] = run()
+        except (Exception, KeyboardInterrupt) as error:
+            return stopped(args.out, r, title, error)
+    finish(r, fmu_dir, wall0)
+    write_results(args.out, r)
+    failed = [t["target"] for t in r["targets"]
+              if not t["pass"] and not t["informational"] and t["value"] is not None]
+    print(f"{len(failed)} target(s) not met" + (": " + "; ".join(failed) if failed else ""))
+    print(f"results: {args.out / 'results.md'}, results.json")
+    return 0
+
+
+def finish(r: dict, fmu_dir: Path, wall0: float) -> None:
+    """The checks against the Jacobi runs, the targets, and the state of the machine at the end."""
     for c in CONTROLLERS:
         jacobi = r["memory"][f"jacobi_{c}"]["final_state"]
         cl = r["closed_loop"][c]
@@ -1052,17 +1129,33 @@ def benchmark(args: argparse.Namespace, scratch: Path) -> int:
     r["fmus_current_at_end"] = fmus_current(fmu_dir)
     r["fmu_sha256_at_end"] = fmu_hashes(fmu_dir)
     r["elapsed_s"] = time.perf_counter() - wall0
-    args.out.mkdir(parents=True, exist_ok=True)
-    (args.out / "results.json").write_text(json.dumps(r, indent=2) + "\n", encoding="utf-8")
+
+
+PARTIAL = "results.partial.json"
+
+
+def write_results(out: Path, r: dict) -> None:
+    out.mkdir(parents=True, exist_ok=True)
+    (out / "results.json").write_text(json.dumps(r, indent=2) + "\n", encoding="utf-8")
     text = markdown(r)
-    (args.out / "results.md").write_text(text, encoding="utf-8")
+    (out / "results.md").write_text(text, encoding="utf-8")
+    (out / PARTIAL).unlink(missing_ok=True)  # a failed run's, now superseded
     print()
     print(text)
-    failed = [t["target"] for t in r["targets"]
-              if not t["pass"] and not t["informational"] and t["value"] is not None]
-    print(f"{len(failed)} target(s) not met" + (": " + "; ".join(failed) if failed else ""))
-    print(f"results: {args.out / 'results.md'}, results.json")
-    return 0
+
+
+def stopped(out: Path, r: dict, section: str, error: BaseException) -> int:
+    """A section failed or was interrupted: keep what the sections before it measured (never
+    over results.json, which holds the last complete run), say where, and the exit code."""
+    interrupted = isinstance(error, KeyboardInterrupt)
+    r["stopped"] = {"section": section, "error": "interrupted" if interrupted else repr(error),
+                    "traceback": traceback.format_exception(error)}
+    out.mkdir(parents=True, exist_ok=True)
+    (out / PARTIAL).write_text(json.dumps(r, indent=2) + "\n", encoding="utf-8")
+    what = "interrupted" if interrupted else f"failed: {type(error).__name__}: {error}"
+    print(f"bench.py: section '{section}' {what}\nthe sections before it, and this error's "
+          f"traceback, are in {out / PARTIAL}; results.json is unchanged", file=sys.stderr)
+    return 130 if interrupted else 1
 
 
 if __name__ == "__main__":

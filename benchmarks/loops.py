@@ -24,7 +24,7 @@ from controllers.pulses import PulseParameters, Pulses
 from controllers.reference import Reference, ReferenceParameters
 from orchestrator.fmu import FmuPool
 from orchestrator.interface import FmuInterface, read_interface
-from orchestrator.master import Master, Observer
+from orchestrator.master import Master, Observer, RunResult
 from orchestrator.run import run_system
 from orchestrator.system import System
 from plant.parameters import PlantParameters
@@ -389,8 +389,7 @@ def run_interleaved(system: System, record: list[str] | None | str = "run_system
             t1 = time.perf_counter()
             result = Master(system, "gauss-seidel", output_interval, record).run([clock, beside])
             wall = time.perf_counter() - t1
-            if not result.ok:
-                raise RuntimeError(f"master run failed: {result.message}")
+            require_completed(result, "master run")
             a_state, rows, steps = [], 0, result.steps
         a_total = wall - beside.time
         if beside.done != steps:
@@ -411,6 +410,15 @@ def run_interleaved(system: System, record: list[str] | None | str = "run_system
     return Interleaved(a, runs, a_gaps, beside.turns, openings[0][0].state_bytes)
 
 
+def require_completed(result: RunResult, what: str) -> None:
+    """A run that did not complete is no measurement: it ends the benchmark, as Ctrl-C when
+    the master stopped for one (it catches the press and returns)."""
+    if result.status == "interrupted":
+        raise KeyboardInterrupt
+    if not result.ok:
+        raise RuntimeError(f"{what} failed: {result.message}")
+
+
 def _run_system_beside(system: System, output_interval: float, observers: list[Observer]
                        ) -> tuple[float, list[float], int, int]:
     """run_system into a scratch folder: its wall time, the plant's final state (read back
@@ -420,8 +428,7 @@ def _run_system_beside(system: System, output_interval: float, observers: list[O
         t0 = time.perf_counter()
         outcome = run_system(system, out, "gauss-seidel", output_interval, observers=observers)
         wall = time.perf_counter() - t0
-        if not outcome.result.ok:
-            raise RuntimeError(f"quadcosim run failed: {outcome.result.message}")
+        require_completed(outcome.result, "quadcosim run")
         data = outcome.data
         return (wall, [float(data[-1][f"plant.{n}"]) for n in STATE], len(data),
                 outcome.result.steps)
