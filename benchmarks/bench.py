@@ -26,6 +26,7 @@ import hashlib
 import json
 import os
 import platform
+import signal
 import statistics
 import subprocess
 import sys
@@ -50,7 +51,12 @@ import blocks  # noqa: E402
 import loops  # noqa: E402
 
 from orchestrator.master import Master  # noqa: E402
-from orchestrator.scenarios import ScenarioError, closed_loop, load_scenario  # noqa: E402
+from orchestrator.scenarios import (  # noqa: E402
+    Scenario,
+    ScenarioError,
+    closed_loop,
+    load_scenario,
+)
 from orchestrator.schedule import Get, Set  # noqa: E402
 from orchestrator.ssp import read_ssp, write_ssp  # noqa: E402
 from orchestrator.system import (  # noqa: E402
@@ -80,6 +86,9 @@ FLOOR_ORDER = [Get("reference", "Real"), Get("plant", "Real"), Get("disturbance"
                Set("controller", "Real"), Get("controller", "Real"), Set("plant", "Real")]
 EQUAL = 1e-9  # a, b, c end states must agree to this
 LIBCOSIM_SETTLE = 2.0  # s idle after each libcosim run, before the next timed run
+COUNTS = ("reps", "peer_reps", "block_reps", "block_steps", "growth_reps", "stop_growth_reps")
+HORIZONS = ("stop", "breakdown_stop", "vehicle_stop", "profile_stop")  # simulated seconds
+PARTIAL_RESULTS = "results.partial.json"  # what a failed or interrupted run measured
 PLANT_STEP = blocks.PLANT_STEP
 
 
@@ -555,14 +564,16 @@ def memory_section(fmu_dir: Path, long: bool, jacobi_stop: float) -> dict:
     procs = {}
     try:
         for label, extra in jobs.items():
-            # Their own session: Ctrl-C reaches the benchmark alone, which stops them below.
-            p = subprocess.Popen(child + extra, stdout=subprocess.PIPE, text=True,
-                                 start_new_session=True)
+            # In the benchmark's process group, so that a signal to the group ends them too;
+            # they ignore Ctrl-C, which the benchmark answers by stopping them here.
+            p = subprocess.Popen(child + extra, stdout=subprocess.PIPE, text=True)
             procs[p.pid] = (label, p)
         return memory_results(procs)
     finally:
-        for _, p in procs.values():  # those still running when a run failed or Ctrl-C
+        running = [p for _, p in procs.values()]  # when a run failed or Ctrl-C was pressed
+        for p in running:
             p.kill()
+        for p in running:
             p.wait()
             p.stdout.close()
 
@@ -583,6 +594,9 @@ def memory_results(procs: dict[int, tuple[str, subprocess.Popen]]) -> dict:
             raise RuntimeError(f"memory child {label} exited with code {p.returncode} "
                                "before reporting")
         data = json.loads(lines[-1])
+        if data["status"] != "completed":  # a shorter run's peak RSS is no measurement
+            raise RuntimeError(f"memory child {label}: its run ended {data['status']} after "
+                               f"{data['steps']} steps")
         data["exit_code"] = p.returncode
         data["wait4_ru_maxrss_kb"] = usage.ru_maxrss
         results[label] = data
@@ -604,6 +618,8 @@ def profile_section(fmu_dir: Path, stop: float, top: int = 15) -> dict:
     if not lines:
         raise RuntimeError(f"profile run failed ({done.returncode}): {done.stderr[-2000:]}")
     result = json.loads(lines[-1])
+    if result["status"] != "completed":
+        raise RuntimeError(f"profile run ended {result['status']}: {done.stderr[-2000:]}")
     result["exit_code"] = done.returncode
     return result
 
@@ -981,32 +997,25 @@ def decide_long(args, r: dict, elapsed: float) -> tuple[bool, str]:
 def main() -> int:
     parser = build_parser()
     args = parser.parse_args()
-    if args.quick:
-        args.stop, args.reps, args.peer_reps, args.block_reps, args.growth_reps = 2.0, 1, 1, 1, 1
-        args.stop_growth_reps = 1
-        args.block_steps, args.vehicle_stop, args.breakdown_stop, args.long = 300, 0.5, 1, "no"
-    try:
-        scenario = load_scenario()
-        for c in CONTROLLERS:
-            closed_loop(scenario, args.fmus.resolve(), c)
-    except ScenarioError as error:
-        parser.error(str(error))
-    problems = argument_problems(args, scenario.experiment.step)
+    scenario, problems = load_scenario_checked(args.fmus)
+    problems += argument_problems(args, scenario.experiment.step if scenario else None)
     if problems:
-        parser.error("\n  ".join(["options out of range:", *problems]))
+        parser.error("\n  ".join(["cannot run:", *problems]))
+    if args.quick:
+        make_quick(args)
     if args.out is None:
         args.out = Path(tempfile.mkdtemp(prefix="qcs_bench_quick_")) if args.quick else HERE
-    with tempfile.TemporaryDirectory(prefix="qcs_bench_") as scratch:
-        return benchmark(args, scenario, Path(scratch))
+    with CtrlC() as ctrl_c, tempfile.TemporaryDirectory(prefix="qcs_bench_") as scratch:
+        return benchmark(args, scenario, Path(scratch), ctrl_c)
 
 
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     parser.add_argument("--fmus", type=Path, default=REPO / "fmus")
     parser.add_argument("--stop", type=float, default=20.0, help="section 1 horizon [s]")
-    # Three repetitions: taking turns, (a) and (b) see the same pace, and each run's a/b
-    # is already paired over its 2000 turns (five repetitions agreed within 0.03 in every
-    # run since); five put `make bench` 45 s further over its 5 minutes.
+    # Three repetitions, not five: taking turns, (a) and (b) see the same pace, and each run's
+    # a/b already pairs its 2000 turns (five agreed within 0.03 in every run since); five took
+    # `make bench` from a fresh clone 30-45 s further past its 5 minutes.
     parser.add_argument("--reps", type=int, default=3,
                         help="repetitions of a, b, c and of the breakdown")
     parser.add_argument("--peer-reps", type=int, default=2, help="repetitions of d, e")
@@ -1026,7 +1035,7 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--budget", type=float, default=275.0,
                         help="seconds the script may take when --long auto (default 275: with "
                              "the venv and the FMU builds, `make bench` from a fresh clone then "
-                             "stays under 5 minutes)")
+                             "takes about 5 minutes here)")
     parser.add_argument("--quick", action="store_true",
                         help="a smoke run: 2 s horizon, one repetition, no 1000 s runs; its "
                              "figures are not the benchmark's")
@@ -1037,31 +1046,86 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
-COUNTS = ("reps", "peer_reps", "block_reps", "block_steps", "growth_reps", "stop_growth_reps")
-HORIZONS = ("stop", "breakdown_stop", "vehicle_stop", "profile_stop")
+def make_quick(args: argparse.Namespace) -> None:
+    """--quick: every section once, on short horizons."""
+    args.stop, args.reps, args.peer_reps, args.block_reps, args.growth_reps = 2.0, 1, 1, 1, 1
+    args.stop_growth_reps = 1
+    args.block_steps, args.vehicle_stop, args.breakdown_stop, args.long = 300, 0.5, 1, "no"
 
 
-def argument_problems(args: argparse.Namespace, step: float) -> list[str]:
-    """Every option out of its range, each named with what it may be (all, not the first);
-    `step` is the scenario's communication step."""
+def load_scenario_checked(fmu_dir: Path) -> tuple[Scenario | None, list[str]]:
+    """The paper scenario, and why it cannot run with the FMUs in `fmu_dir` (both closed
+    loops are built: each reads the FMUs it needs)."""
+    try:
+        scenario = load_scenario()
+    except ScenarioError as error:
+        return None, [str(error)]
+    problems = []
+    for c in CONTROLLERS:
+        try:
+            closed_loop(scenario, fmu_dir.resolve(), c)
+        except ScenarioError as error:
+            problems.append(str(error))
+    return scenario, list(dict.fromkeys(problems))
+
+
+def argument_problems(args: argparse.Namespace, step: float | None) -> list[str]:
+    """Every option out of its range, as given (before --quick), each named with what it may
+    be; `step` is the scenario's communication step (None: no scenario to check against)."""
     def option(name: str) -> str:
         return "--" + name.replace("_", "-")
 
     problems = [f"{option(n)} {getattr(args, n)}: must be a whole number >= 1"
                 for n in COUNTS if getattr(args, n) < 1]
-    for n in HORIZONS:
+    for n in HORIZONS if step else ():
         why = Experiment(stop=getattr(args, n), step=step).problem()
         if why:
             problems.append(f"{option(n)} {getattr(args, n):g}: must be a simulated time > 0 s "
                             f"in whole {step:g} s steps ({why})")
-    if not args.budget >= 0.0:
+    if not args.budget >= 0.0:  # NaN too
         problems.append(f"--budget {args.budget:g}: must be a number of seconds >= 0")
+    if args.out is not None and not writable_folder(args.out):
+        problems.append(f"--out {args.out}: must be a folder this user can write to, or one "
+                        "that can be created")
     return problems
 
 
-def benchmark(args: argparse.Namespace, scenario, scratch: Path) -> int:
-    """The whole run; `scratch` takes the SSP files it writes. A section that fails or is
-    interrupted ends the run, the sections before it kept in results.partial.json."""
+def writable_folder(path: Path) -> bool:
+    """A folder that exists and can be written, or the nearest existing one above it can."""
+    while not path.exists() and path != path.parent:
+        path = path.parent
+    return path.is_dir() and os.access(path, os.W_OK | os.X_OK)
+
+
+class CtrlC:
+    """Ctrl-C noted as well as raised. A KeyboardInterrupt raised inside an FMU's Python code
+    becomes fmi2Fatal (an exception of another type from the host) or is lost, and the
+    benchmark must stop as interrupted all the same. A run started with Ctrl-C ignored keeps
+    ignoring it."""
+
+    def __init__(self) -> None:
+        self.pressed = False
+        self.previous = None
+
+    def __enter__(self) -> "CtrlC":
+        self.previous = signal.getsignal(signal.SIGINT)
+        if self.previous not in (signal.SIG_IGN, None):
+            signal.signal(signal.SIGINT, self._press)
+        return self
+
+    def _press(self, _signum, _frame) -> None:
+        self.pressed = True
+        raise KeyboardInterrupt
+
+    def __exit__(self, *_exc) -> None:
+        if self.previous not in (signal.SIG_IGN, None):
+            signal.signal(signal.SIGINT, self.previous)
+
+
+def benchmark(args: argparse.Namespace, scenario: Scenario, scratch: Path,
+              ctrl_c: CtrlC) -> int:
+    """The whole run, its exit code; `scratch` takes the SSP files it writes. A section that
+    fails or is interrupted ends the run, the sections before it kept in PARTIAL_RESULTS."""
     wall0 = time.perf_counter()
     fmu_dir = args.fmus.resolve()
     r = {"date": datetime.datetime.now().isoformat(timespec="seconds"), "machine": machine(),
@@ -1099,15 +1163,19 @@ def benchmark(args: argparse.Namespace, scenario, scratch: Path) -> int:
         ("profile", "profile of (a)", lambda: profile_section(fmu_dir, args.profile_stop)),
         ("memory", "4. memory (and the Jacobi reference runs for d and e), concurrently",
          memory),
+        (None, "checks against the Jacobi runs, targets, results files",
+         lambda: conclude(args.out, r, fmu_dir, wall0)),
     ]
     for key, title, run in sections:
         log(title)
         try:
-            r[key] = run()
+            result = run()
+            if ctrl_c.pressed:  # a press an FMU swallowed: the section's figures are not whole
+                raise KeyboardInterrupt
         except (Exception, KeyboardInterrupt) as error:
-            return stopped(args.out, r, title, error)
-    finish(r, fmu_dir, wall0)
-    write_results(args.out, r)
+            return keep_partial_results(args.out, r, title, error, ctrl_c.pressed)
+        if key is not None:
+            r[key] = result
     failed = [t["target"] for t in r["targets"]
               if not t["pass"] and not t["informational"] and t["value"] is not None]
     print(f"{len(failed)} target(s) not met" + (": " + "; ".join(failed) if failed else ""))
@@ -1115,8 +1183,9 @@ def benchmark(args: argparse.Namespace, scenario, scratch: Path) -> int:
     return 0
 
 
-def finish(r: dict, fmu_dir: Path, wall0: float) -> None:
-    """The checks against the Jacobi runs, the targets, and the state of the machine at the end."""
+def conclude(out: Path, r: dict, fmu_dir: Path, wall0: float) -> None:
+    """(d) and (e) checked against the Jacobi runs, the targets, the machine's state at the
+    end; results.json and results.md written, the table printed."""
     for c in CONTROLLERS:
         jacobi = r["memory"][f"jacobi_{c}"]["final_state"]
         cl = r["closed_loop"][c]
@@ -1129,32 +1198,34 @@ def finish(r: dict, fmu_dir: Path, wall0: float) -> None:
     r["fmus_current_at_end"] = fmus_current(fmu_dir)
     r["fmu_sha256_at_end"] = fmu_hashes(fmu_dir)
     r["elapsed_s"] = time.perf_counter() - wall0
-
-
-PARTIAL = "results.partial.json"
-
-
-def write_results(out: Path, r: dict) -> None:
-    out.mkdir(parents=True, exist_ok=True)
-    (out / "results.json").write_text(json.dumps(r, indent=2) + "\n", encoding="utf-8")
     text = markdown(r)
-    (out / "results.md").write_text(text, encoding="utf-8")
-    (out / PARTIAL).unlink(missing_ok=True)  # a failed run's, now superseded
+    write_atomically(out / "results.json", json.dumps(r, indent=2) + "\n")
+    write_atomically(out / "results.md", text)
+    (out / PARTIAL_RESULTS).unlink(missing_ok=True)  # a failed run's, now superseded
     print()
     print(text)
 
 
-def stopped(out: Path, r: dict, section: str, error: BaseException) -> int:
-    """A section failed or was interrupted: keep what the sections before it measured (never
-    over results.json, which holds the last complete run), say where, and the exit code."""
-    interrupted = isinstance(error, KeyboardInterrupt)
+def write_atomically(path: Path, text: str) -> None:
+    """`text` in `path`, whole or not at all (a failure or Ctrl-C leaves the old file)."""
+    path.parent.mkdir(parents=True, exist_ok=True)
+    scratch = path.with_name(path.name + ".writing")
+    scratch.write_text(text, encoding="utf-8")
+    os.replace(scratch, path)
+
+
+def keep_partial_results(out: Path, r: dict, section: str, error: BaseException,
+                         pressed: bool) -> int:
+    """A section failed or Ctrl-C was pressed: keep what the sections before it measured
+    (never over results.json, which holds the last complete run), say where; the exit code."""
+    interrupted = pressed or isinstance(error, KeyboardInterrupt)
     r["stopped"] = {"section": section, "error": "interrupted" if interrupted else repr(error),
                     "traceback": traceback.format_exception(error)}
-    out.mkdir(parents=True, exist_ok=True)
-    (out / PARTIAL).write_text(json.dumps(r, indent=2) + "\n", encoding="utf-8")
+    write_atomically(out / PARTIAL_RESULTS, json.dumps(r, indent=2) + "\n")
     what = "interrupted" if interrupted else f"failed: {type(error).__name__}: {error}"
     print(f"bench.py: section '{section}' {what}\nthe sections before it, and this error's "
-          f"traceback, are in {out / PARTIAL}; results.json is unchanged", file=sys.stderr)
+          f"traceback, are in {out / PARTIAL_RESULTS}; results.json is unchanged",
+          file=sys.stderr)
     return 130 if interrupted else 1
 
 

@@ -13,10 +13,14 @@ import argparse
 import json
 import resource
 import shutil
+import signal
 import sys
 import tempfile
 import time
 from pathlib import Path
+
+# Ctrl-C is the benchmark's to answer (it stops its children): no traceback from here.
+signal.signal(signal.SIGINT, signal.SIG_IGN)
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 

@@ -1,9 +1,12 @@
-"""benchmarks/bench.py as a command: options out of range and missing FMUs are refused before
-anything runs, each named with what would be valid; a section that fails or is interrupted
-ends the run with a message, not a traceback, and keeps what the sections before it measured
-in results.partial.json, leaving the last complete run's results.json alone."""
+"""benchmarks/bench.py as a command: options out of range, an unusable output folder and missing
+FMUs are refused before anything runs, all of them named at once with what would be valid; a
+section that fails or is interrupted (Ctrl-C raised, or turned by an FMU into another error, or
+swallowed) ends the run with a message, keeps what the sections before it measured in
+results.partial.json and leaves the last complete run's results.json alone; a run that did not
+complete is never a measurement; the memory children are stopped with the benchmark."""
 
 import json
+import signal
 import subprocess
 import sys
 from pathlib import Path
@@ -12,6 +15,7 @@ from types import SimpleNamespace
 import pytest
 
 from orchestrator.master import RunResult
+from orchestrator.system import Experiment
 
 REPO = Path(__file__).resolve().parents[2]
 BENCH = REPO / "benchmarks" / "bench.py"
@@ -28,27 +32,42 @@ def run_bench(*options: str) -> subprocess.CompletedProcess:
                           text=True, timeout=120)
 
 
-def test_every_option_out_of_range_is_named_at_once(fmu_dir: Path, tmp_path: Path) -> None:
-    done = run_bench("--fmus", str(fmu_dir), "--out", str(tmp_path), "--reps", "0",
+def test_every_problem_is_named_at_once(fmu_dir: Path, tmp_path: Path) -> None:
+    a_file = tmp_path / "a_file"
+    a_file.write_text("")
+    done = run_bench("--fmus", str(fmu_dir), "--out", str(a_file / "out"), "--reps", "0",
                      "--growth-reps", "-2", "--stop", "-1", "--vehicle-stop", "0.0105",
                      "--profile-stop", "inf", "--budget", "nan")
     assert done.returncode == 2
     assert "Traceback" not in done.stderr
-    for named in ("--reps 0: must be a whole number >= 1", "--growth-reps -2:",
-                  "--stop -1: must be a simulated time > 0 s in whole 0.001 s steps",
-                  "--vehicle-stop 0.0105:", "not a whole number of 0.001 s steps",
-                  "--profile-stop inf:", "--budget nan:"):
-        assert named in done.stderr
-    for fine in ("--peer-reps", "--breakdown-stop", "--block-steps"):
-        assert fine not in done.stderr.split("out of range:")[1]
-    assert list(tmp_path.iterdir()) == []  # refused before anything ran
+    named = done.stderr.split("cannot run:")[1]
+    for problem in ("--reps 0: must be a whole number >= 1", "--growth-reps -2:",
+                    "--stop -1: must be a simulated time > 0 s in whole 0.001 s steps",
+                    "--vehicle-stop 0.0105:", "not a whole number of 0.001 s steps",
+                    "--profile-stop inf:", "--budget nan:",
+                    f"--out {a_file / 'out'}: must be a folder this user can write to"):
+        assert problem in named
+    for fine in ("--peer-reps", "--breakdown-stop", "--block-steps", "FMU"):
+        assert fine not in named
+    assert sorted(tmp_path.iterdir()) == [a_file]  # refused before anything ran
 
 
-def test_missing_fmus_are_refused_before_anything_runs(tmp_path: Path) -> None:
-    done = run_bench("--fmus", str(tmp_path / "none"), "--out", str(tmp_path))
+def test_quick_does_not_hide_an_option_out_of_range(fmu_dir: Path, tmp_path: Path) -> None:
+    # --quick replaces these values; what the user typed is still a mistake to say
+    done = run_bench("--quick", "--fmus", str(fmu_dir), "--out", str(tmp_path), "--reps", "0",
+                     "--stop", "-5")
+    assert done.returncode == 2
+    assert "--reps 0:" in done.stderr and "--stop -5:" in done.stderr
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_missing_fmus_are_named_with_the_options(tmp_path: Path) -> None:
+    done = run_bench("--fmus", str(tmp_path / "none"), "--out", str(tmp_path), "--reps", "0")
     assert done.returncode == 2
     assert "Traceback" not in done.stderr
-    assert "QuadrotorPlant.fmu" in done.stderr and "make fmus" in done.stderr
+    for fmu in ("QuadrotorPlant", "IdaPbcController", "BacksteppingController"):
+        assert f"{fmu}.fmu" in done.stderr
+    assert "make fmus" in done.stderr and "--reps 0:" in done.stderr
     assert list(tmp_path.iterdir()) == []
 
 
@@ -57,63 +76,137 @@ def test_the_defaults_are_in_range() -> None:
     assert bench.argument_problems(args, 1e-3) == []
 
 
-def fake_sections(monkeypatch, failure: BaseException) -> None:
-    """Section 1 measures something, the breakdown fails with `failure`, nothing after it
-    may run."""
-    monkeypatch.setattr(bench, "closed_loop_section", lambda *a: {"measured": 1.25})
+@pytest.fixture
+def default_sigint():
+    """SIGINT raising KeyboardInterrupt, whatever this process inherited (a background job
+    has it ignored, and CtrlC then leaves it so)."""
+    previous = signal.signal(signal.SIGINT, signal.default_int_handler)
+    yield
+    signal.signal(signal.SIGINT, previous)
 
+
+def pressed_then(outcome: str):
+    """A breakdown section during which Ctrl-C is pressed, inside FMU code that turns the
+    KeyboardInterrupt into `outcome`: raised as is, a Fatal of the host, or lost."""
     def breakdown(*a):
-        raise failure
+        try:
+            signal.raise_signal(signal.SIGINT)
+        except KeyboardInterrupt:
+            if outcome == "raised":
+                raise
+            if outcome == "fatal":
+                raise RuntimeError("fmi2SetReal failed with status 4 (fatal)") from None
+        return {"measured while interrupted": True}
+    return breakdown
 
-    def never(*a):
-        raise AssertionError("a section after the failed one ran")
 
-    monkeypatch.setattr(bench, "breakdown_section", breakdown)
-    for name in ("blocks_section", "growth_section", "profile_section", "memory_section"):
-        monkeypatch.setattr(bench, name, never)
+def failing(error: BaseException):
+    def breakdown(*a):
+        raise error
+    return breakdown
 
 
-@pytest.mark.parametrize("failure, code, said", [
-    (RuntimeError("plant FMU: fmi2DoStep returned Error"), 1,
+@pytest.mark.parametrize("breakdown, code, said", [
+    (failing(RuntimeError("plant FMU: fmi2DoStep returned Error")), 1,
      "failed: RuntimeError: plant FMU: fmi2DoStep returned Error"),
-    (KeyboardInterrupt(), 130, "interrupted"),
+    (failing(KeyboardInterrupt()), 130, "interrupted"),
+    (pressed_then("raised"), 130, "interrupted"),
+    (pressed_then("fatal"), 130, "interrupted"),
+    (pressed_then("lost"), 130, "interrupted"),
 ])
-def test_a_failing_section_keeps_the_sections_before_it(monkeypatch, capsys, fmu_dir: Path,
-                                                        tmp_path: Path, failure, code: int,
-                                                        said: str) -> None:
-    fake_sections(monkeypatch, failure)
+def test_a_failing_section_keeps_the_sections_before_it(monkeypatch, capsys, default_sigint,
+                                                        fmu_dir: Path, tmp_path: Path,
+                                                        breakdown, code: int, said: str) -> None:
+    monkeypatch.setattr(bench, "closed_loop_section", lambda *a: {"measured": 1.25})
+    monkeypatch.setattr(bench, "breakdown_section", breakdown)
+    for name in ("blocks_section", "growth_section", "profile_section", "memory_section",
+                 "conclude"):
+        monkeypatch.setattr(bench, name, failing(AssertionError(f"{name} ran")))
     (tmp_path / "results.json").write_text('{"the last complete run": true}\n')
     args = bench.build_parser().parse_args(["--fmus", str(fmu_dir), "--out", str(tmp_path)])
-    assert bench.benchmark(args, SimpleNamespace(), tmp_path) == code
-    err = capsys.readouterr().err
-    assert "section '1b. breakdown of (a) - (b)' " + said in err
-    assert "Traceback" not in err
-    partial = json.loads((tmp_path / bench.PARTIAL).read_text(encoding="utf-8"))
+    with bench.CtrlC() as ctrl_c:
+        assert bench.benchmark(args, SimpleNamespace(), tmp_path, ctrl_c) == code
+    assert signal.getsignal(signal.SIGINT) is signal.default_int_handler  # given back
+    assert "section '1b. breakdown of (a) - (b)' " + said in capsys.readouterr().err
+    partial = json.loads((tmp_path / bench.PARTIAL_RESULTS).read_text(encoding="utf-8"))
     assert partial["closed_loop"] == {"measured": 1.25}
     assert "breakdown" not in partial and "targets" not in partial
     assert partial["stopped"]["section"] == "1b. breakdown of (a) - (b)"
-    assert any("breakdown" in line for line in partial["stopped"]["traceback"])
+    assert partial["stopped"]["traceback"]
     assert json.loads((tmp_path / "results.json").read_text()) == {"the last complete run": True}
     assert not (tmp_path / "results.md").exists()
 
 
-def test_a_complete_run_removes_a_failed_runs_partial_results(monkeypatch, fmu_dir: Path,
-                                                              tmp_path: Path) -> None:
-    (tmp_path / bench.PARTIAL).write_text("{}\n")
-    monkeypatch.setattr(bench, "markdown", lambda r: "# results\n")
-    bench.write_results(tmp_path, {"targets": []})
-    assert not (tmp_path / bench.PARTIAL).exists()
-    assert (tmp_path / "results.md").read_text() == "# results\n"
+def test_a_file_is_replaced_whole_or_not_at_all(monkeypatch, tmp_path: Path) -> None:
+    path = tmp_path / "results.json"
+    bench.write_atomically(path, "old\n")
+
+    def interrupted(*a):
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(bench.os, "replace", interrupted)
+    with pytest.raises(KeyboardInterrupt):
+        bench.write_atomically(path, "new\n")
+    assert path.read_text() == "old\n"
 
 
 def run_result(status: str, message: str = "") -> RunResult:
     return RunResult(status, message, 0.5, 500, 0.1, ["time"], {})
 
 
-def test_a_run_that_did_not_complete_is_no_measurement() -> None:
-    loops.require_completed(run_result("completed"), "quadcosim run")
-    with pytest.raises(RuntimeError, match="quadcosim run failed: plant left the domain"):
-        loops.require_completed(run_result("failed", "plant left the domain"), "quadcosim run")
-    # the master catches Ctrl-C and returns: the benchmark stops as for Ctrl-C
-    with pytest.raises(KeyboardInterrupt):
-        loops.require_completed(run_result("interrupted", "interrupted by the user"), "run")
+class FakeSystem:
+    experiment = Experiment(0.0, 0.1, 1e-3)
+
+
+class FakeFloor:
+    def __init__(self, system, keep_gil=True) -> None:
+        self.steps = system.experiment.steps
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc) -> None:
+        pass
+
+
+@pytest.mark.parametrize("status, raised", [("interrupted", KeyboardInterrupt),
+                                            ("failed", RuntimeError)])
+def test_a_run_that_did_not_complete_is_no_measurement(monkeypatch, status: str,
+                                                       raised: type) -> None:
+    result = run_result(status, "interrupted by the user (Ctrl-C)" if status == "interrupted"
+                        else "plant: left the model's domain")
+    monkeypatch.setattr(loops, "FloorLoop", FakeFloor)
+    monkeypatch.setattr(loops, "Master", lambda *a: SimpleNamespace(run=lambda obs: result))
+    monkeypatch.setattr(loops, "run_system",
+                        lambda *a, **k: SimpleNamespace(result=result, data=None))
+    for record in ([], "run_system"):  # Master.run alone, and run_system as (a) runs it
+        with pytest.raises(raised, match=None if status == "interrupted" else "left the model"):
+            loops.run_interleaved(FakeSystem(), record)
+
+
+def test_a_memory_child_whose_run_did_not_complete_is_no_measurement() -> None:
+    report = json.dumps({"status": "interrupted", "steps": 1234})
+    child = subprocess.Popen([sys.executable, "-c", f"print({report!r})"],
+                             stdout=subprocess.PIPE, text=True)
+    with pytest.raises(RuntimeError, match="stream_100: its run ended interrupted after 1234"):
+        bench.memory_results({child.pid: ("stream_100", child)})
+
+
+def test_the_memory_children_are_stopped_when_the_section_fails(monkeypatch,
+                                                                fmu_dir: Path) -> None:
+    started = []
+
+    class Popen(subprocess.Popen):
+        def __init__(self, *a, **k) -> None:
+            super().__init__(*a, **k)
+            started.append(self)
+
+    def fails(procs):
+        raise RuntimeError("a child's report could not be read")
+
+    monkeypatch.setattr(bench.subprocess, "Popen", Popen)
+    monkeypatch.setattr(bench, "memory_results", fails)
+    with pytest.raises(RuntimeError, match="could not be read"):
+        bench.memory_section(fmu_dir, False, 20.0)
+    assert len(started) == 4  # two 100 s runs, two Jacobi runs
+    assert all(p.returncode == -signal.SIGKILL and p.stdout.closed for p in started)

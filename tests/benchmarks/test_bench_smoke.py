@@ -22,10 +22,12 @@ pytestmark = pytest.mark.slow
 @pytest.fixture(scope="module")
 def quick_run(fmu_dir: Path, tmp_path_factory) -> tuple[dict, str]:
     out = tmp_path_factory.mktemp("bench")
+    (out / "results.partial.json").write_text("{}\n")  # a failed run's, which this one supersedes
     done = subprocess.run([sys.executable, str(REPO / "benchmarks" / "bench.py"), "--quick",
                            "--fmus", str(fmu_dir), "--out", str(out)],
                           capture_output=True, text=True, timeout=600)
     assert done.returncode == 0, done.stderr[-3000:]
+    assert not (out / "results.partial.json").exists()
     return (json.loads((out / "results.json").read_text(encoding="utf-8")),
             (out / "results.md").read_text(encoding="utf-8"))
 
