@@ -1,5 +1,6 @@
 """Session fixtures: the FMUs, built by the same code path as `make fmus`."""
 
+import signal
 from pathlib import Path
 
 import pytest
@@ -22,6 +23,16 @@ def fmu_dir(tmp_path_factory) -> Path:
     report = build_all(out)
     assert all(not problems for problems in report.values()), report
     return out
+
+
+@pytest.fixture
+def default_sigint():
+    """SIGINT raising KeyboardInterrupt, whatever this process inherited: a process started in
+    the background of a shell without job control (`cmd &`, nohup) has SIGINT ignored, and
+    Python keeps it so. That is right for the master, which then passes a press on to nothing."""
+    previous = signal.signal(signal.SIGINT, signal.default_int_handler)
+    yield
+    signal.signal(signal.SIGINT, previous)
 
 
 def pytest_collection_modifyitems(items: list[pytest.Item]) -> None:

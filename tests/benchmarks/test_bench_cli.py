@@ -76,15 +76,6 @@ def test_the_defaults_are_in_range() -> None:
     assert bench.argument_problems(args, 1e-3) == []
 
 
-@pytest.fixture
-def default_sigint():
-    """SIGINT raising KeyboardInterrupt, whatever this process inherited (a background job
-    has it ignored, and CtrlC then leaves it so)."""
-    previous = signal.signal(signal.SIGINT, signal.default_int_handler)
-    yield
-    signal.signal(signal.SIGINT, previous)
-
-
 def pressed_then(outcome: str):
     """A breakdown section during which Ctrl-C is pressed, inside FMU code that turns the
     KeyboardInterrupt into `outcome`: raised as is, a Fatal of the host, or lost."""

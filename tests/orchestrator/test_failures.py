@@ -406,16 +406,6 @@ def test_a_press_while_an_interrupted_run_winds_up_loses_no_row(fmu_dir, tmp_pat
     assert data["time"][-1] == pytest.approx(result.end_time, abs=1e-12)  # the stop instant
 
 
-@pytest.fixture
-def default_sigint():
-    """SIGINT raising KeyboardInterrupt, whatever this process inherited: a process started in
-    the background of a shell without job control (`cmd &`, nohup) has SIGINT ignored, and
-    Python keeps it so. That is right for the master, which then passes a press on to nothing."""
-    previous = signal.signal(signal.SIGINT, signal.default_int_handler)
-    yield
-    signal.signal(signal.SIGINT, previous)
-
-
 def test_a_press_as_a_run_ends_is_passed_on_once_its_files_are_whole(fmu_dir, tmp_path,
                                                                      default_sigint):
     # Passed on: a study running one controller after the other must not start the next.
