@@ -223,56 +223,64 @@ def closed_loop_section(scenario, fmu_dir: Path, ssp_dir: Path, stop: float, rep
                     # down); without the pause, (a) of the next controller would pay for it.
                     time.sleep(LIBCOSIM_SETTLE)
     for c in CONTROLLERS:
-        res = {}
-        for k, rs in runs[c].items():
-            res[k] = {
-                "us_per_step": summary([r.total / r.steps * 1e6 for r in rs]),
-                "loop_us_per_step": (summary([r.loop_us for r in rs])
-                                     if all(r.loop is not None for r in rs) else None),
-                "setup_s": (summary([r.total - r.loop for r in rs])
-                            if all(r.loop is not None for r in rs) else None),
-                "steps": rs[0].steps, "rows_recorded": rs[0].rows, "state": rs[0].state,
-            }
-        med = {k: res[k]["us_per_step"]["median"] for k in res}
-        loop_med = {k: res[k]["loop_us_per_step"]["median"] for k in "abc"}
-
-        def paired(x: str, y: str, loop: bool = False, c: str = c) -> dict:
-            """x/y of the runs of the same repetition, over repetitions: the VM's speed drifts
-            between repetitions, much less within one ((a) and (b) take turns within a
-            run)."""
-            pairs = zip(runs[c][x], runs[c][y])  # zip stops at the shorter (d, e)
-            return summary([(p.loop if loop else p.total) / p.steps
-                            / ((q.loop if loop else q.total) / q.steps) for p, q in pairs])
-
-        a_states = [r.state for r in runs[c]["a"]]
-        checks = {
-            "a_vs_b": max(max_diff(s, r.state) for s in a_states for r in runs[c]["b"]),
-            "a_vs_c": max(max_diff(s, r.state) for s in a_states for r in runs[c]["c"]),
-            "a_repeatable": max(max_diff(a_states[0], s) for s in a_states),
-            "d_repeatable": max(max_diff(runs[c]["d"][0].state, r.state) for r in runs[c]["d"]),
-            "e_repeatable": max(max_diff(runs[c]["e"][0].state, r.state) for r in runs[c]["e"]),
-        }
-        out[c] = {
-            "columns": res,
-            "ratios": {"a/b": paired("a", "b"), "a/c": paired("a", "c"),
-                       "d/a": paired("d", "a"), "e/a": paired("e", "a"),
-                       "a/b loop": paired("a", "b", True), "a/c loop": paired("a", "c", True),
-                       "a/b per turn": summary(turn_ratios[c])},
-            "ratios_of_medians": {"a/b": med["a"] / med["b"], "a/c": med["a"] / med["c"],
-                                  "d/a": med["d"] / med["a"], "e/a": med["e"] / med["a"],
-                                  "a/b loop": loop_med["a"] / loop_med["b"],
-                                  "a/c loop": loop_med["a"] / loop_med["c"]},
-            "checks": checks,
-            "real_time_factor": stop / (med["a"] * 1e-6 * res["a"]["steps"]),
-            "real_time_factor_100s_projected": 100.0 / (
-                res["a"]["setup_s"]["median"]
-                + 100.0 / systems[c].experiment.step * loop_med["a"] * 1e-6),
-        }
+        out[c] = closed_loop_figures(runs[c], turn_ratios[c], systems[c].experiment.step, stop)
+        checks = out[c]["checks"]
         if checks["a_vs_b"] > EQUAL or checks["a_vs_c"] > EQUAL:
             log(f"  WARNING {c}: (a), (b), (c) did not compute the same run: {checks} "
                 "(are the FMUs built from the current sources? make fmus)")
     out["ssp"] = {c: {"path": shown(p), "note": ssp_notes[c]} for c, p in ssps.items()}
     return out
+
+
+def closed_loop_figures(runs: dict[str, list], turn_ratios: list[float], step: float,
+                        stop: float) -> dict:
+    """One controller's section 1 figures from its runs per column (a)-(e), repetitions in
+    order, and the median a/b of the 10 ms turns of each repetition."""
+    res = {k: column_figures(rs) for k, rs in runs.items()}
+    med = {k: res[k]["us_per_step"]["median"] for k in res}
+    loop_med = {k: res[k]["loop_us_per_step"]["median"] for k in "abc"}
+
+    def paired(x: str, y: str, loop: bool = False) -> dict:
+        """x/y of the runs of the same repetition, over repetitions: the VM's speed drifts
+        between repetitions, much less within one ((a) and (b) take turns within a run)."""
+        pairs = zip(runs[x], runs[y])  # zip stops at the shorter (d, e)
+        return summary([(p.loop if loop else p.total) / p.steps
+                        / ((q.loop if loop else q.total) / q.steps) for p, q in pairs])
+
+    a_states = [r.state for r in runs["a"]]
+    return {
+        "columns": res,
+        "ratios": {"a/b": paired("a", "b"), "a/c": paired("a", "c"),
+                   "d/a": paired("d", "a"), "e/a": paired("e", "a"),
+                   "a/b loop": paired("a", "b", True), "a/c loop": paired("a", "c", True),
+                   "a/b per turn": summary(turn_ratios)},
+        "ratios_of_medians": {"a/b": med["a"] / med["b"], "a/c": med["a"] / med["c"],
+                              "d/a": med["d"] / med["a"], "e/a": med["e"] / med["a"],
+                              "a/b loop": loop_med["a"] / loop_med["b"],
+                              "a/c loop": loop_med["a"] / loop_med["c"]},
+        "checks": {
+            "a_vs_b": max(max_diff(s, r.state) for s in a_states for r in runs["b"]),
+            "a_vs_c": max(max_diff(s, r.state) for s in a_states for r in runs["c"]),
+            "a_repeatable": max(max_diff(a_states[0], s) for s in a_states),
+            "d_repeatable": max(max_diff(runs["d"][0].state, r.state) for r in runs["d"]),
+            "e_repeatable": max(max_diff(runs["e"][0].state, r.state) for r in runs["e"]),
+        },
+        "real_time_factor": stop / (med["a"] * 1e-6 * res["a"]["steps"]),
+        "real_time_factor_100s_projected": 100.0 / (
+            res["a"]["setup_s"]["median"] + 100.0 / step * loop_med["a"] * 1e-6),
+    }
+
+
+def column_figures(rs: list) -> dict:
+    """One column's runs: us per step, of the loop alone and of the setup where the column
+    times its loop apart, and its first run's size and end state."""
+    timed_loop = all(r.loop is not None for r in rs)
+    return {
+        "us_per_step": summary([r.total / r.steps * 1e6 for r in rs]),
+        "loop_us_per_step": summary([r.loop_us for r in rs]) if timed_loop else None,
+        "setup_s": summary([r.total - r.loop for r in rs]) if timed_loop else None,
+        "steps": rs[0].steps, "rows_recorded": rs[0].rows, "state": rs[0].state,
+    }
 
 
 def paper_ssp(scenario, fmu_dir: Path, ssp_dir: Path, controller: str,
