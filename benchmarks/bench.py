@@ -34,6 +34,7 @@ import tempfile
 import time
 import traceback
 import zipfile
+from collections.abc import Callable
 from importlib import metadata
 from pathlib import Path
 
@@ -636,12 +637,20 @@ def profile_section(fmu_dir: Path, stop: float, top: int = 15) -> dict:
 
 
 def targets(r: dict) -> list[dict]:
+    """Every target of issue 7 (and the informational contrasts), judged on the results."""
     out = []
 
     def add(name, value, limit, ok, unit="", informational=False):
         out.append({"target": name, "value": value, "limit": limit, "unit": unit,
                     "pass": bool(ok), "informational": informational})
 
+    for judge in (_loop_targets, _block_targets, _growth_targets, _memory_targets):
+        judge(r, add)
+    return out
+
+
+def _loop_targets(r: dict, add: Callable) -> None:
+    """Section 1: the same run in every column, a/b, d/a, e/a, real-time factors."""
     for c in CONTROLLERS:
         ch = r["closed_loop"][c]["checks"]
         worst = max(ch["a_vs_b"], ch["a_vs_c"])
@@ -657,6 +666,14 @@ def targets(r: dict) -> list[dict]:
             "<= 1.15", ratio["a/b"] <= 1.15)
         add(f"{c}: d/a >= 3 (fmpy.ssp 3x slower)", ratio["d/a"], ">= 3", ratio["d/a"] >= 3)
         add(f"{c}: e/a >= 3 (libcosim 3x slower)", ratio["e/a"], ">= 3", ratio["e/a"] >= 3)
+    for c, limit in (("idapbc", 15), ("backstepping", 25)):
+        rtf = r["closed_loop"][c]["real_time_factor_100s_projected"]
+        add(f"{c}: real-time factor, 100 s at 1 kHz (projected from section 1)", rtf,
+            f">= {limit}", rtf >= limit, "x", informational=True)
+
+
+def _block_targets(r: dict, add: Callable) -> None:
+    """Section 2: the absolute in-process targets."""
     ip = r["blocks"]["in_process"]
     ida = ip["idapbc.command"]["median"]
     plant = ip[PLANT_STEP]["median"]
@@ -666,10 +683,10 @@ def targets(r: dict) -> list[dict]:
     quiet = ip[blocks.QUIET_PLANT_STEP]["median"]
     add("contrast: the same, noise off", quiet, f"<= {PLANT_STEP_US:g}", quiet <= PLANT_STEP_US,
         "us", informational=True)
-    for c, limit in (("idapbc", 15), ("backstepping", 25)):
-        rtf = r["closed_loop"][c]["real_time_factor_100s_projected"]
-        add(f"{c}: real-time factor, 100 s at 1 kHz (projected from section 1)", rtf,
-            f">= {limit}", rtf >= limit, "x", informational=True)
+
+
+def _growth_targets(r: dict, add: Callable) -> None:
+    """Section 3: linear in the stop time and in the number of FMUs."""
     g = r["growth"]
     st, vh = g["stop_time"], g["vehicles"]
     same = max(st["a_vs_floor_state"], vh["a_vs_floor_state"])
@@ -692,6 +709,10 @@ def targets(r: dict) -> list[dict]:
     worst = g["vehicles"]["fit_us_vs_fmus"]["max_relative_residual"]["median"]
     add("contrast: the fit in us per step, per repetition (the VM's pace flips included)",
         worst * 100, "<= 10", worst <= 0.10, "%", informational=True)
+
+
+def _memory_targets(r: dict, add: Callable) -> None:
+    """Section 4: the 1000 s runs' peak RSS (when run), and its growth over 100 s."""
     m = r["memory"]
     if "stream_1000" not in m:
         add("peak RSS of the 1000 s run (streaming): not run (--long)", None, "< 200", False,
@@ -709,7 +730,6 @@ def targets(r: dict) -> list[dict]:
         peak = m["memory_1000"]["peak_rss_run_kb"] / 1024
         add("contrast: peak RSS of the 1000 s run, in-memory recorder", peak, "< 200",
             peak < 200, "MB", informational=True)
-    return out
 
 
 def print_table(rows: list[list[str]], header: list[str]) -> str:
