@@ -3,16 +3,17 @@ returns every problem it finds (empty when the system can run); each message nam
 and what would be valid."""
 
 import difflib
+import tempfile
 import zipfile
+from collections.abc import Iterable
 from pathlib import Path
 
 import fmpy
 
+from orchestrator.fmu import SLAVE_MODULE, unpack_problem
 from orchestrator.interface import FmuInterface, InterfaceError, read_interface
 from orchestrator.schedule import AlgebraicLoopError, transfer_order
 from orchestrator.system import Endpoint, System, value_problem
-
-SLAVE_MODULE = "resources/slavemodule.txt"  # where PythonFMU names the slave script
 
 
 def _suggest(name: str, valid) -> str:
@@ -71,6 +72,14 @@ def archive_problems(interface: FmuInterface) -> list[str]:
         problems.append(f"is a PythonFMU archive whose slave script resources/{script}.py is "
                         "missing: rebuild it")
     return problems
+
+
+def unpack_problems(interfaces: Iterable[FmuInterface]) -> list[str]:
+    """Whether the PythonFMUs among `interfaces` can be unpacked where the master unpacks them
+    (the temp folder) and find themselves there: one problem naming them all, or none."""
+    python = [i.path.name for i in interfaces if i.generation_tool.startswith("PythonFMU")]
+    why = unpack_problem(Path(tempfile.gettempdir())) if python else None
+    return [f"{', '.join(python)}: {why}"] if why else []
 
 
 def _check_parameters(system: System, interfaces: dict[str, FmuInterface]) -> list[str]:
@@ -152,6 +161,7 @@ def _check_connections(system: System, interfaces: dict[str, FmuInterface]) -> l
 def check_system(system: System) -> list[str]:
     """Every problem that would stop `system` from running (empty list: it can run)."""
     interfaces, problems = _load(system)
+    problems += unpack_problems(interfaces.values())
     problems += _check_parameters(system, interfaces)
     problems += _check_connections(system, interfaces)
     if why := system.experiment.problem():

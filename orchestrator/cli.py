@@ -19,7 +19,7 @@ from pathlib import Path
 
 from fmpy.validation import validate_fmu
 
-from orchestrator.checks import archive_problems, check_system
+from orchestrator.checks import archive_problems, check_system, unpack_problems
 from orchestrator.fmu import end_process, fmu_libraries_loaded, initialization_problems
 from orchestrator.interface import InterfaceError, read_interface
 from orchestrator.master import RunError
@@ -342,7 +342,8 @@ def _fmu_problems(path: Path) -> list[str]:
         interface = read_interface(path)
     except InterfaceError as error:
         return [str(error)]
-    return validate_fmu(str(path)) or archive_problems(interface)
+    return (validate_fmu(str(path)) or archive_problems(interface)
+            + unpack_problems([interface]))
 
 
 def _report(label: str, problems: list[str]) -> bool:

@@ -12,8 +12,11 @@ import logging
 import os
 import shutil
 import sys
+import tempfile
+import zipfile
 from collections import deque
 from pathlib import Path
+from urllib.parse import quote
 
 from fmpy import extract, fmi2, freeLibrary
 from fmpy.fmi2 import FMU2Slave, fmi2CallbackFunctions, fmi2CallbackLoggerTYPE
@@ -21,6 +24,7 @@ from fmpy.fmi2 import FMU2Slave, fmi2CallbackFunctions, fmi2CallbackLoggerTYPE
 from orchestrator.interface import FmuInterface, Variable, read_interface
 from orchestrator.system import Component, System
 
+SLAVE_MODULE = "resources/slavemodule.txt"  # where PythonFMU names the slave script
 STATUS = ("OK", "Warning", "Discard", "Error", "Fatal", "Pending")
 _LEVEL = (logging.DEBUG, logging.WARNING, logging.ERROR, logging.ERROR, logging.CRITICAL,
           logging.INFO)
@@ -50,6 +54,32 @@ def end_process(code: int) -> None:
         with contextlib.suppress(Exception):
             stream.flush()
     os._exit(code)
+
+
+class UnpackError(RuntimeError):
+    """An FMU cannot be unpacked where it could find itself again (see unpack_problem)."""
+
+
+def unpack_problem(folder: Path) -> str | None:
+    """Why a PythonFMU unpacked under `folder` would not find itself (None: it would).
+
+    pythonfmu 0.7's library takes the file URI of its resources apart by hand: it strips
+    "file://" and decodes %20, nothing else. Under a folder whose URI needs another escape (a
+    letter beyond ASCII, '+', '#', '[', '%' ...) the FMU cannot import its slave module, and the
+    host process then crashes (SIGSEGV) instead of failing the instantiation."""
+    folder = Path(folder).absolute()
+    if os.name != "posix" or folder.as_uri().replace("%20", " ")[len("file://"):] == str(folder):
+        return None
+    odd = "".join(sorted({ch for ch in str(folder) if quote(ch, safe="/ ") != ch}))
+    return (f"FMUs are unpacked under {folder}, whose path has {odd!r}: a PythonFMU cannot read "
+            "that back from the URI of its resources (pythonfmu 0.7 decodes only %20, and the "
+            "process would crash); set TMPDIR to a folder whose path has only ASCII letters, "
+            "digits, spaces and / _ . - ~")
+
+
+def is_pythonfmu(path: Path) -> bool:
+    with zipfile.ZipFile(path) as archive:
+        return SLAVE_MODULE in archive.namelist()
 
 
 class FmuCallError(RuntimeError):
@@ -181,6 +211,8 @@ class FmuPool:
     def unzip(self, path: Path) -> Path:
         path = Path(path).resolve()
         if path not in self._dirs:
+            if is_pythonfmu(path) and (why := unpack_problem(Path(tempfile.gettempdir()))):
+                raise UnpackError(f"cannot unpack {path.name}: {why}")
             self._dirs[path] = Path(extract(str(path)))
         return self._dirs[path]
 
@@ -209,7 +241,7 @@ def _initialization_problem(component: Component, start: float, pool: FmuPool) -
     try:
         inst = FmuInstance(component.name, read_interface(component.fmu),
                            pool.unzip(Path(component.fmu)))
-    except FmuCallError as error:
+    except (FmuCallError, UnpackError) as error:
         return str(error)
     except OSError as error:  # fmpy could not load the FMU's library
         return f"{component.name}: cannot load {component.fmu}: {error}"

@@ -21,7 +21,7 @@ from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from orchestrator.fmu import FmuCallError, FmuInstance, FmuPool
+from orchestrator.fmu import FmuCallError, FmuInstance, FmuPool, UnpackError
 from orchestrator.interface import FmuInterface, Variable, read_interface
 from orchestrator.schedule import ALGORITHMS, Get, Set, transfer_order
 from orchestrator.system import Connection, Endpoint, Experiment, System
@@ -421,7 +421,7 @@ class Master:
             status, message = "failed", str(error)
             if self._started:
                 self._record_failure_state(observers, error)
-        except ObserverError as error:
+        except (ObserverError, UnpackError) as error:
             status, message = "failed", str(error)
         except KeyboardInterrupt:
             status, message = "interrupted", "interrupted by the user (Ctrl-C)"

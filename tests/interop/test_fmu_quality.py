@@ -5,7 +5,10 @@ refers to an FMU keeps working after `make fmus`."""
 import ctypes
 import io
 import math
+import os
 import shutil
+import subprocess
+import sys
 import tempfile
 import zipfile
 from pathlib import Path
@@ -21,6 +24,7 @@ from fmu_wrappers import bundle as bundler
 from fmu_wrappers import model_description
 from fmu_wrappers.build import build, expected_guid, is_current
 from fmu_wrappers.catalog import CATALOG
+from orchestrator.fmu import unpack_problem
 from orchestrator.master import Master
 from orchestrator.recorder import MemoryRecorder
 from orchestrator.scenarios import closed_loop, load_scenario
@@ -426,3 +430,20 @@ def test_an_ssp_written_before_a_rebuild_still_runs_after_it(rebuilt, tmp_path, 
     ssd = unpacked / "SystemStructure.ssd"
     assert np.array_equal(plant_states(read_ssp(ssd)), plant_states(read_ssp(ssp)))
     assert libcosim_states(ssd, 100) == libcosim_states(ssp, 100)
+
+
+@pytest.mark.parametrize("name", ["a+b", "caf\u00e9", "a b", "a~b"])
+def test_a_pythonfmu_crashes_its_host_exactly_where_the_master_refuses_to_unpack(
+        fmu_dir, tmp_path, name):
+    # pythonfmu 0.7 decodes only %20 of the resource URI fmpy passes (percent-encoded); it then
+    # cannot import its slave and calls through a NULL pointer. If this starts to pass for a
+    # refused folder, pythonfmu got fixed and orchestrator.fmu.unpack_problem can go.
+    folder = tmp_path / name
+    folder.mkdir()
+    run = subprocess.run([sys.executable, "-m", "fmpy", "simulate",
+                          str(fmu_dir / "ForcePulses.fmu"), "--stop-time", "0.01"],
+                         capture_output=True, text=True, timeout=120,
+                         env={**os.environ, "TMPDIR": str(folder)})
+    refused = unpack_problem(folder) is not None
+    assert refused == (name in ("a+b", "caf\u00e9"))
+    assert run.returncode == (-11 if refused else 0), run.stderr[-2000:]

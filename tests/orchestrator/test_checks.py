@@ -2,6 +2,7 @@
 
 import dataclasses
 import pickle
+import tempfile
 import zipfile
 from pathlib import Path
 
@@ -11,6 +12,7 @@ import pytest
 from orchestrator import checks
 from orchestrator.checks import check_system
 from orchestrator.interface import read_interface
+from orchestrator.master import Master
 from orchestrator.run import SystemCheckError
 from orchestrator.scenarios import closed_loop, load_scenario
 from orchestrator.system import Component, Connection, Endpoint, Experiment, System
@@ -65,6 +67,48 @@ def test_an_archive_that_cannot_be_instantiated_here_is_refused(loop, tmp_path, 
     problems = check_system(loop)
     assert len(problems) == 1 and problems[0].startswith(f"disturbance: {broken} {why}")
 
+
+
+# pythonfmu 0.7 decodes only %20 of its resource URI, and the process crashes when the FMU then
+# cannot import its slave (tests/interop/test_fmu_quality.py shows it): these names need escapes.
+@pytest.mark.parametrize("name, odd", [("caf\u00e9", "\u00e9"), ("a+b", "+"), ("a#b", "#"),
+                                       ("[x]", "[]"), ("100%", "%")])
+def test_a_temp_folder_a_pythonfmu_cannot_find_itself_in_is_named_once(loop, tmp_path,
+                                                                      monkeypatch, name, odd):
+    folder = tmp_path / name
+    folder.mkdir()
+    monkeypatch.setattr(tempfile, "tempdir", str(folder))
+    problems = check_system(loop)
+    assert len(problems) == 1, problems
+    assert problems[0].startswith(
+        "ReferenceTrajectory.fmu, IdaPbcController.fmu, QuadrotorPlant.fmu, ForcePulses.fmu: "
+        f"FMUs are unpacked under {folder}, whose path has {odd!r}: ")
+    assert problems[0].endswith("set TMPDIR to a folder whose path has only ASCII letters, "
+                                "digits, spaces and / _ . - ~")
+
+
+@pytest.mark.parametrize("name", ["a b", "a~b.c-d_e"])
+def test_a_temp_folder_with_spaces_or_unreserved_marks_is_fine(loop, tmp_path, monkeypatch,
+                                                                name):
+    folder = tmp_path / name
+    folder.mkdir()
+    monkeypatch.setattr(tempfile, "tempdir", str(folder))
+    assert check_system(loop) == []
+    result = Master(loop.with_experiment(stop=0.01)).run()
+    assert result.ok, result.message
+
+
+def test_the_master_does_not_unpack_where_a_pythonfmu_would_crash_it(loop, tmp_path,
+                                                                      monkeypatch):
+    # Run without the checks (the Python API): the run fails with the reason, nothing unpacked.
+    folder = tmp_path / "a+b"
+    folder.mkdir()
+    monkeypatch.setattr(tempfile, "tempdir", str(folder))
+    result = Master(loop.with_experiment(stop=0.01)).run()
+    assert result.status == "failed" and result.steps == 0
+    assert result.message.startswith("cannot unpack ReferenceTrajectory.fmu: FMUs are unpacked "
+                                     f"under {folder}, whose path has '+'")
+    assert list(folder.iterdir()) == []
 
 def test_unknown_variable_lists_valid_names(loop):
     problems = check_system(rewired(loop, add=("plant.zz", "controller.z")))

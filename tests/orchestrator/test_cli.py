@@ -124,6 +124,24 @@ def test_validate_checks_fmus_and_the_paper_loops(fmu_dir):
     assert result.stdout.count("no problems found") == 7  # five FMUs, two loops
 
 
+
+def test_a_temp_folder_a_pythonfmu_would_crash_in_is_refused_by_run_and_validate(fmu_dir,
+                                                                                  tmp_path):
+    folder = tmp_path / "caf\u00e9"
+    folder.mkdir()
+    env = {**os.environ, "TMPDIR": str(folder)}
+    run = subprocess.run([sys.executable, "-m", "orchestrator", "run", "--stop-time", "0.01",
+                          "--output", str(tmp_path / "out")], cwd=REPO, capture_output=True,
+                         text=True, timeout=300, env=env)
+    assert run.returncode == 2, run.stderr
+    assert f"FMUs are unpacked under {folder}, whose path has '\u00e9'" in run.stderr
+    assert "Traceback" not in run.stderr
+    validate = subprocess.run([sys.executable, "-m", "orchestrator", "validate",
+                               str(fmu_dir / "QuadrotorPlant.fmu")], cwd=REPO,
+                              capture_output=True, text=True, timeout=300, env=env)
+    assert validate.returncode == 1
+    assert "QuadrotorPlant.fmu: FMUs are unpacked under" in validate.stdout
+
 def hand_edited_ssd(fmu_dir: Path, folder: Path, controller: str,
                     edits: list[tuple[str, str]]) -> Path:
     """The paper loop exported and unpacked into `folder`, its SystemStructure.ssd edited by
