@@ -224,7 +224,11 @@ class TableSlave(Fmi2Slave):
 
     @entry_point
     def set_integer(self, vrs: list[int], values: list[int]) -> None:
-        super().set_integer(vrs, values)
+        self._check_integers(vrs, "set it with fmi2SetReal")
+        self._check_settable(vrs)
+        for i, x in zip(vrs, values):
+            self.values[i] = x
+        self.stale = True
 
     @entry_point
     def enter_initialization_mode(self) -> None:
@@ -294,13 +298,13 @@ class TableSlave(Fmi2Slave):
         self.fail(f"has no {kind} variables (valueReference {list(vrs)} asked for); its "
                   "variables are Real and Integer")
 
-    def _check_integers(self, vrs) -> None:
+    def _check_integers(self, vrs, instead: str = "read it with fmi2GetReal") -> None:
         if unknown := self._unknown_reference(vrs):
             raise unknown
         for i in vrs:
             if not self.VARIABLES[i].integer:
                 raise FmuUsageError(f"{self.instance_name}: {self.VARIABLES[i].name} is a Real; "
-                                    "read it with fmi2GetReal")
+                                    f"{instead}")
 
     def _check_settable(self, vrs, real: bool = False) -> None:
         """`real`: for fmi2SetReal, which must not truncate a value into an Integer."""

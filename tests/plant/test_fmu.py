@@ -286,6 +286,12 @@ def test_a_state_restored_into_an_instance_of_other_parameters_runs_as_saved(pla
     (lambda fmu: fmu.doStep(0.0, math.nan), "communication step size nan s"),
     (lambda fmu: (fmu.terminate(), fmu.doStep(0.0, H)), "fmi2DoStep after fmi2Terminate"),
     (lambda fmu: fmu.getReal([9999]), "no variable has valueReference 9999"),
+    (lambda fmu: fmu.setInteger([9999], [3]), "no variable has valueReference 9999"),
+    (lambda fmu: fmu.setInteger([0], [3]), "Omega2_1 is a Real; set it with fmi2SetReal"),
+    (lambda fmu: fmu.setInteger([25], [3]), "saturated_steps is an output; only inputs and "
+                                            "parameters can be set"),
+    (lambda fmu: fmu.setInteger([56], [3]), "parameter noise_seed is fixed after "
+                                            "initialization"),
     (lambda fmu: fmu.getBoolean([0]), "has no Boolean variables"),
 ])
 def test_calls_fmi_does_not_allow_are_refused_naming_the_offender(plant_fmu, call, message):
