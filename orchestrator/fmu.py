@@ -22,6 +22,7 @@ from fmpy import extract, fmi2, freeLibrary
 from fmpy.fmi2 import FMU2Slave, fmi2CallbackFunctions, fmi2CallbackLoggerTYPE
 
 from orchestrator.interface import FmuInterface, Variable, read_interface
+from orchestrator.interrupts import NotedInterrupt
 from orchestrator.system import Component, System
 
 SLAVE_MODULE = "resources/slavemodule.txt"  # where PythonFMU names the slave script
@@ -229,12 +230,16 @@ def initialization_problems(system: System) -> list[str]:
     initialization and freed; one problem per component that fails. Alone means without the
     start values a run passes along the connections: this project's FMUs check only their
     parameters there, another FMU may refuse what it is then given."""
-    pool = FmuPool()
-    try:
-        return [p for c in system.components
-                if (p := _initialization_problem(c, system.experiment.start, pool))]
-    finally:
-        pool.close()
+    pool, problems = FmuPool(), []
+    with NotedInterrupt() as interrupt:
+        try:
+            for c in system.components:
+                problem = _initialization_problem(c, system.experiment.start, pool)
+                interrupt.raise_if_pressed()  # a press the FMU's code turned into its failure
+                problems += [problem] if problem else []
+        finally:
+            pool.close()
+    return problems
 
 
 def _initialization_problem(component: Component, start: float, pool: FmuPool) -> str | None:

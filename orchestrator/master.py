@@ -15,7 +15,6 @@ import hashlib
 import linecache
 import math
 import signal
-import threading
 import time as clock
 from collections.abc import Sequence
 from dataclasses import dataclass, field
@@ -23,6 +22,7 @@ from pathlib import Path
 
 from orchestrator.fmu import FmuCallError, FmuInstance, FmuPool, UnpackError
 from orchestrator.interface import FmuInterface, Variable, read_interface
+from orchestrator.interrupts import NotedInterrupt
 from orchestrator.schedule import ALGORITHMS, Get, Set, transfer_order
 from orchestrator.system import Connection, Endpoint, Experiment, System
 
@@ -169,6 +169,7 @@ class Master:
         if algorithm not in ALGORITHMS:
             raise RunError(f"unknown algorithm {algorithm!r}; valid: {', '.join(ALGORITHMS)}")
         self.system, self.algorithm = system, algorithm
+        self._interrupt = NotedInterrupt()
         experiment = system.experiment
         if why := experiment.problem():
             raise RunError(why)
@@ -390,16 +391,17 @@ class Master:
         after the simulation had ended is passed on once all that is done (KeyboardInterrupt
         from here with the default handler), so that a caller running one simulation after
         another stops too."""
-        previous_handler = self._catch_interrupts()
-        try:
+        # Ctrl-C sets a flag the loop checks every POLL_STEPS steps, so the interrupt never
+        # lands inside an FMU's Python code nor in the clean-up; pressing again changes nothing.
+        with self._interrupt:
             result = self._run(observers)
-        finally:
-            if previous_handler is not None:
-                signal.signal(signal.SIGINT, previous_handler)
-        if previous_handler is not None and self.stop_requested \
-                and result.status != "interrupted":
+        if self.stop_requested and result.status != "interrupted":
             signal.raise_signal(signal.SIGINT)
         return result
+
+    @property
+    def stop_requested(self) -> bool:
+        return self._interrupt.pressed
 
     def _run(self, observers: Sequence[Observer]) -> RunResult:
         experiment = self.system.experiment
@@ -441,19 +443,6 @@ class Master:
                     result.status = "failed"
                     result.message = str(ObserverError(observer, "to finish", error))
         return result
-
-    def _catch_interrupts(self):
-        """Ctrl-C sets a flag the loop checks every POLL_STEPS steps, so the interrupt never
-        lands inside an FMU's Python code (where pythonfmu would turn it into fmi2Fatal) nor in
-        the clean-up; pressing again changes nothing."""
-        self.stop_requested = False
-        if threading.current_thread() is not threading.main_thread():
-            return None
-
-        def request_stop(_signum, _frame) -> None:
-            self.stop_requested = True
-
-        return signal.signal(signal.SIGINT, request_stop)
 
     def _record_failure_state(self, observers, error: FmuCallError) -> None:
         """One last row with the outputs as the failure left them: after a failed doStep(t, h)

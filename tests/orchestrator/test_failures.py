@@ -8,6 +8,7 @@ import random
 import signal
 import subprocess
 import sys
+import tempfile
 import time
 from collections import deque
 from dataclasses import replace
@@ -18,11 +19,12 @@ import pytest
 
 from fmu_wrappers.build import build
 from fmu_wrappers.catalog import FmuSpec
-from orchestrator.fmu import FmuInstance
+from orchestrator.fmu import FmuInstance, initialization_problems
 from orchestrator.master import Master, Observer
 from orchestrator.recorder import SEND_BYTES, CsvRecorder, MemoryRecorder, read_results
 from orchestrator.run import run_system
 from orchestrator.scenarios import closed_loop, load_scenario
+from orchestrator.system import Component, Experiment, System
 
 REPO = Path(__file__).resolve().parents[2]
 
@@ -310,7 +312,7 @@ class InterruptAt(Observer):
             signal.raise_signal(signal.SIGINT)
 
 
-def test_ctrl_c_stops_within_poll_steps_whatever_the_output_interval(fmu_dir):
+def test_ctrl_c_stops_within_poll_steps_whatever_the_output_interval(fmu_dir, default_sigint):
     from orchestrator.master import POLL_STEPS
 
     system = closed_loop(load_scenario(), fmu_dir, "backstepping").with_experiment(stop=5.0)
@@ -319,7 +321,7 @@ def test_ctrl_c_stops_within_poll_steps_whatever_the_output_interval(fmu_dir):
     assert 0 < result.steps <= POLL_STEPS
 
 
-def test_presses_in_a_row_stop_the_run_once_and_leave_no_handler_behind(fmu_dir):
+def test_presses_in_a_row_stop_the_run_once_and_leave_no_handler_behind(fmu_dir, default_sigint):
     system = closed_loop(load_scenario(), fmu_dir, "backstepping").with_experiment(stop=5.0)
     before = signal.getsignal(signal.SIGINT)
     memory = MemoryRecorder()
@@ -394,7 +396,8 @@ class PressOnFinish(Observer):
         signal.raise_signal(signal.SIGINT)
 
 
-def test_a_press_while_an_interrupted_run_winds_up_loses_no_row(fmu_dir, tmp_path):
+def test_a_press_while_an_interrupted_run_winds_up_loses_no_row(fmu_dir, tmp_path,
+                                                                  default_sigint):
     system = closed_loop(load_scenario(), fmu_dir, "backstepping").with_experiment(stop=5.0)
     csv = CsvRecorder(tmp_path / "results.csv")
     try:
@@ -414,6 +417,48 @@ def test_a_press_as_a_run_ends_is_passed_on_once_its_files_are_whole(fmu_dir, tm
         run_system(system, tmp_path, observers=[PressOnFinish()])
     assert json.loads((tmp_path / "summary.json").read_text())["status"] == "completed"
     assert len(read_results(tmp_path / "results.csv")) == 101
+
+
+@pytest.fixture(scope="module")
+def ctrl_c_fmu(tmp_path_factory) -> Path:
+    return build(FmuSpec("CtrlCBlock", "tests.orchestrator.ctrl_c_block"),
+                 tmp_path_factory.mktemp("ctrl_c"))
+
+
+def pressing(fmu_dir: Path, ctrl_c_fmu: Path) -> System:
+    """A block that presses Ctrl-C from inside its initialization, then the plant."""
+    return System([Component("presser", ctrl_c_fmu),
+                   Component("plant", fmu_dir / "QuadrotorPlant.fmu")], [],
+                  Experiment(stop=0.05))
+
+
+def test_a_press_inside_an_fmu_while_checking_values_is_an_interrupt_not_its_problem(
+        fmu_dir, ctrl_c_fmu, tmp_path, monkeypatch, default_sigint):
+    # `quadcosim validate` and `export-ssp` take each FMU through initialization: a press
+    # there was reported as "presser: fmi2ExitInitializationMode returned Fatal ...".
+    monkeypatch.setattr(tempfile, "tempdir", str(tmp_path))
+    with pytest.raises(KeyboardInterrupt):
+        initialization_problems(pressing(fmu_dir, ctrl_c_fmu))
+    assert list(tmp_path.iterdir()) == []  # every unpacked copy removed
+    assert signal.getsignal(signal.SIGINT) is signal.default_int_handler
+
+
+def test_a_press_inside_an_fmu_interrupts_a_run_at_its_first_poll(fmu_dir, ctrl_c_fmu,
+                                                                 default_sigint):
+    result = Master(pressing(fmu_dir, ctrl_c_fmu)).run()
+    assert result.status == "interrupted" and result.steps == 0
+
+
+def test_a_run_started_with_ctrl_c_ignored_keeps_ignoring_it(fmu_dir, ctrl_c_fmu):
+    # A background job (`cmd &` in a script, nohup) inherits SIGINT ignored.
+    previous = signal.signal(signal.SIGINT, signal.SIG_IGN)
+    try:
+        result = Master(pressing(fmu_dir, ctrl_c_fmu)).run()
+        assert initialization_problems(pressing(fmu_dir, ctrl_c_fmu)) == []
+        assert signal.getsignal(signal.SIGINT) is signal.SIG_IGN
+    finally:
+        signal.signal(signal.SIGINT, previous)
+    assert result.ok and result.steps == 50
 
 
 @pytest.fixture
