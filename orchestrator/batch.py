@@ -23,13 +23,15 @@ import sys
 import threading
 import time as clock
 from collections.abc import Sequence
+from dataclasses import replace
 from pathlib import Path
 
 from orchestrator.fmu import end_process
+from orchestrator.interface import read_interface
 from orchestrator.master import Observer
 from orchestrator.recorder import Progress
 from orchestrator.run import run_system
-from orchestrator.scenarios import Scenario, closed_loop, load_scenario
+from orchestrator.scenarios import CONTROLLERS, Scenario, closed_loop, load_scenario
 from orchestrator.system import System
 
 STOP_GRACE_S = 30.0  # how long interrupted workers get to finish their files
@@ -50,8 +52,20 @@ class QueueProgress(Observer):
 
 def study_system(scenario: Scenario, fmu_dir: Path, controller: str, overrides: dict,
                  stop: float | None) -> System:
-    """The paper loop of `scenario` with `controller`, the overrides and the stop time."""
+    """The paper loop of `scenario` with `controller`, the overrides and the stop time.
+
+    A study runs both controllers from one scenario and one --set: a controller parameter
+    (the scenario's "controller" block, or controller.<name>) goes to the controllers that have
+    it, so that one study can change IDA-PBC's kp_3 and backstepping's c_1. A name that no
+    controller has stays, for the checks to name."""
     system = closed_loop(scenario, Path(fmu_dir), controller).with_parameters(overrides)
+    names = {c: read_interface(Path(fmu_dir) / fmu).variables for c, fmu in CONTROLLERS.items()}
+    others = {n for c, variables in names.items() if c != controller for n in variables}
+    given = system.component("controller")
+    kept = {n: v for n, v in given.parameters.items()
+            if n in names[controller] or n not in others}
+    components = [replace(c, parameters=kept) if c is given else c for c in system.components]
+    system = replace(system, components=components)
     return system if stop is None else system.with_experiment(stop=stop)
 
 

@@ -25,7 +25,7 @@ from orchestrator.interface import InterfaceError, read_interface
 from orchestrator.master import RunError
 from orchestrator.metrics import SETTLED_AFTER, SETTLED_FOR
 from orchestrator.recorder import ResultsError
-from orchestrator.run import Outcome, SystemCheckError, interactive, run_system
+from orchestrator.run import Outcome, SystemCheckError, checked_master, interactive, run_system
 from orchestrator.scenarios import (
     CONTROLLERS,
     PAPER,
@@ -56,7 +56,9 @@ EXAMPLES = {
   quadcosim info fmus/paper_idapbc.ssp     # components, parameters, connection table""",
     "study": """examples:
   quadcosim study                          # both controllers, 100 s, results/paper/
-  quadcosim study --stop-time 20 --set plant.noise_seed=2 --output results/seed2""",
+  quadcosim study --stop-time 20 --set plant.noise_seed=2 --output results/seed2
+  quadcosim study --set controller.kp_3=60 --set controller.c_1=3  # each to the controller
+                                           # that has it (kp_3: IDA-PBC, c_1: backstepping)""",
     "plot": """examples:
   quadcosim plot results/paper/idapbc      # redraw the figures of one earlier run
   quadcosim plot results/paper/idapbc results/paper/backstepping --output figs""",
@@ -254,15 +256,16 @@ def print_metrics(outcome: Outcome) -> None:
 def cmd_run(args: argparse.Namespace) -> int:
     system, scenario = system_from_args(args)
     paper_loop = not args.system and args.scenario.resolve() == PAPER.resolve()
-    output = output_folder(args.output or Path("results") / (
-        args.controller or scenario.controller if paper_loop else folder_name(system.name)))
     recorded = read_algorithm(args.system) if args.system else None
     if args.algorithm is None and recorded is not None and recorded not in ALGORITHMS:
         raise UsageError(f"{args.system} records the algorithm {recorded!r}; valid: "
                          f"{', '.join(ALGORITHMS)} (choose one with --algorithm)")
-    outcome = run_system(system, output, args.algorithm or recorded or scenario.algorithm,
-                         scenario.output_interval if args.output_interval is None
-                         else args.output_interval,
+    algorithm = args.algorithm or recorded or scenario.algorithm
+    interval = scenario.output_interval if args.output_interval is None else args.output_interval
+    checked_master(system, algorithm, interval)  # a run refused leaves no output folder behind
+    output = output_folder(args.output or Path("results") / (
+        args.controller or scenario.controller if paper_loop else folder_name(system.name)))
+    outcome = run_system(system, output, algorithm, interval,
                          progress=not args.quiet and interactive())
     if outcome.result.ok and not args.quiet:
         print_metrics(outcome)
@@ -402,13 +405,20 @@ def print_system(system: System, algorithm: str | None = None) -> None:
 
 
 def cmd_study(args: argparse.Namespace) -> int:
-    from orchestrator.study import run_study
+    from orchestrator.study import check_study, ensure_fmus, run_study
 
     if args.fmu_dir.exists() and not args.fmu_dir.is_dir():
         raise UsageError(f"--fmu-dir {args.fmu_dir} is a file; give the folder the FMUs are "
                          "built in (default: fmus)")
-    outcome = run_study(args.scenario, args.fmu_dir, output_folder(args.output),
-                        parse_assignments(args.set),
+    overrides = parse_assignments(args.set)
+    try:
+        ensure_fmus(args.fmu_dir)
+    except OSError as error:
+        raise UsageError(f"--fmu-dir {args.fmu_dir}: cannot build the FMUs there: "
+                         f"{error.strerror or error}") from None
+    # Checked before the output folder is made: a study refused leaves none behind.
+    check_study(load_scenario(args.scenario), args.fmu_dir, overrides, args.stop_time)
+    outcome = run_study(args.scenario, args.fmu_dir, output_folder(args.output), overrides,
                         args.stop_time, progress=not args.quiet and interactive())
     print((args.output / "table.md").read_text(), end="")
     for controller, message in outcome["failed"].items():

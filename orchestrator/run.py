@@ -97,18 +97,25 @@ def summarize(system: System, result: RunResult, metrics: dict | None, algorithm
     }
 
 
+def checked_master(system: System, algorithm: str = "gauss-seidel",
+                   output_interval: float = 0.01, record: list[str] | None = None) -> Master:
+    """The master of a run that can start: raises SystemCheckError (every static problem of
+    the system) or RunError (the master's settings) otherwise; nothing is written."""
+    problems = check_system(system)
+    if problems:
+        raise SystemCheckError(problems)
+    return Master(system, algorithm, output_interval, record)
+
+
 def run_system(system: System, output_dir: Path, algorithm: str = "gauss-seidel",
                output_interval: float = 0.01, record: list[str] | None = None,
                progress: bool = False, keep_in_memory: bool = False,
                observers: Sequence[Observer] = ()) -> Outcome:
     """Check, run and write results.csv + summary.json; raises SystemCheckError or RunError
     when the run cannot start, returns an Outcome (possibly failed) otherwise."""
-    problems = check_system(system)
-    if problems:
-        raise SystemCheckError(problems)
+    master = checked_master(system, algorithm, output_interval, record)
     output_dir = Path(output_dir)
     output_dir.mkdir(parents=True, exist_ok=True)
-    master = Master(system, algorithm, output_interval, record)
     for earlier in ("results.csv", "summary.json"):  # an earlier run's would mix with this one
         if (output_dir / earlier).is_file():
             (output_dir / earlier).unlink()

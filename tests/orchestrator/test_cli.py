@@ -218,8 +218,8 @@ def test_info_prints_the_interface_table(fmu_dir):
     (["info", "README.md"], "README.md: info reads an .fmu, .ssp or .ssd file"),
     (["run", "fmus/paper_idapbc.ssp", "--controller", "backstepping"],
      "--controller chooses the controller of the paper loop"),
-    (["study", "--set", "controller.damping=1", "--stop-time", "1"],
-     "\n  - backstepping loop: controller.damping: no such variable"),
+    (["study", "--set", "controller.dampin=1", "--stop-time", "1"],
+     "\n  - backstepping loop: controller.dampin: no such variable"),
     (["study", "--fmu-dir", "README.md"], "--fmu-dir README.md is a file"),
     (["validate", "a.fmu", "README.md", "b.ssp"], "a.fmu, b.ssp: no such file"),
     (["plot", "results/x", "results/x/"], "results/x given more than once"),
@@ -265,6 +265,18 @@ def test_an_output_path_that_cannot_be_written_is_named(fmu_dir, tmp_path, args,
     assert result.stderr.startswith(f"error: {message.format(**names)}")
 
 
+
+@pytest.mark.parametrize("args", [
+    ["run", "--stop-time", "-1"],
+    ["run", "--stop-time", "1", "--output-interval", "0.0015"],
+    ["run", "--set", "plant.mass=3"],
+    ["study", "--stop-time", "1.0005"],
+])
+def test_a_refused_run_or_study_leaves_no_output_folder(fmu_dir, tmp_path, args):
+    result = quadcosim(*args, "--fmu-dir", fmu_dir, "--output", tmp_path / "out" / "deep")
+    assert result.returncode == 2 and result.stderr.startswith("error: "), result.stderr
+    assert list(tmp_path.iterdir()) == []
+
 @pytest.fixture
 def unwritable(tmp_path) -> Path:
     """A folder no file can be made in: read-only for a user, sysfs' for root (who ignores
@@ -298,6 +310,14 @@ def test_a_folder_that_takes_no_file_is_refused_before_anything_runs(fmu_dir, tm
     assert result.returncode == 2 and "Traceback" not in result.stderr
     assert result.stderr.startswith(f"error: {message.format(folder=unwritable)}")
 
+
+
+def test_a_study_that_cannot_build_its_fmus_names_the_folder(tmp_path, unwritable):
+    result = quadcosim("study", "--fmu-dir", unwritable / "fmus", "--stop-time", "0.5",
+                       "--output", tmp_path / "out")
+    assert result.returncode == 2 and "Traceback" not in result.stderr
+    assert f"error: --fmu-dir {unwritable / 'fmus'}: cannot build the FMUs there: " \
+        in result.stderr
 
 @pytest.mark.parametrize("argv, verbose", [
     (["run"], False), (["--verbose", "run"], True), (["run", "--verbose"], True),

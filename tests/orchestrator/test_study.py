@@ -8,8 +8,10 @@ from pathlib import Path
 
 import pytest
 
+from orchestrator.batch import study_system
 from orchestrator.plots import FIGURES
-from orchestrator.study import run_study
+from orchestrator.scenarios import load_scenario
+from orchestrator.study import check_study, run_study
 
 REPO = Path(__file__).resolve().parents[2]
 OUTPUTS = (*FIGURES, "table.md", "table.json", "report.md")
@@ -166,3 +168,13 @@ def test_a_pulse_between_two_recorded_rows_is_still_analysed(fmu_dir, tmp_path):
     report = (tmp_path / "report.md").read_text()
     assert report.count("- **Pulse at 2.005 s, ") == 2
     assert "force pulses of 100 N for 0.004 s along world +X at 2.005 s" in report
+
+
+def test_a_study_gives_a_controller_parameter_to_the_controllers_that_have_it(fmu_dir):
+    # One --set for both loops: IDA-PBC's kp_3 and backstepping's c_1 in the same study, the
+    # model parameters both controllers have to both.
+    overrides = {"controller.kp_3": 60.0, "controller.c_1": 3.0, "controller.m": 2.5}
+    given = {c: study_system(load_scenario(), fmu_dir, c, overrides, None)
+             .component("controller").parameters for c in ("idapbc", "backstepping")}
+    assert given == {"idapbc": {"kp_3": 60.0, "m": 2.5}, "backstepping": {"c_1": 3.0, "m": 2.5}}
+    check_study(load_scenario(), fmu_dir, overrides, None)  # no loop refuses the other's gain
