@@ -305,14 +305,16 @@ def _as_run(summary: dict | None, component: str) -> dict | None:
 
 
 def pulses_as_run(summary: dict | None) -> list[float] | None:
-    """The pulse onsets the run's disturbance parameters give, or None when its summary does
+    """The pulse onsets the run's disturbance parameters give before the run ended (a run
+    that failed or was interrupted ends before its stop time), or None when its summary does
     not hold them (nor when its disturbance is not a ForcePulses FMU)."""
     disturbance = _as_run(summary, "disturbance")
     if disturbance is None or not disturbance.keys() >= PULSE_PARAMETERS:
         return None
     try:
         settings = summary["settings"]
-        experiment = Experiment(float(settings["start_time"]), float(settings["stop_time"]),
+        end = summary.get("end_time", settings["stop_time"])
+        experiment = Experiment(float(settings["start_time"]), float(end),
                                 float(settings["step"]))
         return [t for _, t in pulse_onsets(disturbance, experiment)]
     except (KeyError, TypeError, ValueError):

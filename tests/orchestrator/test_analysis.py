@@ -123,6 +123,9 @@ def test_the_figures_take_a_runs_pulses_from_its_parameters_when_its_summary_hol
     # disturbance that is not a ForcePulses FMU leaves the rows to tell.
     assert all_pulses({"b": seen}, {"b": summary_with(brief, None)}) == [4.003]
     assert all_pulses({"b": seen}, {"b": summary_with({"force": 3.0}, None)}) == [6.0]
+    # A run stopped early (interrupted at 30 s of 100 s): its pulses up to where it ended.
+    stopped = {**summary_with({**brief, "t_y": 20.0}, None, stop=100.0), "end_time": 30.0}
+    assert all_pulses({"a": unseen}, {"a": stopped}) == [4.003, 20.0]
 
 
 @pytest.mark.parametrize("content", [b"{not json", b"[1, 2]", b"\xff\xfe", b"[" * 200000],
