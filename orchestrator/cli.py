@@ -36,7 +36,7 @@ from orchestrator.scenarios import (
 )
 from orchestrator.schedule import ALGORITHMS
 from orchestrator.ssp import SspError, read_algorithm, read_ssp, write_ssp
-from orchestrator.system import ParameterValue, System, SystemDefinitionError
+from orchestrator.system import Component, ParameterValue, System, SystemDefinitionError
 
 EXAMPLES = {
     "run": """examples:
@@ -340,13 +340,15 @@ def system_problems(system: System) -> list[str]:
 
 
 def _fmu_problems(path: Path) -> list[str]:
-    """fmpy's validation, then what this machine needs to instantiate the FMU."""
+    """fmpy's validation, then what this machine needs to instantiate the FMU, then what the
+    FMU says when it is taken through initialization alone, with its start values."""
     try:
         interface = read_interface(path)
     except InterfaceError as error:
         return [str(error)]
+    alone = System([Component(interface.model_identifier, path)], [])
     return (validate_fmu(str(path)) or archive_problems(interface)
-            + unpack_problems([interface]))
+            + unpack_problems([interface]) or initialization_problems(alone))
 
 
 def _report(label: str, problems: list[str]) -> bool:

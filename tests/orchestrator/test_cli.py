@@ -124,6 +124,21 @@ def test_validate_checks_fmus_and_the_paper_loops(fmu_dir):
     assert result.stdout.count("no problems found") == 7  # five FMUs, two loops
 
 
+def test_validate_instantiates_an_fmu_given_alone(fmu_dir, tmp_path):
+    # fmpy's validation reads the XML only: a slave script that does not compile passed it.
+    broken = tmp_path / "QuadrotorPlant.fmu"
+    with zipfile.ZipFile(fmu_dir / "QuadrotorPlant.fmu") as src, \
+            zipfile.ZipFile(broken, "w") as dst:
+        for info in src.infolist():
+            data = src.read(info)
+            if info.filename.endswith("_plant_dynamics.py"):
+                data += b"\ndef broken(:\n"
+            dst.writestr(info, data)
+    result = quadcosim("validate", broken)
+    assert result.returncode == 1 and "Traceback" not in result.stdout + result.stderr
+    assert result.stdout.startswith(f"{broken}: 1 problem(s)\n  - QuadrotorPlant: "
+                                    "fmi2Instantiate failed: SyntaxError(")
+
 
 def test_a_temp_folder_a_pythonfmu_would_crash_in_is_refused_by_run_and_validate(fmu_dir,
                                                                                   tmp_path):
