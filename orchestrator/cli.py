@@ -286,6 +286,9 @@ def cmd_export(args: argparse.Namespace) -> int:
     if args.output.is_dir() or not args.output.parent.is_dir():
         raise UsageError(f"-o {args.output}: give the .ssp file to write, in a folder that "
                          "exists")
+    if args.output.suffix.lower() != ".ssp":
+        raise UsageError(f"-o {args.output}: an SSP archive's name ends in .ssp (what SSP "
+                         "tools, and `quadcosim info`, take for one)")
     problems = system_problems(system)
     if problems:
         raise SystemCheckError(problems)

@@ -271,6 +271,8 @@ def test_plot_names_a_results_file_it_cannot_draw(tmp_path, content, message):
     (["export-ssp", "-o", "{file}/x.ssp"], "-o {file}/x.ssp: give the .ssp file to write, in a "
                                            "folder that exists"),
     (["export-ssp", "-o", "{folder}"], "-o {folder}: give the .ssp file to write"),
+    (["export-ssp", "-o", "{folder}/loop.txt"], "-o {folder}/loop.txt: an SSP archive's name "
+                                                "ends in .ssp"),
 ])
 def test_an_output_path_that_cannot_be_written_is_named(fmu_dir, tmp_path, args, message):
     names = {"file": tmp_path / "a_file", "folder": tmp_path}
