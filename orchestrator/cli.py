@@ -306,7 +306,7 @@ def cmd_export(args: argparse.Namespace) -> int:
 
 def cmd_validate(args: argparse.Namespace) -> int:
     files = list(args.files)
-    systems: list[tuple[str, System]] = []
+    systems: list[tuple[str, System | ScenarioError]] = []
     failed = False
     if not files:
         files = sorted(args.fmu_dir.glob("*.fmu"))
@@ -317,7 +317,7 @@ def cmd_validate(args: argparse.Namespace) -> int:
             try:
                 systems.append((f"paper loop ({c})", closed_loop(scenario, args.fmu_dir, c)))
             except ScenarioError as error:
-                failed |= _report(f"paper loop ({c})", [str(error)])
+                systems.append((f"paper loop ({c})", error))
     missing = [str(path) for path in files if not path.exists()]
     if missing:
         raise UsageError(f"{', '.join(missing)}: no such file")
@@ -332,7 +332,8 @@ def cmd_validate(args: argparse.Namespace) -> int:
             continue
         failed |= _report(str(path), system_problems(system))
     for label, system in systems:  # the paper loops, after the FMUs they are made of
-        failed |= _report(label, system_problems(system))
+        failed |= _report(label, [str(system)] if isinstance(system, ScenarioError)
+                          else system_problems(system))
     return 1 if failed else 0
 
 

@@ -124,6 +124,17 @@ def test_validate_checks_fmus_and_the_paper_loops(fmu_dir):
     assert result.stdout.count("no problems found") == 7  # five FMUs, two loops
 
 
+
+def test_validate_reports_a_corrupt_fmu_first_then_the_loops_made_of_it(fmu_dir, tmp_path):
+    for fmu in fmu_dir.glob("*.fmu"):
+        (tmp_path / fmu.name).write_bytes(fmu.read_bytes()[:1000 if "Plant" in fmu.name
+                                                            else None])
+    out = quadcosim("validate", "--fmu-dir", tmp_path).stdout
+    assert out.count("QuadrotorPlant.fmu is not a readable FMU") == 3, out
+    assert out.index("ReferenceTrajectory.fmu: no problems found") \
+        < out.index("paper loop (idapbc): 1 problem(s)") \
+        < out.index("paper loop (backstepping): 1 problem(s)")
+
 def test_validate_instantiates_an_fmu_given_alone(fmu_dir, tmp_path):
     # fmpy's validation reads the XML only: a slave script that does not compile passed it.
     broken = tmp_path / "QuadrotorPlant.fmu"
