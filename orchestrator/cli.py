@@ -22,7 +22,7 @@ from fmpy.validation import validate_fmu
 from orchestrator.checks import archive_problems, check_system, unpack_problems
 from orchestrator.fmu import end_process, fmu_libraries_loaded, initialization_problems
 from orchestrator.interface import InterfaceError, read_interface
-from orchestrator.master import RunError
+from orchestrator.master import OutputIntervalError, RunError
 from orchestrator.metrics import SETTLED_AFTER, SETTLED_FOR
 from orchestrator.recorder import ResultsError
 from orchestrator.run import Outcome, SystemCheckError, checked_master, interactive, run_system
@@ -262,7 +262,13 @@ def cmd_run(args: argparse.Namespace) -> int:
                          f"{', '.join(ALGORITHMS)} (choose one with --algorithm)")
     algorithm = args.algorithm or recorded or scenario.algorithm
     interval = scenario.output_interval if args.output_interval is None else args.output_interval
-    checked_master(system, algorithm, interval)  # a run refused leaves no output folder behind
+    try:  # before the output folder is made: a run refused leaves none behind
+        checked_master(system, algorithm, interval)
+    except OutputIntervalError as error:
+        if args.output_interval is not None:
+            raise
+        raise RunError(f"{error}; it is the scenario's output_interval: choose one with "
+                       "--output-interval") from None
     output = output_folder(args.output or Path("results") / (
         args.controller or scenario.controller if paper_loop else folder_name(system.name)))
     outcome = run_system(system, output, algorithm, interval,

@@ -87,6 +87,10 @@ class RunError(RuntimeError):
     """The run cannot start (bad settings) - nothing was simulated."""
 
 
+class OutputIntervalError(RunError):
+    """The output interval is no whole number of communication steps."""
+
+
 @dataclass
 class RunResult:
     status: str  # "completed", "failed", "interrupted"
@@ -177,8 +181,9 @@ class Master:
         self.every = round(output_interval / experiment.step) if finite else 0
         mismatch = abs(self.every * experiment.step - output_interval)
         if self.every < 1 or mismatch > 1e-9 * output_interval:
-            raise RunError(f"output interval {output_interval} s must be a positive multiple of "
-                           f"the step {experiment.step} s{_nearest(output_interval, experiment)}")
+            raise OutputIntervalError(
+                f"output interval {output_interval} s must be a positive multiple of the step "
+                f"{experiment.step} s{_nearest(output_interval, experiment)}")
         self.interfaces = {c.name: read_interface(c.fmu) for c in system.components}
         self.recorded = record_selection(system, self.interfaces, record)
         self.record_groups = self._record_groups()

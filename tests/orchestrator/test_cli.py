@@ -237,6 +237,9 @@ def test_info_prints_the_interface_table(fmu_dir):
     (["run", "--stop-time", "inf"], "experiment needs finite start, stop and step"),
     (["run", "--stop-time", "1", "--output-interval", "0"], "output interval 0.0 s must be"),
     (["run", "--stop-time", "1", "--output-interval", "nan"], "output interval nan s must be"),
+    (["run", "--stop-time", "1", "--step", "0.004"], "output interval 0.01 s must be a positive "
+     "multiple of the step 0.004 s (nearest: 0.008 or 0.012 s); it is the scenario's "
+     "output_interval: choose one with --output-interval"),
     (["run", "--fmu-dir", "nowhere"], "run `make fmus`"),
     (["run", "--scenario", "missing.json"], "scenario file missing.json does not exist"),
     (["info", "nowhere.fmu"], "nowhere.fmu does not exist"),
