@@ -46,6 +46,8 @@ def shown(path: Path) -> str:
     """A path as the results files show it: relative to the repository (no machine paths)."""
     path = Path(path).resolve()
     return str(path.relative_to(REPO)) if path.is_relative_to(REPO) else path.name
+
+
 sys.path.insert(0, str(REPO))
 
 import blocks  # noqa: E402

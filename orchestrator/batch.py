@@ -27,11 +27,10 @@ from dataclasses import replace
 from pathlib import Path
 
 from orchestrator.fmu import end_process
-from orchestrator.interface import read_interface
 from orchestrator.master import Observer
 from orchestrator.recorder import Progress
 from orchestrator.run import run_system
-from orchestrator.scenarios import CONTROLLERS, Scenario, closed_loop, load_scenario
+from orchestrator.scenarios import Scenario, closed_loop, for_controller, load_scenario
 from orchestrator.system import System
 
 STOP_GRACE_S = 30.0  # how long interrupted workers get to finish their files
@@ -54,18 +53,13 @@ def study_system(scenario: Scenario, fmu_dir: Path, controller: str, overrides: 
                  stop: float | None) -> System:
     """The paper loop of `scenario` with `controller`, the overrides and the stop time.
 
-    A study runs both controllers from one scenario and one --set: a controller parameter
-    (the scenario's "controller" block, or controller.<name>) goes to the controllers that have
-    it, so that one study can change IDA-PBC's kp_3 and backstepping's c_1. A name that no
-    controller has stays, for the checks to name."""
+    A study runs both controllers from one --set: controller.<name> goes to the controllers
+    that have it (scenarios.for_controller), as a scenario's "controller" block does."""
     system = closed_loop(scenario, Path(fmu_dir), controller).with_parameters(overrides)
-    names = {c: read_interface(Path(fmu_dir) / fmu).variables for c, fmu in CONTROLLERS.items()}
-    others = {n for c, variables in names.items() if c != controller for n in variables}
     given = system.component("controller")
-    kept = {n: v for n, v in given.parameters.items()
-            if n in names[controller] or n not in others}
-    components = [replace(c, parameters=kept) if c is given else c for c in system.components]
-    system = replace(system, components=components)
+    routed = replace(given, parameters=for_controller(given.parameters, controller, fmu_dir))
+    system = replace(system, components=[routed if c is given else c
+                                         for c in system.components])
     return system if stop is None else system.with_experiment(stop=stop)
 
 
@@ -172,12 +166,15 @@ class _Workers:
             self._terminate()
             signal.pthread_sigmask(signal.SIG_UNBLOCK, {signal.SIGINT})
             raise
-        previous = signal.signal(signal.SIGINT, self._press)
+        # A study started with Ctrl-C ignored (a background job) passes no press on.
+        ignored = signal.getsignal(signal.SIGINT) is signal.SIG_IGN
+        previous = None if ignored else signal.signal(signal.SIGINT, self._press)
         signal.pthread_sigmask(signal.SIG_UNBLOCK, {signal.SIGINT})  # a press meanwhile lands
         try:
             summaries = self._collect()
         finally:
-            signal.signal(signal.SIGINT, previous)
+            if previous is not None:
+                signal.signal(signal.SIGINT, previous)
             for worker in self.workers.values():
                 worker.join(STOP_GRACE_S)
             self._terminate()

@@ -10,7 +10,7 @@ from pathlib import Path
 
 import fmpy
 
-from orchestrator.fmu import SLAVE_MODULE, unpack_problem
+from orchestrator.fmu import SLAVE_MODULE, is_pythonfmu, unpack_problem
 from orchestrator.interface import FmuInterface, InterfaceError, read_interface
 from orchestrator.schedule import AlgebraicLoopError, transfer_order
 from orchestrator.system import Endpoint, System, value_problem
@@ -77,7 +77,7 @@ def archive_problems(interface: FmuInterface) -> list[str]:
 def unpack_problems(interfaces: Iterable[FmuInterface]) -> list[str]:
     """Whether the PythonFMUs among `interfaces` can be unpacked where the master unpacks them
     (the temp folder) and find themselves there: one problem naming them all, or none."""
-    python = [i.path.name for i in interfaces if i.generation_tool.startswith("PythonFMU")]
+    python = [i.path.name for i in interfaces if is_pythonfmu(i.path)]  # as FmuPool judges
     why = unpack_problem(Path(tempfile.gettempdir())) if python else None
     return [f"{', '.join(python)}: {why}"] if why else []
 

@@ -153,7 +153,8 @@ def build_parser() -> argparse.ArgumentParser:
                         help="master algorithm recorded for `quadcosim run` (default: the "
                         "scenario's, gauss-seidel)")
 
-    validate = command("validate", "validate FMUs and systems (fmpy + static checks)")
+    validate = command("validate", "validate FMUs and systems (fmpy, static checks, each FMU "
+                       "initialized)")
     validate.add_argument("files", nargs="*", type=path_argument,
                           help=".fmu / .ssp / .ssd files")
     validate.add_argument("--fmu-dir", type=path_argument, default=Path("fmus"))
@@ -293,8 +294,8 @@ def cmd_export(args: argparse.Namespace) -> int:
         raise UsageError(f"-o {args.output}: give the .ssp file to write, in a folder that "
                          "exists")
     if args.output.suffix.lower() != ".ssp":
-        raise UsageError(f"-o {args.output}: an SSP archive's name ends in .ssp (what SSP "
-                         "tools, and `quadcosim info`, take for one)")
+        raise UsageError(f"-o {args.output}: name the archive <name>.ssp (SSP tools, and "
+                         "`quadcosim info`, take only that for an SSP)")
     problems = system_problems(system)
     if problems:
         raise SystemCheckError(problems)
@@ -312,7 +313,7 @@ def cmd_export(args: argparse.Namespace) -> int:
 
 def cmd_validate(args: argparse.Namespace) -> int:
     files = list(args.files)
-    systems: list[tuple[str, System | ScenarioError]] = []
+    loops: list[tuple[str, System | ScenarioError]] = []  # a loop, or why it cannot be built
     failed = False
     if not files:
         files = sorted(args.fmu_dir.glob("*.fmu"))
@@ -321,9 +322,9 @@ def cmd_validate(args: argparse.Namespace) -> int:
         scenario = load_scenario()
         for c in CONTROLLERS:
             try:
-                systems.append((f"paper loop ({c})", closed_loop(scenario, args.fmu_dir, c)))
+                loops.append((f"paper loop ({c})", closed_loop(scenario, args.fmu_dir, c)))
             except ScenarioError as error:
-                systems.append((f"paper loop ({c})", error))
+                loops.append((f"paper loop ({c})", error))
     missing = [str(path) for path in files if not path.exists()]
     if missing:
         raise UsageError(f"{', '.join(missing)}: no such file")
@@ -337,9 +338,9 @@ def cmd_validate(args: argparse.Namespace) -> int:
             failed |= _report(str(path), [str(error)])
             continue
         failed |= _report(str(path), system_problems(system))
-    for label, system in systems:  # the paper loops, after the FMUs they are made of
-        failed |= _report(label, [str(system)] if isinstance(system, ScenarioError)
-                          else system_problems(system))
+    for label, loop in loops:  # the paper loops, after the FMUs they are made of
+        failed |= _report(label, [str(loop)] if isinstance(loop, ScenarioError)
+                          else system_problems(loop))
     return 1 if failed else 0
 
 
@@ -357,8 +358,9 @@ def _fmu_problems(path: Path) -> list[str]:
     except InterfaceError as error:
         return [str(error)]
     alone = System([Component(interface.model_identifier, path)], [])
-    return (validate_fmu(str(path)) or archive_problems(interface)
-            + unpack_problems([interface]) or initialization_problems(alone))
+    return (validate_fmu(str(path))
+            or (archive_problems(interface) + unpack_problems([interface]))
+            or initialization_problems(alone))
 
 
 def _report(label: str, problems: list[str]) -> bool:

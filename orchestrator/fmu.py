@@ -15,7 +15,7 @@ import sys
 import tempfile
 import zipfile
 from collections import deque
-from pathlib import Path
+from pathlib import Path, PurePath, PureWindowsPath
 from urllib.parse import quote
 
 from fmpy import extract, fmi2, freeLibrary
@@ -61,21 +61,28 @@ class UnpackError(RuntimeError):
     """An FMU cannot be unpacked where it could find itself again (see unpack_problem)."""
 
 
-def unpack_problem(folder: Path) -> str | None:
-    """Why a PythonFMU unpacked under `folder` would not find itself (None: it would).
+def unpack_problem(folder: PurePath) -> str | None:
+    """Why a PythonFMU unpacked under the absolute `folder` would not find itself (None: it
+    would); a PureWindowsPath is judged as on Windows.
 
     pythonfmu 0.7's library takes the file URI of its resources apart by hand: it strips
-    "file://" and decodes %20, nothing else. Under a folder whose URI needs another escape (a
-    letter beyond ASCII, '+', '#', '[', '%' ...) the FMU cannot import its slave module, and the
-    host process then crashes (SIGSEGV) instead of failing the instantiation."""
-    folder = Path(folder).absolute()
-    if os.name != "posix" or folder.as_uri().replace("%20", " ")[len("file://"):] == str(folder):
+    "file://" ("file:///" on Windows) and decodes %20, nothing else. Under a folder whose URI
+    needs another escape (a letter beyond ASCII, '+', '#', '[', '%' ...) or names a host, the
+    FMU cannot import its slave module, and the host process then crashes (SIGSEGV) instead of
+    failing the instantiation."""
+    windows = isinstance(folder, PureWindowsPath)
+    prefix = "file:///" if windows else "file://"
+    decoded = folder.as_uri().replace("%20", " ")[len(prefix):]
+    if type(folder)(decoded) == folder:
         return None
-    odd = "".join(sorted({ch for ch in str(folder) if quote(ch, safe="/ ") != ch}))
-    return (f"FMUs are unpacked under {folder}, whose path has {odd!r}: a PythonFMU cannot read "
-            "that back from the URI of its resources (pythonfmu 0.7 decodes only %20, and the "
-            "process would crash); set TMPDIR to a folder whose path has only ASCII letters, "
-            "digits, spaces and / _ . - ~")
+    separators = "/\\:" if windows else "/"
+    odd = "".join(sorted({ch for ch in str(folder)
+                          if ch not in separators and quote(ch, safe=" ") != ch}))
+    why = f"whose path has {odd!r}" if odd else "a network path"
+    return (f"FMUs are unpacked under {folder}, {why}: a PythonFMU cannot read that back from "
+            "the URI of its resources (pythonfmu 0.7 decodes only %20, and the process would "
+            "crash); set TMPDIR (TEMP on Windows) to a folder whose path has only ASCII "
+            "letters, digits, spaces and / _ . - ~")
 
 
 def is_pythonfmu(path: Path) -> bool:
@@ -210,11 +217,23 @@ class FmuPool:
         self._dirs: dict[Path, Path] = {}
 
     def unzip(self, path: Path) -> Path:
+        """The folder `path` is unpacked in (once); UnpackError naming the file when it cannot
+        be, or when a PythonFMU would not find itself there."""
         path = Path(path).resolve()
         if path not in self._dirs:
-            if is_pythonfmu(path) and (why := unpack_problem(Path(tempfile.gettempdir()))):
+            try:
+                python = is_pythonfmu(path)
+            except (OSError, zipfile.BadZipFile) as error:
+                raise UnpackError(f"cannot unpack {path.name}: {error}") from error
+            if python and (why := unpack_problem(Path(tempfile.gettempdir()))):
                 raise UnpackError(f"cannot unpack {path.name}: {why}")
-            self._dirs[path] = Path(extract(str(path)))
+            folder = Path(tempfile.mkdtemp())
+            try:
+                extract(str(path), unzipdir=folder)
+            except Exception as error:  # a damaged member (zlib.error), a full disk, a bad name
+                shutil.rmtree(folder, ignore_errors=True)
+                raise UnpackError(f"cannot unpack {path.name}: {error}") from error
+            self._dirs[path] = folder
         return self._dirs[path]
 
     def close(self) -> None:
@@ -235,10 +254,11 @@ def initialization_problems(system: System) -> list[str]:
         try:
             for c in system.components:
                 problem = _initialization_problem(c, system.experiment.start, pool)
-                interrupt.raise_if_pressed()  # a press the FMU's code turned into its failure
+                interrupt.raise_if_pressed()  # pressed while that FMU ran: stop before the next
                 problems += [problem] if problem else []
         finally:
             pool.close()
+    interrupt.raise_if_pressed()  # pressed while the copies were removed
     return problems
 
 
@@ -246,8 +266,10 @@ def _initialization_problem(component: Component, start: float, pool: FmuPool) -
     try:
         inst = FmuInstance(component.name, read_interface(component.fmu),
                            pool.unzip(Path(component.fmu)))
-    except (FmuCallError, UnpackError) as error:
+    except FmuCallError as error:
         return str(error)
+    except UnpackError as error:
+        return f"{component.name}: {error}"
     except OSError as error:  # fmpy could not load the FMU's library
         return f"{component.name}: cannot load {component.fmu}: {error}"
     try:

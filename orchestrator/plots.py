@@ -313,12 +313,18 @@ def pulses_as_run(summary: dict | None) -> list[float] | None:
         return None
     try:
         settings = summary["settings"]
-        end = summary.get("end_time", settings["stop_time"])
-        experiment = Experiment(float(settings["start_time"]), float(end),
+        experiment = Experiment(float(settings["start_time"]), float(settings["stop_time"]),
                                 float(settings["step"]))
-        return [t for _, t in pulse_onsets(disturbance, experiment)]
+        end = float(summary.get("end_time", experiment.stop))
+        return until(end, [t for _, t in pulse_onsets(disturbance, experiment)])
     except (KeyError, TypeError, ValueError):
         return None
+
+
+def until(end: float, pulses: list[float]) -> list[float]:
+    """The pulses a run that ended at `end` lived to: one at `end` itself is the step that
+    failed, and its row (the state the failure left) is recorded."""
+    return [t for t in pulses if t <= end]
 
 
 def rotor_limit(summary: dict | None) -> float | None:

@@ -19,7 +19,7 @@ from orchestrator.checks import check_system
 from orchestrator.interface import read_interface
 from orchestrator.master import Master
 from orchestrator.metrics import TrackingMetrics, hover_omega2
-from orchestrator.plots import FIGURES, draw_figures, pulse_instants
+from orchestrator.plots import FIGURES, draw_figures, pulse_instants, until
 from orchestrator.recorder import read_results
 from orchestrator.report import write_report, write_table
 from orchestrator.run import SystemCheckError
@@ -158,6 +158,8 @@ def run_study(scenario_path: Path = PAPER, fmu_dir: Path = Path("fmus"),
     as_run = parameters_as_run(scenario, fmu_dir, overrides or {})
     # From the parameters, not the recorded force: a pulse may fall between two recorded rows.
     pulses = sorted({t for _, t in pulse_onsets(as_run["disturbance"], scenario.experiment)})
+    ended = max(s.get("end_time", scenario.experiment.stop) for s in summaries.values())
+    pulses = until(ended, pulses)  # not past the later run's end, when both stopped early
     draw_figures(run_dirs, out_dir, pulses)
     hover = hover_omega2(as_run["plant"])
     table = {c: metrics_from_csv(d, pulses, hover) for c, d in run_dirs.items()}

@@ -127,6 +127,22 @@ def wire_by_name(source: Component, target: Component) -> list[Connection]:
             for v in outputs if v.name in inputs]
 
 
+def for_controller(values: dict, controller: str, fmu_dir: Path) -> dict:
+    """The controller parameters among `values` that are `controller`'s: a scenario (or a
+    study's --set) serves both controllers, so a name only the other controller has is the
+    other's (IDA-PBC's kp_3, backstepping's c_1). A name that neither has stays, for the checks
+    to name."""
+    def names(name: str) -> set[str]:
+        try:
+            return set(read_interface(Path(fmu_dir) / CONTROLLERS[name]).variables)
+        except (InterfaceError, OSError):  # not built, or not readable: it claims nothing
+            return set()
+
+    mine = names(controller)
+    theirs = set().union(*(names(c) for c in CONTROLLERS if c != controller))
+    return {n: v for n, v in values.items() if n in mine or n not in theirs}
+
+
 def closed_loop(scenario: Scenario, fmu_dir: Path, controller: str | None = None) -> System:
     """The study's block diagram with `controller` (default: the scenario's) as a System."""
     controller = controller or scenario.controller
@@ -140,6 +156,8 @@ def closed_loop(scenario: Scenario, fmu_dir: Path, controller: str | None = None
     missing = [str(c.fmu) for c in components.values() if not Path(c.fmu).exists()]
     if missing:
         raise ScenarioError(f"FMU file(s) {', '.join(missing)} do not exist (run `make fmus`)")
+    ctrl = components["controller"]
+    ctrl.parameters = for_controller(ctrl.parameters, controller, fmu_dir)
     ref, ctrl, plant, dist = (components[n] for n in ("reference", "controller", "plant",
                                                        "disturbance"))
     try:

@@ -48,7 +48,6 @@ pytestmark = [pytest.mark.interop, pytest.mark.slow]
 SAME = 1e-9  # agreement where the semantics are the same
 
 
-
 @pytest.fixture(scope="module")
 def folder(tmp_path_factory):
     return tmp_path_factory.mktemp("cross_tool")

@@ -126,6 +126,8 @@ def test_the_figures_take_a_runs_pulses_from_its_parameters_when_its_summary_hol
     # A run stopped early (interrupted at 30 s of 100 s): its pulses up to where it ended.
     stopped = {**summary_with({**brief, "t_y": 20.0}, None, stop=100.0), "end_time": 30.0}
     assert all_pulses({"a": unseen}, {"a": stopped}) == [4.003, 20.0]
+    failed_at_a_pulse = {**stopped, "end_time": 20.0}  # its last row: the state the pulse left
+    assert all_pulses({"a": unseen}, {"a": failed_at_a_pulse}) == [4.003, 20.0]
 
 
 @pytest.mark.parametrize("content", [b"{not json", b"[1, 2]", b"\xff\xfe", b"[" * 200000],

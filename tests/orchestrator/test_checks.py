@@ -4,13 +4,14 @@ import dataclasses
 import pickle
 import tempfile
 import zipfile
-from pathlib import Path
+from pathlib import Path, PureWindowsPath
 
 import numpy as np
 import pytest
 
 from orchestrator import checks
 from orchestrator.checks import check_system
+from orchestrator.fmu import unpack_problem
 from orchestrator.interface import read_interface
 from orchestrator.master import Master
 from orchestrator.run import SystemCheckError
@@ -68,7 +69,6 @@ def test_an_archive_that_cannot_be_instantiated_here_is_refused(loop, tmp_path, 
     assert len(problems) == 1 and problems[0].startswith(f"disturbance: {broken} {why}")
 
 
-
 # pythonfmu 0.7 decodes only %20 of its resource URI, and the process crashes when the FMU then
 # cannot import its slave (tests/interop/test_fmu_quality.py shows it): these names need escapes.
 @pytest.mark.parametrize("name, odd", [("caf\u00e9", "\u00e9"), ("a+b", "+"), ("a#b", "#"),
@@ -83,8 +83,8 @@ def test_a_temp_folder_a_pythonfmu_cannot_find_itself_in_is_named_once(loop, tmp
     assert problems[0].startswith(
         "ReferenceTrajectory.fmu, IdaPbcController.fmu, QuadrotorPlant.fmu, ForcePulses.fmu: "
         f"FMUs are unpacked under {folder}, whose path has {odd!r}: ")
-    assert problems[0].endswith("set TMPDIR to a folder whose path has only ASCII letters, "
-                                "digits, spaces and / _ . - ~")
+    assert problems[0].endswith("set TMPDIR (TEMP on Windows) to a folder whose path has only "
+                                "ASCII letters, digits, spaces and / _ . - ~")
 
 
 @pytest.mark.parametrize("name", ["a b", "a~b.c-d_e"])
@@ -98,6 +98,17 @@ def test_a_temp_folder_with_spaces_or_unreserved_marks_is_fine(loop, tmp_path, m
     assert result.ok, result.message
 
 
+@pytest.mark.parametrize("folder, why", [
+    (PureWindowsPath("C:/Users/Jos\u00e9/AppData/Local/Temp"), "whose path has '\u00e9'"),
+    (PureWindowsPath(r"\\server\share\tmp"), "a network path"),
+    (PureWindowsPath(r"C:\Users\Jose Smith\AppData\Local\Temp"), None),
+])
+def test_a_windows_temp_folder_is_judged_as_pythonfmu_reads_it_there(folder, why):
+    # pythonfmu's Windows build strips "file:///" and decodes %20 alone too (not run here).
+    problem = unpack_problem(folder)
+    assert problem is None if why is None else f"unpacked under {folder}, {why}: " in problem
+
+
 def test_the_master_does_not_unpack_where_a_pythonfmu_would_crash_it(loop, tmp_path,
                                                                       monkeypatch):
     # Run without the checks (the Python API): the run fails with the reason, nothing unpacked.
@@ -109,6 +120,7 @@ def test_the_master_does_not_unpack_where_a_pythonfmu_would_crash_it(loop, tmp_p
     assert result.message.startswith("cannot unpack ReferenceTrajectory.fmu: FMUs are unpacked "
                                      f"under {folder}, whose path has '+'")
     assert list(folder.iterdir()) == []
+
 
 def test_unknown_variable_lists_valid_names(loop):
     problems = check_system(rewired(loop, add=("plant.zz", "controller.z")))

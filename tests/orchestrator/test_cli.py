@@ -124,7 +124,6 @@ def test_validate_checks_fmus_and_the_paper_loops(fmu_dir):
     assert result.stdout.count("no problems found") == 7  # five FMUs, two loops
 
 
-
 def test_validate_reports_a_corrupt_fmu_first_then_the_loops_made_of_it(fmu_dir, tmp_path):
     for fmu in fmu_dir.glob("*.fmu"):
         (tmp_path / fmu.name).write_bytes(fmu.read_bytes()[:1000 if "Plant" in fmu.name
@@ -134,6 +133,23 @@ def test_validate_reports_a_corrupt_fmu_first_then_the_loops_made_of_it(fmu_dir,
     assert out.index("ReferenceTrajectory.fmu: no problems found") \
         < out.index("paper loop (idapbc): 1 problem(s)") \
         < out.index("paper loop (backstepping): 1 problem(s)")
+
+
+def test_validate_names_an_fmu_it_cannot_unpack_and_goes_on(fmu_dir, tmp_path):
+    source = fmu_dir / "ForcePulses.fmu"
+    data = bytearray(source.read_bytes())
+    with zipfile.ZipFile(source) as archive:  # one byte of one compressed member flipped
+        info = archive.getinfo("resources/pythonfmu/__init__.py")
+    start = info.header_offset + 30 + len(info.filename.encode()) + len(info.extra)
+    data[start + info.compress_size // 2] ^= 0xFF
+    damaged = tmp_path / "ForcePulses.fmu"
+    damaged.write_bytes(data)
+    result = quadcosim("validate", damaged, source)
+    assert result.returncode == 1 and "Traceback" not in result.stdout + result.stderr
+    assert f"{damaged}: 1 problem(s)\n  - ForcePulses: cannot unpack ForcePulses.fmu: " \
+        in result.stdout
+    assert f"{source}: no problems found" in result.stdout
+
 
 def test_validate_instantiates_an_fmu_given_alone(fmu_dir, tmp_path):
     # fmpy's validation reads the XML only: a slave script that does not compile passed it.
@@ -167,6 +183,7 @@ def test_a_temp_folder_a_pythonfmu_would_crash_in_is_refused_by_run_and_validate
                               capture_output=True, text=True, timeout=300, env=env)
     assert validate.returncode == 1
     assert "QuadrotorPlant.fmu: FMUs are unpacked under" in validate.stdout
+
 
 def hand_edited_ssd(fmu_dir: Path, folder: Path, controller: str,
                     edits: list[tuple[str, str]]) -> Path:
@@ -285,8 +302,9 @@ def test_plot_names_a_results_file_it_cannot_draw(tmp_path, content, message):
     (["export-ssp", "-o", "{file}/x.ssp"], "-o {file}/x.ssp: give the .ssp file to write, in a "
                                            "folder that exists"),
     (["export-ssp", "-o", "{folder}"], "-o {folder}: give the .ssp file to write"),
-    (["export-ssp", "-o", "{folder}/loop.txt"], "-o {folder}/loop.txt: an SSP archive's name "
-                                                "ends in .ssp"),
+    (["export-ssp", "-o", "{folder}/loop.txt"], "-o {folder}/loop.txt: name the archive "
+                                                "<name>.ssp"),
+    (["export-ssp", "-o", "{folder}/.ssp"], "-o {folder}/.ssp: name the archive <name>.ssp"),
 ])
 def test_an_output_path_that_cannot_be_written_is_named(fmu_dir, tmp_path, args, message):
     names = {"file": tmp_path / "a_file", "folder": tmp_path}
@@ -294,7 +312,6 @@ def test_an_output_path_that_cannot_be_written_is_named(fmu_dir, tmp_path, args,
     result = quadcosim(*(a.format(**names) for a in args), "--fmu-dir", fmu_dir)
     assert result.returncode == 2 and "Traceback" not in result.stderr
     assert result.stderr.startswith(f"error: {message.format(**names)}")
-
 
 
 @pytest.mark.parametrize("args", [
@@ -307,6 +324,7 @@ def test_a_refused_run_or_study_leaves_no_output_folder(fmu_dir, tmp_path, args)
     result = quadcosim(*args, "--fmu-dir", fmu_dir, "--output", tmp_path / "out" / "deep")
     assert result.returncode == 2 and result.stderr.startswith("error: "), result.stderr
     assert list(tmp_path.iterdir()) == []
+
 
 @pytest.fixture
 def unwritable(tmp_path) -> Path:
@@ -342,13 +360,13 @@ def test_a_folder_that_takes_no_file_is_refused_before_anything_runs(fmu_dir, tm
     assert result.stderr.startswith(f"error: {message.format(folder=unwritable)}")
 
 
-
 def test_a_study_that_cannot_build_its_fmus_names_the_folder(tmp_path, unwritable):
     result = quadcosim("study", "--fmu-dir", unwritable / "fmus", "--stop-time", "0.5",
                        "--output", tmp_path / "out")
     assert result.returncode == 2 and "Traceback" not in result.stderr
     assert f"error: --fmu-dir {unwritable / 'fmus'}: cannot build the FMUs there: " \
         in result.stderr
+
 
 @pytest.mark.parametrize("argv, verbose", [
     (["run"], False), (["--verbose", "run"], True), (["run", "--verbose"], True),

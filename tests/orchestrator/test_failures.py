@@ -133,12 +133,37 @@ def test_a_failure_names_the_fmus_own_error_text_first(messages, told):
     assert instance.last_message() == told
 
 
+def at_a_terminal() -> None:
+    """In the child before exec: SIGINT as a command typed at a terminal gets it, whatever this
+    test process inherited (a background job's is ignored, and the child would keep that)."""
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
+
+
+def ignoring_ctrl_c() -> None:
+    """In the child before exec: SIGINT ignored, as a background job (`cmd &`, nohup) has it."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+
+
+@pytest.mark.parametrize("command", [["run", "--stop-time", "3"], ["study", "--stop-time", "3"]])
+def test_a_command_started_with_ctrl_c_ignored_keeps_ignoring_it(fmu_dir, tmp_path, command):
+    process = subprocess.Popen([sys.executable, "-m", "orchestrator", *command, "--fmu-dir",
+                                str(fmu_dir), "--output", str(tmp_path / "out"), "--quiet"],
+                               cwd=REPO, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                               text=True, preexec_fn=ignoring_ctrl_c)
+    presses = 0
+    while process.poll() is None:  # from the imports to the study's figures
+        os.kill(process.pid, signal.SIGINT)
+        presses += 1
+        time.sleep(0.2)
+    assert process.returncode == 0 and presses > 5, process.stderr.read()
+
+
 def test_ctrl_c_stops_cleanly_and_keeps_results(fmu_dir, tmp_path):
     out = tmp_path / "run"
     command = [sys.executable, "-m", "orchestrator", "run", "--fmu-dir", str(fmu_dir),
                "--output", str(out), "--quiet"]
     process = subprocess.Popen(command, cwd=REPO, stdout=subprocess.PIPE,
-                               stderr=subprocess.PIPE, text=True)
+                               stderr=subprocess.PIPE, text=True, preexec_fn=at_a_terminal)
     csv = out / "results.csv"
     deadline = time.monotonic() + 60
     while time.monotonic() < deadline and (not csv.exists() or csv.stat().st_size < 20_000):
@@ -338,7 +363,7 @@ def test_ctrl_c_stops_a_study_and_both_of_its_runs(fmu_dir, tmp_path):
     process = subprocess.Popen([sys.executable, "-m", "orchestrator", "study", "--stop-time",
                                 "100", "--fmu-dir", str(fmu_dir), "--output", str(out),
                                 "--quiet"], cwd=REPO, stdout=subprocess.PIPE,
-                               stderr=subprocess.PIPE, text=True)
+                               stderr=subprocess.PIPE, text=True, preexec_fn=at_a_terminal)
     csvs = [out / c / "results.csv" for c in ("idapbc", "backstepping")]
     deadline = time.monotonic() + 120
     while time.monotonic() < deadline and not all(

@@ -5,6 +5,7 @@ import json
 
 import pytest
 
+from orchestrator.checks import check_system
 from orchestrator.scenarios import PAPER, ScenarioError, closed_loop, load_scenario
 from orchestrator.system import Experiment
 
@@ -28,6 +29,20 @@ def test_the_loop_carries_the_scenarios_parameters_to_each_component(fmu_dir, co
                                                          "reference"]
     for component in system.components:
         assert component.parameters == scenario.parameters.get(component.name, {})
+
+
+def test_a_scenarios_controller_block_serves_both_controllers(fmu_dir, tmp_path):
+    # One file for both: each controller takes the gains it has, both take what both have; a
+    # name neither has stays, and the checks name it.
+    (tmp_path / "mine.json").write_text(json.dumps({"parameters": {"controller": {
+        "kp_3": 60.0, "c_1": 3.0, "m": 2.5, "kp3": 1.0}}}))
+    scenario = load_scenario(tmp_path / "mine.json")
+    given = {c: closed_loop(scenario, fmu_dir, c).component("controller").parameters
+             for c in ("idapbc", "backstepping")}
+    assert given == {"idapbc": {"kp_3": 60.0, "m": 2.5, "kp3": 1.0},
+                     "backstepping": {"c_1": 3.0, "m": 2.5, "kp3": 1.0}}
+    problems = check_system(closed_loop(scenario, fmu_dir, "backstepping"))
+    assert len(problems) == 1 and problems[0].startswith("controller.kp3: no such variable")
 
 
 @pytest.mark.parametrize("content, message", [

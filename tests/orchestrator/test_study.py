@@ -153,7 +153,6 @@ def test_on_one_core_the_runs_go_one_after_the_other_with_their_progress(fmu_dir
     assert seen == {"IDA-PBC": 11, "backstepping": 11}  # rows at 0, 0.01, ..., 0.1 s
 
 
-
 def test_a_pulse_between_two_recorded_rows_is_still_analysed(fmu_dir, tmp_path):
     # Hovering where it starts, no noise; 4 ms of 100 N from 2.005 s: no 10 ms row sees the
     # force, the vehicle does (its error more than doubles).
@@ -178,3 +177,20 @@ def test_a_study_gives_a_controller_parameter_to_the_controllers_that_have_it(fm
              .component("controller").parameters for c in ("idapbc", "backstepping")}
     assert given == {"idapbc": {"kp_3": 60.0, "m": 2.5}, "backstepping": {"c_1": 3.0, "m": 2.5}}
     check_study(load_scenario(), fmu_dir, overrides, None)  # no loop refuses the other's gain
+
+
+def test_a_study_whose_runs_both_fail_early_draws_only_the_pulses_they_lived_to(
+        fmu_dir, tmp_path, monkeypatch):
+    # A 1e9 N pulse at 1 s throws both vehicles out of the model's domain in that step: the
+    # pulses at 2 and 25 s of the 30 s planned are no part of either run, and their lines
+    # stretched the figures' time axis to 25 s.
+    import orchestrator.study as study
+
+    drawn = []
+    monkeypatch.setattr(study, "draw_figures", lambda _runs, _out, pulses: drawn.append(pulses))
+    overrides = {"disturbance.amplitude": 1e9, "disturbance.t_x": 1.0, "disturbance.t_y": 2.0,
+                 "disturbance.t_z": 25.0}
+    outcome = run_study(fmu_dir=fmu_dir, out_dir=tmp_path, overrides=overrides, stop=30.0,
+                        progress=False, echo=lambda _line: None)
+    assert set(outcome["failed"]) == {"idapbc", "backstepping"}
+    assert drawn == [[1.0]]  # the failing step's own pulse, whose state the last row holds
