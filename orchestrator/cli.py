@@ -107,8 +107,8 @@ def _add_system_options(p: argparse.ArgumentParser) -> None:
                    help="controller of the paper loop (default: the scenario's, idapbc)")
     p.add_argument("--set", action="append", default=[], metavar="INSTANCE.PARAM=VALUE",
                    help="override a parameter (repeatable)")
-    p.add_argument("--fmu-dir", type=path_argument, default=Path("fmus"),
-                   help="where the built FMUs are (default: fmus)")
+    p.add_argument("--fmu-dir", type=path_argument, default=None,
+                   help="where the built FMUs of the paper loop are (default: fmus)")
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -186,13 +186,14 @@ def system_from_args(args: argparse.Namespace) -> tuple[System, Scenario]:
     """The System to run and its scenario (for the default algorithm and interval)."""
     scenario = load_scenario(args.scenario)
     if getattr(args, "system", None):
-        if args.controller:
-            raise UsageError(f"--controller chooses the controller of the paper loop; "
-                             f"{args.system} runs the components it holds (leave out one "
-                             "or the other)")
+        for option, value in (("--controller", args.controller), ("--fmu-dir", args.fmu_dir)):
+            if value is not None:
+                raise UsageError(f"{option} chooses for the paper loop; {args.system} runs the "
+                                 "components it holds, with their FMUs (leave out one or the "
+                                 "other)")
         system = read_ssp(args.system)
     else:
-        system = closed_loop(scenario, args.fmu_dir, args.controller)
+        system = closed_loop(scenario, args.fmu_dir or Path("fmus"), args.controller)
     system = system.with_parameters(parse_assignments(args.set))
     changes = {}
     if getattr(args, "stop_time", None) is not None:

@@ -263,7 +263,10 @@ def test_info_prints_the_interface_table(fmu_dir):
     (["plot", "nowhere"], "holds no results.csv"),
     (["info", "README.md"], "README.md: info reads an .fmu, .ssp or .ssd file"),
     (["run", "fmus/paper_idapbc.ssp", "--controller", "backstepping"],
-     "--controller chooses the controller of the paper loop"),
+     "--controller chooses for the paper loop; fmus/paper_idapbc.ssp runs the components it "
+     "holds"),
+    (["run", "fmus/paper_idapbc.ssp", "--fmu-dir", "elsewhere"],
+     "--fmu-dir chooses for the paper loop; fmus/paper_idapbc.ssp runs the components it holds"),
     (["study", "--set", "controller.dampin=1", "--stop-time", "1"],
      "\n  - backstepping loop: controller.dampin: no such variable"),
     (["study", "--fmu-dir", "README.md"], "--fmu-dir README.md is a file"),
