@@ -158,20 +158,37 @@ def _check_connections(system: System, interfaces: dict[str, FmuInterface]) -> l
     return problems
 
 
-def check_system(system: System) -> list[str]:
-    """Every problem that would stop `system` from running (empty list: it can run)."""
-    interfaces, problems = _load(system)
+def check_system(system: System, algorithm: str = "gauss-seidel") -> list[str]:
+    """Every problem that would stop `system` from running with `algorithm` (empty list: it
+    can run)."""
+    problems = [p for c in system.components if (p := name_problem(c.name))]
+    interfaces, found = _load(system)
+    problems += found
     problems += unpack_problems(interfaces.values())
     problems += _check_parameters(system, interfaces)
     problems += _check_connections(system, interfaces)
     if why := system.experiment.problem():
         problems.append(why)
-    problems += _check_loops(system, interfaces)
+    problems += _check_loops(system, interfaces, algorithm)
     return problems
 
 
-def _check_loops(system: System, interfaces: dict[str, FmuInterface]) -> list[str]:
-    """An algebraic loop, whenever every connection resolves (other problems or not)."""
+def name_problem(name: object) -> str | None:
+    """Why `name` cannot name a component (None: it can): it heads its columns
+    (<name>.<variable>, comma-separated) and its `--set <name>.<parameter>=...`."""
+    if not isinstance(name, str) or not name:
+        return f"component name {name!r}: a name is a non-empty string"
+    odd = sorted({ch for ch in name if ch in '.,"' or ch.isspace() or not ch.isprintable()})
+    if odd:
+        return (f"component name {name!r} has {''.join(odd)!r}: a name may not hold '.', ',', "
+                "'\"', white space or control characters")
+    return None
+
+
+def _check_loops(system: System, interfaces: dict[str, FmuInterface],
+                 algorithm: str) -> list[str]:
+    """An algebraic loop (Gauss-Seidel only: Jacobi delays every connection by a step),
+    whenever every connection resolves (other problems or not)."""
     kinds = {}
     for c in system.connections:
         interface = interfaces.get(c.source.component)
@@ -181,7 +198,7 @@ def _check_loops(system: System, interfaces: dict[str, FmuInterface]) -> list[st
         kinds[c] = variable.type
     try:
         transfer_order([c.name for c in system.components], system.connections, interfaces,
-                       kinds, "gauss-seidel")
+                       kinds, algorithm)
     except AlgebraicLoopError as error:
         return [str(error)]
     return []

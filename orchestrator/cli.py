@@ -22,10 +22,10 @@ from fmpy.validation import validate_fmu
 from orchestrator.checks import archive_problems, check_system, unpack_problems
 from orchestrator.fmu import end_process, fmu_libraries_loaded, initialization_problems
 from orchestrator.interface import InterfaceError, read_interface
-from orchestrator.master import OutputIntervalError, RunError
+from orchestrator.master import Master, OutputIntervalError, RunError, SystemCheckError
 from orchestrator.metrics import SETTLED_AFTER, SETTLED_FOR
 from orchestrator.recorder import ResultsError
-from orchestrator.run import Outcome, SystemCheckError, checked_master, interactive, run_system
+from orchestrator.run import Outcome, interactive, run_system
 from orchestrator.scenarios import (
     CONTROLLERS,
     PAPER,
@@ -265,7 +265,7 @@ def cmd_run(args: argparse.Namespace) -> int:
     algorithm = args.algorithm or recorded or scenario.algorithm
     interval = scenario.output_interval if args.output_interval is None else args.output_interval
     try:  # before the output folder is made: a run refused leaves none behind
-        checked_master(system, algorithm, interval)
+        Master(system, algorithm, interval)
     except OutputIntervalError as error:
         if args.output_interval is not None:
             raise

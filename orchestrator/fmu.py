@@ -13,6 +13,7 @@ import os
 import shutil
 import sys
 import tempfile
+import threading
 import zipfile
 from collections import deque
 from pathlib import Path, PurePath, PureWindowsPath
@@ -36,6 +37,9 @@ C_TYPE = {"Real": ctypes.c_double, "Integer": ctypes.c_int, "Boolean": ctypes.c_
 
 
 _loaded_here = False  # whether an FMU library was ever loaded into this process
+# fmpy loads a library with os.chdir into its folder and back: the working directory of the
+# whole process, so that a relative path in another thread would point elsewhere meanwhile.
+_LOADING = threading.Lock()
 
 
 def fmu_libraries_loaded() -> bool:
@@ -124,16 +128,18 @@ class FmuInstance:
         callbacks.freeMemory = fmi2.defaultCallbacks.freeMemory
         global _loaded_here
         _loaded_here = True
-        self.slave = FMU2Slave(guid=interface.guid, unzipDirectory=str(unzip_dir),
-                               modelIdentifier=interface.model_identifier, instanceName=name)
         self.time = 0.0
         self.failed_status: int | None = None
-        try:
-            self.slave.instantiate(callbacks=callbacks, loggingOn=True)
-        except Exception:  # fmpy's "Failed to instantiate model": the FMU returned NULL
-            self.slave.freeLibrary()
-            raise FmuCallError(name, "fmi2Instantiate", None, 0.0, self.last_message()
-                               or "the FMU returned no instance") from None
+        with _LOADING:
+            self.slave = FMU2Slave(guid=interface.guid, unzipDirectory=str(unzip_dir),
+                                   modelIdentifier=interface.model_identifier,
+                                   instanceName=name)
+            try:
+                self.slave.instantiate(callbacks=callbacks, loggingOn=True)
+            except Exception:  # fmpy's "Failed to instantiate model": the FMU returned NULL
+                self.slave.freeLibrary()
+                raise FmuCallError(name, "fmi2Instantiate", None, 0.0, self.last_message()
+                                   or "the FMU returned no instance") from None
         self.component = self.slave.component
         self.handle = ctypes.c_void_p(self.component)  # the raw calls' first argument
         dll = self._fast_library()

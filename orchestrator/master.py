@@ -13,18 +13,21 @@ import contextlib
 import ctypes
 import hashlib
 import linecache
+import logging
 import math
 import signal
+import threading
 import time as clock
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from orchestrator.checks import check_system
 from orchestrator.fmu import FmuCallError, FmuInstance, FmuPool, UnpackError
 from orchestrator.interface import FmuInterface, Variable, read_interface
 from orchestrator.interrupts import NotedInterrupt
 from orchestrator.schedule import ALGORITHMS, Get, Set, transfer_order
-from orchestrator.system import Connection, Endpoint, Experiment, System
+from orchestrator.system import Connection, Endpoint, Experiment, System, SystemDefinitionError
 
 RECORDABLE = ("Real", "Integer", "Boolean", "Enumeration")
 POLL_STEPS = 100  # Ctrl-C waits at most this many steps (0.1 s of the paper loop at 1 kHz)
@@ -87,6 +90,18 @@ class RunError(RuntimeError):
     """The run cannot start (bad settings) - nothing was simulated."""
 
 
+class SystemCheckError(RunError):
+    """The system cannot run: the static checks (or, for export-ssp, the FMUs at
+    initialization) found problems; `problems` lists them all."""
+
+    def __init__(self, problems: list[str]) -> None:
+        self.problems = problems
+        super().__init__("the system cannot run:\n" + "\n".join(f"  - {p}" for p in problems))
+
+    def __reduce__(self):  # rebuilt from the list, not the text, across processes
+        return type(self), (self.problems,)
+
+
 class OutputIntervalError(RunError):
     """The output interval is no whole number of communication steps."""
 
@@ -134,9 +149,19 @@ def record_selection(system: System, interfaces: dict[str, FmuInterface],
     if names is None:
         return [Endpoint(c.name, v.name) for c in system.components
                 for v in interfaces[c.name].of_causality("output") if v.type in RECORDABLE]
+    if isinstance(names, str):
+        raise RunError(f"record takes a list of 'instance.variable' names, not the string "
+                       f"{names!r}")
     chosen, problems = [], []
     for name in names:
-        end = Endpoint.parse(name)
+        try:
+            end = Endpoint.parse(name)
+        except SystemDefinitionError as error:
+            problems.append(str(error))
+            continue
+        if end in chosen:
+            problems.append(f"{name} is named twice")
+            continue
         interface = interfaces.get(end.component)
         variable = interface.variables.get(end.variable) if interface else None
         if interface is None:
@@ -166,7 +191,10 @@ def _nearest(interval: float, experiment: Experiment) -> str:
 
 class Master:
     """Runs one System; `run(observers)` returns a RunResult and never raises for a failed
-    simulation (it raises RunError only when the run cannot start)."""
+    simulation. The constructor raises RunError when the run cannot start: SystemCheckError
+    with every problem of the static checks (orchestrator.checks), or a bad setting. One run at
+    a time per Master; Masters in several threads share one interpreter (no speed-up) and only
+    the main thread's run answers Ctrl-C."""
 
     def __init__(self, system: System, algorithm: str = "gauss-seidel",
                  output_interval: float = 0.01, record: list[str] | None = None) -> None:
@@ -174,9 +202,14 @@ class Master:
             raise RunError(f"unknown algorithm {algorithm!r}; valid: {', '.join(ALGORITHMS)}")
         self.system, self.algorithm = system, algorithm
         self._interrupt = NotedInterrupt()
+        self._running = threading.Lock()
         experiment = system.experiment
-        if why := experiment.problem():
-            raise RunError(why)
+        problems = check_system(system, algorithm)
+        if problems:
+            raise SystemCheckError(problems)
+        # Resolved now: fmpy loads a library with os.chdir into its folder, the working
+        # directory of the whole process, while another thread may be resolving a path.
+        self._fmus = {c.name: Path(c.fmu).resolve() for c in system.components}
         finite = math.isfinite(output_interval)
         self.every = round(output_interval / experiment.step) if finite else 0
         mismatch = abs(self.every * experiment.step - output_interval)
@@ -213,7 +246,7 @@ class Master:
         """Into self._instances one by one, so that those made before a failure are freed."""
         for c in self.system.components:
             interface = self.interfaces[c.name]
-            self._instances[c.name] = FmuInstance(c.name, interface, pool.unzip(Path(c.fmu)))
+            self._instances[c.name] = FmuInstance(c.name, interface, pool.unzip(self._fmus[c.name]))
 
     def _compile(self, instances: dict[str, FmuInstance]) -> None:
         """Resolve every transfer to (function, component, refs, n, values, name).
@@ -398,8 +431,14 @@ class Master:
         another stops too."""
         # Ctrl-C sets a flag the loop checks every POLL_STEPS steps, so the interrupt never
         # lands inside an FMU's Python code nor in the clean-up; pressing again changes nothing.
-        with self._interrupt:
-            result = self._run(observers)
+        if not self._running.acquire(blocking=False):
+            raise RunError("this Master is running already (in another thread): make one "
+                           "Master per run that goes on at the same time")
+        try:
+            with self._interrupt:
+                result = self._run(observers)
+        finally:
+            self._running.release()
         if self.stop_requested and result.status != "interrupted":
             signal.raise_signal(signal.SIGINT)
         return result
@@ -432,6 +471,9 @@ class Master:
             status, message = "failed", str(error)
         except KeyboardInterrupt:
             status, message = "interrupted", "interrupted by the user (Ctrl-C)"
+        except Exception as error:  # unforeseen: the observers are finished all the same
+            logging.getLogger(__name__).debug("the run failed", exc_info=True)
+            status, message = "failed", f"{type(error).__name__}: {error}"
         finally:
             for inst in self._instances.values():
                 inst.free()

@@ -34,13 +34,15 @@ def _owner(columns: list[str], names: tuple[str, ...]) -> str | None:
 
 
 def hover_omega2(plant: Mapping[str, object]) -> float | None:
-    """Each rotor's Omega^2 in hover, m g / (4 b), from the plant's parameters; None when they
-    hold no positive m, g and b."""
+    """Each rotor's Omega^2 in hover, m g / (4 b cos(alpha)) (a rotor tilted by alpha lifts
+    with b cos(alpha) Omega^2, and the tilts cancel sideways), from the plant's parameters
+    (alpha 0 when they hold none); None when they hold no positive m, g and b."""
     try:
         m, g, b = (float(plant[name]) for name in ("m", "g", "b"))
+        lift = b * math.cos(float(plant.get("alpha", 0.0)))
     except (KeyError, TypeError, ValueError):
         return None
-    return m * g / (4.0 * b) if m > 0 and g > 0 and b > 0 else None
+    return m * g / (4.0 * lift) if m > 0 and g > 0 and lift > 0 else None
 
 
 def plant_parameters(system: System, plant: str) -> dict[str, object]:
@@ -145,10 +147,11 @@ class TrackingMetrics(Observer):
             f"yaw_error_rms_{after}_rad": math.sqrt(self.yaw_sq_late / late),
             "max_abs_phi_deg": math.degrees(self.max_phi),
             "max_abs_theta_deg": math.degrees(self.max_theta),
-            "saturated_steps": self.saturated_steps,
-            "control_effort_rad2_per_s": self.effort,
-            "control_effort_beyond_hover_rad2_per_s": (self.effort_beyond_hover
-                                                       if self.hover is not None else None),
+            # None where the recorded columns do not tell (a `record=` selection without them)
+            "saturated_steps": self.saturated_steps if self.saturation is not None else None,
+            "control_effort_rad2_per_s": self.effort if self.applied else None,
+            "control_effort_beyond_hover_rad2_per_s": (
+                self.effort_beyond_hover if self.applied and self.hover is not None else None),
             "samples": self.n,
         }
         return {k: None if isinstance(v, float) and math.isnan(v) else v

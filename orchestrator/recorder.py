@@ -85,7 +85,11 @@ class CsvRecorder(Observer):
 
 
 class MemoryRecorder(Observer):
-    """Keeps every row; `data` is a numpy structured array with one field per column."""
+    """Keeps every row; `data` is a numpy structured array with one field per column (only
+    the time column, and no row, when the run failed before it started recording)."""
+
+    def __init__(self) -> None:
+        self.columns, self.rows = ["time"], []
 
     def start(self, system: System, columns: list[str]) -> None:
         self.columns = ["time", *columns]

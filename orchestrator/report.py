@@ -24,8 +24,8 @@ ROWS = (  # (key, label, scale, format)
     ("saturated_steps", "steps with a clamped rotor command", 1, "d"),
     ("control_effort_rad2_per_s", "control effort, integral of sum Omega_i^2 [rad2/s]", 1, ".4g"),
     ("control_effort_beyond_hover_rad2_per_s",
-     "control effort beyond hover, integral of sum abs(Omega_i^2 - m g / 4b) [rad2/s]", 1,
-     ".4g"),
+     "control effort beyond hover, integral of sum abs(Omega_i^2 - m g / (4 b cos alpha)) "
+     "[rad2/s]", 1, ".4g"),
     ("wall_time_s", "wall time of the run [s]", 1, ".2f"),
     ("real_time_factor", "real-time factor", 1, ".1f"),
 )

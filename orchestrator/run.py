@@ -20,24 +20,11 @@ from pathlib import Path
 
 import numpy as np
 
-from orchestrator.checks import check_system
 from orchestrator.interface import read_interface
-from orchestrator.master import Master, Observer, RunResult
+from orchestrator.master import Master, Observer, RunError, RunResult
 from orchestrator.metrics import TrackingMetrics
 from orchestrator.recorder import CsvRecorder, MemoryRecorder, Progress, read_results
 from orchestrator.system import System
-
-
-class SystemCheckError(ValueError):
-    """The system cannot run: the static checks (or, for export-ssp, the FMUs at
-    initialization) found problems; `problems` lists them all."""
-
-    def __init__(self, problems: list[str]) -> None:
-        self.problems = problems
-        super().__init__("the system cannot run:\n" + "\n".join(f"  - {p}" for p in problems))
-
-    def __reduce__(self):  # rebuilt from the list, not the text, across processes
-        return type(self), (self.problems,)
 
 
 @dataclass
@@ -97,25 +84,19 @@ def summarize(system: System, result: RunResult, metrics: dict | None, algorithm
     }
 
 
-def checked_master(system: System, algorithm: str = "gauss-seidel",
-                   output_interval: float = 0.01, record: list[str] | None = None) -> Master:
-    """The master of a run that can start: raises SystemCheckError (every static problem of
-    the system) or RunError (the master's settings) otherwise; nothing is written."""
-    problems = check_system(system)
-    if problems:
-        raise SystemCheckError(problems)
-    return Master(system, algorithm, output_interval, record)
-
-
 def run_system(system: System, output_dir: Path, algorithm: str = "gauss-seidel",
                output_interval: float = 0.01, record: list[str] | None = None,
                progress: bool = False, keep_in_memory: bool = False,
                observers: Sequence[Observer] = ()) -> Outcome:
     """Check, run and write results.csv + summary.json; raises SystemCheckError or RunError
     when the run cannot start, returns an Outcome (possibly failed) otherwise."""
-    master = checked_master(system, algorithm, output_interval, record)
+    master = Master(system, algorithm, output_interval, record)  # checks: nothing written yet
     output_dir = Path(output_dir)
-    output_dir.mkdir(parents=True, exist_ok=True)
+    try:
+        output_dir.mkdir(parents=True, exist_ok=True)
+    except OSError as error:  # a file there, no permission
+        raise RunError(f"cannot make the output folder {output_dir}: "
+                       f"{error.strerror or error}") from None
     for earlier in ("results.csv", "summary.json"):  # an earlier run's would mix with this one
         if (output_dir / earlier).is_file():
             (output_dir / earlier).unlink()

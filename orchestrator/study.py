@@ -17,12 +17,11 @@ import numpy as np
 from orchestrator.batch import run_controllers, study_system
 from orchestrator.checks import check_system
 from orchestrator.interface import read_interface
-from orchestrator.master import Master
+from orchestrator.master import Master, SystemCheckError
 from orchestrator.metrics import TrackingMetrics, hover_omega2
 from orchestrator.plots import FIGURES, draw_figures, pulse_instants, until
 from orchestrator.recorder import read_results
 from orchestrator.report import write_report, write_table
-from orchestrator.run import SystemCheckError
 from orchestrator.scenarios import (
     BLOCKS,
     CONTROLLERS,

@@ -100,6 +100,11 @@ class Experiment:
     def problem(self) -> str | None:
         """Why a fixed-step master cannot run this experiment (None: it can)."""
         start, stop, step = self.start, self.stop, self.step
+        wrong = [f"{name} = {value!r}" for name, value in zip(("start", "stop", "step"),
+                                                              (start, stop, step))
+                 if isinstance(value, bool) or not isinstance(value, (int, float))]
+        if wrong:
+            return f"experiment {', '.join(wrong)}: a time in seconds is a number"
         if not all(math.isfinite(v) for v in (start, stop, step)):
             return (f"experiment needs finite start, stop and step (got start {start}, "
                     f"stop {stop}, step {step})")

@@ -11,10 +11,9 @@ import pytest
 
 from orchestrator import checks
 from orchestrator.checks import check_system
-from orchestrator.fmu import unpack_problem
+from orchestrator.fmu import FmuPool, UnpackError, unpack_problem
 from orchestrator.interface import read_interface
-from orchestrator.master import Master
-from orchestrator.run import SystemCheckError
+from orchestrator.master import Master, SystemCheckError
 from orchestrator.scenarios import closed_loop, load_scenario
 from orchestrator.system import Component, Connection, Endpoint, Experiment, System
 
@@ -111,14 +110,15 @@ def test_a_windows_temp_folder_is_judged_as_pythonfmu_reads_it_there(folder, why
 
 def test_the_master_does_not_unpack_where_a_pythonfmu_would_crash_it(loop, tmp_path,
                                                                       monkeypatch):
-    # Run without the checks (the Python API): the run fails with the reason, nothing unpacked.
+    # The master checks the system when it is made; its pool refuses on its own too (for the
+    # benchmark's loops, which unpack without a master).
     folder = tmp_path / "a+b"
     folder.mkdir()
     monkeypatch.setattr(tempfile, "tempdir", str(folder))
-    result = Master(loop.with_experiment(stop=0.01)).run()
-    assert result.status == "failed" and result.steps == 0
-    assert result.message.startswith("cannot unpack ReferenceTrajectory.fmu: FMUs are unpacked "
-                                     f"under {folder}, whose path has '+'")
+    with pytest.raises(SystemCheckError, match="FMUs are unpacked under .*, whose path has '\\+'"):
+        Master(loop.with_experiment(stop=0.01))
+    with pytest.raises(UnpackError, match="^cannot unpack ReferenceTrajectory.fmu: FMUs are "):
+        FmuPool().unzip(loop.component("reference").fmu)
     assert list(folder.iterdir()) == []
 
 
@@ -253,6 +253,8 @@ def test_algebraic_loop_is_reported(loop):
     problems = check_system(system)
     assert any("algebraic loop" in p and "controller, controller2" in p for p in problems)
     assert any("unit mismatch (rad2/s2 -> m)" in p for p in problems)  # said as well
+    # Jacobi delays every connection by a step: no loop to solve there.
+    assert not any("algebraic loop" in p for p in check_system(system, "jacobi"))
 
 
 def test_every_problem_is_reported_not_just_the_first(loop):

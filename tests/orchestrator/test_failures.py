@@ -20,7 +20,7 @@ import pytest
 from fmu_wrappers.build import build
 from fmu_wrappers.catalog import FmuSpec
 from orchestrator.fmu import FmuInstance, initialization_problems
-from orchestrator.master import Master, Observer
+from orchestrator.master import Master, Observer, RunError
 from orchestrator.recorder import SEND_BYTES, CsvRecorder, MemoryRecorder, read_results
 from orchestrator.run import run_system
 from orchestrator.scenarios import closed_loop, load_scenario
@@ -408,7 +408,8 @@ def test_an_exception_in_a_worker_reaches_the_caller(fmu_dir, tmp_path):
     from orchestrator.scenarios import PAPER
 
     (tmp_path / "a_file").write_text("")
-    with pytest.raises(NotADirectoryError):  # each run's folder would be inside a file
+    with pytest.raises(RunError, match="cannot make the output folder .*a_file/idapbc: Not a "
+                                       "directory"):  # each run's folder would be in a file
         run_controllers(PAPER, ("idapbc", "backstepping"), fmu_dir, tmp_path / "a_file", {},
                         0.1)
 

@@ -1,7 +1,9 @@
 """The master: co-simulation of the four FMUs against the same blocks stepped in-process."""
 
+import dataclasses
 import inspect
 import math
+import threading
 
 import numpy as np
 import pytest
@@ -10,11 +12,13 @@ from controllers.backstepping import Backstepping, BacksteppingParameters
 from controllers.idapbc import IdaPbc, IdaPbcParameters
 from controllers.pulses import PulseParameters, Pulses
 from controllers.reference import Reference, ReferenceParameters
-from orchestrator.master import Master, RunError
-from orchestrator.recorder import MemoryRecorder
+from orchestrator.master import Master, Observer, RunError, SystemCheckError
+from orchestrator.metrics import hover_omega2
+from orchestrator.recorder import CsvRecorder, MemoryRecorder
+from orchestrator.run import run_system
 from orchestrator.scenarios import closed_loop, load_scenario
 from orchestrator.schedule import Get, Set
-from orchestrator.system import Experiment, System
+from orchestrator.system import Component, Experiment, System
 from plant.parameters import PlantParameters
 from plant.signals import STATE
 from plant.vehicle import Quadrotor
@@ -167,3 +171,102 @@ def test_each_wiring_files_its_own_stepping_loop_source(fmu_dir):
         sources.append(inspect.getsource(master._steps_function()))
     assert sources[0].count("fmi2DoStep") == 4 and sources[1].count("fmi2DoStep") == 1
     assert "status = f0(" in sources[0] and "status = f0(" not in sources[1]
+
+
+
+class Holding(Observer):
+    """Holds the run at its first row until `release` is set."""
+
+    def __init__(self) -> None:
+        self.started, self.release = threading.Event(), threading.Event()
+
+    def record(self, row: list) -> None:
+        self.started.set()
+        self.release.wait(30)
+
+
+def test_one_master_runs_once_at_a_time(fmu_dir):
+    # Its instances live on the master: a second run at once would free the first's FMUs
+    # (a segfault before).
+    master = Master(closed_loop(load_scenario(), fmu_dir, "idapbc").with_experiment(stop=0.05))
+    holding = Holding()
+    first = threading.Thread(target=master.run, args=([holding],))
+    first.start()
+    assert holding.started.wait(30)
+    with pytest.raises(RunError, match="this Master is running already"):
+        master.run()
+    holding.release.set()
+    first.join(30)
+    assert master.run().ok  # and again once it is done
+
+
+def test_the_master_checks_the_system_it_is_given(fmu_dir):
+    # The Python API's own door: what run_system and the CLI refuse, Master refuses too.
+    loop = closed_loop(load_scenario(), fmu_dir, "idapbc")
+    twice = dataclasses.replace(loop, components=[*loop.components, loop.component("plant")])
+    misspelt = loop.with_parameters({"plant.mass": 3.0})
+    for system, problem in ((twice, "component name 'plant' is used more than once"),
+                            (misspelt, "plant.mass: no such variable")):
+        with pytest.raises(SystemCheckError) as refused:
+            Master(system)
+        assert any(p.startswith(problem) for p in refused.value.problems)
+
+
+def test_an_unforeseen_error_fails_the_run_and_finishes_every_observer(fmu_dir, tmp_path,
+                                                                       monkeypatch):
+    master = Master(closed_loop(load_scenario(), fmu_dir, "idapbc").with_experiment(stop=0.05))
+
+    def broken(_instances) -> None:
+        raise ValueError("a bug")
+
+    monkeypatch.setattr(master, "_initialize", broken)
+    csv = CsvRecorder(tmp_path / "results.csv")
+    result = master.run([csv])
+    assert result.status == "failed" and result.message == "ValueError: a bug"
+    assert csv.writer.poll() is not None  # the writer process ended with the run
+
+
+@pytest.mark.parametrize("record, message", [
+    ("plant.z", "record takes a list of 'instance.variable' names, not the string 'plant.z'"),
+    (["plant.z", "plant.z"], "plant.z is named twice"),
+    (["z", "plant.zz"], "'z' is not of the form instance.variable; plant.zz: plant has no "
+                        "variable 'zz'"),
+])
+def test_a_bad_record_selection_names_every_offender(fmu_dir, record, message):
+    with pytest.raises(RunError, match=message):
+        Master(closed_loop(load_scenario(), fmu_dir, "idapbc"), record=record)
+
+
+def test_metrics_the_recorded_columns_cannot_tell_are_none(fmu_dir, tmp_path):
+    pose = [f"plant.{n}" for n in ("x", "y", "z", "phi", "theta", "psi")]
+    reference = [f"reference.{n}_ref" for n in ("x", "y", "z", "psi")]
+    outcome = run_system(closed_loop(load_scenario(), fmu_dir, "idapbc").with_experiment(
+        stop=0.1), tmp_path, record=pose + reference)
+    assert outcome.metrics["position_error_rms_m"] > 0
+    assert [outcome.metrics[k] for k in ("saturated_steps", "control_effort_rad2_per_s",
+                                         "control_effort_beyond_hover_rad2_per_s")] == [None] * 3
+
+
+def test_hover_takes_the_rotor_tilt_into_account():
+    # A rotor tilted by alpha lifts with b cos(alpha) Omega^2.
+    plant = {"m": 2.0, "g": 9.81, "b": 1e-5}
+    assert hover_omega2(plant) == pytest.approx(2.0 * 9.81 / 4e-5)
+    assert hover_omega2({**plant, "alpha": 0.3}) == pytest.approx(2.0 * 9.81 / (4e-5
+                                                                            * math.cos(0.3)))
+
+
+def test_a_memory_recorder_that_never_started_holds_an_empty_time_column():
+    assert MemoryRecorder().data.dtype.names == ("time",) and len(MemoryRecorder().data) == 0
+
+
+@pytest.mark.parametrize("name", ["veh.1", "a,b", "", "two words", "tab\there"])
+def test_a_component_name_that_would_break_its_columns_is_refused(fmu_dir, name):
+    system = System([Component(name, fmu_dir / "ReferenceTrajectory.fmu")], [],
+                    Experiment(stop=0.01))
+    with pytest.raises(SystemCheckError, match="component name "):
+        Master(system)
+
+
+def test_an_experiment_of_strings_is_refused_naming_the_fields():
+    why = Experiment("0", 1.0, "0.001").problem()
+    assert why == "experiment start = '0', step = '0.001': a time in seconds is a number"

@@ -75,7 +75,8 @@ TABLE_ROWS = (  # the table the README shows, row for row
     "yaw error RMS, whole run [rad]", "yaw error RMS after 10 s [rad]", "max abs(phi) [deg]",
     "max abs(theta) [deg]", "steps with a clamped rotor command",
     "control effort, integral of sum Omega_i^2 [rad2/s]",
-    "control effort beyond hover, integral of sum abs(Omega_i^2 - m g / 4b) [rad2/s]",
+    "control effort beyond hover, integral of sum abs(Omega_i^2 - m g / (4 b cos alpha)) "
+    "[rad2/s]",
     "wall time of the run [s]",
     "real-time factor")
 
