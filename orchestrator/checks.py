@@ -178,10 +178,10 @@ def name_problem(name: object) -> str | None:
     (<name>.<variable>, comma-separated) and its `--set <name>.<parameter>=...`."""
     if not isinstance(name, str) or not name:
         return f"component name {name!r}: a name is a non-empty string"
-    odd = sorted({ch for ch in name if ch in '.,"' or ch.isspace() or not ch.isprintable()})
+    odd = sorted({ch for ch in name if ch in '.,"' or not ch.isprintable()})
     if odd:
         return (f"component name {name!r} has {''.join(odd)!r}: a name may not hold '.', ',', "
-                "'\"', white space or control characters")
+                "'\"', tabs, line breaks or other control characters")
     return None
 
 

@@ -259,12 +259,19 @@ def test_a_memory_recorder_that_never_started_holds_an_empty_time_column():
     assert MemoryRecorder().data.dtype.names == ("time",) and len(MemoryRecorder().data) == 0
 
 
-@pytest.mark.parametrize("name", ["veh.1", "a,b", "", "two words", "tab\there"])
+@pytest.mark.parametrize("name", ["veh.1", "a,b", "", "tab\there", "line\nbreak"])
 def test_a_component_name_that_would_break_its_columns_is_refused(fmu_dir, name):
     system = System([Component(name, fmu_dir / "ReferenceTrajectory.fmu")], [],
                     Experiment(stop=0.01))
     with pytest.raises(SystemCheckError, match="component name "):
         Master(system)
+
+
+def test_a_component_name_with_spaces_runs(fmu_dir):  # as an SSP may name one
+    system = System([Component("reference 1", fmu_dir / "ReferenceTrajectory.fmu")], [],
+                    Experiment(stop=0.01))
+    memory = MemoryRecorder()
+    assert Master(system).run([memory]).ok and "reference 1.x_ref" in memory.data.dtype.names
 
 
 def test_an_experiment_of_strings_is_refused_naming_the_fields():
