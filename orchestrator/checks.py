@@ -174,14 +174,15 @@ def check_system(system: System, algorithm: str = "gauss-seidel") -> list[str]:
 
 
 def name_problem(name: object) -> str | None:
-    """Why `name` cannot name a component (None: it can): it heads its columns
-    (<name>.<variable>, comma-separated) and its `--set <name>.<parameter>=...`."""
+    """Why `name` cannot name a component (None: it can): it heads its columns in a
+    comma-separated header (<name>.<variable>). A name with a '.' runs, but `--set` and
+    `record` read "a.b.c" as component "a"."""
     if not isinstance(name, str) or not name:
         return f"component name {name!r}: a name is a non-empty string"
-    odd = sorted({ch for ch in name if ch in '.,"' or not ch.isprintable()})
+    odd = sorted({ch for ch in name if ch in ',"' or not ch.isprintable()})
     if odd:
-        return (f"component name {name!r} has {''.join(odd)!r}: a name may not hold '.', ',', "
-                "'\"', tabs, line breaks or other control characters")
+        return (f"component name {name!r} has {''.join(odd)!r}: a name may not hold ',', '\"', "
+                "tabs, line breaks or other control characters")
     return None
 
 

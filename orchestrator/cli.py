@@ -248,7 +248,8 @@ def print_metrics(outcome: Outcome) -> None:
             ("position error RMS overall", f"{100 * m['position_error_rms_m']:.2f} cm"),
             ("yaw error RMS after 10 s", settled("yaw_error_rms_after_10s_rad", 1, "rad", 4)),
             ("max |phi|, |theta|", f"{m['max_abs_phi_deg']:.1f}, {m['max_abs_theta_deg']:.1f} deg"),
-            ("saturated steps", f"{m['saturated_steps']}"),
+            ("saturated steps", "n/a (not recorded)" if m["saturated_steps"] is None
+             else f"{m['saturated_steps']}"),
         ]
         for label, value in rows:
             print(f"  {label:<32}{value:>18}")
@@ -297,7 +298,7 @@ def cmd_export(args: argparse.Namespace) -> int:
     if args.output.suffix.lower() != ".ssp":
         raise UsageError(f"-o {args.output}: name the archive <name>.ssp (SSP tools, and "
                          "`quadcosim info`, take only that for an SSP)")
-    problems = system_problems(system)
+    problems = system_problems(system, args.algorithm or scenario.algorithm)
     if problems:
         raise SystemCheckError(problems)
     try:
@@ -338,17 +339,19 @@ def cmd_validate(args: argparse.Namespace) -> int:
         except (SspError, OSError) as error:
             failed |= _report(str(path), [str(error)])
             continue
-        failed |= _report(str(path), system_problems(system))
+        recorded = read_algorithm(path)  # what `quadcosim run` would run it with
+        failed |= _report(str(path), system_problems(
+            system, recorded if recorded in ALGORITHMS else "gauss-seidel"))
     for label, loop in loops:  # the paper loops, after the FMUs they are made of
         failed |= _report(label, [str(loop)] if isinstance(loop, ScenarioError)
                           else system_problems(loop))
     return 1 if failed else 0
 
 
-def system_problems(system: System) -> list[str]:
-    """The static checks, then (when they pass) what each FMU refuses of its parameters at
-    initialization (orchestrator.fmu.initialization_problems)."""
-    return check_system(system) or initialization_problems(system)
+def system_problems(system: System, algorithm: str = "gauss-seidel") -> list[str]:
+    """The static checks for `algorithm`, then (when they pass) what each FMU refuses of its
+    parameters at initialization (orchestrator.fmu.initialization_problems)."""
+    return check_system(system, algorithm) or initialization_problems(system)
 
 
 def _fmu_problems(path: Path) -> list[str]:

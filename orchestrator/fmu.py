@@ -37,9 +37,20 @@ C_TYPE = {"Real": ctypes.c_double, "Integer": ctypes.c_int, "Boolean": ctypes.c_
 
 
 _loaded_here = False  # whether an FMU library was ever loaded into this process
-# fmpy loads a library with os.chdir into its folder and back: the working directory of the
-# whole process, so that a relative path in another thread would point elsewhere meanwhile.
+# fmpy loads a library with os.chdir into its folder and back (not back when the load fails):
+# the working directory of the whole process. Loads go one at a time and always end where they
+# began; a relative path that another thread resolves meanwhile still points elsewhere.
 _LOADING = threading.Lock()
+
+
+def _load(slave_class: type, **kwargs) -> object:
+    """fmpy's slave object (it loads the library), the working directory kept."""
+    with _LOADING:
+        cwd = os.getcwd()
+        try:
+            return slave_class(**kwargs)
+        finally:
+            os.chdir(cwd)
 
 
 def fmu_libraries_loaded() -> bool:
@@ -130,16 +141,17 @@ class FmuInstance:
         _loaded_here = True
         self.time = 0.0
         self.failed_status: int | None = None
-        with _LOADING:
-            self.slave = FMU2Slave(guid=interface.guid, unzipDirectory=str(unzip_dir),
-                                   modelIdentifier=interface.model_identifier,
-                                   instanceName=name)
-            try:
-                self.slave.instantiate(callbacks=callbacks, loggingOn=True)
-            except Exception:  # fmpy's "Failed to instantiate model": the FMU returned NULL
-                self.slave.freeLibrary()
-                raise FmuCallError(name, "fmi2Instantiate", None, 0.0, self.last_message()
-                                   or "the FMU returned no instance") from None
+        try:
+            self.slave = _load(FMU2Slave, guid=interface.guid, unzipDirectory=str(unzip_dir),
+                               modelIdentifier=interface.model_identifier, instanceName=name)
+        except Exception as error:  # fmpy's "Failed to load shared library ...: <dlerror>"
+            raise FmuCallError(name, "loading its library", None, 0.0, str(error)) from None
+        try:
+            self.slave.instantiate(callbacks=callbacks, loggingOn=True)
+        except Exception:  # fmpy's "Failed to instantiate model": the FMU returned NULL
+            self.slave.freeLibrary()
+            raise FmuCallError(name, "fmi2Instantiate", None, 0.0, self.last_message()
+                               or "the FMU returned no instance") from None
         self.component = self.slave.component
         self.handle = ctypes.c_void_p(self.component)  # the raw calls' first argument
         dll = self._fast_library()
@@ -276,8 +288,6 @@ def _initialization_problem(component: Component, start: float, pool: FmuPool) -
         return str(error)
     except UnpackError as error:
         return f"{component.name}: {error}"
-    except OSError as error:  # fmpy could not load the FMU's library
-        return f"{component.name}: cannot load {component.fmu}: {error}"
     try:
         inst.time = start
         inst.call("setupExperiment", None, start)

@@ -18,6 +18,7 @@ import math
 import signal
 import threading
 import time as clock
+import traceback
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -154,6 +155,9 @@ def record_selection(system: System, interfaces: dict[str, FmuInterface],
                        f"{names!r}")
     chosen, problems = [], []
     for name in names:
+        if not isinstance(name, str):
+            problems.append(f"{name!r} is not a name (a string 'instance.variable')")
+            continue
         try:
             end = Endpoint.parse(name)
         except SystemDefinitionError as error:
@@ -207,8 +211,8 @@ class Master:
         problems = check_system(system, algorithm)
         if problems:
             raise SystemCheckError(problems)
-        # Resolved now: fmpy loads a library with os.chdir into its folder, the working
-        # directory of the whole process, while another thread may be resolving a path.
+        # Resolved now, not when a run loads them (orchestrator.fmu._LOADING: fmpy changes the
+        # working directory of the process while it loads a library).
         self._fmus = {c.name: Path(c.fmu).resolve() for c in system.components}
         finite = math.isfinite(output_interval)
         self.every = round(output_interval / experiment.step) if finite else 0
@@ -473,7 +477,9 @@ class Master:
             status, message = "interrupted", "interrupted by the user (Ctrl-C)"
         except Exception as error:  # unforeseen: the observers are finished all the same
             logging.getLogger(__name__).debug("the run failed", exc_info=True)
-            status, message = "failed", f"{type(error).__name__}: {error}"
+            where = traceback.extract_tb(error.__traceback__)[-1]
+            status, message = "failed", (f"{type(error).__name__}: {error} (at {where.filename}"
+                                         f":{where.lineno} in {where.name})")
         finally:
             for inst in self._instances.values():
                 inst.free()

@@ -130,7 +130,9 @@ def _settled(ida: dict, bs: dict, start: str) -> list[str]:
 def _whole_run(ida: dict, bs: dict, start: str) -> str:
     initial = ida.get("position_error_initial_m")
     clamps = (f"the plant clamped a rotor command in {ida['saturated_steps']} steps of the "
-              f"IDA-PBC run and {bs['saturated_steps']} of the backstepping run")
+              f"IDA-PBC run and {bs['saturated_steps']} of the backstepping run"
+              if ida.get("saturated_steps") is not None and bs.get("saturated_steps") is not None
+              else "the runs did not record the plant's clamped steps")
     whole = (f"RMS {100 * ida['position_error_rms_m']:.1f} cm for IDA-PBC, "
              f"{100 * bs['position_error_rms_m']:.1f} cm for backstepping")
     if initial is None:

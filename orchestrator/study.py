@@ -125,7 +125,8 @@ def check_study(scenario: Scenario, fmu_dir: Path, overrides: dict, stop: float 
     scenario's algorithm and output interval), before any run starts: raises SystemCheckError
     or RunError."""
     systems = {c: study_system(scenario, fmu_dir, c, overrides, stop) for c in STUDY_CONTROLLERS}
-    problems = [f"{c} loop: {p}" for c, system in systems.items() for p in check_system(system)]
+    problems = [f"{c} loop: {p}" for c, system in systems.items()
+                for p in check_system(system, scenario.algorithm)]
     if problems:
         raise SystemCheckError(problems)
     for system in systems.values():

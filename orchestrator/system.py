@@ -102,7 +102,7 @@ class Experiment:
         start, stop, step = self.start, self.stop, self.step
         wrong = [f"{name} = {value!r}" for name, value in zip(("start", "stop", "step"),
                                                               (start, stop, step))
-                 if isinstance(value, bool) or not isinstance(value, (int, float))]
+                 if isinstance(value, bool) or not isinstance(value, numbers.Real)]
         if wrong:
             return f"experiment {', '.join(wrong)}: a time in seconds is a number"
         if not all(math.isfinite(v) for v in (start, stop, step)):

@@ -408,8 +408,8 @@ def test_an_exception_in_a_worker_reaches_the_caller(fmu_dir, tmp_path):
     from orchestrator.scenarios import PAPER
 
     (tmp_path / "a_file").write_text("")
-    with pytest.raises(RunError, match="cannot make the output folder .*a_file/idapbc: Not a "
-                                       "directory"):  # each run's folder would be in a file
+    with pytest.raises(RunError, match="cannot make the output folder .*a_file/(idapbc|"
+                                       "backstepping): Not a directory"):  # whichever is first
         run_controllers(PAPER, ("idapbc", "backstepping"), fmu_dir, tmp_path / "a_file", {},
                         0.1)
 

@@ -3,7 +3,9 @@
 import dataclasses
 import inspect
 import math
+import os
 import threading
+import zipfile
 
 import numpy as np
 import pytest
@@ -12,6 +14,8 @@ from controllers.backstepping import Backstepping, BacksteppingParameters
 from controllers.idapbc import IdaPbc, IdaPbcParameters
 from controllers.pulses import PulseParameters, Pulses
 from controllers.reference import Reference, ReferenceParameters
+from orchestrator.fmu import FmuCallError, FmuInstance, FmuPool
+from orchestrator.interface import read_interface
 from orchestrator.master import Master, Observer, RunError, SystemCheckError
 from orchestrator.metrics import hover_omega2
 from orchestrator.recorder import CsvRecorder, MemoryRecorder
@@ -222,7 +226,8 @@ def test_an_unforeseen_error_fails_the_run_and_finishes_every_observer(fmu_dir, 
     monkeypatch.setattr(master, "_initialize", broken)
     csv = CsvRecorder(tmp_path / "results.csv")
     result = master.run([csv])
-    assert result.status == "failed" and result.message == "ValueError: a bug"
+    assert result.status == "failed" and result.message.startswith("ValueError: a bug (at ")
+    assert result.message.endswith(" in broken)")  # where, for a bug report
     assert csv.writer.poll() is not None  # the writer process ended with the run
 
 
@@ -231,6 +236,7 @@ def test_an_unforeseen_error_fails_the_run_and_finishes_every_observer(fmu_dir, 
     (["plant.z", "plant.z"], "plant.z is named twice"),
     (["z", "plant.zz"], "'z' is not of the form instance.variable; plant.zz: plant has no "
                         "variable 'zz'"),
+    ([123], "123 is not a name"),
 ])
 def test_a_bad_record_selection_names_every_offender(fmu_dir, record, message):
     with pytest.raises(RunError, match=message):
@@ -259,7 +265,7 @@ def test_a_memory_recorder_that_never_started_holds_an_empty_time_column():
     assert MemoryRecorder().data.dtype.names == ("time",) and len(MemoryRecorder().data) == 0
 
 
-@pytest.mark.parametrize("name", ["veh.1", "a,b", "", "tab\there", "line\nbreak"])
+@pytest.mark.parametrize("name", ["a,b", 'say "a"', "", "tab\there", "line\nbreak"])
 def test_a_component_name_that_would_break_its_columns_is_refused(fmu_dir, name):
     system = System([Component(name, fmu_dir / "ReferenceTrajectory.fmu")], [],
                     Experiment(stop=0.01))
@@ -267,13 +273,34 @@ def test_a_component_name_that_would_break_its_columns_is_refused(fmu_dir, name)
         Master(system)
 
 
-def test_a_component_name_with_spaces_runs(fmu_dir):  # as an SSP may name one
-    system = System([Component("reference 1", fmu_dir / "ReferenceTrajectory.fmu")], [],
+@pytest.mark.parametrize("name", ["reference 1", "ref.v2"])
+def test_a_component_name_with_spaces_or_dots_runs(fmu_dir, name):  # as an SSP may name one
+    system = System([Component(name, fmu_dir / "ReferenceTrajectory.fmu")], [],
                     Experiment(stop=0.01))
     memory = MemoryRecorder()
-    assert Master(system).run([memory]).ok and "reference 1.x_ref" in memory.data.dtype.names
+    assert Master(system).run([memory]).ok and f"{name}.x_ref" in memory.data.dtype.names
 
 
 def test_an_experiment_of_strings_is_refused_naming_the_fields():
     why = Experiment("0", 1.0, "0.001").problem()
     assert why == "experiment start = '0', step = '0.001': a time in seconds is a number"
+    assert Experiment(0, np.int64(1), np.float32(0.5)).problem() is None  # numpy's numbers too
+
+
+def test_a_library_that_fails_to_load_leaves_the_working_directory_where_it_was(fmu_dir,
+                                                                                tmp_path):
+    # fmpy changes into the library's folder to load it, and does not change back on failure.
+    broken = tmp_path / "ForcePulses.fmu"
+    with zipfile.ZipFile(fmu_dir / "ForcePulses.fmu") as src, \
+            zipfile.ZipFile(broken, "w") as dst:
+        for info in src.infolist():
+            garbage = info.filename.endswith(".so")
+            dst.writestr(info, b"not an ELF file" if garbage else src.read(info))
+    pool, before = FmuPool(), os.getcwd()
+    try:
+        with pytest.raises(FmuCallError, match="^pulses: loading its library failed: Failed "
+                                               "to load shared library .*ForcePulses.so"):
+            FmuInstance("pulses", read_interface(broken), pool.unzip(broken))
+    finally:
+        pool.close()
+    assert os.getcwd() == before
