@@ -53,7 +53,11 @@ class Quadrotor:
             self.saturated_steps += 1
         self.applied = [w1, w2, w3, w4]
         load = self.dynamics.rotor_load(w1, w2, w3, w4)
-        noise = self.sample_noise() if self.noisy else QUIET
+        if self.noisy:  # sample_noise's work, without its call in the common case
+            ahead = self.noise_ahead
+            noise = ahead.pop() if ahead else self.sample_noise()
+        else:
+            noise = QUIET
         s, n, rk4 = self.state, self.n_substeps, self.dynamics.rk4_step
         try:
             if n == 1:
