@@ -1065,7 +1065,7 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--budget", type=float, default=275.0,
                         help="seconds the script may take when --long auto (default 275: with "
                              "the venv and the FMU builds, `make bench` from a fresh clone then "
-                             "takes about 5 minutes here)")
+                             "stays within about 5 minutes)")
     parser.add_argument("--quick", action="store_true",
                         help="a smoke run: 2 s horizon, one repetition, no 1000 s runs; its "
                              "figures are not the benchmark's")
