@@ -100,8 +100,9 @@ class MemoryRecorder(Observer):
 
     @property
     def data(self) -> np.ndarray:
-        dtype = [(name, "f8") for name in self.columns]
-        return np.array([tuple(r) for r in self.rows], dtype=dtype)
+        if not self.rows:
+            return np.zeros(0, dtype=[(name, "f8") for name in self.columns])
+        return structured(np.array(self.rows, dtype="f8"), self.columns)
 
 
 class ResultsError(ValueError):
@@ -131,6 +132,13 @@ def read_results(path: Path) -> np.ndarray:
     if values.shape[1] != len(header):
         raise ResultsError(f"{path}: {values.shape[1]} values per row under a header of "
                            f"{len(header)} columns")
+    return structured(values, header)
+
+
+def structured(values: np.ndarray, names: list[str]) -> np.ndarray:
+    """A 2-D float array as a structured array with one field per column: a view of the
+    same numbers, without building a tuple per row."""
+    dtype = np.dtype([(name, "f8") for name in names])
     return np.ascontiguousarray(values, dtype="f8").view(dtype).ravel()
 
 
