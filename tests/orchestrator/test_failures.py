@@ -154,7 +154,7 @@ def test_a_command_started_with_ctrl_c_ignored_keeps_ignoring_it(fmu_dir, tmp_pa
     while process.poll() is None:  # from the imports to the study's figures
         os.kill(process.pid, signal.SIGINT)
         presses += 1
-        time.sleep(0.05)  # a 3 s run takes 0.6 s on a fast host: presses all along it
+        time.sleep(0.05)  # a 3 s run ends within about 1 s on a fast host
     assert process.returncode == 0 and presses > 5, process.stderr.read()
 
 
