@@ -30,7 +30,7 @@ $(STAMP): pyproject.toml
 	touch $@
 
 fmus: $(STAMP)
-	$(PY) -m fmu_wrappers build --out fmus
+	$(PY) -m quadcosim.fmu_wrappers build --out fmus
 
 # One worker per core; a module's tests stay on one worker, so its shared fixtures (the study,
 # the benchmark's smoke run, the cross-tool runs) are computed once.
@@ -41,11 +41,11 @@ lint: $(STAMP)
 	$(PY) -m ruff check .
 
 demo study: $(STAMP) fmus
-	$(PY) -m orchestrator study --output results/paper
+	$(PY) -m quadcosim study --output results/paper
 
 ssp: $(STAMP) fmus
-	$(PY) -m orchestrator export-ssp --controller idapbc -o fmus/paper_idapbc.ssp
-	$(PY) -m orchestrator export-ssp --controller backstepping -o fmus/paper_backstepping.ssp
+	$(PY) -m quadcosim export-ssp --controller idapbc -o fmus/paper_idapbc.ssp
+	$(PY) -m quadcosim export-ssp --controller backstepping -o fmus/paper_backstepping.ssp
 
 bench: $(STAMP) fmus ssp
 	$(PY) benchmarks/bench.py
@@ -56,8 +56,8 @@ docs-figures: demo
 	$(MAKE) readme
 
 readme: $(STAMP) fmus
-	$(PY) -m orchestrator.docs README.md fmus docs/figures/table.md
-	$(PY) -m orchestrator.docs docs/importing.md fmus
+	$(PY) -m quadcosim.orchestrator.cli.readme_tables README.md fmus docs/figures/table.md
+	$(PY) -m quadcosim.orchestrator.cli.readme_tables docs/importing.md fmus
 
 clean:
 	rm -rf $(VENV) results build *.egg-info .pytest_cache .ruff_cache

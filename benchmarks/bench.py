@@ -53,21 +53,21 @@ sys.path.insert(0, str(REPO))
 import blocks  # noqa: E402
 import loops  # noqa: E402
 
-from orchestrator.master import Master  # noqa: E402
-from orchestrator.scenarios import (  # noqa: E402
-    Scenario,
-    ScenarioError,
-    closed_loop,
-    load_scenario,
-)
-from orchestrator.schedule import Get, Set  # noqa: E402
-from orchestrator.ssp import read_ssp, write_ssp  # noqa: E402
-from orchestrator.system import (  # noqa: E402
+from quadcosim.orchestrator.engine.master import Master  # noqa: E402
+from quadcosim.orchestrator.engine.schedule import Get, Set  # noqa: E402
+from quadcosim.orchestrator.engine.ssp import read_ssp, write_ssp  # noqa: E402
+from quadcosim.orchestrator.engine.system import (  # noqa: E402
     Component,
     Connection,
     Endpoint,
     Experiment,
     System,
+)
+from quadcosim.orchestrator.studies.scenarios import (  # noqa: E402
+    Scenario,
+    ScenarioError,
+    closed_loop,
+    load_scenario,
 )
 
 CONTROLLERS = ("idapbc", "backstepping")
@@ -164,8 +164,8 @@ def fmu_hashes(fmu_dir: Path) -> dict[str, str]:
 def fmus_current(fmu_dir: Path) -> dict[str, bool]:
     """Whether each FMU in fmu_dir was built from the current sources (as the tests check)."""
     try:
-        from fmu_wrappers.build import is_current
-        from fmu_wrappers.catalog import CATALOG
+        from quadcosim.fmu_wrappers.build import is_current
+        from quadcosim.fmu_wrappers.catalog import CATALOG
     except ImportError:
         return {}
     return {spec.name: is_current(spec, fmu_dir / f"{spec.name}.fmu") for spec in CATALOG}
@@ -984,7 +984,7 @@ def _memory_md(r: dict) -> list[str]:
               "benchmark's own pages the child held between fork and exec. The runs execute "
               "concurrently (the 1000 s ones take about one core each), so their wall times "
               "are not benchmark figures. Each child ends without the interpreter's teardown "
-              "(orchestrator.fmu.end_process), so a nonzero exit code means it failed after "
+              "(orchestrator.engine.fmu.end_process), so a nonzero exit code means it failed after "
               "reporting.", ""]
     return lines
 

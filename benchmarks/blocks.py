@@ -23,11 +23,11 @@ from loops import (
     value_references,
 )
 
-from controllers.signals import CONTROLLER_INPUTS, REFERENCE_SIGNALS
-from orchestrator.fmu import FmuPool
-from orchestrator.interface import read_interface
-from plant.signals import DISTURBANCE_FORCES, ROTOR_COMMANDS, STATE
-from plant.vehicle import Quadrotor
+from quadcosim.controllers.signals import CONTROLLER_INPUTS, REFERENCE_SIGNALS
+from quadcosim.orchestrator.engine.fmu import FmuPool
+from quadcosim.orchestrator.engine.interface import read_interface
+from quadcosim.plant.signals import DISTURBANCE_FORCES, ROTOR_COMMANDS, STATE
+from quadcosim.plant.vehicle import Quadrotor
 
 PLANT_STEP = "plant.step (saturation, noise, RK4 1 substep)"
 QUIET_PLANT_STEP = "plant.step, noise off (saturation, RK4 1 substep)"

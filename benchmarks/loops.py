@@ -18,18 +18,18 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
-from controllers.backstepping import Backstepping, BacksteppingParameters
-from controllers.idapbc import IdaPbc, IdaPbcParameters
-from controllers.pulses import PulseParameters, Pulses
-from controllers.reference import Reference, ReferenceParameters
-from orchestrator.fmu import FmuPool
-from orchestrator.interface import FmuInterface, read_interface
-from orchestrator.master import Master, Observer, RunResult
-from orchestrator.run import run_system
-from orchestrator.system import System
-from plant.parameters import PlantParameters
-from plant.signals import STATE
-from plant.vehicle import Quadrotor
+from quadcosim.controllers.backstepping import Backstepping, BacksteppingParameters
+from quadcosim.controllers.idapbc import IdaPbc, IdaPbcParameters
+from quadcosim.controllers.pulses import PulseParameters, Pulses
+from quadcosim.controllers.reference import Reference, ReferenceParameters
+from quadcosim.orchestrator.engine.fmu import FmuPool
+from quadcosim.orchestrator.engine.interface import FmuInterface, read_interface
+from quadcosim.orchestrator.engine.master import Master, Observer, RunResult
+from quadcosim.orchestrator.engine.system import System
+from quadcosim.orchestrator.studies.run import run_system
+from quadcosim.plant.parameters import PlantParameters
+from quadcosim.plant.signals import STATE
+from quadcosim.plant.vehicle import Quadrotor
 
 LAWS = {"idapbc": (IdaPbc, IdaPbcParameters), "backstepping": (Backstepping,
                                                                  BacksteppingParameters)}
@@ -40,7 +40,7 @@ class Run:
     total: float  # s, the whole call
     loop: float | None  # s, the stepping loop alone (None: not separable)
     steps: int
-    state: list[float]  # plant state at the stop time, plant.signals.STATE order
+    state: list[float]  # plant state at the stop time, quadcosim.plant.signals.STATE order
     rows: int = 0  # rows recorded
     steady: float | None = None  # s per step, median over the recording intervals or turns
 
@@ -139,7 +139,7 @@ class FloorLoop:
     called straight from the shared libraries (see raw_library; quadcosim's master calls the
     same way) with preallocated arrays and arguments, no status checks, no recording.
     `advance(k0, k1)` takes macro steps k0 .. k1 - 1, each in quadcosim's Gauss-Seidel order
-    (orchestrator.schedule): get reference (12) and plant (12) into the controller's input array,
+    (engine.schedule): get reference (12) and plant (12) into the controller's input array,
     get disturbance (3) into the plant's input array, set controller (24), get controller (4)
     into the plant's input array, set plant (7), doStep reference, controller, plant,
     disturbance. A context manager: leaving it terminates and frees the instances."""
@@ -237,7 +237,7 @@ class FloorLoop:
             step_d(d, t, step, one)
 
     def state(self) -> list[float]:
-        """The plant's state now, plant.signals.STATE order."""
+        """The plant's state now, quadcosim.plant.signals.STATE order."""
         get_p, p, state_vr = self._state
         values = (ctypes.c_double * len(STATE))()
         if get_p(p, state_vr, ctypes.c_size_t(len(STATE)), values) != 0:

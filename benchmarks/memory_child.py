@@ -24,11 +24,11 @@ signal.signal(signal.SIGINT, signal.SIG_IGN)
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from orchestrator.fmu import end_process  # noqa: E402
-from orchestrator.master import Observer  # noqa: E402
-from orchestrator.run import run_system  # noqa: E402
-from orchestrator.scenarios import closed_loop, load_scenario  # noqa: E402
-from plant.signals import STATE  # noqa: E402
+from quadcosim.orchestrator.engine.fmu import end_process  # noqa: E402
+from quadcosim.orchestrator.engine.master import Observer  # noqa: E402
+from quadcosim.orchestrator.studies.run import run_system  # noqa: E402
+from quadcosim.orchestrator.studies.scenarios import closed_loop, load_scenario  # noqa: E402
+from quadcosim.plant.signals import STATE  # noqa: E402
 
 
 def status_kb(field: str, pid: str = "self") -> int:
@@ -125,4 +125,4 @@ def main() -> None:
 
 if __name__ == "__main__":
     main()
-    end_process(0)  # the report is out; skip the teardown (orchestrator.fmu.end_process)
+    end_process(0)  # the report is out; skip the teardown (orchestrator.engine.fmu.end_process)

@@ -17,9 +17,9 @@ from pathlib import Path
 REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO))
 
-from orchestrator.fmu import end_process  # noqa: E402
-from orchestrator.run import run_system  # noqa: E402
-from orchestrator.scenarios import closed_loop, load_scenario  # noqa: E402
+from quadcosim.orchestrator.engine.fmu import end_process  # noqa: E402
+from quadcosim.orchestrator.studies.run import run_system  # noqa: E402
+from quadcosim.orchestrator.studies.scenarios import closed_loop, load_scenario  # noqa: E402
 
 BUNDLED = re.compile(r"qcs_[0-9a-f]{10}_(plant|controllers|fmu_wrappers)_(\w+)\.py$")
 
@@ -69,4 +69,4 @@ def main() -> None:
 
 if __name__ == "__main__":
     main()
-    end_process(0)  # the report is out; skip the teardown (orchestrator.fmu.end_process)
+    end_process(0)  # the report is out; skip the teardown (orchestrator.engine.fmu.end_process)

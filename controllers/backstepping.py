@@ -17,8 +17,8 @@ import math
 from collections.abc import Sequence
 from dataclasses import dataclass
 
-from controllers.design_model import DesignConstants, wrap_angle
-from plant.quantity import POSITIVE, Bounds, quantity, require_valid
+from quadcosim.controllers.design_model import DesignConstants, wrap_angle
+from quadcosim.quantity import POSITIVE, Bounds, quantity, require_valid
 
 BOUABDALLAH_ORDER = ("phi", "theta", "psi", "z", "x", "y")
 Q_ORDER = ("x", "y", "z", "phi", "theta", "psi")
@@ -92,7 +92,7 @@ class Backstepping:
     def command(self, state: Sequence[float],
                 ref: Sequence[float]) -> tuple[float, float, float, float]:
         """Omega_i^2 (raw, unsaturated) for the measured state (12, plant.signals.STATE order)
-        and the reference (12, controllers.signals.REFERENCE_SIGNALS order)."""
+        and the reference (12, quadcosim.controllers.signals.REFERENCE_SIGNALS order)."""
         x, y, z, phi, theta, psi, xd, yd, zd, phid, thd, psid = state
         xr, yr, zr, psir, xrd, yrd, zrd, psird, xrdd, yrdd, zrdd, psirdd = ref
         vx = backstep(xr - x, xd - xrd, xrdd, *self.gx)

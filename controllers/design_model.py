@@ -19,8 +19,8 @@ import math
 from collections.abc import Sequence
 from dataclasses import dataclass
 
-from plant.compiled import compiled_function
-from plant.quantity import NON_NEGATIVE, POSITIVE, quantity, range_problems
+from quadcosim.hotpaths import compiled_function
+from quadcosim.quantity import NON_NEGATIVE, POSITIVE, quantity, range_problems
 
 TWO_PI = 2.0 * math.pi
 
@@ -61,7 +61,7 @@ def wrap_angle(angle: float) -> float:
 
 
 # The design model's maps, each written once as text: the DesignModel methods below are compiled
-# from them, and IdaPbc.command splices them in (plant/compiled.py says why). They read the
+# from them, and IdaPbc.command splices them in (quadcosim/hotpaths.py says why). They read the
 # attitude as sf, cf, st, ct, sp, cp (sin phi, cos phi, ...) with the products sf_ct, cf_ct
 # (ATTITUDE: once per call, however many maps follow) and their constants by the names the
 # `*_terms` tuples of DesignModel unpack to.

@@ -16,7 +16,7 @@ from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from types import MethodType
 
-from controllers.design_model import (
+from quadcosim.controllers.design_model import (
     ATTITUDE,
     ATTITUDE_GRADIENT,
     PSEUDO_INVERSE,
@@ -26,8 +26,8 @@ from controllers.design_model import (
     DesignModel,
     wrap_angle,
 )
-from plant.compiled import compiled_function
-from plant.quantity import NON_NEGATIVE, POSITIVE, Bounds, quantity, require_valid
+from quadcosim.hotpaths import compiled_function
+from quadcosim.quantity import NON_NEGATIVE, POSITIVE, Bounds, quantity, require_valid
 
 DAMPING_READINGS = {
     0: "B_J' diag(kv_1..kv_6) q_dot_e",
@@ -89,8 +89,8 @@ _DAMPED_OUTPUT = {
 
 _COMMAND_START = '''def command(self, state: "Sequence[float]",
             ref: "Sequence[float]") -> "tuple[float, float, float, float]":
-    """Omega_i^2 (raw, unsaturated) for the measured state (12, plant.signals.STATE order)
-    and the reference (12, controllers.signals.REFERENCE_SIGNALS order)."""
+    """Omega_i^2 (raw, unsaturated) for the measured state (12, quadcosim.plant.signals.STATE order)
+    and the reference (12, quadcosim.controllers.signals.REFERENCE_SIGNALS order)."""
     x, y, z, phi, theta, psi, x_dot, y_dot, z_dot, phi_dot, theta_dot, psi_dot = state
     xr, yr, zr, psir, xrd, yrd, zrd, psird, xrdd, yrdd, zrdd, psirdd = ref
     m_d, Ixx_d, Iyy_d, Izz_d, kp1, kp2, kp3, kp4, k1, k2, k3, k4, k5, k6, kv_passive = (
@@ -119,7 +119,7 @@ _COMMAND_END = '''
 def _command_source(damping: int) -> str:
     """IdaPbc.command for one damping reading, with the design model's maps spliced in: of
     its seven calls only wrap_angle is left, which saves a fifth of the law's time
-    (plant/compiled.py)."""
+    (quadcosim/hotpaths.py)."""
     return (_COMMAND_START + ATTITUDE + ATTITUDE_GRADIENT
             + "\n    # u_me = B_J^# (grad_q H - grad U_d + M_d q_r_ddot), eq. (23).\n"
             "    v0, v1 = m_d * xrdd - kp1 * ex, m_d * yrdd - kp2 * ey\n"

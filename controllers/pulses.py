@@ -10,7 +10,7 @@ pulse must switch at the same step in all of them.
 
 from dataclasses import dataclass
 
-from plant.quantity import POSITIVE, quantity, range_problems, require_valid
+from quadcosim.quantity import POSITIVE, quantity, range_problems, require_valid
 
 TIME_TOLERANCE = 1e-9  # s
 

@@ -15,7 +15,7 @@ path 2, "lemniscate": the figure eight of Gerono, faded in by s(t / ramp_time):
 import math
 from dataclasses import dataclass
 
-from plant.quantity import POSITIVE, quantity, range_problems, require_valid
+from quadcosim.quantity import POSITIVE, quantity, range_problems, require_valid
 
 PATHS = {0: "paper helix", 1: "hover at a point", 2: "lemniscate (figure eight)"}
 HELIX_RATE = 2.0 * math.pi / 25.0

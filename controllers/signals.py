@@ -5,7 +5,7 @@ here is the order of every `ref12` tuple in the laws: values, then first derivat
 second derivatives, each in the order x, y, z, psi. Plant state names come from plant.signals.
 """
 
-from plant.signals import DISPLAY_UNIT_OF, STATE, UNIT_OF
+from quadcosim.plant.signals import DISPLAY_UNIT_OF, STATE, UNIT_OF
 
 REFERENCE = ("x_ref", "y_ref", "z_ref", "psi_ref")
 REFERENCE_DOTS = tuple(f"{n}_dot" for n in REFERENCE)

@@ -1,15 +1,15 @@
-"""`python -m fmu_wrappers build [--out DIR] [NAME ...]`: build and validate the FMUs."""
+"""`python -m quadcosim.fmu_wrappers build [--out DIR] [NAME ...]`: build and validate the FMUs."""
 
 import argparse
 import sys
 from pathlib import Path
 
-from fmu_wrappers.build import build_all
-from fmu_wrappers.catalog import CATALOG
+from quadcosim.fmu_wrappers.build import build_all
+from quadcosim.fmu_wrappers.catalog import CATALOG
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(prog="python -m fmu_wrappers", description=__doc__)
+    parser = argparse.ArgumentParser(prog="python -m quadcosim.fmu_wrappers", description=__doc__)
     sub = parser.add_subparsers(dest="command", required=True)
     cmd = sub.add_parser("build", help="build and validate FMUs")
     cmd.add_argument("names", nargs="*", metavar="NAME",

@@ -6,11 +6,13 @@ declared in ModelStructure): they are recomputed lazily on fmi2GetReal after any
 and doStep only advances time (after checking the inputs are finite).
 """
 
-from controllers.backstepping import Backstepping, BacksteppingParameters
-from controllers.signals import CONTROLLER_TIMING
-from fmu_wrappers.base import Var, parameters_of
-from fmu_wrappers.controller_io import COMMAND, INPUTS, command_outputs
-from fmu_wrappers.controller_io import ControllerSlave as Fmi2Slave  # found by text "(Fmi2Slave)"
+from quadcosim.controllers.backstepping import Backstepping, BacksteppingParameters
+from quadcosim.controllers.signals import CONTROLLER_TIMING
+from quadcosim.fmu_wrappers.base import Var, parameters_of
+from quadcosim.fmu_wrappers.controller_io import COMMAND, INPUTS, command_outputs
+from quadcosim.fmu_wrappers.controller_io import (
+    ControllerSlave as Fmi2Slave,  # found by text "(Fmi2Slave)"
+)
 
 OUTPUTS = command_outputs("") + (
     Var("U1", "output", "N", "Commanded total thrust of the outer loop (>= 0)"),

@@ -18,8 +18,8 @@ from pythonfmu import Fmi2Causality, Fmi2Slave, Fmi2Variability, Integer, Real
 from pythonfmu.default_experiment import DefaultExperiment
 from pythonfmu.enums import Fmi2Status
 
-from fmu_wrappers.pythonfmu_exit import release_state_at_exit
-from plant.quantity import declared_range
+from quadcosim.fmu_wrappers.pythonfmu_exit import release_state_at_exit
+from quadcosim.quantity import declared_range
 
 
 @dataclass(frozen=True)
@@ -38,7 +38,7 @@ class Var:
 
 
 def parameters_of(cls: type, exclude: tuple[str, ...] = ()) -> tuple[Var, ...]:
-    """FMU parameters from a parameter dataclass whose fields are `plant.quantity` fields."""
+    """FMU parameters from a parameter dataclass whose fields are `quadcosim.quantity` fields."""
     return tuple(
         Var(f.name, "parameter", f.metadata["unit"], f.metadata["description"], f.default,
             f.metadata["display_unit"], isinstance(f.default, int), *declared_range(f))
@@ -84,7 +84,7 @@ class TableSlave(Fmi2Slave):
 
     VARIABLES: tuple[Var, ...] = ()
     DIRECT_FEEDTHROUGH = False  # do outputs depend on inputs at the same instant?
-    PARAMETERS: type | None = None  # the parameter dataclass (plant.quantity fields)
+    PARAMETERS: type | None = None  # the parameter dataclass (quadcosim.quantity fields)
     LAW: type | None = None  # the block's model, built from valid PARAMETERS at initialization
     # The paper's run: what a tool that imports one FMU proposes (the scenarios set their own).
     default_experiment = DefaultExperiment(start_time=0.0, stop_time=100.0, step_size=1e-3)

@@ -14,11 +14,11 @@ import pythonfmu
 from fmpy.validation import validate_fmu
 from pythonfmu import FmuBuilder
 
-from fmu_wrappers import bundle as bundler
-from fmu_wrappers import model_description
-from fmu_wrappers.bundle import bundle
-from fmu_wrappers.catalog import CATALOG, FmuSpec
-from fmu_wrappers.model_description import complete, stable_guid
+from quadcosim.fmu_wrappers import bundle as bundler
+from quadcosim.fmu_wrappers import model_description
+from quadcosim.fmu_wrappers.bundle import bundle
+from quadcosim.fmu_wrappers.catalog import CATALOG, FmuSpec
+from quadcosim.fmu_wrappers.model_description import complete, stable_guid
 
 FMU_VERSION = "0.1.0"
 FIXED_DATE = (1980, 1, 1, 0, 0, 0)  # zip timestamps: the same source gives the same archive

@@ -1,26 +1,20 @@
 """Collect the project modules an FMU needs and rename them so they are unique to that FMU.
 
-pythonfmu FMUs share the host interpreter's `sys.modules`: two FMUs that both ship `plant`, or
-an FMU shipping `plant` into a host that has imported the project's `plant`, would silently run
-whichever was imported first. So every bundled module is renamed `qcs_<digest>_<pkg>_<module>`,
-the digest being a hash of all bundled sources, and its project imports are rewritten to match.
-Project modules may only import each other as `from <package>.<module> import names`.
+pythonfmu FMUs share the host interpreter's `sys.modules`: two FMUs that both ship
+`quadcosim.plant.dynamics`, or an FMU shipping it into a host that has imported the project,
+would silently run whichever was imported first. So every bundled module is renamed
+`qcs_<digest>_<package>_<module>`, the digest being a hash of all bundled sources. What an FMU
+carries is read from the imports (each module's syntax tree), starting at its wrapper; project
+modules import each other as `from quadcosim.<package>.<module> import names`.
 """
 
+import ast
 import hashlib
 import importlib.util
-import re
 from dataclasses import dataclass
 from pathlib import Path
 
-PROJECT_PACKAGES = ("plant", "controllers", "fmu_wrappers", "orchestrator")
-_IMPORT = re.compile(
-    r"^(?P<indent>[ \t]*)(?:from|import)\s+(?P<module>(?:"
-    + "|".join(PROJECT_PACKAGES)
-    + r")(?:\.\w+)*)\b(?P<rest>.*)$",
-    re.M,
-)
-_FROM_MODULE = re.compile(r"^\s*import\s")
+PROJECT = "quadcosim"
 
 
 class BundleError(Exception):
@@ -41,16 +35,23 @@ def _source(module: str) -> str:
     return Path(spec.origin).read_text(encoding="utf-8")
 
 
-def _project_imports(module: str, text: str) -> list[str]:
+def _project_imports(module: str, text: str) -> list[tuple[int, str]]:
+    """(line number, module) of each project import in `text`, read from its syntax tree."""
     found = []
-    for match in _IMPORT.finditer(text):
-        target, rest = match["module"], match["rest"]
-        if "." not in target or not _FROM_MODULE.match(rest):
-            raise BundleError(
-                f"{module}: write project imports as 'from package.module import names' "
-                f"(found: {match.group(0).strip()!r})"
-            )
-        found.append(target)
+    for node in ast.walk(ast.parse(text, filename=module)):
+        if isinstance(node, ast.Import) and any(
+                alias.name.split(".")[0] == PROJECT for alias in node.names):
+            raise BundleError(f"{module}:{node.lineno}: write project imports as "
+                              f"'from {PROJECT}.package.module import names'")
+        if not isinstance(node, ast.ImportFrom):
+            continue
+        target = node.module or ""
+        if node.level or target == PROJECT:
+            raise BundleError(f"{module}:{node.lineno}: write project imports as "
+                              f"'from {PROJECT}.package.module import names' (absolute, from "
+                              f"the module itself)")
+        if target.startswith(PROJECT + "."):
+            found.append((node.lineno, target))
     return found
 
 
@@ -63,7 +64,7 @@ def collect(root_module: str) -> dict[str, str]:
         if module in sources:
             continue
         sources[module] = _source(module)
-        pending += _project_imports(module, sources[module])
+        pending += [target for _, target in _project_imports(module, sources[module])]
     return sources
 
 
@@ -78,12 +79,16 @@ def bundle(root_module: str, extra: str = "") -> Bundle:
     prefix = f"qcs_{digest[:10]}"
 
     def unique(module: str) -> str:
-        return f"{prefix}_{module.replace('.', '_')}"
+        return f"{prefix}_{module.removeprefix(PROJECT + '.').replace('.', '_')}"
 
-    def rewrite(text: str) -> str:
-        return _IMPORT.sub(
-            lambda m: f"{m['indent']}from {unique(m['module'])}{m['rest']}", text
-        )
+    def rewrite(module: str, text: str) -> str:
+        lines = text.splitlines(keepends=True)
+        for number, target in _project_imports(module, text):
+            line = lines[number - 1]
+            lines[number - 1] = line.replace(f"from {target} ", f"from {unique(target)} ", 1)
+            if lines[number - 1] == line:
+                raise BundleError(f"{module}:{number}: put 'from {target}' on one line")
+        return "".join(lines)
 
-    files = {f"{unique(m)}.py": rewrite(text) for m, text in sources.items()}
+    files = {f"{unique(m)}.py": rewrite(m, text) for m, text in sources.items()}
     return Bundle(digest, unique(root_module), files)

@@ -10,11 +10,11 @@ class FmuSpec:
 
 
 CATALOG = (
-    FmuSpec("QuadrotorPlant", "fmu_wrappers.plant"),
-    FmuSpec("IdaPbcController", "fmu_wrappers.idapbc"),
-    FmuSpec("BacksteppingController", "fmu_wrappers.backstepping"),
-    FmuSpec("ReferenceTrajectory", "fmu_wrappers.reference"),
-    FmuSpec("ForcePulses", "fmu_wrappers.pulses"),
+    FmuSpec("QuadrotorPlant", "quadcosim.fmu_wrappers.plant"),
+    FmuSpec("IdaPbcController", "quadcosim.fmu_wrappers.idapbc"),
+    FmuSpec("BacksteppingController", "quadcosim.fmu_wrappers.backstepping"),
+    FmuSpec("ReferenceTrajectory", "quadcosim.fmu_wrappers.reference"),
+    FmuSpec("ForcePulses", "quadcosim.fmu_wrappers.pulses"),
 )
 
 

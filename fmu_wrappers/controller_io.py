@@ -6,14 +6,14 @@ fmi2GetReal after any fmi2SetReal, refusing non-finite inputs, and doStep only a
 (checking the inputs set since the last command).
 """
 
-from controllers.signals import (
+from quadcosim.controllers.signals import (
     CONTROLLER_INPUT_DESCRIPTION,
     CONTROLLER_INPUT_DISPLAY_UNIT_OF,
     CONTROLLER_INPUT_UNIT_OF,
     CONTROLLER_INPUTS,
 )
-from fmu_wrappers.base import TableSlave, Var
-from plant.signals import ROTOR_COMMANDS
+from quadcosim.fmu_wrappers.base import TableSlave, Var
+from quadcosim.plant.signals import ROTOR_COMMANDS
 
 INPUTS = tuple(
     Var(n, "input", CONTROLLER_INPUT_UNIT_OF[n], CONTROLLER_INPUT_DESCRIPTION[n], 0.0,

@@ -5,11 +5,13 @@ declared in ModelStructure): they are recomputed lazily on fmi2GetReal after any
 and doStep only advances time (after checking the inputs are finite).
 """
 
-from controllers.idapbc import IdaPbc, IdaPbcParameters
-from controllers.signals import CONTROLLER_TIMING
-from fmu_wrappers.base import Var, parameters_of
-from fmu_wrappers.controller_io import COMMAND, INPUTS, command_outputs
-from fmu_wrappers.controller_io import ControllerSlave as Fmi2Slave  # found by text "(Fmi2Slave)"
+from quadcosim.controllers.idapbc import IdaPbc, IdaPbcParameters
+from quadcosim.controllers.signals import CONTROLLER_TIMING
+from quadcosim.fmu_wrappers.base import Var, parameters_of
+from quadcosim.fmu_wrappers.controller_io import COMMAND, INPUTS, command_outputs
+from quadcosim.fmu_wrappers.controller_io import (
+    ControllerSlave as Fmi2Slave,  # found by text "(Fmi2Slave)"
+)
 
 OUTPUTS = command_outputs(", u_me + u_aa") + (
     Var("H_d", "output", "J", "Desired closed-loop energy 1/2 q_dot_e' M_d q_dot_e + U_d(q_e)"),

@@ -11,8 +11,8 @@ import uuid
 import xml.etree.ElementTree as ET
 from collections.abc import Sequence
 
-from fmu_wrappers.base import Var
-from plant.quantity import DISPLAY_UNITS
+from quadcosim.fmu_wrappers.base import Var
+from quadcosim.quantity import DISPLAY_UNITS
 
 # SI base-unit exponents of every unit the wrappers use (FMI 2.0 BaseUnit attributes).
 BASE_UNITS: dict[str, dict[str, int]] = {

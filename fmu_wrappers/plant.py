@@ -7,11 +7,19 @@ inputs used during that step. No output depends directly on an input.
 
 from pythonfmu.enums import Fmi2Status
 
-from fmu_wrappers.base import TableSlave as Fmi2Slave  # pythonfmu finds "(Fmi2Slave)" by text
-from fmu_wrappers.base import Var, parameters_of
-from plant.parameters import PlantParameters
-from plant.signals import DISPLAY_UNIT_OF, DISTURBANCE_FORCES, ROTOR_COMMANDS, STATE, UNIT_OF
-from plant.vehicle import LeftDomain, Quadrotor
+from quadcosim.fmu_wrappers.base import (
+    TableSlave as Fmi2Slave,  # pythonfmu finds "(Fmi2Slave)" by text
+)
+from quadcosim.fmu_wrappers.base import Var, parameters_of
+from quadcosim.plant.parameters import PlantParameters
+from quadcosim.plant.signals import (
+    DISPLAY_UNIT_OF,
+    DISTURBANCE_FORCES,
+    ROTOR_COMMANDS,
+    STATE,
+    UNIT_OF,
+)
+from quadcosim.plant.vehicle import LeftDomain, Quadrotor
 
 INPUTS = tuple(
     Var(n, "input", "rad2/s2", f"Commanded Omega^2 of rotor {i} (clamped to [0, Omega2_max])")

@@ -4,9 +4,11 @@ Timing: no inputs; the outputs are the force at the FMU's current time: the star
 initialization, t + h after doStep(t, h). A pulse is on for t in [t_i, t_i + width).
 """
 
-from controllers.pulses import PulseParameters, Pulses
-from fmu_wrappers.base import TableSlave as Fmi2Slave  # pythonfmu finds "(Fmi2Slave)" by text
-from fmu_wrappers.base import Var, parameters_of
+from quadcosim.controllers.pulses import PulseParameters, Pulses
+from quadcosim.fmu_wrappers.base import (
+    TableSlave as Fmi2Slave,  # pythonfmu finds "(Fmi2Slave)" by text
+)
+from quadcosim.fmu_wrappers.base import Var, parameters_of
 
 OUTPUTS = tuple(
     Var(f"F_{axis}", "output", "N", f"Disturbance force along world +{axis.upper()} (connect to "

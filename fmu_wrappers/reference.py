@@ -4,15 +4,17 @@ Timing: no inputs; the outputs are the reference at the FMU's current time: the 
 initialization, t + h after doStep(t, h).
 """
 
-from controllers.reference import Reference, ReferenceParameters
-from controllers.signals import (
+from quadcosim.controllers.reference import Reference, ReferenceParameters
+from quadcosim.controllers.signals import (
     REFERENCE_DESCRIPTION,
     REFERENCE_DISPLAY_UNIT_OF,
     REFERENCE_SIGNALS,
     REFERENCE_UNIT_OF,
 )
-from fmu_wrappers.base import TableSlave as Fmi2Slave  # pythonfmu finds "(Fmi2Slave)" by text
-from fmu_wrappers.base import Var, parameters_of
+from quadcosim.fmu_wrappers.base import (
+    TableSlave as Fmi2Slave,  # pythonfmu finds "(Fmi2Slave)" by text
+)
+from quadcosim.fmu_wrappers.base import Var, parameters_of
 
 OUTPUTS = tuple(
     Var(n, "output", REFERENCE_UNIT_OF[n], REFERENCE_DESCRIPTION[n], 0.0,

@@ -23,8 +23,8 @@ import math
 from collections.abc import Sequence
 from math import cos, sin
 
-from plant.compiled import compiled_function
-from plant.parameters import PlantParameters
+from quadcosim.hotpaths import compiled_function
+from quadcosim.plant.parameters import PlantParameters
 
 QUIET = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0)  # no process noise
 

@@ -7,7 +7,7 @@ r = (rx, ry, rz) is the vector from B to the centre of mass, in body axes.
 import math
 from dataclasses import dataclass
 
-from plant.quantity import NON_NEGATIVE, POSITIVE, Bounds, quantity, range_problems
+from quadcosim.quantity import NON_NEGATIVE, POSITIVE, Bounds, quantity, range_problems
 
 PITCH_LIMIT = math.radians(89.0)  # W(eta) is singular at |theta| = 90 deg
 INERTIA_INPUTS = ("m", "Ixx", "Iyy", "Izz", "Ixy", "Ixz", "Iyz", "rx", "ry", "rz")

@@ -9,9 +9,9 @@ import math
 import random
 from collections.abc import Sequence
 
-from plant.dynamics import QUIET, QuadrotorDynamics
-from plant.parameters import PITCH_LIMIT, PlantParameters
-from plant.quantity import require_valid
+from quadcosim.plant.dynamics import QUIET, QuadrotorDynamics
+from quadcosim.plant.parameters import PITCH_LIMIT, PlantParameters
+from quadcosim.quantity import require_valid
 
 NOISE_BATCH = 250  # steps of noise drawn at once
 

@@ -5,9 +5,9 @@ from pathlib import Path
 
 import pytest
 
-from fmu_wrappers.build import build_all, is_current
-from fmu_wrappers.catalog import CATALOG
-from orchestrator.fmu import end_process
+from quadcosim.fmu_wrappers.build import build_all, is_current
+from quadcosim.fmu_wrappers.catalog import CATALOG
+from quadcosim.orchestrator.engine.fmu import end_process
 
 REPO = Path(__file__).resolve().parents[1]
 EXIT_STATUS = pytest.StashKey[int]()
@@ -47,6 +47,6 @@ def pytest_sessionfinish(session, exitstatus) -> None:
 
 def pytest_unconfigure(config) -> None:
     """The suite's verdict is printed: end the process as the CLI does once FMUs were loaded
-    (orchestrator.fmu.end_process), so a teardown abort cannot turn a pass into a failure."""
+    (orchestrator.engine.fmu.end_process), so a teardown abort cannot turn a pass into a failure."""
     if EXIT_STATUS in config.stash:
         end_process(config.stash[EXIT_STATUS])

@@ -14,8 +14,8 @@ from types import SimpleNamespace
 
 import pytest
 
-from orchestrator.master import RunResult
-from orchestrator.system import Experiment
+from quadcosim.orchestrator.engine.master import RunResult
+from quadcosim.orchestrator.engine.system import Experiment
 
 REPO = Path(__file__).resolve().parents[2]
 BENCH = REPO / "benchmarks" / "bench.py"

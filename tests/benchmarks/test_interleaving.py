@@ -12,7 +12,7 @@ from types import SimpleNamespace
 
 import pytest
 
-from orchestrator.system import Experiment
+from quadcosim.orchestrator.engine.system import Experiment
 
 REPO = Path(__file__).resolve().parents[2]
 sys.path.insert(0, str(REPO / "benchmarks"))
@@ -228,7 +228,7 @@ def test_the_state_check_compares_quadcosim_with_its_first_floor() -> None:
 
 
 def test_n_vehicles_run_beside_n_floors_of_one_vehicle(fmu_dir, monkeypatch, tmp_path) -> None:
-    from orchestrator.scenarios import closed_loop, load_scenario
+    from quadcosim.orchestrator.studies.scenarios import closed_loop, load_scenario
 
     seen = []
 

@@ -5,8 +5,8 @@ from pathlib import Path
 
 import pytest
 
-from fmu_wrappers.build import build
-from fmu_wrappers.catalog import spec_named
+from quadcosim.fmu_wrappers.build import build
+from quadcosim.fmu_wrappers.catalog import spec_named
 from tests.controllers.loop_harness import SCENARIOS, Outcome, simulate
 
 CONTROL_FMUS = ("IdaPbcController", "BacksteppingController", "ReferenceTrajectory",

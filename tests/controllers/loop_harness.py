@@ -12,13 +12,13 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
-from controllers.backstepping import Backstepping, BacksteppingParameters
-from controllers.idapbc import DAMPING_READINGS, IdaPbc, IdaPbcParameters
-from controllers.pulses import PulseParameters, Pulses
-from controllers.reference import Reference, ReferenceParameters
-from plant.dynamics import QuadrotorDynamics
-from plant.parameters import PlantParameters
-from plant.vehicle import LeftDomain, Quadrotor
+from quadcosim.controllers.backstepping import Backstepping, BacksteppingParameters
+from quadcosim.controllers.idapbc import DAMPING_READINGS, IdaPbc, IdaPbcParameters
+from quadcosim.controllers.pulses import PulseParameters, Pulses
+from quadcosim.controllers.reference import Reference, ReferenceParameters
+from quadcosim.plant.dynamics import QuadrotorDynamics
+from quadcosim.plant.parameters import PlantParameters
+from quadcosim.plant.vehicle import LeftDomain, Quadrotor
 
 STEP = 1e-3
 DURATION = 100.0

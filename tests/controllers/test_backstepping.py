@@ -6,9 +6,9 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
-from controllers.backstepping import Backstepping, BacksteppingParameters, backstep
-from plant.dynamics import QuadrotorDynamics
-from plant.parameters import PlantParameters
+from quadcosim.controllers.backstepping import Backstepping, BacksteppingParameters, backstep
+from quadcosim.plant.dynamics import QuadrotorDynamics
+from quadcosim.plant.parameters import PlantParameters
 from tests.controllers.named_problems import assert_one_named_problem
 
 P = BacksteppingParameters()

@@ -9,7 +9,7 @@ import math
 
 import pytest
 
-from controllers.idapbc import IdaPbc, IdaPbcParameters
+from quadcosim.controllers.idapbc import IdaPbc, IdaPbcParameters
 from tests.controllers.loop_harness import (
     DURATION,
     SCENARIOS,

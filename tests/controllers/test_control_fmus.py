@@ -7,14 +7,14 @@ import pytest
 from fmpy.fmi1 import FMICallException
 from fmpy.validation import validate_fmu
 
-from controllers.backstepping import Backstepping, BacksteppingParameters
-from controllers.idapbc import IdaPbc, IdaPbcParameters
-from controllers.pulses import PulseParameters, Pulses
-from controllers.reference import Reference, ReferenceParameters
-from controllers.signals import REFERENCE_SIGNALS
-from plant.parameters import PlantParameters
-from plant.signals import DISPLAY_UNIT_OF, ROTOR_COMMANDS, STATE, UNIT_OF
-from plant.vehicle import Quadrotor
+from quadcosim.controllers.backstepping import Backstepping, BacksteppingParameters
+from quadcosim.controllers.idapbc import IdaPbc, IdaPbcParameters
+from quadcosim.controllers.pulses import PulseParameters, Pulses
+from quadcosim.controllers.reference import Reference, ReferenceParameters
+from quadcosim.controllers.signals import REFERENCE_SIGNALS
+from quadcosim.plant.parameters import PlantParameters
+from quadcosim.plant.signals import DISPLAY_UNIT_OF, ROTOR_COMMANDS, STATE, UNIT_OF
+from quadcosim.plant.vehicle import Quadrotor
 from tests.controllers.conftest import CONTROL_FMUS
 from tests.fmi_slave import Slave
 

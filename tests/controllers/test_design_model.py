@@ -5,7 +5,7 @@ import math
 import numpy as np
 import pytest
 
-from controllers.design_model import DesignModel, attitude, wrap_angle
+from quadcosim.controllers.design_model import DesignModel, attitude, wrap_angle
 from tests.controllers.paper_matrices import (
     TILT,
     Ixx,

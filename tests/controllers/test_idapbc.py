@@ -7,9 +7,9 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
-from controllers.idapbc import IdaPbc, IdaPbcParameters
-from plant.dynamics import QuadrotorDynamics
-from plant.parameters import PlantParameters
+from quadcosim.controllers.idapbc import IdaPbc, IdaPbcParameters
+from quadcosim.plant.dynamics import QuadrotorDynamics
+from quadcosim.plant.parameters import PlantParameters
 from tests.controllers.named_problems import assert_one_named_problem
 from tests.controllers.paper_matrices import hamiltonian, paper_input_matrix
 

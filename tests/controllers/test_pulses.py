@@ -5,7 +5,7 @@ from dataclasses import replace
 
 import pytest
 
-from controllers.pulses import TIME_TOLERANCE, PulseParameters, Pulses
+from quadcosim.controllers.pulses import TIME_TOLERANCE, PulseParameters, Pulses
 
 P = PulseParameters()
 

@@ -6,7 +6,7 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
-from controllers.reference import Reference, ReferenceParameters, smoothstep
+from quadcosim.controllers.reference import Reference, ReferenceParameters, smoothstep
 from tests.controllers.named_problems import assert_one_named_problem
 
 P = ReferenceParameters()

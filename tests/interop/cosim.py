@@ -26,12 +26,12 @@ from pathlib import Path
 
 import numpy as np
 
-from orchestrator.master import Master
-from orchestrator.recorder import MemoryRecorder
-from orchestrator.scenarios import closed_loop, load_scenario
-from orchestrator.ssp import write_ssp
-from orchestrator.system import System
-from plant.signals import STATE
+from quadcosim.orchestrator.engine.master import Master
+from quadcosim.orchestrator.engine.recorder import MemoryRecorder
+from quadcosim.orchestrator.engine.ssp import write_ssp
+from quadcosim.orchestrator.engine.system import System
+from quadcosim.orchestrator.studies.scenarios import closed_loop, load_scenario
+from quadcosim.plant.signals import STATE
 
 H = 1e-3  # s, the paper's communication step
 STOP = 20.0  # s

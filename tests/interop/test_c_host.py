@@ -17,9 +17,9 @@ import numpy as np
 import pytest
 from fmpy import read_model_description
 
-from controllers.reference import Reference, ReferenceParameters
-from controllers.signals import REFERENCE_SIGNALS
-from plant.signals import STATE
+from quadcosim.controllers.reference import Reference, ReferenceParameters
+from quadcosim.controllers.signals import REFERENCE_SIGNALS
+from quadcosim.plant.signals import STATE
 from tests.fmi_slave import Slave
 
 pytestmark = pytest.mark.interop

@@ -27,9 +27,9 @@ conventions, 0; the running-sum clock alone 1.4e-12). docs/importing.md quotes t
 import numpy as np
 import pytest
 
-from controllers.pulses import TIME_TOLERANCE
-from plant.parameters import PlantParameters
-from plant.signals import STATE
+from quadcosim.controllers.pulses import TIME_TOLERANCE
+from quadcosim.plant.parameters import PlantParameters
+from quadcosim.plant.signals import STATE
 from tests.interop.cosim import (
     CONTROLLERS,
     GAUSS_SEIDEL_VS_JACOBI,

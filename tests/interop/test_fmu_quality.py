@@ -20,16 +20,16 @@ from fmpy.fmi1 import FMICallException
 from fmpy.fmi2 import FMU2Slave, fmi2CallbackFunctions
 from fmpy.validation import validate_fmu
 
-from fmu_wrappers import bundle as bundler
-from fmu_wrappers import model_description
-from fmu_wrappers.build import build, expected_guid, is_current
-from fmu_wrappers.catalog import CATALOG
-from orchestrator.fmu import unpack_problem
-from orchestrator.master import Master
-from orchestrator.recorder import MemoryRecorder
-from orchestrator.scenarios import closed_loop, load_scenario
-from orchestrator.ssp import read_ssp, write_ssp
-from plant.signals import STATE
+from quadcosim.fmu_wrappers import bundle as bundler
+from quadcosim.fmu_wrappers import model_description
+from quadcosim.fmu_wrappers.build import build, expected_guid, is_current
+from quadcosim.fmu_wrappers.catalog import CATALOG
+from quadcosim.orchestrator.engine.fmu import unpack_problem
+from quadcosim.orchestrator.engine.master import Master
+from quadcosim.orchestrator.engine.recorder import MemoryRecorder
+from quadcosim.orchestrator.engine.ssp import read_ssp, write_ssp
+from quadcosim.orchestrator.studies.scenarios import closed_loop, load_scenario
+from quadcosim.plant.signals import STATE
 from tests.fmi_slave import Slave
 
 pytestmark = pytest.mark.interop
@@ -437,7 +437,7 @@ def test_a_pythonfmu_crashes_its_host_exactly_where_the_master_refuses_to_unpack
         fmu_dir, tmp_path, name):
     # pythonfmu 0.7 decodes only %20 of the resource URI fmpy passes (percent-encoded); it then
     # cannot import its slave and calls through a NULL pointer. If this starts to pass for a
-    # refused folder, pythonfmu got fixed and orchestrator.fmu.unpack_problem can go.
+    # refused folder, pythonfmu got fixed and orchestrator.engine.fmu.unpack_problem can go.
     folder = tmp_path / name
     folder.mkdir()
     run = subprocess.run([sys.executable, "-m", "fmpy", "simulate",

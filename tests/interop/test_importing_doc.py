@@ -11,9 +11,9 @@ from pathlib import Path
 
 import pytest
 
-from orchestrator.docs import readme_with_generated_sections
-from orchestrator.scenarios import closed_loop, load_scenario
-from orchestrator.ssp import write_ssp
+from quadcosim.orchestrator.cli.readme_tables import readme_with_generated_sections
+from quadcosim.orchestrator.engine.ssp import write_ssp
+from quadcosim.orchestrator.studies.scenarios import closed_loop, load_scenario
 from tests.interop.cosim import GAUSS_SEIDEL_VS_JACOBI
 
 DOC = Path(__file__).resolve().parents[2] / "docs" / "importing.md"
@@ -23,7 +23,7 @@ pytestmark = pytest.mark.interop
 def test_interface_tables_are_current(fmu_dir):
     expected = readme_with_generated_sections(DOC, fmu_dir, None)
     assert DOC.read_text(encoding="utf-8") == expected, (
-        "run `python -m orchestrator.docs docs/importing.md fmus`")
+        "run `python -m quadcosim.orchestrator.cli.readme_tables docs/importing.md fmus`")
 
 
 def short(value: float) -> str:

@@ -16,7 +16,7 @@ from pathlib import Path
 
 import pytest
 
-from fmu_wrappers import pythonfmu_exit
+from quadcosim.fmu_wrappers import pythonfmu_exit
 
 pytestmark = pytest.mark.interop
 BARE_HOST = Path(__file__).resolve().parents[1] / "bare_host.py"

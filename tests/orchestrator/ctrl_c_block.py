@@ -4,8 +4,10 @@ runs (pythonfmu would turn the KeyboardInterrupt raised there into fmi2Fatal).""
 
 import signal
 
-from fmu_wrappers.base import TableSlave as Fmi2Slave  # pythonfmu finds "(Fmi2Slave)" by text
-from fmu_wrappers.base import Var
+from quadcosim.fmu_wrappers.base import (
+    TableSlave as Fmi2Slave,  # pythonfmu finds "(Fmi2Slave)" by text
+)
+from quadcosim.fmu_wrappers.base import Var
 
 
 class CtrlCBlock(Fmi2Slave):

@@ -1,10 +1,12 @@
 """FaultyController.fmu, for the tests only: the controller interface, a hover command, and a
 ZeroDivisionError inside the control law from t = 0.2 s on."""
 
-from controllers.signals import CONTROLLER_INPUT_UNIT_OF, CONTROLLER_INPUTS
-from fmu_wrappers.base import TableSlave as Fmi2Slave  # pythonfmu finds "(Fmi2Slave)" by text
-from fmu_wrappers.base import Var
-from plant.signals import ROTOR_COMMANDS
+from quadcosim.controllers.signals import CONTROLLER_INPUT_UNIT_OF, CONTROLLER_INPUTS
+from quadcosim.fmu_wrappers.base import (
+    TableSlave as Fmi2Slave,  # pythonfmu finds "(Fmi2Slave)" by text
+)
+from quadcosim.fmu_wrappers.base import Var
+from quadcosim.plant.signals import ROTOR_COMMANDS
 
 INPUTS = tuple(Var(n, "input", CONTROLLER_INPUT_UNIT_OF[n], "as the real controllers")
                for n in CONTROLLER_INPUTS)

@@ -6,7 +6,8 @@ import math
 import numpy as np
 import pytest
 
-from orchestrator.plots import (
+from quadcosim.orchestrator.engine.system import Experiment
+from quadcosim.orchestrator.studies.plots import (
     _after_transient,
     all_pulses,
     clamped_rows,
@@ -14,7 +15,7 @@ from orchestrator.plots import (
     references,
     rotor_limit,
 )
-from orchestrator.report import (
+from quadcosim.orchestrator.studies.report import (
     _disturbance_bullet,
     _motion,
     _path_bullet,
@@ -22,9 +23,8 @@ from orchestrator.report import (
     _settled,
     _whole_run,
 )
-from orchestrator.scenarios import pulse_onsets
-from orchestrator.study import pulse_response
-from orchestrator.system import Experiment
+from quadcosim.orchestrator.studies.scenarios import pulse_onsets
+from quadcosim.orchestrator.studies.study import pulse_response
 
 PULSES = {"amplitude": 10.0, "width": 0.1, "t_x": 4.0, "t_y": 48.0, "t_z": 80.0}
 NOISY = {"noise_std_lin": 0.2, "noise_std_ang": 0.1, "noise_seed": 3}

@@ -9,13 +9,13 @@ from pathlib import Path, PureWindowsPath
 import numpy as np
 import pytest
 
-from orchestrator import checks
-from orchestrator.checks import check_system
-from orchestrator.fmu import FmuPool, UnpackError, unpack_problem
-from orchestrator.interface import read_interface
-from orchestrator.master import Master, SystemCheckError
-from orchestrator.scenarios import closed_loop, load_scenario
-from orchestrator.system import Component, Connection, Endpoint, Experiment, System
+from quadcosim.orchestrator.engine import checks
+from quadcosim.orchestrator.engine.checks import check_system
+from quadcosim.orchestrator.engine.fmu import FmuPool, UnpackError, unpack_problem
+from quadcosim.orchestrator.engine.interface import read_interface
+from quadcosim.orchestrator.engine.master import Master, SystemCheckError
+from quadcosim.orchestrator.engine.system import Component, Connection, Endpoint, Experiment, System
+from quadcosim.orchestrator.studies.scenarios import closed_loop, load_scenario
 
 
 @pytest.fixture()

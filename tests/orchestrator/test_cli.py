@@ -10,16 +10,17 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from orchestrator.cli import parse_value
-from orchestrator.interface import read_interface
-from orchestrator.recorder import read_results
-from orchestrator.ssp import read_ssp
+from quadcosim.orchestrator.cli.commands import parse_value
+from quadcosim.orchestrator.engine.interface import read_interface
+from quadcosim.orchestrator.engine.recorder import read_results
+from quadcosim.orchestrator.engine.ssp import read_ssp
+from quadcosim.orchestrator.studies.scenarios import PAPER
 
 REPO = Path(__file__).resolve().parents[2]
 
 
 def quadcosim(*args) -> subprocess.CompletedProcess:
-    return subprocess.run([sys.executable, "-m", "orchestrator", *map(str, args)], cwd=REPO,
+    return subprocess.run([sys.executable, "-m", "quadcosim", *map(str, args)], cwd=REPO,
                           capture_output=True, text=True, timeout=300)
 
 
@@ -172,13 +173,13 @@ def test_a_temp_folder_a_pythonfmu_would_crash_in_is_refused_by_run_and_validate
     folder = tmp_path / "caf\u00e9"
     folder.mkdir()
     env = {**os.environ, "TMPDIR": str(folder)}
-    run = subprocess.run([sys.executable, "-m", "orchestrator", "run", "--stop-time", "0.01",
+    run = subprocess.run([sys.executable, "-m", "quadcosim", "run", "--stop-time", "0.01",
                           "--output", str(tmp_path / "out")], cwd=REPO, capture_output=True,
                          text=True, timeout=300, env=env)
     assert run.returncode == 2, run.stderr
     assert f"FMUs are unpacked under {folder}, whose path has '\u00e9'" in run.stderr
     assert "Traceback" not in run.stderr
-    validate = subprocess.run([sys.executable, "-m", "orchestrator", "validate",
+    validate = subprocess.run([sys.executable, "-m", "quadcosim", "validate",
                                str(fmu_dir / "QuadrotorPlant.fmu")], cwd=REPO,
                               capture_output=True, text=True, timeout=300, env=env)
     assert validate.returncode == 1
@@ -377,13 +378,13 @@ def test_a_study_that_cannot_build_its_fmus_names_the_folder(tmp_path, unwritabl
 ])
 def test_verbose_before_or_after_the_command(argv, verbose):
     # After it is where "(run with --verbose for the trace)" sends users.
-    from orchestrator.cli import build_parser
+    from quadcosim.orchestrator.cli.commands import build_parser
 
     assert build_parser().parse_args(argv).verbose is verbose
 
 
 def test_a_system_name_gives_one_folder_inside_results():
-    from orchestrator.cli import folder_name
+    from quadcosim.orchestrator.cli.commands import folder_name
 
     for name in ("../../elsewhere", "a/b", "my loop", ".hidden", ""):
         folder = Path("results") / folder_name(name)
@@ -413,11 +414,11 @@ def test_an_unknown_controller_is_refused_by_argparse():
 
 
 def test_a_scenario_of_ones_own_runs_into_its_own_folder_not_the_papers(fmu_dir, tmp_path):
-    scenario = json.loads((REPO / "orchestrator" / "scenarios" / "paper.json").read_text())
+    scenario = json.loads(PAPER.read_text())
     (tmp_path / "mine.json").write_text(json.dumps({**scenario, "name": "mine"}))
     (tmp_path / "copy.json").write_text(json.dumps(scenario))  # still named "paper"
     for args in ([], ["--scenario", "mine.json"], ["--scenario", "copy.json"]):
-        result = subprocess.run([sys.executable, "-m", "orchestrator", "run", *args,
+        result = subprocess.run([sys.executable, "-m", "quadcosim", "run", *args,
                                  "--stop-time", "0.1", "--fmu-dir", str(fmu_dir), "--quiet"],
                                 cwd=tmp_path, capture_output=True, text=True, timeout=300)
         assert result.returncode == 0, result.stderr

@@ -1,4 +1,4 @@
-"""The results.csv writer process (orchestrator/csv_writer.py), driven through its pipe as
+"""The results.csv writer process (orchestrator/engine/csv_writer.py), driven through its pipe as
 CsvRecorder drives it: rows arrive whole whatever the reads cut, a cut last row is an error, and
 its memory does not grow with the number of sends."""
 
@@ -11,7 +11,7 @@ from pathlib import Path
 
 import pytest
 
-from orchestrator.recorder import WRITER
+from quadcosim.orchestrator.engine.recorder import WRITER
 
 COLUMNS = 48  # the paper loop's 47 outputs and the time
 

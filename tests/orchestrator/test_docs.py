@@ -3,7 +3,7 @@ from docs/figures (`make readme` / `make docs-figures` regenerate them)."""
 
 from pathlib import Path
 
-from orchestrator.docs import readme_with_generated_sections
+from quadcosim.orchestrator.cli.readme_tables import readme_with_generated_sections
 
 REPO = Path(__file__).resolve().parents[2]
 

@@ -17,20 +17,25 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from fmu_wrappers.build import build
-from fmu_wrappers.catalog import FmuSpec
-from orchestrator.fmu import FmuInstance, initialization_problems
-from orchestrator.master import Master, Observer, RunError
-from orchestrator.recorder import SEND_BYTES, CsvRecorder, MemoryRecorder, read_results
-from orchestrator.run import run_system
-from orchestrator.scenarios import closed_loop, load_scenario
-from orchestrator.system import Component, Experiment, System
+from quadcosim.fmu_wrappers.build import build
+from quadcosim.fmu_wrappers.catalog import FmuSpec
+from quadcosim.orchestrator.engine.fmu import FmuInstance, initialization_problems
+from quadcosim.orchestrator.engine.master import Master, Observer, RunError
+from quadcosim.orchestrator.engine.recorder import (
+    SEND_BYTES,
+    CsvRecorder,
+    MemoryRecorder,
+    read_results,
+)
+from quadcosim.orchestrator.engine.system import Component, Experiment, System
+from quadcosim.orchestrator.studies.run import run_system
+from quadcosim.orchestrator.studies.scenarios import closed_loop, load_scenario
 
 REPO = Path(__file__).resolve().parents[2]
 
 
 def quadcosim(*args, **kwargs) -> subprocess.CompletedProcess:
-    return subprocess.run([sys.executable, "-m", "orchestrator", *args], cwd=REPO,
+    return subprocess.run([sys.executable, "-m", "quadcosim", *args], cwd=REPO,
                           capture_output=True, text=True, timeout=300, **kwargs)
 
 
@@ -146,7 +151,7 @@ def ignoring_ctrl_c() -> None:
 
 @pytest.mark.parametrize("command", [["run", "--stop-time", "3"], ["study", "--stop-time", "3"]])
 def test_a_command_started_with_ctrl_c_ignored_keeps_ignoring_it(fmu_dir, tmp_path, command):
-    process = subprocess.Popen([sys.executable, "-m", "orchestrator", *command, "--fmu-dir",
+    process = subprocess.Popen([sys.executable, "-m", "quadcosim", *command, "--fmu-dir",
                                 str(fmu_dir), "--output", str(tmp_path / "out"), "--quiet"],
                                cwd=REPO, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
                                text=True, preexec_fn=ignoring_ctrl_c)
@@ -160,7 +165,7 @@ def test_a_command_started_with_ctrl_c_ignored_keeps_ignoring_it(fmu_dir, tmp_pa
 
 def test_ctrl_c_stops_cleanly_and_keeps_results(fmu_dir, tmp_path):
     out = tmp_path / "run"
-    command = [sys.executable, "-m", "orchestrator", "run", "--fmu-dir", str(fmu_dir),
+    command = [sys.executable, "-m", "quadcosim", "run", "--fmu-dir", str(fmu_dir),
                "--output", str(out), "--quiet"]
     process = subprocess.Popen(command, cwd=REPO, stdout=subprocess.PIPE,
                                stderr=subprocess.PIPE, text=True, preexec_fn=at_a_terminal)
@@ -185,7 +190,7 @@ def test_a_killed_run_keeps_every_row_it_had_sent(fmu_dir, tmp_path):
     out = tmp_path / "run"
     out.mkdir()
     (out / "summary.json").write_text('{"status": "completed"}')  # an earlier run's
-    command = [sys.executable, "-m", "orchestrator", "run", "--fmu-dir", str(fmu_dir),
+    command = [sys.executable, "-m", "quadcosim", "run", "--fmu-dir", str(fmu_dir),
                "--output", str(out), "--quiet"]
     process = subprocess.Popen(command, cwd=REPO, stdout=subprocess.DEVNULL,
                                stderr=subprocess.DEVNULL)
@@ -338,7 +343,7 @@ class InterruptAt(Observer):
 
 
 def test_ctrl_c_stops_within_poll_steps_whatever_the_output_interval(fmu_dir, default_sigint):
-    from orchestrator.master import POLL_STEPS
+    from quadcosim.orchestrator.engine.master import POLL_STEPS
 
     system = closed_loop(load_scenario(), fmu_dir, "backstepping").with_experiment(stop=5.0)
     result = Master(system, output_interval=5.0).run([InterruptAt(1)])  # rows at 0 and 5 s
@@ -360,7 +365,7 @@ def test_ctrl_c_stops_a_study_and_both_of_its_runs(fmu_dir, tmp_path):
     # The terminal's SIGINT reaches the study process only (its workers have their own process
     # group): it must forward the press and end promptly with both runs' rows kept.
     out = tmp_path / "study"
-    process = subprocess.Popen([sys.executable, "-m", "orchestrator", "study", "--stop-time",
+    process = subprocess.Popen([sys.executable, "-m", "quadcosim", "study", "--stop-time",
                                 "100", "--fmu-dir", str(fmu_dir), "--output", str(out),
                                 "--quiet"], cwd=REPO, stdout=subprocess.PIPE,
                                stderr=subprocess.PIPE, text=True, preexec_fn=at_a_terminal)
@@ -384,7 +389,7 @@ def test_a_study_whose_parent_is_killed_stops_its_runs_and_keeps_their_rows(fmu_
     # The workers have their own process group, so a SIGTERM to the study's process (or a
     # hang-up) does not reach them: they must notice their parent is gone and stop.
     out = tmp_path / "study"
-    process = subprocess.Popen([sys.executable, "-m", "orchestrator", "study", "--stop-time",
+    process = subprocess.Popen([sys.executable, "-m", "quadcosim", "study", "--stop-time",
                                 "100", "--fmu-dir", str(fmu_dir), "--output", str(out),
                                 "--quiet"], cwd=REPO, stdout=subprocess.DEVNULL,
                                stderr=subprocess.DEVNULL)
@@ -404,8 +409,8 @@ def test_a_study_whose_parent_is_killed_stops_its_runs_and_keeps_their_rows(fmu_
 
 
 def test_an_exception_in_a_worker_reaches_the_caller(fmu_dir, tmp_path):
-    from orchestrator.batch import run_controllers
-    from orchestrator.scenarios import PAPER
+    from quadcosim.orchestrator.studies.batch import run_controllers
+    from quadcosim.orchestrator.studies.scenarios import PAPER
 
     (tmp_path / "a_file").write_text("")
     with pytest.raises(RunError, match="cannot make the output folder .*a_file/(idapbc|"

@@ -10,22 +10,22 @@ import zipfile
 import numpy as np
 import pytest
 
-from controllers.backstepping import Backstepping, BacksteppingParameters
-from controllers.idapbc import IdaPbc, IdaPbcParameters
-from controllers.pulses import PulseParameters, Pulses
-from controllers.reference import Reference, ReferenceParameters
-from orchestrator.fmu import FmuCallError, FmuInstance, FmuPool
-from orchestrator.interface import read_interface
-from orchestrator.master import Master, Observer, RunError, SystemCheckError
-from orchestrator.metrics import hover_omega2
-from orchestrator.recorder import CsvRecorder, MemoryRecorder
-from orchestrator.run import run_system
-from orchestrator.scenarios import closed_loop, load_scenario
-from orchestrator.schedule import Get, Set
-from orchestrator.system import Component, Experiment, System
-from plant.parameters import PlantParameters
-from plant.signals import STATE
-from plant.vehicle import Quadrotor
+from quadcosim.controllers.backstepping import Backstepping, BacksteppingParameters
+from quadcosim.controllers.idapbc import IdaPbc, IdaPbcParameters
+from quadcosim.controllers.pulses import PulseParameters, Pulses
+from quadcosim.controllers.reference import Reference, ReferenceParameters
+from quadcosim.orchestrator.engine.fmu import FmuCallError, FmuInstance, FmuPool
+from quadcosim.orchestrator.engine.interface import read_interface
+from quadcosim.orchestrator.engine.master import Master, Observer, RunError, SystemCheckError
+from quadcosim.orchestrator.engine.recorder import CsvRecorder, MemoryRecorder
+from quadcosim.orchestrator.engine.schedule import Get, Set
+from quadcosim.orchestrator.engine.system import Component, Experiment, System
+from quadcosim.orchestrator.studies.metrics import hover_omega2
+from quadcosim.orchestrator.studies.run import run_system
+from quadcosim.orchestrator.studies.scenarios import closed_loop, load_scenario
+from quadcosim.plant.parameters import PlantParameters
+from quadcosim.plant.signals import STATE
+from quadcosim.plant.vehicle import Quadrotor
 
 H = 1e-3
 CONTROLLERS = {"idapbc": lambda: IdaPbc(IdaPbcParameters()),

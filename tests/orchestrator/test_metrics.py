@@ -4,14 +4,14 @@ import math
 
 import pytest
 
-from orchestrator.metrics import (
+from quadcosim.orchestrator.studies.metrics import (
     POSE,
     REFERENCE,
     TrackingMetrics,
     hover_omega2,
     plant_parameters,
 )
-from orchestrator.scenarios import closed_loop, load_scenario
+from quadcosim.orchestrator.studies.scenarios import closed_loop, load_scenario
 
 COLUMNS = ([f"plant.{n}" for n in POSE] + [f"reference.{n}" for n in REFERENCE]
            + [f"plant.Omega2_applied_{i}" for i in range(1, 5)] + ["plant.saturated_steps"])

@@ -5,9 +5,14 @@ import json
 
 import pytest
 
-from orchestrator.checks import check_system
-from orchestrator.scenarios import PAPER, ScenarioError, closed_loop, load_scenario
-from orchestrator.system import Experiment
+from quadcosim.orchestrator.engine.checks import check_system
+from quadcosim.orchestrator.engine.system import Experiment
+from quadcosim.orchestrator.studies.scenarios import (
+    PAPER,
+    ScenarioError,
+    closed_loop,
+    load_scenario,
+)
 
 
 def test_the_paper_scenario_is_the_papers_experiment():

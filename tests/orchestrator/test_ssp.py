@@ -16,12 +16,20 @@ from fmpy import read_model_description
 from fmpy.ssp.simulation import simulate_ssp
 from fmpy.ssp.ssd import Parameter, ParameterSet, read_ssd
 
-from orchestrator.checks import check_system
-from orchestrator.interface import read_interface
-from orchestrator.ssp import SSC_NS, SSD_NAME, SSD_NS, SspError, read_algorithm, read_ssp, write_ssp
-from orchestrator.system import Component, Connection, Endpoint, Experiment, System
-from plant.parameters import PlantParameters
-from plant.vehicle import Quadrotor
+from quadcosim.orchestrator.engine.checks import check_system
+from quadcosim.orchestrator.engine.interface import read_interface
+from quadcosim.orchestrator.engine.ssp import (
+    SSC_NS,
+    SSD_NAME,
+    SSD_NS,
+    SspError,
+    read_algorithm,
+    read_ssp,
+    write_ssp,
+)
+from quadcosim.orchestrator.engine.system import Component, Connection, Endpoint, Experiment, System
+from quadcosim.plant.parameters import PlantParameters
+from quadcosim.plant.vehicle import Quadrotor
 
 PLANT = "QuadrotorPlant.fmu"
 H = 1e-3

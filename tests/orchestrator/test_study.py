@@ -8,10 +8,10 @@ from pathlib import Path
 
 import pytest
 
-from orchestrator.batch import study_system
-from orchestrator.plots import FIGURES
-from orchestrator.scenarios import load_scenario
-from orchestrator.study import check_study, run_study
+from quadcosim.orchestrator.studies.batch import study_system
+from quadcosim.orchestrator.studies.plots import FIGURES
+from quadcosim.orchestrator.studies.scenarios import load_scenario
+from quadcosim.orchestrator.studies.study import check_study, run_study
 
 REPO = Path(__file__).resolve().parents[2]
 OUTPUTS = (*FIGURES, "table.md", "table.json", "report.md")
@@ -103,7 +103,7 @@ def test_figures_are_redrawn_from_results_csv_alone(short_study, tmp_path):
         run.mkdir()
         (run / "results.csv").write_bytes((short_study / controller / "results.csv").read_bytes())
         runs.append(run)
-    result = subprocess.run([sys.executable, "-m", "orchestrator", "plot", *map(str, runs),
+    result = subprocess.run([sys.executable, "-m", "quadcosim", "plot", *map(str, runs),
                              "--output", str(tmp_path / "figs")], cwd=REPO,
                             capture_output=True, text=True, timeout=300)
     assert result.returncode == 0, result.stderr
@@ -132,9 +132,9 @@ def test_the_full_paper_scenario_with_noise_meets_the_papers_claims(fmu_dir, tmp
 
 def test_on_one_core_the_runs_go_one_after_the_other_with_their_progress(fmu_dir, tmp_path,
                                                                          monkeypatch):
-    from orchestrator import batch
-    from orchestrator.master import Observer
-    from orchestrator.scenarios import PAPER
+    from quadcosim.orchestrator.engine.master import Observer
+    from quadcosim.orchestrator.studies import batch
+    from quadcosim.orchestrator.studies.scenarios import PAPER
 
     seen: dict[str, int] = {}
 
@@ -185,7 +185,7 @@ def test_a_study_whose_runs_both_fail_early_draws_only_the_pulses_they_lived_to(
     # A 1e9 N pulse at 1 s throws both vehicles out of the model's domain in that step: the
     # pulses at 2 and 25 s of the 30 s planned are no part of either run, and their lines
     # stretched the figures' time axis to 25 s.
-    import orchestrator.study as study
+    import quadcosim.orchestrator.studies.study as study
 
     drawn = []
     monkeypatch.setattr(study, "draw_figures", lambda _runs, _out, pulses: drawn.append(pulses))

@@ -3,7 +3,7 @@ from M(q) and U(q) of the paper, with exact derivatives by the complex-step meth
 
 import numpy as np
 
-from plant.parameters import PlantParameters
+from quadcosim.plant.parameters import PlantParameters
 
 STEP = 1e-30  # complex-step increment: derivatives exact to rounding
 

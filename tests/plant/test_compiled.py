@@ -4,7 +4,7 @@ import traceback
 
 import pytest
 
-from plant.compiled import compiled_function
+from quadcosim.hotpaths import compiled_function
 
 SOURCE = "def scaled(x):\n    a, b = x\n    return gain * a + b\n"
 

@@ -7,9 +7,9 @@ import re
 import numpy as np
 import pytest
 
-from plant.dynamics import QuadrotorDynamics
-from plant.parameters import PlantParameters
-from plant.vehicle import LeftDomain, Quadrotor
+from quadcosim.plant.dynamics import QuadrotorDynamics
+from quadcosim.plant.parameters import PlantParameters
+from quadcosim.plant.vehicle import LeftDomain, Quadrotor
 from tests.plant import euler_lagrange
 
 H = 1e-3

@@ -12,11 +12,11 @@ from fmpy import read_model_description
 from fmpy.fmi1 import FMICallException
 from fmpy.validation import validate_fmu
 
-from fmu_wrappers.build import build
-from fmu_wrappers.catalog import spec_named
-from plant.parameters import PlantParameters
-from plant.signals import STATE
-from plant.vehicle import LeftDomain, Quadrotor
+from quadcosim.fmu_wrappers.build import build
+from quadcosim.fmu_wrappers.catalog import spec_named
+from quadcosim.plant.parameters import PlantParameters
+from quadcosim.plant.signals import STATE
+from quadcosim.plant.vehicle import LeftDomain, Quadrotor
 from tests.fmi_slave import Slave
 
 H = 1e-3

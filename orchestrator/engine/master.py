@@ -23,12 +23,18 @@ from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from orchestrator.checks import check_system
-from orchestrator.fmu import FmuCallError, FmuInstance, FmuPool, UnpackError
-from orchestrator.interface import FmuInterface, Variable, read_interface
-from orchestrator.interrupts import NotedInterrupt
-from orchestrator.schedule import ALGORITHMS, Get, Set, transfer_order
-from orchestrator.system import Connection, Endpoint, Experiment, System, SystemDefinitionError
+from quadcosim.orchestrator.engine.checks import check_system
+from quadcosim.orchestrator.engine.fmu import FmuCallError, FmuInstance, FmuPool, UnpackError
+from quadcosim.orchestrator.engine.interface import FmuInterface, Variable, read_interface
+from quadcosim.orchestrator.engine.interrupts import NotedInterrupt
+from quadcosim.orchestrator.engine.schedule import ALGORITHMS, Get, Set, transfer_order
+from quadcosim.orchestrator.engine.system import (
+    Connection,
+    Endpoint,
+    Experiment,
+    System,
+    SystemDefinitionError,
+)
 
 RECORDABLE = ("Real", "Integer", "Boolean", "Enumeration")
 POLL_STEPS = 100  # Ctrl-C waits at most this many steps (0.1 s of the paper loop at 1 kHz)
@@ -196,7 +202,7 @@ def _nearest(interval: float, experiment: Experiment) -> str:
 class Master:
     """Runs one System; `run(observers)` returns a RunResult and never raises for a failed
     simulation. The constructor raises RunError when the run cannot start: SystemCheckError
-    with every problem of the static checks (orchestrator.checks), or a bad setting. One run at
+    with every problem of the static checks (engine.checks), or a bad setting. One run at
     a time per Master; Masters in several threads share one interpreter (no speed-up) and only
     the main thread's run answers Ctrl-C."""
 
@@ -211,7 +217,7 @@ class Master:
         problems = check_system(system, algorithm)
         if problems:
             raise SystemCheckError(problems)
-        # Resolved now, not when a run loads them (orchestrator.fmu._LOADING: fmpy changes the
+        # Resolved now, not when a run loads them (fmu._LOADING: fmpy changes the
         # working directory of the process while it loads a library).
         self._fmus = {c.name: Path(c.fmu).resolve() for c in system.components}
         finite = math.isfinite(output_interval)

@@ -4,8 +4,8 @@ import json
 from collections.abc import Iterable
 from pathlib import Path
 
-from orchestrator.scenarios import LABELS, Scenario, pulse_onsets
-from orchestrator.system import Experiment
+from quadcosim.orchestrator.engine.system import Experiment
+from quadcosim.orchestrator.studies.scenarios import LABELS, Scenario, pulse_onsets
 
 TRANSIENT_M = 0.1  # an initial error from which the start transient is worth a sentence
 

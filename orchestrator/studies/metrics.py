@@ -9,9 +9,9 @@ import math
 from collections.abc import Mapping
 from operator import itemgetter
 
-from orchestrator.interface import read_interface
-from orchestrator.master import Observer, RunResult
-from orchestrator.system import System
+from quadcosim.orchestrator.engine.interface import read_interface
+from quadcosim.orchestrator.engine.master import Observer, RunResult
+from quadcosim.orchestrator.engine.system import System
 
 SETTLED_AFTER = 10.0  # s after the start: the position transient from (1, 1, 0) is over by
 # then (IDA-PBC's yaw still rings until about 20 s: README "Against the paper")

@@ -22,9 +22,9 @@ from urllib.parse import quote
 from fmpy import extract, fmi2, freeLibrary
 from fmpy.fmi2 import FMU2Slave, fmi2CallbackFunctions, fmi2CallbackLoggerTYPE
 
-from orchestrator.interface import FmuInterface, Variable, read_interface
-from orchestrator.interrupts import NotedInterrupt
-from orchestrator.system import Component, System
+from quadcosim.orchestrator.engine.interface import FmuInterface, Variable, read_interface
+from quadcosim.orchestrator.engine.interrupts import NotedInterrupt
+from quadcosim.orchestrator.engine.system import Component, System
 
 SLAVE_MODULE = "resources/slavemodule.txt"  # where PythonFMU names the slave script
 STATUS = ("OK", "Warning", "Discard", "Error", "Fatal", "Pending")

@@ -10,9 +10,9 @@ import math
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from orchestrator.interface import InterfaceError, read_interface
-from orchestrator.schedule import ALGORITHMS
-from orchestrator.system import Component, Connection, Endpoint, Experiment, System
+from quadcosim.orchestrator.engine.interface import InterfaceError, read_interface
+from quadcosim.orchestrator.engine.schedule import ALGORITHMS
+from quadcosim.orchestrator.engine.system import Component, Connection, Endpoint, Experiment, System
 
 PAPER = Path(__file__).with_name("paper.json")
 CONTROLLERS = {"idapbc": "IdaPbcController.fmu", "backstepping": "BacksteppingController.fmu"}
@@ -50,7 +50,7 @@ class Scenario:
 
 
 def load_scenario(path: Path = PAPER) -> Scenario:
-    """A scenario from its JSON file (see orchestrator/scenarios/paper.json); raises
+    """A scenario from its JSON file (see orchestrator/studies/scenarios/paper.json); raises
     ScenarioError listing every problem of the file."""
     path = Path(path)
     if path.is_dir():

@@ -26,12 +26,17 @@ from collections.abc import Sequence
 from dataclasses import replace
 from pathlib import Path
 
-from orchestrator.fmu import end_process
-from orchestrator.master import Observer
-from orchestrator.recorder import Progress
-from orchestrator.run import run_system
-from orchestrator.scenarios import Scenario, closed_loop, for_controller, load_scenario
-from orchestrator.system import System
+from quadcosim.orchestrator.engine.fmu import end_process
+from quadcosim.orchestrator.engine.master import Observer
+from quadcosim.orchestrator.engine.recorder import Progress
+from quadcosim.orchestrator.engine.system import System
+from quadcosim.orchestrator.studies.run import run_system
+from quadcosim.orchestrator.studies.scenarios import (
+    Scenario,
+    closed_loop,
+    for_controller,
+    load_scenario,
+)
 
 STOP_GRACE_S = 30.0  # how long interrupted workers get to finish their files
 
@@ -77,7 +82,7 @@ def _worker(args: tuple, messages, show_progress: bool, log_levels: tuple[int, i
     """A worker process: its own process group, then SIGINT unblocked and back to the default,
     the parent's logging levels (root, FMU messages), one run whose summary (or the exception
     that stopped it) goes to the parent. It stops its run as if interrupted when the parent
-    dies, and ends without the interpreter's teardown (see orchestrator.fmu.end_process)."""
+    dies, and ends without the interpreter's teardown (see orchestrator.engine.fmu.end_process)."""
     os.setpgrp()
     signal.pthread_sigmask(signal.SIG_UNBLOCK, {signal.SIGINT})  # a press until now: ignored
     signal.signal(signal.SIGINT, signal.default_int_handler)

@@ -1,7 +1,7 @@
 """The paper study end to end: both controllers on the same scenario, then figures, table and
 report under results/paper/ (`quadcosim study`, `make demo`).
 
-The two runs go to separate processes when the machine has the cores (orchestrator.batch); each
+The two runs go to separate processes when the machine has the cores (studies.batch); each
 writes its own results.csv and summary.json, and everything after the runs is drawn from those
 files.
 """
@@ -14,15 +14,15 @@ from pathlib import Path
 
 import numpy as np
 
-from orchestrator.batch import run_controllers, study_system
-from orchestrator.checks import check_system
-from orchestrator.interface import read_interface
-from orchestrator.master import Master, SystemCheckError
-from orchestrator.metrics import TrackingMetrics, hover_omega2
-from orchestrator.plots import FIGURES, draw_figures, pulse_instants, until
-from orchestrator.recorder import read_results
-from orchestrator.report import write_report, write_table
-from orchestrator.scenarios import (
+from quadcosim.orchestrator.engine.checks import check_system
+from quadcosim.orchestrator.engine.interface import read_interface
+from quadcosim.orchestrator.engine.master import Master, SystemCheckError
+from quadcosim.orchestrator.engine.recorder import read_results
+from quadcosim.orchestrator.studies.batch import run_controllers, study_system
+from quadcosim.orchestrator.studies.metrics import TrackingMetrics, hover_omega2
+from quadcosim.orchestrator.studies.plots import FIGURES, draw_figures, pulse_instants, until
+from quadcosim.orchestrator.studies.report import write_report, write_table
+from quadcosim.orchestrator.studies.scenarios import (
     BLOCKS,
     CONTROLLERS,
     LABELS,
@@ -38,8 +38,8 @@ BAND_FLOOR_M = 0.01  # a pulse's band is twice the error at its onset, and at le
 
 def ensure_fmus(fmu_dir: Path, echo: Callable[[str], object] = print) -> None:
     """Build the FMUs that are missing or older than their sources."""
-    from fmu_wrappers.build import build, is_current
-    from fmu_wrappers.catalog import CATALOG
+    from quadcosim.fmu_wrappers.build import build, is_current
+    from quadcosim.fmu_wrappers.catalog import CATALOG
 
     for spec in CATALOG:
         path = Path(fmu_dir) / f"{spec.name}.fmu"

@@ -1,5 +1,5 @@
 """Observers of a run: the CSV stream, the in-memory array, the progress line (the tracking
-metrics are observed in orchestrator/metrics.py, summary.json is written by orchestrator/run.py).
+metrics are observed in studies/metrics.py, summary.json is written by studies/run.py).
 Each sees only the rows the master hands it (libcosim's observer idea)."""
 
 import itertools
@@ -13,8 +13,8 @@ from typing import TextIO
 
 import numpy as np
 
-from orchestrator.master import Observer, RunResult
-from orchestrator.system import System
+from quadcosim.orchestrator.engine.master import Observer, RunResult
+from quadcosim.orchestrator.engine.system import System
 
 WRITER = Path(__file__).with_name("csv_writer.py")
 # Bytes per send by default: half of a Linux pipe's 64 KiB, so that a send fits beside what the

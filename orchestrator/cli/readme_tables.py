@@ -5,7 +5,7 @@ a test compares)."""
 import re
 from pathlib import Path
 
-from orchestrator.interface import FmuInterface, read_interface
+from quadcosim.orchestrator.engine.interface import FmuInterface, read_interface
 
 START, END = "<!-- interfaces:start -->", "<!-- interfaces:end -->"
 TABLE_START, TABLE_END = "<!-- table:start -->", "<!-- table:end -->"

@@ -1,8 +1,8 @@
-"""`python -m orchestrator` is the `quadcosim` command."""
+"""`python -m quadcosim` is the `quadcosim` command."""
 
 import sys
 
-from orchestrator.interrupts import NotedInterrupt
+from quadcosim.orchestrator.engine.interrupts import NotedInterrupt
 
 
 def main() -> int:
@@ -10,7 +10,7 @@ def main() -> int:
     interrupt inside numpy's import surfaces as an ImportError), and ends it quietly (130);
     started with Ctrl-C ignored (a background job), it keeps ignoring it."""
     with NotedInterrupt() as loading:
-        from orchestrator.cli import main as command
+        from quadcosim.orchestrator.cli.commands import main as command
     if loading.pressed:
         sys.stderr.write("interrupted\n")
         return 130

@@ -2,7 +2,7 @@
 
 This is the Python API behind `quadcosim run`:
 
-    from orchestrator.run import run_system
+    from quadcosim.orchestrator.studies.run import run_system
     outcome = run_system(system, "results/idapbc")
     outcome.data["plant.z"]      # numpy structured array, one field per column
 """
@@ -20,11 +20,16 @@ from pathlib import Path
 
 import numpy as np
 
-from orchestrator.interface import read_interface
-from orchestrator.master import Master, Observer, RunError, RunResult
-from orchestrator.metrics import TrackingMetrics
-from orchestrator.recorder import CsvRecorder, MemoryRecorder, Progress, read_results
-from orchestrator.system import System
+from quadcosim.orchestrator.engine.interface import read_interface
+from quadcosim.orchestrator.engine.master import Master, Observer, RunError, RunResult
+from quadcosim.orchestrator.engine.recorder import (
+    CsvRecorder,
+    MemoryRecorder,
+    Progress,
+    read_results,
+)
+from quadcosim.orchestrator.engine.system import System
+from quadcosim.orchestrator.studies.metrics import TrackingMetrics
 
 
 @dataclass

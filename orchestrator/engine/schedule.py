@@ -11,8 +11,8 @@ sees the others as they were after the last step, the semantics of fmpy.ssp and 
 
 from dataclasses import dataclass
 
-from orchestrator.interface import FmuInterface
-from orchestrator.system import Connection
+from quadcosim.orchestrator.engine.interface import FmuInterface
+from quadcosim.orchestrator.engine.system import Connection
 
 ALGORITHMS = ("gauss-seidel", "jacobi")
 

@@ -18,10 +18,10 @@ matplotlib.use("Agg")  # headless: files only
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
-from orchestrator.metrics import wrap  # noqa: E402
-from orchestrator.recorder import ResultsError, read_results  # noqa: E402
-from orchestrator.scenarios import LABELS, pulse_onsets  # noqa: E402
-from orchestrator.system import Experiment  # noqa: E402
+from quadcosim.orchestrator.engine.recorder import ResultsError, read_results  # noqa: E402
+from quadcosim.orchestrator.engine.system import Experiment  # noqa: E402
+from quadcosim.orchestrator.studies.metrics import wrap  # noqa: E402
+from quadcosim.orchestrator.studies.scenarios import LABELS, pulse_onsets  # noqa: E402
 
 COLOURS = {"idapbc": "tab:blue", "backstepping": "tab:orange"}
 REFERENCE_STYLES = ("k--", "k:", "k-.")  # one per distinct reference among the runs drawn

@@ -10,10 +10,10 @@ from pathlib import Path
 
 import fmpy
 
-from orchestrator.fmu import SLAVE_MODULE, is_pythonfmu, unpack_problem
-from orchestrator.interface import FmuInterface, InterfaceError, read_interface
-from orchestrator.schedule import AlgebraicLoopError, transfer_order
-from orchestrator.system import Endpoint, System, value_problem
+from quadcosim.orchestrator.engine.fmu import SLAVE_MODULE, is_pythonfmu, unpack_problem
+from quadcosim.orchestrator.engine.interface import FmuInterface, InterfaceError, read_interface
+from quadcosim.orchestrator.engine.schedule import AlgebraicLoopError, transfer_order
+from quadcosim.orchestrator.engine.system import Endpoint, System, value_problem
 
 
 def _suggest(name: str, valid) -> str:

@@ -19,14 +19,31 @@ from pathlib import Path
 
 from fmpy.validation import validate_fmu
 
-from orchestrator.checks import archive_problems, check_system, unpack_problems
-from orchestrator.fmu import end_process, fmu_libraries_loaded, initialization_problems
-from orchestrator.interface import InterfaceError, read_interface
-from orchestrator.master import Master, OutputIntervalError, RunError, SystemCheckError
-from orchestrator.metrics import SETTLED_AFTER, SETTLED_FOR
-from orchestrator.recorder import ResultsError
-from orchestrator.run import Outcome, interactive, run_system
-from orchestrator.scenarios import (
+from quadcosim.orchestrator.engine.checks import archive_problems, check_system, unpack_problems
+from quadcosim.orchestrator.engine.fmu import (
+    end_process,
+    fmu_libraries_loaded,
+    initialization_problems,
+)
+from quadcosim.orchestrator.engine.interface import InterfaceError, read_interface
+from quadcosim.orchestrator.engine.master import (
+    Master,
+    OutputIntervalError,
+    RunError,
+    SystemCheckError,
+)
+from quadcosim.orchestrator.engine.recorder import ResultsError
+from quadcosim.orchestrator.engine.schedule import ALGORITHMS
+from quadcosim.orchestrator.engine.ssp import SspError, read_algorithm, read_ssp, write_ssp
+from quadcosim.orchestrator.engine.system import (
+    Component,
+    ParameterValue,
+    System,
+    SystemDefinitionError,
+)
+from quadcosim.orchestrator.studies.metrics import SETTLED_AFTER, SETTLED_FOR
+from quadcosim.orchestrator.studies.run import Outcome, interactive, run_system
+from quadcosim.orchestrator.studies.scenarios import (
     CONTROLLERS,
     PAPER,
     Scenario,
@@ -34,9 +51,6 @@ from orchestrator.scenarios import (
     closed_loop,
     load_scenario,
 )
-from orchestrator.schedule import ALGORITHMS
-from orchestrator.ssp import SspError, read_algorithm, read_ssp, write_ssp
-from orchestrator.system import Component, ParameterValue, System, SystemDefinitionError
 
 EXAMPLES = {
     "run": """examples:
@@ -102,7 +116,8 @@ def path_argument(text: str) -> Path:
 
 def _add_system_options(p: argparse.ArgumentParser) -> None:
     p.add_argument("--scenario", type=path_argument, default=PAPER,
-                   help="scenario JSON (default: the paper's, orchestrator/scenarios/paper.json)")
+                   help="scenario JSON (default: the paper's, "
+                        "orchestrator/studies/scenarios/paper.json)")
     p.add_argument("--controller", choices=sorted(CONTROLLERS), default=None,
                    help="controller of the paper loop (default: the scenario's, idapbc)")
     p.add_argument("--set", action="append", default=[], metavar="INSTANCE.PARAM=VALUE",
@@ -350,7 +365,7 @@ def cmd_validate(args: argparse.Namespace) -> int:
 
 def system_problems(system: System, algorithm: str = "gauss-seidel") -> list[str]:
     """The static checks for `algorithm`, then (when they pass) what each FMU refuses of its
-    parameters at initialization (orchestrator.fmu.initialization_problems)."""
+    parameters at initialization (quadcosim.orchestrator.engine.fmu.initialization_problems)."""
     return check_system(system, algorithm) or initialization_problems(system)
 
 
@@ -423,7 +438,7 @@ def print_system(system: System, algorithm: str | None = None) -> None:
 
 
 def cmd_study(args: argparse.Namespace) -> int:
-    from orchestrator.study import check_study, ensure_fmus, run_study
+    from quadcosim.orchestrator.studies.study import check_study, ensure_fmus, run_study
 
     if args.fmu_dir.exists() and not args.fmu_dir.is_dir():
         raise UsageError(f"--fmu-dir {args.fmu_dir} is a file; give the folder the FMUs are "
@@ -445,7 +460,7 @@ def cmd_study(args: argparse.Namespace) -> int:
 
 
 def cmd_plot(args: argparse.Namespace) -> int:
-    from orchestrator.plots import draw_figures
+    from quadcosim.orchestrator.studies.plots import draw_figures
 
     folders = [run.resolve() for run in args.runs]
     twice = sorted({str(r) for r, f in zip(args.runs, folders) if folders.count(f) > 1})
@@ -469,7 +484,7 @@ COMMANDS = {"run": cmd_run, "export-ssp": cmd_export, "validate": cmd_validate,
 
 def main(argv: list[str] | None = None) -> int:
     """The `quadcosim` command; its exit code (the process ends here once an FMU was loaded,
-    see orchestrator.fmu.end_process)."""
+    see quadcosim.orchestrator.engine.fmu.end_process)."""
     code = run_command(argv)
     if fmu_libraries_loaded():
         end_process(code)

@@ -23,8 +23,8 @@ from pathlib import Path
 from urllib.parse import quote, unquote, urlparse
 from urllib.request import url2pathname
 
-from orchestrator.interface import FmuInterface, Variable, read_interface
-from orchestrator.system import (
+from quadcosim.orchestrator.engine.interface import FmuInterface, Variable, read_interface
+from quadcosim.orchestrator.engine.system import (
     Component,
     Connection,
     Endpoint,

@@ -1,0 +1,1 @@
+"""The `quadcosim` command line and the README's generated tables."""
