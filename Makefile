@@ -20,8 +20,8 @@ help:
 
 venv: $(STAMP)
 
-# uv installs the ~40 wheels in about 4 s where pip takes about 35 (downloads in parallel, no
-# bytecode compilation); it is bootstrapped with the host's pip, or with ensurepip if that fails.
+# uv rather than pip: it downloads in parallel and skips bytecode compilation (the times are in
+# docs/performance.md); it is bootstrapped with the host's pip, or with ensurepip if that fails.
 $(STAMP): pyproject.toml
 	$(PYTHON) -m venv --without-pip $(VENV)
 	$(PYTHON) -m pip --python $(PY) install --quiet --disable-pip-version-check uv \
