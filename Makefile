@@ -14,7 +14,7 @@ help:
 	@echo "make ssp           fmus/paper_idapbc.ssp and fmus/paper_backstepping.ssp for other FMI tools"
 	@echo "make bench         the performance benchmark (benchmarks/results.md)"
 	@echo "make docs-figures  regenerate the figures and table committed under docs/ (and the README)"
-	@echo "make readme        regenerate the README's interface tables from the built FMUs"
+	@echo "make readme        regenerate the docs' generated tables (interfaces, study table)"
 	@echo "make lint          ruff"
 	@echo "make clean         remove the venv, built FMUs and results"
 
@@ -56,8 +56,9 @@ docs-figures: demo
 	$(MAKE) readme
 
 readme: $(STAMP) fmus
-	$(PY) -m quadcosim.orchestrator.cli.readme_tables README.md fmus docs/figures/table.md
-	$(PY) -m quadcosim.orchestrator.cli.readme_tables docs/importing.md fmus
+	$(PY) -m quadcosim.orchestrator.cli.doc_tables README.md fmus docs/figures/table.md
+	$(PY) -m quadcosim.orchestrator.cli.doc_tables docs/results.md fmus docs/figures/table.md
+	$(PY) -m quadcosim.orchestrator.cli.doc_tables docs/interfaces.md fmus
 
 clean:
 	rm -rf $(VENV) results build *.egg-info .pytest_cache .ruff_cache

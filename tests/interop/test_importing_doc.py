@@ -1,4 +1,4 @@
-"""docs/importing.md stays true: its interface tables are the FMUs' current ones, the
+"""docs/importing.md stays true: the
 one-step-delay figures it quotes are the ones test_cross_tool measures, and its Python examples
 print what it says they print."""
 
@@ -11,19 +11,12 @@ from pathlib import Path
 
 import pytest
 
-from quadcosim.orchestrator.cli.readme_tables import readme_with_generated_sections
 from quadcosim.orchestrator.engine.ssp import write_ssp
 from quadcosim.orchestrator.studies.scenarios import closed_loop, load_scenario
 from tests.interop.cosim import GAUSS_SEIDEL_VS_JACOBI
 
 DOC = Path(__file__).resolve().parents[2] / "docs" / "importing.md"
 pytestmark = pytest.mark.interop
-
-
-def test_interface_tables_are_current(fmu_dir):
-    expected = readme_with_generated_sections(DOC, fmu_dir, None)
-    assert DOC.read_text(encoding="utf-8") == expected, (
-        "run `python -m quadcosim.orchestrator.cli.readme_tables docs/importing.md fmus`")
 
 
 def short(value: float) -> str:

@@ -7,6 +7,7 @@ blocks share one vocabulary), so the orchestrator needs no import of the blocks.
 
 import json
 import math
+import os
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -143,8 +144,45 @@ def for_controller(values: dict, controller: str, fmu_dir: Path) -> dict:
     return {n: v for n, v in values.items() if n in mine or n not in theirs}
 
 
-def closed_loop(scenario: Scenario, fmu_dir: Path, controller: str | None = None) -> System:
-    """The study's block diagram with `controller` (default: the scenario's) as a System."""
+def default_fmu_dir() -> Path:
+    """Where the project's FMUs are when no folder is given.
+
+    Returns
+    -------
+    Path
+        `$QUADCOSIM_FMU_DIR` if set, else the `fmus/` folder of the source tree this package
+        runs from (an editable install, as `make` makes), else `fmus` in the working directory.
+    """
+    if os.environ.get("QUADCOSIM_FMU_DIR"):
+        return Path(os.environ["QUADCOSIM_FMU_DIR"])
+    tree = Path(__file__).resolve().parents[3]
+    return tree / "fmus" if (tree / "pyproject.toml").exists() else Path("fmus")
+
+
+def closed_loop(scenario: Scenario, fmu_dir: Path | None = None,
+                controller: str | None = None) -> System:
+    """The study's block diagram as a System.
+
+    Parameters
+    ----------
+    scenario : Scenario
+        The scenario (`load_scenario()` gives the paper's).
+    fmu_dir : Path, optional
+        The folder of the built FMUs; default `default_fmu_dir()`.
+    controller : str, optional
+        One of CONTROLLERS; default the scenario's.
+
+    Returns
+    -------
+    System
+        Reference, controller, plant and disturbance, wired by signal name.
+
+    Raises
+    ------
+    ScenarioError
+        For an unknown controller, a missing FMU or an FMU whose interface does not fit.
+    """
+    fmu_dir = default_fmu_dir() if fmu_dir is None else fmu_dir
     controller = controller or scenario.controller
     if controller not in CONTROLLERS:
         raise ScenarioError(f"unknown controller {controller!r}; valid: "

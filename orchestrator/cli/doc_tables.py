@@ -1,6 +1,9 @@
-"""The README's interface tables, generated from the built FMUs' modelDescription files so they
-cannot drift from what the FMUs declare, and the study's table (`make readme` rewrites both;
-a test compares)."""
+"""The generated sections of the docs: the interface tables, from the built FMUs'
+modelDescription files so they cannot drift from what the FMUs declare, and the study's table
+(`make readme` rewrites them; tests compare).
+
+    python -m quadcosim.orchestrator.cli.doc_tables DOC.md FMU_DIR [TABLE.md]
+"""
 
 import re
 from pathlib import Path
@@ -40,28 +43,51 @@ def interfaces_body(fmu_dir: Path) -> str:
     return "\n".join(interface_markdown(read_interface(p)) for p in paths)
 
 
-def _replace(text: str, start: str, end: str, body: str, where: Path) -> str:
+def _replace(text: str, start: str, end: str, body: str) -> str:
     pattern = re.compile(re.escape(start) + ".*?" + re.escape(end), re.S)
-    if not pattern.search(text):
-        raise ValueError(f"{where} has no {start} ... {end} section")
     return pattern.sub(lambda _: f"{start}\n{body}{end}", text)
 
 
-def readme_with_generated_sections(readme: Path, fmu_dir: Path, table: Path | None) -> str:
-    """The README text with the interface tables (and the study table, if given) regenerated."""
-    text = Path(readme).read_text(encoding="utf-8")
-    text = _replace(text, START, END, interfaces_body(fmu_dir), readme)
-    if table is not None:
-        text = _replace(text, TABLE_START, TABLE_END, Path(table).read_text(), readme)
+def with_generated_sections(doc: Path, fmu_dir: Path, table: Path | None = None) -> str:
+    """The text of `doc` with each generated section it has regenerated.
+
+    Parameters
+    ----------
+    doc : Path
+        A markdown file holding an interfaces section, a table section, or both.
+    fmu_dir : Path
+        The folder of the built FMUs the interface tables are read from.
+    table : Path, optional
+        The study's table.md, for the table section.
+
+    Returns
+    -------
+    str
+        The new text (the file is not written).
+
+    Raises
+    ------
+    ValueError
+        When `doc` holds no section that can be generated from what was given.
+    """
+    text = Path(doc).read_text(encoding="utf-8")
+    found = False
+    if START in text:
+        text, found = _replace(text, START, END, interfaces_body(fmu_dir)), True
+    if table is not None and TABLE_START in text:
+        text, found = _replace(text, TABLE_START, TABLE_END, Path(table).read_text()), True
+    if not found:
+        raise ValueError(f"{doc} has no {START} section" + (
+            "" if table is None else f" and no {TABLE_START} section"))
     return text
 
 
 if __name__ == "__main__":
     import sys
 
-    readme, fmu_dir = Path(sys.argv[1]), Path(sys.argv[2])
+    doc, fmu_dir = Path(sys.argv[1]), Path(sys.argv[2])
     table = Path(sys.argv[3]) if len(sys.argv) > 3 else None
-    new = readme_with_generated_sections(readme, fmu_dir, table)
-    changed = new != readme.read_text(encoding="utf-8")
-    readme.write_text(new, encoding="utf-8")
-    print(f"{readme}: generated sections {'updated' if changed else 'already current'}")
+    new = with_generated_sections(doc, fmu_dir, table)
+    changed = new != doc.read_text(encoding="utf-8")
+    doc.write_text(new, encoding="utf-8")
+    print(f"{doc}: generated sections {'updated' if changed else 'already current'}")
