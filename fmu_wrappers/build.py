@@ -17,7 +17,7 @@ from pythonfmu import FmuBuilder
 from quadcosim.fmu_wrappers import bundle as bundler
 from quadcosim.fmu_wrappers import model_description
 from quadcosim.fmu_wrappers.bundle import bundle
-from quadcosim.fmu_wrappers.catalog import CATALOG, FmuSpec
+from quadcosim.fmu_wrappers.catalog import CATALOG, FmuSpec, spec_for_file
 from quadcosim.fmu_wrappers.model_description import complete, stable_guid
 
 FMU_VERSION = "0.1.0"
@@ -50,7 +50,8 @@ def _build_code() -> str:
 def _bundle(spec: FmuSpec):
     extra = (f"{pythonfmu.__version__}|{FMU_VERSION}|{sorted(OPTIONS.items())}|"
              f"{_build_code()}")
-    return bundle(spec.module, extra)
+    source = None if spec.path is None else spec.path.read_text(encoding="utf-8")
+    return bundle(spec.module, extra, source)
 
 
 def build(spec: FmuSpec, out_dir: Path) -> Path:
@@ -92,6 +93,30 @@ def _finish(built: Path, target: Path, slave_class: type, digest: str) -> None:
             info.external_attr = 0o644 << 16
             dst.writestr(info, entries[name])
     target.write_bytes(buffer.getvalue())
+
+
+def build_file(path: Path, out_dir: Path) -> tuple[Path, list[str]]:
+    """Build a user's slave script as the project's own FMUs are built.
+
+    Parameters
+    ----------
+    path : Path
+        The slave script (`quadcosim new-controller` writes one).
+    out_dir : Path
+        Where `<ClassName>.fmu` goes.
+
+    Returns
+    -------
+    tuple of (Path, list of str)
+        The FMU and fmpy's list of validation problems (empty when clean).
+
+    Raises
+    ------
+    SlaveScriptError
+        For a file without exactly one slave class.
+    """
+    target = build(spec_for_file(path), out_dir)
+    return target, validate_fmu(str(target))
 
 
 def build_all(out_dir: Path, names: list[str] | None = None) -> dict[Path, list[str]]:

@@ -55,10 +55,13 @@ def _project_imports(module: str, text: str) -> list[tuple[int, str]]:
     return found
 
 
-def collect(root_module: str) -> dict[str, str]:
-    """Every project module reachable from `root_module` by import, with its source."""
-    sources: dict[str, str] = {}
+def collect(root_module: str, root_source: str | None = None) -> dict[str, str]:
+    """Every project module reachable from `root_module` by import, with its source;
+    `root_source` is the root's text when it is a file outside the package (a user's block)."""
+    sources: dict[str, str] = {} if root_source is None else {root_module: root_source}
     pending = [root_module]
+    if root_source is not None:
+        pending = [target for _, target in _project_imports(root_module, root_source)]
     while pending:
         module = pending.pop()
         if module in sources:
@@ -68,10 +71,10 @@ def collect(root_module: str) -> dict[str, str]:
     return sources
 
 
-def bundle(root_module: str, extra: str = "") -> Bundle:
+def bundle(root_module: str, extra: str = "", root_source: str | None = None) -> Bundle:
     """Rename and rewrite the modules of one FMU; `extra` (e.g. build options) enters the
-    digest."""
-    sources = collect(root_module)
+    digest, `root_source` is the root's text when it is a file outside the package."""
+    sources = collect(root_module, root_source)
     h = hashlib.sha256(extra.encode())
     for module in sorted(sources):
         h.update(module.encode() + b"\0" + sources[module].encode() + b"\0")

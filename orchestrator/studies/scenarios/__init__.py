@@ -128,20 +128,55 @@ def wire_by_name(source: Component, target: Component) -> list[Connection]:
             for v in outputs if v.name in inputs]
 
 
-def for_controller(values: dict, controller: str, fmu_dir: Path) -> dict:
+def controller_fmu(controller: str | Path, fmu_dir: Path) -> Path:
+    """The FMU file of a built-in controller's name or of a controller given as a path.
+
+    Raises
+    ------
+    ScenarioError
+        For a name that is neither a built-in controller nor a path to an .fmu file.
+    """
+    if isinstance(controller, str) and controller in CONTROLLERS:
+        return Path(fmu_dir) / CONTROLLERS[controller]
+    path = Path(controller)
+    if path.suffix.lower() != ".fmu":
+        raise ScenarioError(f"unknown controller {str(controller)!r}; valid: "
+                            f"{', '.join(CONTROLLERS)}, or the path of a controller .fmu")
+    return path
+
+
+def controller_label(controller: str | Path) -> str:
+    """How runs, folders and tables name a controller: the built-in's name or the FMU's stem."""
+    if isinstance(controller, str) and controller in CONTROLLERS:
+        return controller
+    return Path(controller).stem
+
+
+def for_controller(values: dict, controller: str | Path, fmu_dir: Path) -> dict:
     """The controller parameters among `values` that are `controller`'s: a scenario (or a
-    study's --set) serves both controllers, so a name only the other controller has is the
-    other's (IDA-PBC's kp_3, backstepping's c_1). A name that neither has stays, for the checks
+    study's --set) serves every controller, so a name only another built-in controller has is
+    that one's (IDA-PBC's kp_3, backstepping's c_1). A name that none has stays, for the checks
     to name."""
-    def names(name: str) -> set[str]:
+    def names(fmu: Path) -> set[str]:
         try:
-            return set(read_interface(Path(fmu_dir) / CONTROLLERS[name]).variables)
+            return set(read_interface(fmu).variables)
         except (InterfaceError, OSError):  # not built, or not readable: it claims nothing
             return set()
 
-    mine = names(controller)
-    theirs = set().union(*(names(c) for c in CONTROLLERS if c != controller))
+    mine_fmu = controller_fmu(controller, fmu_dir)
+    mine = names(mine_fmu)
+    others = [Path(fmu_dir) / f for f in CONTROLLERS.values()]
+    theirs = set().union(*(names(f) for f in others if f.resolve() != mine_fmu.resolve()))
     return {n: v for n, v in values.items() if n in mine or n not in theirs}
+
+
+def unwired_inputs(component: Component, connections: list[Connection],
+                   offered: list[str]) -> list[str]:
+    """One problem per input of `component` that no connection feeds."""
+    fed = {c.target.variable for c in connections if c.target.component == component.name}
+    inputs = [v.name for v in read_interface(component.fmu).of_causality("input")]
+    return [f"{component.name} input {name!r} is fed by no signal of the loop, which offers "
+            f"{', '.join(offered)}" for name in inputs if name not in fed]
 
 
 def default_fmu_dir() -> Path:
@@ -169,8 +204,9 @@ def closed_loop(scenario: Scenario, fmu_dir: Path | None = None,
         The scenario (`load_scenario()` gives the paper's).
     fmu_dir : Path, optional
         The folder of the built FMUs; default `default_fmu_dir()`.
-    controller : str, optional
-        One of CONTROLLERS; default the scenario's.
+    controller : str or Path, optional
+        One of CONTROLLERS, or the path of a controller FMU that speaks the loop's signal
+        names; default the scenario's.
 
     Returns
     -------
@@ -180,16 +216,15 @@ def closed_loop(scenario: Scenario, fmu_dir: Path | None = None,
     Raises
     ------
     ScenarioError
-        For an unknown controller, a missing FMU or an FMU whose interface does not fit.
+        For an unknown controller, a missing FMU, or a controller whose inputs the loop does
+        not feed (or that leaves a plant input unfed), each named.
     """
     fmu_dir = default_fmu_dir() if fmu_dir is None else fmu_dir
     controller = controller or scenario.controller
-    if controller not in CONTROLLERS:
-        raise ScenarioError(f"unknown controller {controller!r}; valid: "
-                            f"{', '.join(CONTROLLERS)}")
     fmu_dir = Path(fmu_dir)
-    files = {**BLOCKS, "controller": CONTROLLERS[controller]}
-    components = {name: Component(name, fmu_dir / file, dict(scenario.parameters.get(name, {})))
+    files = {**{n: fmu_dir / f for n, f in BLOCKS.items()},
+             "controller": controller_fmu(controller, fmu_dir)}
+    components = {name: Component(name, file, dict(scenario.parameters.get(name, {})))
                   for name, file in files.items()}
     missing = [str(c.fmu) for c in components.values() if not Path(c.fmu).exists()]
     if missing:
@@ -201,9 +236,18 @@ def closed_loop(scenario: Scenario, fmu_dir: Path | None = None,
     try:
         connections = (wire_by_name(ref, ctrl) + wire_by_name(plant, ctrl)
                        + wire_by_name(ctrl, plant))
+        offered = [v.name for block in (ref, plant)
+                   for v in read_interface(block.fmu).of_causality("output")]
+        problems = unwired_inputs(ctrl, connections, offered)
+        problems += unwired_inputs(plant, connections + [
+            Connection(Endpoint("disturbance", a), Endpoint("plant", b))
+            for a, b in PULSE_WIRING], ["Omega2_1..4 from the controller"])
     except InterfaceError as error:
         raise ScenarioError(f"{error} (run `make fmus` to rebuild the project's FMUs)") from None
+    if problems:
+        raise ScenarioError(f"controller {ctrl.fmu} does not fit the loop:\n  - "
+                            + "\n  - ".join(problems))
     connections += [Connection(Endpoint("disturbance", a), Endpoint("plant", b))
                     for a, b in PULSE_WIRING]
     return System([ref, ctrl, plant, dist], connections, scenario.experiment,
-                  name=f"{scenario.name}_{controller}")
+                  name=f"{scenario.name}_{controller_label(controller)}")
