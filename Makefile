@@ -29,8 +29,12 @@ $(STAMP): pyproject.toml
 	$(VENV)/bin/uv pip install --quiet --python $(PY) -e '.[dev]'
 	touch $@
 
+# The project's FMUs, and the third law of examples/ (made with the controller scaffold).
+EXAMPLE_CONTROLLERS := examples/lee_geometric/lee_geometric.py
+
 fmus: $(STAMP)
 	$(PY) -m quadcosim.fmu_wrappers build --out fmus
+	$(PY) -m quadcosim.fmu_wrappers build --out fmus $(EXAMPLE_CONTROLLERS)
 
 # One worker per core; a module's tests stay on one worker, so its shared fixtures (the study,
 # the benchmark's smoke run, the cross-tool runs) are computed once.

@@ -1,10 +1,12 @@
-"""`python -m quadcosim.fmu_wrappers build [--out DIR] [NAME ...]`: build and validate the FMUs."""
+"""`python -m quadcosim.fmu_wrappers build [--out DIR] [NAME | SCRIPT.py ...]`: build and validate
+the project's FMUs (by name; default all) and users' slave scripts (by path)."""
 
 import argparse
 import sys
 from pathlib import Path
 
-from quadcosim.fmu_wrappers.build import build_all
+from quadcosim.errors import SetupError
+from quadcosim.fmu_wrappers.build import build_all, build_file
 from quadcosim.fmu_wrappers.catalog import CATALOG
 
 
@@ -13,14 +15,24 @@ def main(argv: list[str] | None = None) -> int:
     sub = parser.add_subparsers(dest="command", required=True)
     cmd = sub.add_parser("build", help="build and validate FMUs")
     cmd.add_argument("names", nargs="*", metavar="NAME",
-                     help=f"FMUs to build (default all: {', '.join(s.name for s in CATALOG)})")
+                     help="FMUs to build (default all: "
+                          f"{', '.join(s.name for s in CATALOG)}), or slave scripts (.py)")
     cmd.add_argument("--out", type=Path, default=Path("fmus"), help="output folder")
     args = parser.parse_args(argv)
-    unknown = set(args.names) - {s.name for s in CATALOG}
+    scripts = [Path(n) for n in args.names if n.endswith(".py")]
+    names = [n for n in args.names if not n.endswith(".py")]
+    unknown = set(names) - {s.name for s in CATALOG}
     if unknown:
-        parser.error(f"unknown FMU {sorted(unknown)}; known: {[s.name for s in CATALOG]}")
+        parser.error(f"unknown FMU {sorted(unknown)}; known: {[s.name for s in CATALOG]}, "
+                     "or a slave script ending in .py")
+    try:
+        report = build_all(args.out, names) if names or not scripts else {}
+        report.update(build_file(script, args.out) for script in scripts)
+    except SetupError as error:
+        print(f"error: {error}", file=sys.stderr)
+        return 2
     failed = False
-    for path, problems in build_all(args.out, args.names).items():
+    for path, problems in report.items():
         if problems:
             failed = True
             print(f"{path}: {len(problems)} problem(s)")

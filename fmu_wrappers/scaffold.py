@@ -153,7 +153,8 @@ class {cls}(Fmi2Slave):
 
     description = "{cls}: PD-plus-gravity quadrotor path tracking (made with quadcosim)"
     PARAMETERS, LAW = {cls}Parameters, {cls}Law
-    VARIABLES = INPUTS + command_outputs(", PD plus gravity") + parameters_of({cls}Parameters)
+    VARIABLES = (INPUTS + command_outputs(", PD plus gravity")
+                 + parameters_of({cls}Parameters))
 '''
 
 TEST = '''"""Tests of {cls}: run `python -m pytest test_{name}.py` beside {name}.py."""
