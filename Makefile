@@ -48,7 +48,7 @@ ssp: $(STAMP) fmus
 	$(PY) -m quadcosim export-ssp --controller backstepping -o fmus/paper_backstepping.ssp
 
 bench: $(STAMP) fmus ssp
-	$(PY) benchmarks/bench.py
+	$(PY) -m quadcosim.benchmarks
 
 docs-figures: demo
 	mkdir -p docs/figures

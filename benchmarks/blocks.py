@@ -1,4 +1,4 @@
-"""Per-block costs (section 2 of benchmarks/bench.py): each block called in-process, and the same
+"""Per-block costs (section 2, sections/per_block.py): each block called in-process, and the same
 block as its FMU through raw FMI calls, on inputs replayed from the paper closed loop (so every
 call sees realistic values and the plant follows the same trajectory every repetition).
 
@@ -15,14 +15,13 @@ import ctypes
 import time
 from dataclasses import dataclass, replace
 
-from loops import (
+from quadcosim.benchmarks.loops import (
     in_process_blocks,
     open_slave,
     raw_library,
     release_library,
     value_references,
 )
-
 from quadcosim.controllers.signals import CONTROLLER_INPUTS, REFERENCE_SIGNALS
 from quadcosim.orchestrator.engine.fmu import FmuPool
 from quadcosim.orchestrator.engine.interface import read_interface
@@ -36,7 +35,8 @@ SPEED_PROBE = "speed probe: 1000 float updates, no model (the machine's pace)"
 
 def speed_probe(k0: int, k1: int) -> None:
     """A fixed pure-Python float loop timed beside the blocks: on a shared VM whose speed moves
-    by up to 2x within minutes, it tells at what pace the absolute figures were taken."""
+    within minutes (docs/performance.md), it tells at what pace the absolute figures were
+    taken."""
     for _ in range(k0, k1):
         x = 0.1
         for _ in range(1000):

@@ -1,4 +1,4 @@
-"""The five ways the benchmark runs the paper closed loop (columns a-e of benchmarks/bench.py).
+"""The five ways the benchmark runs the paper closed loop (columns a-e of section 1).
 
 Each column's figures are a `Run`: the wall time of the whole call (load, instantiate,
 initialize, simulate, free), the wall time of the stepping loop alone where it can be separated,
@@ -296,10 +296,10 @@ class FloorBeside(Observer):
     """Runs open FloorLoops in the gaps of a master's run: at each recorded row after the
     first, each floor in turn takes the macro steps the master took since the row before, and
     each turn's time is noted. The loops then take turns every `steps_per_row` steps (10 ms of
-    simulated time, 1-2 ms of wall time for one vehicle), so a change of the machine's pace,
-    which on a shared VM lasts seconds, reaches them alike; one run after the other, it can
-    fall on one of them only. Two or more floors reverse their order every row: the loop that
-    runs right after the master was measured about 1 % slower (two identical floors beside it).
+    simulated time, a few ms of wall time), so a change of the machine's pace, which on a
+    shared VM lasts seconds, reaches them alike; one run after the other, it can fall on one of
+    them only. Two or more floors reverse their order every row: the loop that runs right after
+    the master is slower (docs/performance.md, "(a) and (b) take turns in one run").
 
     With `life` (steps, a whole number of rows), the floors are renewed (FloorLoop.renew)
     each time they have taken that many steps, so that their instances are never older than

@@ -1,7 +1,8 @@
-"""One quadcosim run in a fresh process, for the peak-memory measurement of benchmarks/bench.py.
+"""One quadcosim run in a fresh process, for the peak-memory measurement of the benchmark
+(sections/memory.py).
 
-    python benchmarks/memory_child.py --fmus fmus --controller idapbc --stop 1000 [--in-memory]
-                                      [--algorithm jacobi]
+    python -m quadcosim.benchmarks.memory_child --fmus fmus --controller idapbc --stop 1000
+                                                [--in-memory] [--algorithm jacobi]
 
 Runs the paper scenario with run_system (results.csv streamed into a temporary folder, or also
 kept in memory with --in-memory) and prints one JSON line: peak RSS (ru_maxrss and VmHWM), RSS
@@ -14,15 +15,12 @@ import json
 import resource
 import shutil
 import signal
-import sys
 import tempfile
 import time
 from pathlib import Path
 
 # Ctrl-C is the benchmark's to answer (it stops its children): no traceback from here.
 signal.signal(signal.SIGINT, signal.SIG_IGN)
-
-sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from quadcosim.orchestrator.engine.fmu import end_process  # noqa: E402
 from quadcosim.orchestrator.engine.master import Observer  # noqa: E402

@@ -1,7 +1,8 @@
 """cProfile of one quadcosim run (run_system, as `quadcosim run` does) in a fresh process, for
-benchmarks/bench.py: prints the top functions by tottime as one JSON line.
+the benchmark (sections/profile.py): prints the top functions by tottime as one JSON line.
 
-    python benchmarks/profile_child.py --fmus fmus --controller idapbc --stop 5 [--top 15]
+    python -m quadcosim.benchmarks.profile_child --fmus fmus --controller idapbc --stop 5
+                                                 [--top 15]
 """
 
 import argparse
@@ -10,16 +11,13 @@ import json
 import pstats
 import re
 import shutil
-import sys
 import tempfile
 from pathlib import Path
 
-REPO = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(REPO))
-
-from quadcosim.orchestrator.engine.fmu import end_process  # noqa: E402
-from quadcosim.orchestrator.studies.run import run_system  # noqa: E402
-from quadcosim.orchestrator.studies.scenarios import closed_loop, load_scenario  # noqa: E402
+from quadcosim.benchmarks.common import REPO
+from quadcosim.orchestrator.engine.fmu import end_process
+from quadcosim.orchestrator.studies.run import run_system
+from quadcosim.orchestrator.studies.scenarios import closed_loop, load_scenario
 
 BUNDLED = re.compile(r"qcs_[0-9a-f]{10}_(plant|controllers|fmu_wrappers)_(\w+)\.py$")
 

@@ -1,10 +1,12 @@
-"""benchmarks/bench.py as a command: options out of range, an unusable output folder and missing
-FMUs are refused before anything runs, all of them named at once with what would be valid; a
-section that fails or is interrupted (Ctrl-C raised, or turned by an FMU into another error, or
-swallowed) ends the run with a message, keeps what the sections before it measured in
-results.partial.json and leaves the last complete run's results.json alone; a run that did not
-complete is never a measurement; the memory children are stopped with the benchmark."""
+"""`python -m quadcosim.benchmarks` as a command: options out of range, an unusable output
+folder and missing FMUs are refused before anything runs, all of them named at once with what
+would be valid; a section that fails or is interrupted (Ctrl-C raised, or turned by an FMU into
+another error, or swallowed) ends the run with a message, keeps what the sections before it
+measured in results.partial.json and leaves the last complete run's results.json alone; a run
+that did not complete is never a measurement; the memory children are stopped with the
+benchmark."""
 
+import dataclasses
 import json
 import signal
 import subprocess
@@ -14,22 +16,20 @@ from types import SimpleNamespace
 
 import pytest
 
+import quadcosim.benchmarks.__main__ as command
+from quadcosim.benchmarks import loops, runner
+from quadcosim.benchmarks.common import PARTIAL_RESULTS
+from quadcosim.benchmarks.results import SECTIONS, read_results
+from quadcosim.benchmarks.sections import memory
+from quadcosim.benchmarks.sections.closed_loop import ClosedLoop, SspFile
 from quadcosim.orchestrator.engine.master import RunResult
 from quadcosim.orchestrator.engine.system import Experiment
-
-REPO = Path(__file__).resolve().parents[2]
-BENCH = REPO / "benchmarks" / "bench.py"
-sys.path.insert(0, str(REPO / "benchmarks"))
-try:
-    import bench
-    import loops
-finally:
-    sys.path.remove(str(REPO / "benchmarks"))
+from quadcosim.orchestrator.studies.scenarios import load_scenario
 
 
 def run_bench(*options: str) -> subprocess.CompletedProcess:
-    return subprocess.run([sys.executable, str(BENCH), *options], capture_output=True,
-                          text=True, timeout=120)
+    return subprocess.run([sys.executable, "-m", "quadcosim.benchmarks", *options],
+                          capture_output=True, text=True, timeout=120)
 
 
 def test_every_problem_is_named_at_once(fmu_dir: Path, tmp_path: Path) -> None:
@@ -72,8 +72,8 @@ def test_missing_fmus_are_named_with_the_options(tmp_path: Path) -> None:
 
 
 def test_the_defaults_are_in_range() -> None:
-    args = bench.build_parser().parse_args([])
-    assert bench.argument_problems(args, 1e-3) == []
+    args = command.build_parser().parse_args([])
+    assert command.argument_problems(args, 1e-3) == []
 
 
 def pressed_then(outcome: str):
@@ -108,36 +108,50 @@ def failing(error: BaseException):
 def test_a_failing_section_keeps_the_sections_before_it(monkeypatch, capsys, default_sigint,
                                                         fmu_dir: Path, tmp_path: Path,
                                                         breakdown, code: int, said: str) -> None:
-    monkeypatch.setattr(bench, "closed_loop_section", lambda *a: {"measured": 1.25})
-    monkeypatch.setattr(bench, "breakdown_section", breakdown)
-    for name in ("blocks_section", "growth_section", "profile_section", "memory_section",
-                 "conclude"):
-        monkeypatch.setattr(bench, name, failing(AssertionError(f"{name} ran")))
+    measured = ClosedLoop({}, {"idapbc": SspFile("fmus/paper_idapbc.ssp", "measured")})
+    runs = {"closed_loop": lambda context: measured, "breakdown": breakdown}
+    # the registered sections, in their order, with their titles; only what they run is faked
+    monkeypatch.setattr(runner, "SECTIONS", tuple(
+        dataclasses.replace(s, run=runs.get(s.name, failing(AssertionError(f"{s.name} ran"))))
+        for s in SECTIONS))
+    monkeypatch.setattr(runner, "conclude", failing(AssertionError("conclude ran")))
     (tmp_path / "results.json").write_text('{"the last complete run": true}\n')
-    args = bench.build_parser().parse_args(["--fmus", str(fmu_dir), "--out", str(tmp_path)])
-    with bench.CtrlC() as ctrl_c:
-        assert bench.benchmark(args, SimpleNamespace(), tmp_path, ctrl_c) == code
+    args = command.build_parser().parse_args(["--fmus", str(fmu_dir), "--out", str(tmp_path)])
+    with runner.RaisingInterrupt() as interrupt:
+        assert runner.benchmark(command.settings(args, fmu_dir), tmp_path, load_scenario(),
+                                fmu_dir, tmp_path, interrupt) == code
     assert signal.getsignal(signal.SIGINT) is signal.default_int_handler  # given back
     assert "section '1b. breakdown of (a) - (b)' " + said in capsys.readouterr().err
-    partial = json.loads((tmp_path / bench.PARTIAL_RESULTS).read_text(encoding="utf-8"))
-    assert partial["closed_loop"] == {"measured": 1.25}
-    assert "breakdown" not in partial and "targets" not in partial
-    assert partial["stopped"]["section"] == "1b. breakdown of (a) - (b)"
-    assert partial["stopped"]["traceback"]
+    partial = read_results(tmp_path / PARTIAL_RESULTS)  # a Results like any other
+    assert partial.closed_loop == measured
+    assert partial.breakdown is None and partial.targets is None and partial.end is None
+    assert partial.stopped.section == "1b. breakdown of (a) - (b)"
+    assert partial.stopped.traceback
     assert json.loads((tmp_path / "results.json").read_text()) == {"the last complete run": True}
     assert not (tmp_path / "results.md").exists()
 
 
+def test_a_run_with_ctrl_c_ignored_keeps_ignoring_it() -> None:
+    previous = signal.signal(signal.SIGINT, signal.SIG_IGN)  # a background job's
+    try:
+        with runner.RaisingInterrupt() as interrupt:
+            signal.raise_signal(signal.SIGINT)
+        assert not interrupt.pressed
+        assert signal.getsignal(signal.SIGINT) is signal.SIG_IGN
+    finally:
+        signal.signal(signal.SIGINT, previous)
+
+
 def test_a_file_is_replaced_whole_or_not_at_all(monkeypatch, tmp_path: Path) -> None:
     path = tmp_path / "results.json"
-    bench.write_atomically(path, "old\n")
+    runner.write_atomically(path, "old\n")
 
     def interrupted(*a):
         raise KeyboardInterrupt
 
-    monkeypatch.setattr(bench.os, "replace", interrupted)
+    monkeypatch.setattr(runner.os, "replace", interrupted)
     with pytest.raises(KeyboardInterrupt):
-        bench.write_atomically(path, "new\n")
+        runner.write_atomically(path, "new\n")
     assert path.read_text() == "old\n"
 
 
@@ -180,7 +194,7 @@ def test_a_memory_child_whose_run_did_not_complete_is_no_measurement() -> None:
     child = subprocess.Popen([sys.executable, "-c", f"print({report!r})"],
                              stdout=subprocess.PIPE, text=True)
     with pytest.raises(RuntimeError, match="stream_100: its run ended interrupted after 1234"):
-        bench.memory_results({child.pid: ("stream_100", child)})
+        memory.memory_results({child.pid: ("stream_100", child)})
 
 
 def test_the_memory_children_are_stopped_when_the_section_fails(monkeypatch,
@@ -195,9 +209,9 @@ def test_the_memory_children_are_stopped_when_the_section_fails(monkeypatch,
     def fails(procs):
         raise RuntimeError("a child's report could not be read")
 
-    monkeypatch.setattr(bench.subprocess, "Popen", Popen)
-    monkeypatch.setattr(bench, "memory_results", fails)
+    monkeypatch.setattr(memory.subprocess, "Popen", Popen)
+    monkeypatch.setattr(memory, "memory_results", fails)
     with pytest.raises(RuntimeError, match="could not be read"):
-        bench.memory_section(fmu_dir, False, 20.0)
+        memory.memory_runs(fmu_dir, False, 20.0)
     assert len(started) == 4  # two 100 s runs, two Jacobi runs
     assert all(p.returncode == -signal.SIGKILL and p.stdout.closed for p in started)

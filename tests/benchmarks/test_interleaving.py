@@ -1,26 +1,18 @@
-"""benchmarks/loops.py FloorBeside and run_interleaved: the floors take, turn by turn, exactly
-the steps the master took, two floors swap places every turn, a floor with a life is renewed
-when it has taken that many steps and goes on from there; each column's time is its own, the
-renewals nobody's; and the growth verdicts of benchmarks/bench.py see a cost that rises along a
-run, steady or rare, and not the machine's pace (a fake clock). That a renewed floor goes on
+"""quadcosim.benchmarks.loops FloorBeside and run_interleaved: the floors take, turn by turn,
+exactly the steps the master took, two floors swap places every turn, a floor with a life is
+renewed when it has taken that many steps and goes on from there; each column's time is its
+own, the renewals nobody's; and the growth verdicts (sections/growth.py) see a cost that rises
+along a run, steady or rare, and not the machine's pace (a fake clock). That a renewed floor goes on
 with the same trajectory is checked on the real FMUs (test_bench_smoke)."""
 
-import sys
 import time
-from pathlib import Path
 from types import SimpleNamespace
 
 import pytest
 
+from quadcosim.benchmarks import loops
+from quadcosim.benchmarks.sections import growth
 from quadcosim.orchestrator.engine.system import Experiment
-
-REPO = Path(__file__).resolve().parents[2]
-sys.path.insert(0, str(REPO / "benchmarks"))
-try:
-    import bench
-    import loops
-finally:
-    sys.path.remove(str(REPO / "benchmarks"))
 
 
 class FakeFloor:
@@ -134,7 +126,7 @@ def fake(monkeypatch):
 
     monkeypatch.setattr(loops, "FloorLoop", Floor)
     monkeypatch.setattr(loops, "_run_system_beside", run_system)
-    monkeypatch.setattr(bench, "log", lambda text: None)
+    monkeypatch.setattr(growth, "log", lambda text: None)
     return costs
 
 
@@ -172,38 +164,38 @@ def test_renewals_are_in_neither_columns_time(fake) -> None:
 def test_stop_time_growth_sees_a_steady_cost_that_rises_along_the_run(fake) -> None:
     fake.a = lambda k, rows: 1e-4 * (1.0 + k / 40000)  # 2x by 40 s
     fake.pace = lambda now: 1.0 + (int(now * 3) % 2)
-    st = bench.stop_time_growth(FakeSystem(10.0), [1.0, 2.0, 4.0], 1)
-    assert st["growth"] > 0.05 and st["spreads"]["steady"]["segments"] > 0.05
+    st = growth.stop_time_growth(FakeSystem(10.0), [1.0, 2.0, 4.0], 1)
+    assert st.growth > 0.05 and st.spreads["steady"].segments > 0.05
 
 
 def test_stop_time_growth_sees_a_rare_cost_that_rises_along_the_run(fake) -> None:
     # every 100 rows a pass over every row so far: the median turn never sees it
     fake.a = lambda k, rows: 1e-4 + (1e-4 * rows if rows % 100 == 99 and k % 10 == 9 else 0.0)
-    st = bench.stop_time_growth(FakeSystem(10.0), [1.0, 2.0, 4.0], 1)
-    assert st["spreads"]["steady"]["segments"] == pytest.approx(0.0, abs=1e-9)
-    assert st["growth"] > 0.05
+    st = growth.stop_time_growth(FakeSystem(10.0), [1.0, 2.0, 4.0], 1)
+    assert st.spreads["steady"].segments == pytest.approx(0.0, abs=1e-9)
+    assert st.growth > 0.05
 
 
 def test_stop_time_growth_is_blind_to_the_machines_pace(fake) -> None:
     fake.pace = lambda now: 2.0 if 0.2 <= now < 1.0 else 1.0  # from the 2 s run on, 2x slower
-    st = bench.stop_time_growth(FakeSystem(10.0), [1.0, 2.0, 4.0], 1)
-    assert st["us_spread"] > 0.2
+    st = growth.stop_time_growth(FakeSystem(10.0), [1.0, 2.0, 4.0], 1)
+    assert st.us_spread > 0.2
     # only the flips inside a turn, falling on one column, are left
-    assert st["growth"] < 0.01
+    assert st.growth < 0.01
 
 
 def test_a_model_state_that_grows_is_reported(fake) -> None:
     fake.state_bytes = lambda step: 1000 + step // 100  # 1010, 1020, 1030 at 1, 2, 3 s
-    st = bench.stop_time_growth(FakeSystem(10.0), [1.0, 2.0, 4.0], 1)
-    assert st["fmu_state_growth"] == pytest.approx(1030 / 1010 - 1)
+    st = growth.stop_time_growth(FakeSystem(10.0), [1.0, 2.0, 4.0], 1)
+    assert st.fmu_state_growth == pytest.approx(1030 / 1010 - 1)
 
 
 def test_a_cost_of_the_simulated_time_is_not_taken_for_growth(fake) -> None:
     # both loops dearer in the first simulated second: a renewed floor that started from t = 0
     # again would pay it in every segment, and the master only in the first
     fake.b = fake.a = lambda k, *rows: 2e-4 if k < 1000 else 1e-4
-    st = bench.stop_time_growth(FakeSystem(10.0), [1.0, 2.0, 4.0], 1)
-    assert st["growth"] == pytest.approx(0.0, abs=1e-9)
+    st = growth.stop_time_growth(FakeSystem(10.0), [1.0, 2.0, 4.0], 1)
+    assert st.growth == pytest.approx(0.0, abs=1e-9)
 
 
 def test_a_floor_system_of_another_experiment_is_refused(fake) -> None:
@@ -215,16 +207,16 @@ def test_the_cost_over_the_floors_is_over_their_mean_turn() -> None:
     # two floors, one twice as dear: a over their mean, whole and per turn
     run = SimpleNamespace(a_gaps=[3.0, 3.0, 6.0, 30.0], turns=[[1.0, 1.0, 2.0, 1.0],
                                                                [2.0, 2.0, 4.0, 2.0]])
-    whole, steady = bench.over_floor(run)
+    whole, steady = growth.over_floor(run)
     assert whole == pytest.approx(42.0 / 7.5)  # a rare dear turn counts in the whole
     assert steady == pytest.approx(2.0)  # and not in the median turn
-    assert bench.over_floor(run, 1, 3) == (pytest.approx(9.0 / 4.5), pytest.approx(2.0))
+    assert growth.over_floor(run, 1, 3) == (pytest.approx(9.0 / 4.5), pytest.approx(2.0))
 
 
 def test_the_state_check_compares_quadcosim_with_its_first_floor() -> None:
     run = SimpleNamespace(a=SimpleNamespace(state=[1.0, 2.0]),
                           floors=[SimpleNamespace(state=[1.0, 2.5]), SimpleNamespace(state=[])])
-    assert bench.floor_state_check(run) == 0.5
+    assert growth.floor_state_check(run) == 0.5
 
 
 def test_n_vehicles_run_beside_n_floors_of_one_vehicle(fmu_dir, monkeypatch, tmp_path) -> None:
@@ -240,8 +232,8 @@ def test_n_vehicles_run_beside_n_floors_of_one_vehicle(fmu_dir, monkeypatch, tmp
                                floors=[SimpleNamespace(steady=1e-4, state=[0.0])] * n)
 
     monkeypatch.setattr(loops, "run_interleaved", spy)
-    monkeypatch.setattr(bench, "log", lambda text: None)
+    monkeypatch.setattr(growth, "log", lambda text: None)
     base = closed_loop(load_scenario(), fmu_dir, "idapbc")
-    vh = bench.vehicle_growth(base, [1, 2, 4], 0.1, 1, tmp_path)
+    vh = growth.vehicle_growth(base, [1, 2, 4], 0.1, 1, tmp_path)
     assert sorted(seen) == [(4, 1, 4), (8, 2, 4), (16, 4, 4)]
-    assert vh["fit_medians"]["slope"] == pytest.approx(0.5)  # 2 floors per vehicle
+    assert vh.fit_medians.slope == pytest.approx(0.5)  # 2 floors per vehicle
