@@ -11,7 +11,7 @@ from pathlib import Path
 from quadcosim.benchmarks.common import REPO
 
 PEERS = ("fmpy", "pythonfmu", "libcosimpy", "numpy")
-SOURCES = ("plant", "controllers", "fmu_wrappers", "orchestrator")  # what the FMUs are built from
+SOURCES = ("quadcosim", "plant", "controllers", "fmu_wrappers", "orchestrator")  # the library
 
 
 @dataclass
