@@ -4,7 +4,9 @@
 """
 
 import importlib
+import importlib.util
 import io
+import subprocess
 import sys
 import tempfile
 import zipfile
@@ -12,8 +14,8 @@ from pathlib import Path
 
 import pythonfmu
 from fmpy.validation import validate_fmu
-from pythonfmu import FmuBuilder
 
+from quadcosim.errors import RunFailure
 from quadcosim.fmu_wrappers import bundle as bundler
 from quadcosim.fmu_wrappers import model_description
 from quadcosim.fmu_wrappers.bundle import bundle
@@ -25,13 +27,19 @@ FIXED_DATE = (1980, 1, 1, 0, 0, 0)  # zip timestamps: the same source gives the 
 
 
 # Every block can vary its step, save and restore its state (serialized too) and be
-# instantiated many times in one process.
+# instantiated many times in one process; FLAGS are pythonfmu's command-line switches for the
+# options that are off by default.
 OPTIONS = {
     "canHandleVariableCommunicationStepSize": True,
     "canGetAndSetFMUstate": True,
     "canSerializeFMUstate": True,
     "canBeInstantiatedOnlyOncePerProcess": False,
 }
+FLAGS = {"canGetAndSetFMUstate": "--handle-state", "canSerializeFMUstate": "--serialize-state"}
+
+
+class BuildError(RunFailure):
+    """pythonfmu failed to build an FMU."""
 
 
 def expected_guid(spec: FmuSpec) -> str:
@@ -63,18 +71,36 @@ def build(spec: FmuSpec, out_dir: Path) -> Path:
         tmp_path = Path(tmp)
         for name, text in b.files.items():
             (tmp_path / name).write_text(text, encoding="utf-8")
-        script = tmp_path / f"{b.script}.py"
-        others = [tmp_path / name for name in b.files if name != script.name]
-        try:
-            built = FmuBuilder.build_FMU(script, dest=tmp_path / "out", project_files=others,
-                                         **OPTIONS)
-            slave_class = getattr(importlib.import_module(b.script), spec.name)
-        finally:
-            if str(tmp_path) in sys.path:
-                sys.path.remove(str(tmp_path))
+        built = _pythonfmu_build(tmp_path / f"{b.script}.py",
+                                 [tmp_path / name for name in b.files if name != f"{b.script}.py"],
+                                 tmp_path / "out")
         target = out_dir / f"{spec.name}.fmu"
-        _finish(built, target, slave_class, b.digest)
+        _finish(built, target, _slave_class(spec), b.digest)
     return target
+
+
+def _pythonfmu_build(script: Path, others: list[Path], dest: Path) -> Path:
+    """pythonfmu's build, in a child process: it imports the script to find the slave class
+    and leaves the script's folder on the importing process's module path (pythonfmu 0.7,
+    builder.py), which would let the bundled copies shadow nothing here but linger."""
+    flags = [FLAGS[option] for option, on in OPTIONS.items() if on and option in FLAGS]
+    run = subprocess.run([sys.executable, "-m", "pythonfmu", "build", "-f", str(script), "-d",
+                          str(dest), *flags, *map(str, others)], capture_output=True, text=True)
+    built = sorted(dest.glob("*.fmu"))
+    if run.returncode != 0 or len(built) != 1:
+        raise BuildError(f"pythonfmu could not build {script.name}: "
+                         f"{(run.stderr or run.stdout).strip()[-2000:]}")
+    return built[0]
+
+
+def _slave_class(spec: FmuSpec) -> type:
+    """The slave class from the unbundled source: the same table of variables."""
+    if spec.path is None:
+        return getattr(importlib.import_module(spec.module), spec.name)
+    loader = importlib.util.spec_from_file_location(f"quadcosim_user_{spec.module}", spec.path)
+    module = importlib.util.module_from_spec(loader)
+    loader.loader.exec_module(module)
+    return getattr(module, spec.name)
 
 
 def _finish(built: Path, target: Path, slave_class: type, digest: str) -> None:
