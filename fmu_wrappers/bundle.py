@@ -14,10 +14,12 @@ import importlib.util
 from dataclasses import dataclass
 from pathlib import Path
 
+from quadcosim.errors import SetupError
+
 PROJECT = "quadcosim"
 
 
-class BundleError(Exception):
+class BundleError(SetupError):
     """A project import the bundler cannot rewrite."""
 
 

@@ -37,9 +37,17 @@ _EXPORTS = {
     "load_scenario": "quadcosim.orchestrator.studies.scenarios",
     "closed_loop": "quadcosim.orchestrator.studies.scenarios",
     "TrackingMetrics": "quadcosim.orchestrator.studies.metrics",
+    # the errors a caller of the names above catches (quadcosim.errors: the whole family)
     "QuadcosimError": "quadcosim.errors",
     "SetupError": "quadcosim.errors",
     "RunFailure": "quadcosim.errors",
+    "SystemDefinitionError": "quadcosim.orchestrator.engine.system",
+    "SystemCheckError": "quadcosim.orchestrator.engine.checks",
+    "RunError": "quadcosim.orchestrator.engine.master",
+    "OutputIntervalError": "quadcosim.orchestrator.engine.master",
+    "SspError": "quadcosim.orchestrator.engine.ssp",
+    "ResultsError": "quadcosim.orchestrator.engine.recorder",
+    "ScenarioError": "quadcosim.orchestrator.studies.scenarios",
 }
 
 __all__ = sorted(_EXPORTS) + ["__version__"]

@@ -19,28 +19,23 @@ from pathlib import Path
 
 from fmpy.validation import validate_fmu
 
-from quadcosim.orchestrator.engine.checks import archive_problems, check_system, unpack_problems
+from quadcosim.errors import QuadcosimError, SetupError
+from quadcosim.orchestrator.engine.checks import (
+    SystemCheckError,
+    archive_problems,
+    check_system,
+    unpack_problems,
+)
 from quadcosim.orchestrator.engine.fmu import (
     end_process,
     fmu_libraries_loaded,
     initialization_problems,
 )
 from quadcosim.orchestrator.engine.interface import InterfaceError, read_interface
-from quadcosim.orchestrator.engine.master import (
-    Master,
-    OutputIntervalError,
-    RunError,
-    SystemCheckError,
-)
-from quadcosim.orchestrator.engine.recorder import ResultsError
+from quadcosim.orchestrator.engine.master import Master, OutputIntervalError, RunError
 from quadcosim.orchestrator.engine.schedule import ALGORITHMS
 from quadcosim.orchestrator.engine.ssp import SspError, read_algorithm, read_ssp, write_ssp
-from quadcosim.orchestrator.engine.system import (
-    Component,
-    ParameterValue,
-    System,
-    SystemDefinitionError,
-)
+from quadcosim.orchestrator.engine.system import Component, ParameterValue, System
 from quadcosim.orchestrator.studies.metrics import SETTLED_AFTER, SETTLED_FOR
 from quadcosim.orchestrator.studies.run import Outcome, interactive, run_system
 from quadcosim.orchestrator.studies.scenarios import (
@@ -79,7 +74,7 @@ EXAMPLES = {
 }
 
 
-class UsageError(Exception):
+class UsageError(SetupError):
     """A mistake on the command line (exit code 2)."""
 
 
@@ -502,13 +497,9 @@ def run_command(argv: list[str] | None) -> int:
     handler = COMMANDS[args.command]
     try:
         return handler(args)
-    except SystemCheckError as error:
+    except QuadcosimError as error:  # bad input (2), or a failure that stopped the command (1)
         print(f"error: {error}", file=sys.stderr)
-        return 2
-    except (UsageError, ScenarioError, SystemDefinitionError, RunError, SspError,
-            ResultsError, InterfaceError) as error:
-        print(f"error: {error}", file=sys.stderr)
-        return 2
+        return error.exit_code
     except KeyboardInterrupt as interrupt:
         print(str(interrupt) or "interrupted", file=sys.stderr)
         return 130

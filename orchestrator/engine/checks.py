@@ -1,6 +1,6 @@
 """Static checks of a system before anything runs. Like fmpy's validation, `check_system`
 returns every problem it finds (empty when the system can run); each message names the offender
-and what would be valid."""
+and what would be valid. `SystemCheckError` carries such a list to the caller."""
 
 import difflib
 import tempfile
@@ -10,10 +10,31 @@ from pathlib import Path
 
 import fmpy
 
+from quadcosim.errors import SetupError
 from quadcosim.orchestrator.engine.fmu import SLAVE_MODULE, is_pythonfmu, unpack_problem
 from quadcosim.orchestrator.engine.interface import FmuInterface, InterfaceError, read_interface
 from quadcosim.orchestrator.engine.schedule import AlgebraicLoopError, transfer_order
 from quadcosim.orchestrator.engine.system import Endpoint, System, value_problem
+
+
+class SystemCheckError(SetupError):
+    """The system cannot run (or be exported) as given: the static checks, or the FMUs taken
+    through initialization with their parameters, found problems.
+
+    Parameters
+    ----------
+    problems : list of str
+        Every problem found, each naming the offender and what would be valid.
+
+    Attributes
+    ----------
+    problems : list of str
+        As given; the message lists them one a line.
+    """
+
+    def __init__(self, problems: list[str]) -> None:
+        self.problems = problems
+        super().__init__("the system cannot run:\n" + "\n".join(f"  - {p}" for p in problems))
 
 
 def _suggest(name: str, valid) -> str:

@@ -22,6 +22,7 @@ from urllib.parse import quote
 from fmpy import extract, fmi2, freeLibrary
 from fmpy.fmi2 import FMU2Slave, fmi2CallbackFunctions, fmi2CallbackLoggerTYPE
 
+from quadcosim.errors import RunFailure
 from quadcosim.orchestrator.engine.interface import FmuInterface, Variable, read_interface
 from quadcosim.orchestrator.engine.interrupts import NotedInterrupt
 from quadcosim.orchestrator.engine.system import Component, System
@@ -72,7 +73,7 @@ def end_process(code: int) -> None:
     os._exit(code)
 
 
-class UnpackError(RuntimeError):
+class UnpackError(RunFailure):
     """An FMU cannot be unpacked where it could find itself again (see unpack_problem)."""
 
 
@@ -105,7 +106,7 @@ def is_pythonfmu(path: Path) -> bool:
         return SLAVE_MODULE in archive.namelist()
 
 
-class FmuCallError(RuntimeError):
+class FmuCallError(RunFailure):
     """An FMI call returned Discard, Error or Fatal (status None: fmi2Instantiate failed)."""
 
     def __init__(self, instance: str, function: str, status: int | None, time: float,

@@ -15,6 +15,8 @@ from pathlib import Path
 
 from fmpy import read_model_description
 
+from quadcosim.errors import SetupError
+
 NUMERIC = ("Real", "Integer", "Enumeration")  # the types FMI gives min/max
 
 
@@ -152,7 +154,7 @@ def _read(path: str, mtime: float) -> FmuInterface:
                         md.generationTool or "")
 
 
-class InterfaceError(ValueError):
+class InterfaceError(SetupError):
     """A file whose modelDescription cannot be read."""
 
 

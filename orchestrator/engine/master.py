@@ -23,7 +23,8 @@ from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from quadcosim.orchestrator.engine.checks import check_system
+from quadcosim.errors import RunFailure, SetupError
+from quadcosim.orchestrator.engine.checks import SystemCheckError, check_system
 from quadcosim.orchestrator.engine.fmu import FmuCallError, FmuInstance, FmuPool, UnpackError
 from quadcosim.orchestrator.engine.interface import FmuInterface, Variable, read_interface
 from quadcosim.orchestrator.engine.interrupts import NotedInterrupt
@@ -93,20 +94,8 @@ def _coalesce(spots: list[tuple[ctypes.Array, int]]) -> list[tuple[ctypes.Array,
     return [tuple(p) for p in pieces]
 
 
-class RunError(RuntimeError):
+class RunError(SetupError):
     """The run cannot start (bad settings) - nothing was simulated."""
-
-
-class SystemCheckError(RunError):
-    """The system cannot run: the static checks (or, for export-ssp, the FMUs at
-    initialization) found problems; `problems` lists them all."""
-
-    def __init__(self, problems: list[str]) -> None:
-        self.problems = problems
-        super().__init__("the system cannot run:\n" + "\n".join(f"  - {p}" for p in problems))
-
-    def __reduce__(self):  # rebuilt from the list, not the text, across processes
-        return type(self), (self.problems,)
 
 
 class OutputIntervalError(RunError):
@@ -141,7 +130,7 @@ class Observer:
         """Called once at the end, whatever the outcome."""
 
 
-class ObserverError(RuntimeError):
+class ObserverError(RunFailure):
     """An observer failed (a full disk, a dead writer): the run stops as failed."""
 
     def __init__(self, observer: Observer, action: str, error: Exception) -> None:

@@ -13,6 +13,7 @@ from typing import TextIO
 
 import numpy as np
 
+from quadcosim.errors import SetupError
 from quadcosim.orchestrator.engine.master import Observer, RunResult
 from quadcosim.orchestrator.engine.system import System
 
@@ -105,7 +106,7 @@ class MemoryRecorder(Observer):
         return structured(np.array(self.rows, dtype="f8"), self.columns)
 
 
-class ResultsError(ValueError):
+class ResultsError(SetupError):
     """A file that is not a readable results.csv."""
 
 

@@ -11,13 +11,14 @@ sees the others as they were after the last step, the semantics of fmpy.ssp and 
 
 from dataclasses import dataclass
 
+from quadcosim.errors import SetupError
 from quadcosim.orchestrator.engine.interface import FmuInterface
 from quadcosim.orchestrator.engine.system import Connection
 
 ALGORITHMS = ("gauss-seidel", "jacobi")
 
 
-class AlgebraicLoopError(ValueError):
+class AlgebraicLoopError(SetupError):
     """Direct-feedthrough connections form a cycle that no step ordering can break."""
 
 

@@ -23,6 +23,7 @@ from pathlib import Path
 from urllib.parse import quote, unquote, urlparse
 from urllib.request import url2pathname
 
+from quadcosim.errors import SetupError
 from quadcosim.orchestrator.engine.interface import FmuInterface, Variable, read_interface
 from quadcosim.orchestrator.engine.system import (
     Component,
@@ -56,7 +57,7 @@ CONNECTOR_TYPES = ("Real", "Integer", "Boolean", "String", "Enumeration", "Binar
 CONNECTOR_KINDS = ("input", "output", "parameter", "calculatedParameter", "inout")
 
 
-class SspError(ValueError):
+class SspError(SetupError):
     """An SSP file that cannot be read, or a System that cannot be written as one."""
 
 

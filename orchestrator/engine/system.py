@@ -9,11 +9,13 @@ import numbers
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 
+from quadcosim.errors import SetupError
+
 ParameterValue = float | int | bool | str
 INT32 = (-2**31, 2**31 - 1)
 
 
-class SystemDefinitionError(ValueError):
+class SystemDefinitionError(SetupError):
     """A malformed system description (bad name, bad reference)."""
 
 

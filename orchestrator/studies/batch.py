@@ -115,9 +115,11 @@ def _stop_when_orphaned(messages) -> None:
 
 
 def _picklable(error: Exception) -> Exception:
-    """`error`, or its text in a RuntimeError when it cannot cross to the parent."""
+    """`error`, or its text in a RuntimeError when it cannot cross to the parent. The trip is
+    tried both ways: an exception whose constructor takes more than its message pickles, then
+    fails to load in the parent (the project's own errors make that trip, see quadcosim.errors)."""
     try:
-        pickle.dumps(error)
+        pickle.loads(pickle.dumps(error))
     except Exception:
         return RuntimeError(f"{type(error).__name__}: {error}")
     return error

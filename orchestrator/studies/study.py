@@ -14,9 +14,9 @@ from pathlib import Path
 
 import numpy as np
 
-from quadcosim.orchestrator.engine.checks import check_system
+from quadcosim.orchestrator.engine.checks import SystemCheckError, check_system
 from quadcosim.orchestrator.engine.interface import read_interface
-from quadcosim.orchestrator.engine.master import Master, SystemCheckError
+from quadcosim.orchestrator.engine.master import Master
 from quadcosim.orchestrator.engine.recorder import read_results
 from quadcosim.orchestrator.studies.batch import run_controllers, study_system
 from quadcosim.orchestrator.studies.metrics import TrackingMetrics, hover_omega2

@@ -10,10 +10,10 @@ import numpy as np
 import pytest
 
 from quadcosim.orchestrator.engine import checks
-from quadcosim.orchestrator.engine.checks import check_system
+from quadcosim.orchestrator.engine.checks import SystemCheckError, check_system
 from quadcosim.orchestrator.engine.fmu import FmuPool, UnpackError, unpack_problem
 from quadcosim.orchestrator.engine.interface import read_interface
-from quadcosim.orchestrator.engine.master import Master, SystemCheckError
+from quadcosim.orchestrator.engine.master import Master
 from quadcosim.orchestrator.engine.system import Component, Connection, Endpoint, Experiment, System
 from quadcosim.orchestrator.studies.scenarios import closed_loop, load_scenario
 

@@ -10,6 +10,7 @@ import math
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from quadcosim.errors import SetupError
 from quadcosim.orchestrator.engine.interface import InterfaceError, read_interface
 from quadcosim.orchestrator.engine.schedule import ALGORITHMS
 from quadcosim.orchestrator.engine.system import Component, Connection, Endpoint, Experiment, System
@@ -34,7 +35,7 @@ def pulse_onsets(disturbance: dict, experiment: Experiment) -> list[tuple[str, f
                   key=lambda onset: onset[1])
 
 
-class ScenarioError(ValueError):
+class ScenarioError(SetupError):
     """A scenario file that cannot be read or names something that does not exist."""
 
 
