@@ -43,7 +43,7 @@ _EXPORTS = {
     "RunFailure": "quadcosim.errors",
     "SystemDefinitionError": "quadcosim.orchestrator.engine.system",
     "SystemCheckError": "quadcosim.orchestrator.engine.checks",
-    "RunError": "quadcosim.orchestrator.engine.master",
+    "RunError": "quadcosim.errors",
     "OutputIntervalError": "quadcosim.orchestrator.engine.master",
     "SspError": "quadcosim.orchestrator.engine.ssp",
     "ResultsError": "quadcosim.orchestrator.engine.recorder",

@@ -3,13 +3,15 @@
 
 - `SetupError` (exit 2): what was asked cannot run as given (a system, SSP, scenario, parameter
   value or interface that is wrong); nothing was simulated.
+  - `RunError`: a run cannot start as set up (raised by the master, the study's runs and the
+    CLI, hence here).
 - `RunFailure` (exit 1): a run, an FMU call, an observer or an unpacking failed while working.
 
-Each concrete class lives beside the code that raises it:
+Every other class lives beside the code that raises it:
 
 - setup errors: `SystemDefinitionError` (orchestrator.engine.system), `InterfaceError`
-  (engine.interface), `AlgebraicLoopError` (engine.schedule), `SystemCheckError`
-  (engine.checks), `RunError` and its `OutputIntervalError` (engine.master), `SspError`
+  (engine.interface), `AlgebraicLoopError` (engine.schedule), the `RunError`s
+  `SystemCheckError` (engine.checks) and `OutputIntervalError` (engine.master), `SspError`
   (engine.ssp), `ResultsError` (engine.recorder), `ScenarioError`
   (orchestrator.studies.scenarios), `UsageError` (orchestrator.cli.commands), `BundleError`
   (fmu_wrappers.bundle);
@@ -51,6 +53,11 @@ class SetupError(QuadcosimError, ValueError):
     """The input is wrong: a system, SSP, scenario, parameter or interface (exit 2)."""
 
     exit_code = 2
+
+
+class RunError(SetupError):
+    """A run cannot start as set up (a bad setting, a system the static checks refuse):
+    nothing was simulated (exit 2)."""
 
 
 class RunFailure(QuadcosimError, RuntimeError):

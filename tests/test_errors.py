@@ -13,7 +13,7 @@ from types import ModuleType
 
 import pytest
 
-from quadcosim.errors import QuadcosimError, RunFailure, SetupError
+from quadcosim.errors import QuadcosimError, RunError, RunFailure, SetupError
 from quadcosim.fmu_wrappers.bundle import collect
 from quadcosim.fmu_wrappers.catalog import CATALOG
 from quadcosim.orchestrator.cli import commands
@@ -101,6 +101,9 @@ def test_each_error_is_a_setup_error_or_a_run_failure_with_its_exit_code():
             "RunError", "OutputIntervalError", "SspError", "ResultsError", "ScenarioError",
             "UsageError", "BundleError"} <= setup
     assert {"FmuCallError", "UnpackError", "ObserverError"} <= failures
+    # what the master's constructor refuses is a RunError, as its docstring says
+    run_errors = {c.__name__ for c in errors if issubclass(c, RunError)}
+    assert run_errors == {"RunError", "SystemCheckError", "OutputIntervalError"}
     assert (SetupError.exit_code, RunFailure.exit_code) == (2, 1)
     # what callers catch by the built-in kind
     assert issubclass(SetupError, ValueError) and issubclass(RunFailure, RuntimeError)
@@ -120,11 +123,16 @@ def test_every_error_crosses_to_the_parent_process_intact():
     assert pickle.loads(pickle.dumps(check_error(problems))).problems == problems
 
 
-def test_a_foreign_exception_that_cannot_load_crosses_as_its_text():
-    class TwoArguments(Exception):  # pickles, but its constructor cannot be called with args
-        def __init__(self, what: str, where: str) -> None:
-            super().__init__(f"{what} at {where}")
+class TwoArguments(Exception):
+    """A foreign exception that pickles (by reference: defined at module level) but does not
+    load: unpickling calls its constructor with the message alone."""
 
+    def __init__(self, what: str, where: str) -> None:
+        super().__init__(f"{what} at {where}")
+
+
+def test_a_foreign_exception_that_cannot_load_crosses_as_its_text():
+    pickle.dumps(TwoArguments("a bug", "t = 1 s"))
     sent = _picklable(TwoArguments("a bug", "t = 1 s"))
     assert type(sent) is RuntimeError and str(sent) == "TwoArguments: a bug at t = 1 s"
 

@@ -19,7 +19,7 @@ from pathlib import Path
 
 from fmpy.validation import validate_fmu
 
-from quadcosim.errors import QuadcosimError, SetupError
+from quadcosim.errors import QuadcosimError, RunError, SetupError
 from quadcosim.orchestrator.engine.checks import (
     SystemCheckError,
     archive_problems,
@@ -32,7 +32,7 @@ from quadcosim.orchestrator.engine.fmu import (
     initialization_problems,
 )
 from quadcosim.orchestrator.engine.interface import InterfaceError, read_interface
-from quadcosim.orchestrator.engine.master import Master, OutputIntervalError, RunError
+from quadcosim.orchestrator.engine.master import Master, OutputIntervalError
 from quadcosim.orchestrator.engine.schedule import ALGORITHMS
 from quadcosim.orchestrator.engine.ssp import SspError, read_algorithm, read_ssp, write_ssp
 from quadcosim.orchestrator.engine.system import Component, ParameterValue, System

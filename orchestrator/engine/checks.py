@@ -10,14 +10,14 @@ from pathlib import Path
 
 import fmpy
 
-from quadcosim.errors import SetupError
+from quadcosim.errors import RunError
 from quadcosim.orchestrator.engine.fmu import SLAVE_MODULE, is_pythonfmu, unpack_problem
 from quadcosim.orchestrator.engine.interface import FmuInterface, InterfaceError, read_interface
 from quadcosim.orchestrator.engine.schedule import AlgebraicLoopError, transfer_order
 from quadcosim.orchestrator.engine.system import Endpoint, System, value_problem
 
 
-class SystemCheckError(SetupError):
+class SystemCheckError(RunError):
     """The system cannot run (or be exported) as given: the static checks, or the FMUs taken
     through initialization with their parameters, found problems.
 

@@ -23,7 +23,7 @@ from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from quadcosim.errors import RunFailure, SetupError
+from quadcosim.errors import RunError, RunFailure
 from quadcosim.orchestrator.engine.checks import SystemCheckError, check_system
 from quadcosim.orchestrator.engine.fmu import FmuCallError, FmuInstance, FmuPool, UnpackError
 from quadcosim.orchestrator.engine.interface import FmuInterface, Variable, read_interface
@@ -92,10 +92,6 @@ def _coalesce(spots: list[tuple[ctypes.Array, int]]) -> list[tuple[ctypes.Array,
         else:
             pieces.append([buffer, index, index + 1])
     return [tuple(p) for p in pieces]
-
-
-class RunError(SetupError):
-    """The run cannot start (bad settings) - nothing was simulated."""
 
 
 class OutputIntervalError(RunError):

@@ -20,8 +20,9 @@ from pathlib import Path
 
 import numpy as np
 
+from quadcosim.errors import RunError
 from quadcosim.orchestrator.engine.interface import read_interface
-from quadcosim.orchestrator.engine.master import Master, Observer, RunError, RunResult
+from quadcosim.orchestrator.engine.master import Master, Observer, RunResult
 from quadcosim.orchestrator.engine.recorder import (
     CsvRecorder,
     MemoryRecorder,
