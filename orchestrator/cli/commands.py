@@ -19,7 +19,12 @@ from pathlib import Path
 
 from fmpy.validation import validate_fmu
 
-from quadcosim.orchestrator.engine.checks import archive_problems, check_system, unpack_problems
+from quadcosim.orchestrator.engine.checks import (
+    archive_problems,
+    check_system,
+    system_notes,
+    unpack_problems,
+)
 from quadcosim.orchestrator.engine.fmu import (
     end_process,
     fmu_libraries_loaded,
@@ -248,6 +253,8 @@ def print_metrics(outcome: Outcome) -> None:
     simulated = result.end_time - summary["settings"]["start_time"]
     print(f"{summary['system']}: {result.status}, {simulated:g} s simulated in "
           f"{result.wall_time:.2f} s ({rtf:.1f}x real time)")
+    if result.message:  # a completed run that an FMU ended before the stop time
+        print(f"  {result.message}")
     m = outcome.metrics
     if m:
         def settled(key: str, scale: float, unit: str, digits: int) -> str:
@@ -285,8 +292,16 @@ def cmd_run(args: argparse.Namespace) -> int:
     except OutputIntervalError as error:
         if args.output_interval is not None:
             raise
-        raise RunError(f"{error}; it is the scenario's output_interval: choose one with "
-                       "--output-interval") from None
+        if not args.system:
+            whose = "it is the scenario's output_interval"
+        elif args.scenario.resolve() == PAPER.resolve():  # no scenario named: the default
+            whose = f"{interval:g} s is the default output interval, {system.name} sets none"
+        else:
+            whose = f"it is the output_interval of {args.scenario}"
+        raise RunError(f"{error}; {whose}: choose one with --output-interval") from None
+    if not args.quiet:
+        for note in system_notes(system):
+            print(f"note: {note}", file=sys.stderr)
     output = output_folder(args.output or Path("results") / (
         args.controller or scenario.controller if paper_loop else folder_name(system.name)))
     outcome = run_system(system, output, algorithm, interval,
@@ -347,7 +362,7 @@ def cmd_validate(args: argparse.Namespace) -> int:
         raise UsageError(f"{', '.join(missing)}: no such file")
     for path in files:  # in the order given, each file's problems or "no problems found"
         if path.suffix.lower() == ".fmu":
-            failed |= _report(str(path), _fmu_problems(path))
+            failed |= _report(str(path), _fmu_problems(path), _fmu_notes(path))
             continue
         try:
             system = read_ssp(path)
@@ -356,7 +371,8 @@ def cmd_validate(args: argparse.Namespace) -> int:
             continue
         recorded = read_algorithm(path)  # what `quadcosim run` would run it with
         failed |= _report(str(path), system_problems(
-            system, recorded if recorded in ALGORITHMS else "gauss-seidel"))
+            system, recorded if recorded in ALGORITHMS else "gauss-seidel"),
+            system_notes(system))
     for label, loop in loops:  # the paper loops, after the FMUs they are made of
         failed |= _report(label, [str(loop)] if isinstance(loop, ScenarioError)
                           else system_problems(loop))
@@ -382,13 +398,25 @@ def _fmu_problems(path: Path) -> list[str]:
             or initialization_problems(alone))
 
 
-def _report(label: str, problems: list[str]) -> bool:
+def _fmu_notes(path: Path) -> list[str]:
+    """system_notes of the FMU alone (its String outputs, which results.csv leaves out)."""
+    try:
+        interface = read_interface(path)
+    except InterfaceError:
+        return []  # _fmu_problems says why
+    return system_notes(System([Component(interface.model_identifier, path)], []))
+
+
+def _report(label: str, problems: list[str], notes: list[str] = ()) -> bool:
+    """Print the problems (or that there are none), then the notes; True if any problem."""
     if problems:
         print(f"{label}: {len(problems)} problem(s)")
         for p in problems:
             print(f"  - {p}")
     else:
         print(f"{label}: no problems found")
+    for note in notes:
+        print(f"  note: {note}")
     return bool(problems)
 
 
@@ -435,6 +463,9 @@ def print_system(system: System, algorithm: str | None = None) -> None:
         print(f"  {c.name:<14}{Path(c.fmu).name:<30}{values}".rstrip())
     print()
     print(system.connection_table())
+    notes = system_notes(system)
+    if notes:
+        print("\nnotes:\n" + "\n".join(f"  {note}" for note in notes))
 
 
 def cmd_study(args: argparse.Namespace) -> int:

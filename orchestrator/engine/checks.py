@@ -11,9 +11,19 @@ from pathlib import Path
 import fmpy
 
 from quadcosim.orchestrator.engine.fmu import SLAVE_MODULE, is_pythonfmu, unpack_problem
-from quadcosim.orchestrator.engine.interface import FmuInterface, InterfaceError, read_interface
+from quadcosim.orchestrator.engine.interface import (
+    FmuInterface,
+    InterfaceError,
+    Variable,
+    read_interface,
+)
 from quadcosim.orchestrator.engine.schedule import AlgebraicLoopError, transfer_order
-from quadcosim.orchestrator.engine.system import Endpoint, System, value_problem
+from quadcosim.orchestrator.engine.system import (
+    Endpoint,
+    LinearTransformation,
+    System,
+    value_problem,
+)
 
 
 def _suggest(name: str, valid) -> str:
@@ -143,11 +153,8 @@ def _check_connections(system: System, interfaces: dict[str, FmuInterface]) -> l
         driven[conn.target] = conn.source
         src = interfaces[conn.source.component].variables[conn.source.variable]
         dst = interfaces[conn.target.component].variables[conn.target.variable]
-        if src.type != dst.type:
-            problems.append(f"{conn}: type mismatch ({src.type} -> {dst.type})")
-        elif src.unit != dst.unit:
-            problems.append(f"{conn}: unit mismatch ({src.unit or 'no unit'} -> "
-                            f"{dst.unit or 'no unit'})")
+        if why := _connection_problem(src, dst, conn.transformation):
+            problems.append(f"{conn}: {why}")
     for c in system.components:
         interface = interfaces.get(c.name)
         for v in interface.of_causality("input") if interface else []:
@@ -156,6 +163,58 @@ def _check_connections(system: System, interfaces: dict[str, FmuInterface]) -> l
                 problems.append(f"{c.name}.{v.name} is an unconnected input without a start "
                                 "value: connect it or give it a value")
     return problems
+
+
+TRANSFERRED = ("Real", "Integer", "Boolean", "Enumeration")  # what the master's buffers hold
+
+
+def _connection_problem(src: Variable, dst: Variable,
+                        transformation: LinearTransformation | None) -> str | None:
+    """Why the master cannot pass `src`'s value to `dst` (None: it can). A unit on one side
+    only is accepted (system_notes tells it): many exporters declare none."""
+    if src.type != dst.type:
+        return f"type mismatch ({src.type} -> {dst.type})"
+    if src.type not in TRANSFERRED:
+        return (f"a {src.type} connection; the master transfers "
+                f"{', '.join(TRANSFERRED[:-1])} and {TRANSFERRED[-1]} values (give the input "
+                "a value instead, or leave it its start value)")
+    if transformation is not None:
+        if src.type != "Real":
+            return ("a linear transformation applies to Real connections only (this one is "
+                    f"{src.type})")
+        return transformation.problem()
+    if src.unit and dst.unit and src.unit != dst.unit:
+        return (f"unit mismatch ({src.unit} -> {dst.unit}): convert with a linear "
+                "transformation on the connection (ssc:LinearTransformation factor and offset "
+                "in the SSP)")
+    return None
+
+
+def system_notes(system: System) -> list[str]:
+    """What a run of `system` does that its description does not say outright, for `validate`
+    and summary.json: how a step the description lacks was chosen, values passed between a
+    unit and none or converted, String outputs results.csv leaves out. Components whose FMU
+    cannot be read are skipped (check_system reports them)."""
+    notes = [system.experiment.step_note] if system.experiment.step_note else []
+    interfaces, _ = _load(system)
+    for conn in system.connections:
+        src, dst = (interfaces[end.component].variables.get(end.variable)
+                    if end.component in interfaces else None
+                    for end in (conn.source, conn.target))
+        if src is None or dst is None or src.type != "Real":
+            continue
+        units = f"{src.unit or 'no unit'} -> {dst.unit or 'no unit'}"
+        if conn.transformation is not None:
+            notes.append(f"{conn}: {units}, converted as {conn.transformation}")
+        elif bool(src.unit) != bool(dst.unit):
+            notes.append(f"{conn}: {units}; the value is passed on as it is")
+    for c in system.components:
+        interface = interfaces.get(c.name)
+        notes += [f"{c.name}.{v.name} is a {v.type} output: results.csv holds numbers only, "
+                  "so it is not recorded"
+                  for v in (interface.of_causality("output") if interface else [])
+                  if v.type not in TRANSFERRED]
+    return notes
 
 
 def check_system(system: System, algorithm: str = "gauss-seidel") -> list[str]:

@@ -20,7 +20,13 @@ from pathlib import Path, PurePath, PureWindowsPath
 from urllib.parse import quote
 
 from fmpy import extract, fmi2, freeLibrary
-from fmpy.fmi2 import FMU2Slave, fmi2CallbackFunctions, fmi2CallbackLoggerTYPE
+from fmpy.fmi2 import (
+    FMU2Slave,
+    fmi2CallbackFunctions,
+    fmi2CallbackLoggerTYPE,
+    fmi2LastSuccessfulTime,
+    fmi2Terminated,
+)
 
 from quadcosim.orchestrator.engine.interface import FmuInterface, Variable, read_interface
 from quadcosim.orchestrator.engine.interrupts import NotedInterrupt
@@ -28,6 +34,7 @@ from quadcosim.orchestrator.engine.system import Component, System
 
 SLAVE_MODULE = "resources/slavemodule.txt"  # where PythonFMU names the slave script
 STATUS = ("OK", "Warning", "Discard", "Error", "Fatal", "Pending")
+DISCARD = 2
 _LEVEL = (logging.DEBUG, logging.WARNING, logging.ERROR, logging.ERROR, logging.CRITICAL,
           logging.INFO)
 RAW_FUNCTIONS = ("fmi2GetReal", "fmi2GetInteger", "fmi2GetBoolean", "fmi2SetReal",
@@ -117,6 +124,36 @@ class FmuCallError(RuntimeError):
         super().__init__(f"{text}: {first_line}" if message else text)
 
 
+class SimulationEnded(Exception):
+    """An FMU ended the simulation itself (FMI 2.0: fmi2DoStep returned Discard and
+    fmi2GetBooleanStatus(fmi2Terminated) is true): the run completes at `time`, not a failure.
+
+    Parameters
+    ----------
+    instance : str
+        The FMU instance that ended it.
+    time : float
+        Where it ended: the instance's fmi2LastSuccessfulTime within the step, else the step's
+        start.
+    message : str
+        The instance's own last words ('' if none).
+    """
+
+    def __init__(self, instance: str, time: float, message: str) -> None:
+        self.instance, self.time = instance, time
+        text = (f"{instance} ended the simulation at t = {time:.6g} s (fmi2DoStep returned "
+                "Discard with fmi2GetBooleanStatus(fmi2Terminated) true)")
+        super().__init__(f"{text}: {message.splitlines()[0]}" if message else text)
+
+
+def linear_transform(values: ctypes.Array, index: int, factor: float, offset: float) -> int:
+    """A transfer step of the master (status OK): values[index] converted in place, between the
+    fmi2GetReal that filled it and the fmi2SetReal that passes it on (a connection's
+    LinearTransformation)."""
+    values[index] = factor * values[index] + offset
+    return 0
+
+
 def clean_message(message: str) -> str:
     """pythonfmu wraps exceptions as 'Fatal py exception encountered: [where] ...\\nrepr'."""
     if message.startswith("Fatal py exception encountered"):
@@ -140,6 +177,7 @@ class FmuInstance:
         global _loaded_here
         _loaded_here = True
         self.time = 0.0
+        self.step = 0.0  # the communication step: an end the FMU asks for lies within one
         self.failed_status: int | None = None
         try:
             self.slave = _load(FMU2Slave, guid=interface.guid, unzipDirectory=str(unzip_dir),
@@ -188,8 +226,32 @@ class FmuInstance:
         return clean_message(self.messages[-1][1]) if self.messages else ""
 
     def fail(self, function: str, status: int) -> None:
+        """Raise what a refused call at self.time means: SimulationEnded when a step's Discard
+        comes with the FMU's request to terminate, else FmuCallError."""
         self.failed_status = status
+        if function == "fmi2DoStep" and status == DISCARD and self._asks_to_terminate():
+            raise SimulationEnded(self.name, self._last_successful_time(), self.last_message())
         raise FmuCallError(self.name, function, status, self.time, self.last_message())
+
+    def _asks_to_terminate(self) -> bool:
+        """fmi2GetBooleanStatus(fmi2Terminated), except from a PythonFMU: pythonfmu answers
+        true after every Discard (its do_step returning False), so there the flag tells
+        nothing and a Discard stays a failure (this project's plant leaving its domain)."""
+        if self.interface.generation_tool.startswith("PythonFMU"):
+            return False
+        try:
+            return self.slave.getBooleanStatus(fmi2Terminated)
+        except Exception:  # an FMU without the status (fmi2Error): a plain Discard
+            return False
+
+    def _last_successful_time(self) -> float:
+        """fmi2LastSuccessfulTime, if the FMU gives one within the step [time, time + step],
+        else the step's start."""
+        try:
+            reached = self.slave.getRealStatus(fmi2LastSuccessfulTime)
+        except Exception:
+            return self.time
+        return reached if self.time <= reached <= self.time + self.step else self.time
 
     def call(self, function: str, *args) -> None:
         """Call an fmpy-wrapped FMI function and turn a failure into an FmuCallError."""

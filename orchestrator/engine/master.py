@@ -6,7 +6,8 @@ straight into its input buffer, one that feeds several into its own, then copies
 observers at output instants (a recorded output the exchange has just read is taken from its
 buffer, not asked again), then fmi2DoStep(t_k, h) on every component. Time is
 t_k = start + k h, never accumulated. A Discard/Error/Fatal, a failing observer or Ctrl-C stop
-the run cleanly: the observers are finished with what they have.
+the run cleanly: the observers are finished with what they have. An FMU's own request to end
+(Discard with fmi2Terminated, fmu.SimulationEnded) completes it there.
 """
 
 import contextlib
@@ -24,7 +25,14 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from quadcosim.orchestrator.engine.checks import check_system
-from quadcosim.orchestrator.engine.fmu import FmuCallError, FmuInstance, FmuPool, UnpackError
+from quadcosim.orchestrator.engine.fmu import (
+    FmuCallError,
+    FmuInstance,
+    FmuPool,
+    SimulationEnded,
+    UnpackError,
+    linear_transform,
+)
 from quadcosim.orchestrator.engine.interface import FmuInterface, Variable, read_interface
 from quadcosim.orchestrator.engine.interrupts import NotedInterrupt
 from quadcosim.orchestrator.engine.schedule import ALGORITHMS, Get, Set, transfer_order
@@ -122,6 +130,7 @@ class RunResult:
     wall_time: float
     columns: list[str]
     guids: dict[str, str] = field(default_factory=dict)
+    terminated_by: str = ""  # the FMU that ended a completed run before the stop time, if any
 
     @property
     def ok(self) -> bool:
@@ -267,6 +276,7 @@ class Master:
         """
         segments: dict[Get, list[tuple[str, int, list[Connection]]]] = {}
         inputs: dict[Set, tuple] = {}
+        converted: dict[Set, list[tuple]] = {}  # (index in the input buffer, transformation)
         for node in (n for n in self.order if isinstance(n, Set)):
             mine = [c for c in self.system.connections
                     if c.target.component == node.component and self.kinds[c] == node.kind]
@@ -276,6 +286,8 @@ class Master:
             refs, values = instances[node.component].buffer([self._variable(c.target)
                                                              for c in conns])
             inputs[node] = (refs, values)
+            converted[node] = [(i, c.transformation) for i, c in enumerate(conns)
+                               if c.transformation is not None]
             for source in dict.fromkeys(c.source.component for c in conns):
                 run = [c for c in conns if c.source.component == source]
                 segments.setdefault(Get(source, node.kind), []).append(
@@ -286,6 +298,8 @@ class Master:
             inst = instances[node.component]
             if isinstance(node, Set):
                 refs, values = inputs[node]
+                self.ops += [(linear_transform, values, i, t.factor, t.offset, inst.name)
+                             for i, t in converted[node]]
                 self.ops.append((inst.raw["set"][node.kind], inst.handle, refs,
                                  ctypes.c_size_t(len(refs)), values, inst.name))
                 continue
@@ -327,7 +341,7 @@ class Master:
 
     def _land(self, run: list[Connection], buffer, offset: int, fresh) -> None:
         for j, c in enumerate(run):
-            if fresh(c.source.variable):
+            if fresh(c.source.variable) and c.transformation is None:  # else converted there
                 self.landing.setdefault(c.source, (buffer, offset + j))
 
     def _offset(self, array, index: int):
@@ -365,7 +379,7 @@ class Master:
         experiment = self.system.experiment
         for c in self.system.components:
             inst = instances[c.name]
-            inst.time = experiment.start
+            inst.time, inst.step = experiment.start, experiment.step
             inst.call("setupExperiment", None, experiment.start)
             inst.set_values(c.parameters)
         for inst in instances.values():
@@ -462,6 +476,7 @@ class Master:
         pool, self._instances = FmuPool(), {}
         wall0 = clock.perf_counter()
         status, message, self.completed, self._started = "completed", "", 0, False
+        ended: SimulationEnded | None = None
         try:
             self._instantiate(pool)
             self._compile(self._instances)
@@ -473,6 +488,11 @@ class Master:
             self._started = True
             self._initialize(self._instances)
             self._simulate(observers)
+        except SimulationEnded as ending:  # completed, at the time the FMU chose
+            message, ended = str(ending), ending
+            if ending.time > experiment.start + self.completed * experiment.step \
+                    or self.completed % self.every:  # else that row is recorded already
+                self._record_state(observers, ending.time)
         except FmuCallError as error:
             status, message = "failed", str(error)
             if self._started:
@@ -490,10 +510,11 @@ class Master:
             for inst in self._instances.values():
                 inst.free()
             pool.close()
-        end_time = experiment.start + self.completed * experiment.step
+        end_time = ended.time if ended else experiment.start + self.completed * experiment.step
         result = RunResult(status, message, end_time, self.completed,
                            clock.perf_counter() - wall0, ["time", *self.columns],
-                           {n: i.guid for n, i in self.interfaces.items()})
+                           {n: i.guid for n, i in self.interfaces.items()},
+                           ended.instance if ended else "")
         for observer in observers:
             try:
                 observer.finish(result)
@@ -508,6 +529,10 @@ class Master:
         at t + h, after a failed transfer at t (best effort; an instance that returned Error or
         Fatal is not asked again)."""
         t = error.time + (self.system.experiment.step if error.function == "fmi2DoStep" else 0)
+        self._record_state(observers, t)
+
+    def _record_state(self, observers, t: float) -> None:
+        """The outputs as they are now, asked again, as the row at `t`."""
         broken = {n for n, i in self._instances.items() if (i.failed_status or 0) > 2}
         row = [t]
         with contextlib.suppress(FmuCallError):

@@ -6,8 +6,8 @@ the literal prefixes `ssd:`, `ssc:`, `ssv:`, `osp:`, needs every connected conne
 with a type, aborts on `ssc:Enumeration`, applies only the first ParameterBinding of a
 component) and our own reader (must get every value back with its Python type and the step
 back bit for bit). The reader accepts any prefixes, inline and `.ssv` parameter sets, and refuses
-what a flat `System` cannot hold (nested systems, transformations, parameter mappings) rather
-than dropping it silently.
+what a flat `System` cannot hold (nested systems, transformations other than linear, parameter
+mappings) rather than dropping it silently.
 """
 
 import getpass
@@ -23,12 +23,18 @@ from pathlib import Path
 from urllib.parse import quote, unquote, urlparse
 from urllib.request import url2pathname
 
-from quadcosim.orchestrator.engine.interface import FmuInterface, Variable, read_interface
+from quadcosim.orchestrator.engine.interface import (
+    FmuInterface,
+    InterfaceError,
+    Variable,
+    read_interface,
+)
 from quadcosim.orchestrator.engine.system import (
     Component,
     Connection,
     Endpoint,
     Experiment,
+    LinearTransformation,
     ParameterValue,
     System,
     value_problem,
@@ -138,9 +144,13 @@ def _ssd_document(system: System, sources: dict[Path, str], algorithm: str) -> b
     if system.connections:
         connections = _sub(ssd_system, "ssd", "Connections")
         for c in system.connections:
-            _sub(connections, "ssd", "Connection",
-                 startElement=c.source.component, startConnector=c.source.variable,
-                 endElement=c.target.component, endConnector=c.target.variable)
+            connection = _sub(connections, "ssd", "Connection",
+                              startElement=c.source.component, startConnector=c.source.variable,
+                              endElement=c.target.component, endConnector=c.target.variable)
+            if c.transformation is not None:
+                _sub(connection, "ssc", "LinearTransformation",
+                     factor=repr(float(c.transformation.factor)),
+                     offset=repr(float(c.transformation.offset)))
     if units:
         _write_units(root, units)
     _write_experiment(root, system.experiment, algorithm)
@@ -291,7 +301,7 @@ def read_ssp(path: Path) -> System:
     _apply_system_bindings(system, components, ssd)
     connections = [_read_connection(e, ssd)
                    for e in system.iterfind("ssd:Connections/ssd:Connection", NAMESPACES)]
-    return System(components, connections, _read_experiment(root, ssd),
+    return System(components, connections, _read_experiment(root, ssd, components),
                   root.get("name") or system.get("name") or "system")
 
 
@@ -504,27 +514,44 @@ def _read_connection(element: ET.Element, file: _Document) -> Connection:
     if not all(ends):
         raise SspError(f"{file}: connection {ends}: connections to the system's own "
                        "connectors are not supported (both ends must be components)")
+    where = f"{file}: connection {ends[0]}.{ends[1]} -> {ends[2]}.{ends[3]}"
+    transformation = None
     for child in element:
-        if child.tag not in (_q("ssd", "ConnectionGeometry"), _q("ssd", "Annotations")):
-            raise SspError(f"{file}: connection {ends[0]}.{ends[1]} -> {ends[2]}.{ends[3]}: "
-                           f"{child.tag} is not supported")
-    return Connection(Endpoint(ends[0], ends[1]), Endpoint(ends[2], ends[3]))
+        if child.tag == _q("ssc", "LinearTransformation"):
+            transformation = LinearTransformation(
+                *(_finite(child.get(name, default), f"{where}: LinearTransformation {name}")
+                  for name, default in (("factor", "1"), ("offset", "0"))))
+        elif child.tag not in (_q("ssd", "ConnectionGeometry"), _q("ssd", "Annotations")):
+            raise SspError(f"{where}: {child.tag} is not supported (of the transformations, "
+                           "ssc:LinearTransformation is)")
+    return Connection(Endpoint(ends[0], ends[1]), Endpoint(ends[2], ends[3]), transformation)
 
 
-def _read_experiment(root: ET.Element, file: _Document) -> Experiment:
+def _finite(text: str, where: str) -> float:
+    try:
+        number = float(text)
+    except ValueError:
+        raise SspError(f"{where} {text!r} is not a number") from None
+    if not math.isfinite(number):
+        raise SspError(f"{where} {text!r} is not finite")
+    return number
+
+
+def _read_experiment(root: ET.Element, file: _Document,
+                     components: list[Component]) -> Experiment:
     """DefaultExperiment's start and stop; the step from our annotation, else from the OSP
-    one, else Experiment's default."""
+    one, else from the FMUs' own DefaultExperiment (_fmu_step)."""
     default = root.find("ssd:DefaultExperiment", NAMESPACES)
-    if default is None:
-        return Experiment()
-    found = {"start": default.get("startTime"), "stop": default.get("stopTime")}
-    master = _quadcosim_master(root)
-    osp = default.find(f"ssd:Annotations/ssc:Annotation[@type='{OSP_ANNOTATION}']/"
-                       "osp:Algorithm/osp:FixedStepAlgorithm", NAMESPACES)
-    if master is not None:
-        found["step"] = master.get("communicationStepSize")
-    elif osp is not None:
-        found["step"] = osp.get("baseStepSize")
+    found = {}
+    if default is not None:
+        found = {"start": default.get("startTime"), "stop": default.get("stopTime")}
+        master = _quadcosim_master(root)
+        osp = default.find(f"ssd:Annotations/ssc:Annotation[@type='{OSP_ANNOTATION}']/"
+                           "osp:Algorithm/osp:FixedStepAlgorithm", NAMESPACES)
+        if master is not None:
+            found["step"] = master.get("communicationStepSize")
+        elif osp is not None:
+            found["step"] = osp.get("baseStepSize")
     values = {}
     for key, text in found.items():
         if text is None:
@@ -535,7 +562,35 @@ def _read_experiment(root: ET.Element, file: _Document) -> Experiment:
             raise SspError(f"{file}: DefaultExperiment: {key} {text!r} is not a number") from None
         if not math.isfinite(values[key]):
             raise SspError(f"{file}: DefaultExperiment: {key} {text!r} is not finite")
+    if "step" not in values:
+        values["step"], values["step_note"] = _fmu_step(components)
     return Experiment(**values)
+
+
+def _fmu_step(components: list[Component]) -> tuple[float, str]:
+    """The step of a system whose description gives none, and a note saying how it was chosen:
+    the DefaultExperiment stepSize the FMUs agree on; the smallest where they differ (no FMU
+    is stepped coarser than it asks); Experiment's default where none gives one. An FMU that
+    cannot be read is passed over (the static checks report it)."""
+    declared = {}
+    for component in components:
+        try:
+            step = read_interface(component.fmu, component.shown).default_step
+        except InterfaceError:
+            continue
+        if step is not None and math.isfinite(step) and step > 0:
+            declared[component.name] = step
+    if not declared:
+        step = Experiment().step
+        return step, (f"step {step:.12g} s: neither the SSP nor any FMU's DefaultExperiment "
+                      "gives one, so the default; choose one with --step")
+    step = min(declared.values())
+    if len(set(declared.values())) == 1:
+        return step, (f"step {step:.12g} s: the SSP gives none, and it is the DefaultExperiment "
+                      f"stepSize of every FMU that gives one ({', '.join(declared)})")
+    listing = ", ".join(f"{name} {value:.12g} s" for name, value in declared.items())
+    return step, (f"step {step:.12g} s: the SSP gives none and the FMUs' DefaultExperiment "
+                  f"stepSizes differ ({listing}): the smallest; choose one with --step")
 
 
 def _quadcosim_master(root: ET.Element) -> ET.Element | None:

@@ -59,9 +59,42 @@ class Endpoint:
 
 
 @dataclass(frozen=True)
+class LinearTransformation:
+    """What SSP's ssc:LinearTransformation does to a Real on its way along a connection: the
+    target gets factor * value + offset (a unit conversion, m into mm: factor 1000).
+
+    Parameters
+    ----------
+    factor, offset : float
+        Finite numbers (SSP's defaults: 1 and 0).
+    """
+
+    factor: float = 1.0
+    offset: float = 0.0
+
+    def problem(self) -> str | None:
+        """Why this is no transformation a run can apply (None: it is one)."""
+        for name, value in (("factor", self.factor), ("offset", self.offset)):
+            if isinstance(value, bool) or not isinstance(value, numbers.Real) \
+                    or not math.isfinite(value):
+                return f"linear transformation {name} {value!r} is not a finite number"
+        return None
+
+    def __str__(self) -> str:
+        sign = "-" if math.copysign(1.0, self.offset) < 0 else "+"
+        return f"{_shortest(self.factor)} * value {sign} {_shortest(abs(self.offset))}"
+
+
+def _shortest(number: float) -> str:
+    """The shortest text that reads back as `number` ('2' for 2.0)."""
+    return repr(float(number)).removesuffix(".0")
+
+
+@dataclass(frozen=True)
 class Connection:
     source: Endpoint  # an output
     target: Endpoint  # an input
+    transformation: LinearTransformation | None = None  # applied to the value on its way
 
     def __str__(self) -> str:
         return f"{self.source} -> {self.target}"
@@ -91,6 +124,9 @@ class Experiment:
     start: float = 0.0
     stop: float = 100.0
     step: float = 1e-3
+    # How the step was chosen when the system description gave none (a note for the user);
+    # not part of the experiment's identity.
+    step_note: str = field(default="", compare=False)
 
     @property
     def steps(self) -> int:
@@ -153,11 +189,17 @@ class System:
         return replace(self, components=list(components.values()))
 
     def with_experiment(self, **changes) -> "System":
+        """A copy with the experiment's start, stop or step changed (a step given here drops
+        the note on how the description's step was chosen)."""
+        if "step" in changes:
+            changes.setdefault("step_note", "")
         return replace(self, experiment=replace(self.experiment, **changes))
 
     def connection_table(self) -> str:
         """The wiring as an aligned text table, one connection per line."""
-        rows = [(str(c.source), str(c.target)) for c in self.connections]
+        rows = [(str(c.source), str(c.target)
+                 + (f"  ({c.transformation})" if c.transformation else ""))
+                for c in self.connections]
         width = max((len(a) for a, _ in rows), default=6)
         lines = [f"{'source':<{width}}    target", f"{'-' * width}    {'-' * 6}"]
         lines += [f"{a:<{width}} -> {b}" for a, b in rows]

@@ -20,6 +20,7 @@ from pathlib import Path
 
 import numpy as np
 
+from quadcosim.orchestrator.engine.checks import system_notes
 from quadcosim.orchestrator.engine.interface import read_interface
 from quadcosim.orchestrator.engine.master import Master, Observer, RunError, RunResult
 from quadcosim.orchestrator.engine.recorder import (
@@ -71,6 +72,8 @@ def summarize(system: System, result: RunResult, metrics: dict | None, algorithm
         "system": system.name,
         "status": result.status,
         "message": result.message,
+        "terminated_by": result.terminated_by or None,  # an FMU that ended the run itself
+        "notes": system_notes(system),
         "settings": {"algorithm": algorithm, "start_time": experiment.start,
                      "stop_time": experiment.stop, "step": experiment.step,
                      "output_interval": output_interval},

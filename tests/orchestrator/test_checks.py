@@ -170,7 +170,9 @@ def test_causality_mismatch_output_to_output(loop):
 def test_unit_mismatch(loop):
     problems = check_system(rewired(loop, drop="controller.x_dot",
                                     add=("plant.phi_dot", "controller.x_dot")))
-    assert "plant.phi_dot -> controller.x_dot: unit mismatch (rad/s -> m/s)" in problems
+    assert ("plant.phi_dot -> controller.x_dot: unit mismatch (rad/s -> m/s): convert with a "
+            "linear transformation on the connection (ssc:LinearTransformation factor and "
+            "offset in the SSP)") in problems
 
 
 def test_parameter_that_is_not_a_parameter(loop):

@@ -27,7 +27,14 @@ from quadcosim.orchestrator.engine.ssp import (
     read_ssp,
     write_ssp,
 )
-from quadcosim.orchestrator.engine.system import Component, Connection, Endpoint, Experiment, System
+from quadcosim.orchestrator.engine.system import (
+    Component,
+    Connection,
+    Endpoint,
+    Experiment,
+    LinearTransformation,
+    System,
+)
 from quadcosim.plant.parameters import PlantParameters
 from quadcosim.plant.vehicle import Quadrotor
 
@@ -330,10 +337,26 @@ def test_a_bindings_prefix_is_put_before_its_names(tmp_path, plant_fmu):
     assert system.component("other").parameters == {"n_substeps": 4}
 
 
-def test_no_step_annotation_keeps_the_default_step(tmp_path, plant_fmu):
+def test_no_step_annotation_takes_the_fmus_default_step(tmp_path, plant_fmu):
     start, end = SSD.index("<Annotations>"), SSD.index("</DefaultExperiment>")
     system = read_ssp(bare(tmp_path, plant_fmu, SSD[:start] + SSD[end:]))
-    assert system.experiment == Experiment(start=0.0, stop=2.5)
+    assert system.experiment == Experiment(start=0.0, stop=2.5, step=1e-3)
+    assert system.experiment.step_note == (
+        "step 0.001 s: the SSP gives none, and it is the DefaultExperiment stepSize of every "
+        "FMU that gives one (plant, other)")
+
+
+def test_a_linear_transformation_is_read_with_ssps_defaults(tmp_path, plant_fmu):
+    """m into N, refused as it is (two declared units), runs once the SSP converts it."""
+    plain = read_ssp(bare(tmp_path, plant_fmu))
+    assert "plant.x -> other.F_dist_x: unit mismatch (m -> N)" in " ".join(check_system(plain))
+    scaled = SSD.replace('endConnector="F_dist_x"/>',
+                         'endConnector="F_dist_x"><c:LinearTransformation factor="1e3"/>'
+                         '</Connection>')
+    system = read_ssp(bare(tmp_path, plant_fmu, scaled))
+    assert system.connections == [Connection(Endpoint("plant", "x"), Endpoint("other",
+                                             "F_dist_x"), LinearTransformation(1000.0, 0.0))]
+    assert not any("F_dist_x" in p for p in check_system(system))
 
 
 # --- errors ---------------------------------------------------------------------------------
@@ -354,9 +377,16 @@ BROKEN = {
     "value attribute missing": ('<v:Real value="2.75"/>', "<v:Real/>", "has no value"),
     "missing .ssv": ("resources/plant.ssv", "resources/gone.ssv", "'resources/gone.ssv' not found"),
     "nested system": ("<Elements>", '<Elements><System name="inner"/>', "nested systems"),
-    "transformation": ('endConnector="F_dist_x"/>',
-                       'endConnector="F_dist_x"><c:LinearTransformation factor="2"/></Connection>',
-                       "LinearTransformation is not supported"),
+    "non-linear transformation": (
+        'endConnector="F_dist_x"/>',
+        'endConnector="F_dist_x"><c:BooleanMappingTransformation/></Connection>',
+        "BooleanMappingTransformation is not supported (of the transformations, "
+        "ssc:LinearTransformation is)"),
+    "transformation factor": (
+        'endConnector="F_dist_x"/>',
+        'endConnector="F_dist_x"><c:LinearTransformation factor="x2"/></Connection>',
+        "connection plant.x -> other.F_dist_x: LinearTransformation factor 'x2' is not a "
+        "number"),
     "system connector": ('startElement="plant" ', "", "system's own connectors"),
     "unknown system-level component": ("other.n_substeps", "ghost.n_substeps",
                                        "'ghost.n_substeps' names no component"),
