@@ -227,7 +227,8 @@ def check_system(system: System, algorithm: str = "gauss-seidel") -> list[str]:
     problems += _check_parameters(system, interfaces)
     problems += _check_connections(system, interfaces)
     if why := system.experiment.problem():
-        problems.append(why)
+        note = system.experiment.step_note  # where a step the description lacks came from
+        problems.append(f"{why} ({note})" if note else why)
     problems += _check_loops(system, interfaces, algorithm)
     return problems
 
