@@ -148,6 +148,9 @@ def _ssd_document(system: System, sources: dict[Path, str], algorithm: str) -> b
                               startElement=c.source.component, startConnector=c.source.variable,
                               endElement=c.target.component, endConnector=c.target.variable)
             if c.transformation is not None:
+                # What the master does: the transformation alone, no unit conversion of its own
+                # (SSP tools would convert between two units first).
+                connection.set("suppressUnitConversion", "true")
                 _sub(connection, "ssc", "LinearTransformation",
                      factor=repr(float(c.transformation.factor)),
                      offset=repr(float(c.transformation.offset)))
