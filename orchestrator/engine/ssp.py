@@ -5,7 +5,8 @@ and libcosimpy 0.0.6): fmpy's schema validation (SSP 1.0), libcosim (matches
 the literal prefixes `ssd:`, `ssc:`, `ssv:`, `osp:`, needs every connected connector declared
 with a type, aborts on `ssc:Enumeration`, applies only the first ParameterBinding of a
 component) and our own reader (must get every value back with its Python type and the step
-back bit for bit). The reader accepts any prefixes, inline and `.ssv` parameter sets, and refuses
+back bit for bit). The reader accepts any prefixes, inline and `.ssv` parameter sets, linear
+transformations (with SSP's unit conversion between units of one dimension folded in), and refuses
 what a flat `System` cannot hold (nested systems, transformations other than linear, parameter
 mappings) rather than dropping it silently.
 """
@@ -18,7 +19,7 @@ import shutil
 import tempfile
 import xml.etree.ElementTree as ET
 import zipfile
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 from urllib.parse import quote, unquote, urlparse
 from urllib.request import url2pathname
@@ -302,7 +303,8 @@ def read_ssp(path: Path) -> System:
     components = [_read_component(e, ssd)
                   for e in system.iterfind("ssd:Elements/ssd:Component", NAMESPACES)]
     _apply_system_bindings(system, components, ssd)
-    connections = [_read_connection(e, ssd)
+    units = _ssd_units(root)
+    connections = [_with_unit_conversion(_read_connection(e, ssd), e, components, units)
                    for e in system.iterfind("ssd:Connections/ssd:Connection", NAMESPACES)]
     return System(components, connections, _read_experiment(root, ssd, components),
                   root.get("name") or system.get("name") or "system")
@@ -528,6 +530,59 @@ def _read_connection(element: ET.Element, file: _Document) -> Connection:
             raise SspError(f"{where}: {child.tag} is not supported (of the transformations, "
                            "ssc:LinearTransformation is)")
     return Connection(Endpoint(ends[0], ends[1]), Endpoint(ends[2], ends[3]), transformation)
+
+
+BASE_UNIT_EXPONENTS = ("kg", "m", "s", "A", "K", "mol", "cd", "rad")
+
+
+def _ssd_units(root: ET.Element) -> dict[str, dict[str, str]]:
+    """Unit name -> BaseUnit attributes, from the SSD's ssd:Units."""
+    return {unit.get("name", ""): dict(base.attrib) if (base := unit.find(
+                "ssc:BaseUnit", NAMESPACES)) is not None else {}
+            for unit in root.iterfind("ssd:Units/ssc:Unit", NAMESPACES)}
+
+
+def _with_unit_conversion(connection: Connection, element: ET.Element,
+                          components: list[Component],
+                          ssd_units: dict[str, dict[str, str]]) -> Connection:
+    """The connection with SSP's unit conversion folded into its transformation: between two
+    Real units of one dimension (m and mm; their BaseUnits from the SSD's ssd:Units, else the
+    FMUs' UnitDefinitions) SSP converts the value into the target's unit before any
+    LinearTransformation, unless the connection says suppressUnitConversion="true". Anything
+    else is left as it is for the static checks to judge (m into N: refused unless
+    transformed)."""
+    if element.get("suppressUnitConversion", "false").strip() in ("true", "1"):
+        return connection
+    by_name = {c.name: c for c in components}
+    ends = []
+    for end in (connection.source, connection.target):
+        component = by_name.get(end.component)
+        try:  # a missing component, variable or FMU is left to the checks, which report it
+            variable = read_interface(component.fmu).variables.get(end.variable) \
+                if component else None
+            if variable is None or variable.type != "Real" or not variable.unit:
+                return connection
+            ends.append((variable.unit, _base_unit(ssd_units.get(variable.unit) or _fmu_units(
+                Path(component.fmu)).get(variable.unit))))
+        except (InterfaceError, OSError, zipfile.BadZipFile, ET.ParseError, ValueError):
+            return connection
+    (source_unit, source), (target_unit, target) = ends
+    if source_unit == target_unit or not source or not target or source[0] != target[0]:
+        return connection
+    factor, offset = source[1] / target[1], (source[2] - target[2]) / target[1]
+    given = connection.transformation or LinearTransformation()
+    return replace(connection, transformation=LinearTransformation(
+        given.factor * factor, given.factor * offset + given.offset))
+
+
+def _base_unit(attributes: dict[str, str] | None) -> tuple[tuple, float, float] | None:
+    """(exponents, factor, offset) of a BaseUnit; None for no usable definition."""
+    if not attributes:
+        return None
+    exponents = tuple(int(attributes.get(name, "0")) for name in BASE_UNIT_EXPONENTS)
+    factor, offset = float(attributes.get("factor", "1")), float(attributes.get("offset", "0"))
+    usable = math.isfinite(factor) and factor != 0 and math.isfinite(offset)
+    return (exponents, factor, offset) if usable else None
 
 
 def _finite(text: str, where: str) -> float:
