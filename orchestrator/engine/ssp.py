@@ -554,20 +554,18 @@ def _with_unit_conversion(connection: Connection, element: ET.Element,
     if element.get("suppressUnitConversion", "false").strip() in ("true", "1"):
         return connection
     by_name = {c.name: c for c in components}
-    ends = []
-    for end in (connection.source, connection.target):
-        component = by_name.get(end.component)
-        try:  # a missing component, variable or FMU is left to the checks, which report it
-            variable = read_interface(component.fmu).variables.get(end.variable) \
-                if component else None
-            if variable is None or variable.type != "Real" or not variable.unit:
-                return connection
-            ends.append((variable.unit, _base_unit(ssd_units.get(variable.unit) or _fmu_units(
-                Path(component.fmu)).get(variable.unit))))
-        except (InterfaceError, OSError, zipfile.BadZipFile, ET.ParseError, ValueError):
+    try:  # a missing component, variable or FMU is left to the checks, which report it
+        ends = [(by_name[end.component].fmu,
+                 read_interface(by_name[end.component].fmu).variables[end.variable])
+                for end in (connection.source, connection.target)]
+        if any(v.type != "Real" or not v.unit for _, v in ends) or \
+                ends[0][1].unit == ends[1][1].unit:
             return connection
-    (source_unit, source), (target_unit, target) = ends
-    if source_unit == target_unit or not source or not target or source[0] != target[0]:
+        source, target = (_base_unit(ssd_units.get(v.unit) or _fmu_units(Path(fmu)).get(v.unit))
+                          for fmu, v in ends)
+    except (KeyError, InterfaceError, OSError, zipfile.BadZipFile, ET.ParseError, ValueError):
+        return connection
+    if not source or not target or source[0] != target[0]:
         return connection
     factor, offset = source[1] / target[1], (source[2] - target[2]) / target[1]
     given = connection.transformation or LinearTransformation()
