@@ -31,6 +31,8 @@ FAMILY_BASES = (QuadcosimError, SetupError, RunFailure)
 # never sees them. Exempt only while their module is bundled into an FMU.
 FMU_INTERNAL = {("quadcosim.fmu_wrappers.base", "FmuUsageError"),
                 ("quadcosim.plant.vehicle", "LeftDomain")}
+# Control flow the engine raises and catches itself, as StopIteration is: never an error.
+SIGNALS = {("quadcosim.orchestrator.engine.fmu", "SimulationEnded")}
 # Constructor arguments of the errors that take more than a message.
 SAMPLE_ARGUMENTS = {
     "FmuCallError": ("plant", "fmi2DoStep", 3, 0.25, "m must be > 0\nTraceback ..."),
@@ -80,8 +82,16 @@ def test_the_walk_sees_every_part_of_the_project():
 def test_every_exception_the_project_defines_is_a_quadcosim_error():
     outside = [f"{c.__module__}.{c.__qualname__} ({', '.join(b.__name__ for b in c.__bases__)})"
                for c in exception_classes() if not issubclass(c, QuadcosimError)
-               and (c.__module__, c.__name__) not in FMU_INTERNAL]
+               and (c.__module__, c.__name__) not in FMU_INTERNAL | SIGNALS]
     assert outside == [], "derive these from quadcosim.errors.SetupError or RunFailure"
+
+
+def test_the_engines_signals_exist_and_never_leave_the_master():
+    defined = {(c.__module__, c.__name__) for c in exception_classes()}
+    master = (REPO / "orchestrator" / "engine" / "master.py").read_text(encoding="utf-8")
+    for module, name in SIGNALS:
+        assert (module, name) in defined, f"{module}.{name} is gone: drop its exemption"
+        assert f"except {name}" in master, f"the master must catch {name}"
 
 
 def test_the_exempt_exceptions_exist_and_live_only_in_fmu_bundles():

@@ -5,9 +5,10 @@ and libcosimpy 0.0.6): fmpy's schema validation (SSP 1.0), libcosim (matches
 the literal prefixes `ssd:`, `ssc:`, `ssv:`, `osp:`, needs every connected connector declared
 with a type, aborts on `ssc:Enumeration`, applies only the first ParameterBinding of a
 component) and our own reader (must get every value back with its Python type and the step
-back bit for bit). The reader accepts any prefixes, inline and `.ssv` parameter sets, and refuses
-what a flat `System` cannot hold (nested systems, transformations, parameter mappings) rather
-than dropping it silently.
+back bit for bit). The reader accepts any prefixes, inline and `.ssv` parameter sets, linear
+transformations (with SSP's unit conversion between units of one dimension folded in), and refuses
+what a flat `System` cannot hold (nested systems, transformations other than linear, parameter
+mappings) rather than dropping it silently.
 """
 
 import getpass
@@ -18,18 +19,24 @@ import shutil
 import tempfile
 import xml.etree.ElementTree as ET
 import zipfile
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 from urllib.parse import quote, unquote, urlparse
 from urllib.request import url2pathname
 
 from quadcosim.errors import SetupError
-from quadcosim.orchestrator.engine.interface import FmuInterface, Variable, read_interface
+from quadcosim.orchestrator.engine.interface import (
+    FmuInterface,
+    InterfaceError,
+    Variable,
+    read_interface,
+)
 from quadcosim.orchestrator.engine.system import (
     Component,
     Connection,
     Endpoint,
     Experiment,
+    LinearTransformation,
     ParameterValue,
     System,
     value_problem,
@@ -139,9 +146,16 @@ def _ssd_document(system: System, sources: dict[Path, str], algorithm: str) -> b
     if system.connections:
         connections = _sub(ssd_system, "ssd", "Connections")
         for c in system.connections:
-            _sub(connections, "ssd", "Connection",
-                 startElement=c.source.component, startConnector=c.source.variable,
-                 endElement=c.target.component, endConnector=c.target.variable)
+            connection = _sub(connections, "ssd", "Connection",
+                              startElement=c.source.component, startConnector=c.source.variable,
+                              endElement=c.target.component, endConnector=c.target.variable)
+            if c.transformation is not None:
+                # What the master does: the transformation alone, no unit conversion of its own
+                # (SSP tools would convert between two units first).
+                connection.set("suppressUnitConversion", "true")
+                _sub(connection, "ssc", "LinearTransformation",
+                     factor=repr(float(c.transformation.factor)),
+                     offset=repr(float(c.transformation.offset)))
     if units:
         _write_units(root, units)
     _write_experiment(root, system.experiment, algorithm)
@@ -290,9 +304,10 @@ def read_ssp(path: Path) -> System:
     components = [_read_component(e, ssd)
                   for e in system.iterfind("ssd:Elements/ssd:Component", NAMESPACES)]
     _apply_system_bindings(system, components, ssd)
-    connections = [_read_connection(e, ssd)
+    units = _ssd_units(root)
+    connections = [_with_unit_conversion(_read_connection(e, ssd), e, components, units)
                    for e in system.iterfind("ssd:Connections/ssd:Connection", NAMESPACES)]
-    return System(components, connections, _read_experiment(root, ssd),
+    return System(components, connections, _read_experiment(root, ssd, components),
                   root.get("name") or system.get("name") or "system")
 
 
@@ -505,27 +520,95 @@ def _read_connection(element: ET.Element, file: _Document) -> Connection:
     if not all(ends):
         raise SspError(f"{file}: connection {ends}: connections to the system's own "
                        "connectors are not supported (both ends must be components)")
+    where = f"{file}: connection {ends[0]}.{ends[1]} -> {ends[2]}.{ends[3]}"
+    transformation = None
     for child in element:
-        if child.tag not in (_q("ssd", "ConnectionGeometry"), _q("ssd", "Annotations")):
-            raise SspError(f"{file}: connection {ends[0]}.{ends[1]} -> {ends[2]}.{ends[3]}: "
-                           f"{child.tag} is not supported")
-    return Connection(Endpoint(ends[0], ends[1]), Endpoint(ends[2], ends[3]))
+        if child.tag == _q("ssc", "LinearTransformation"):
+            transformation = LinearTransformation(
+                *(_finite(child.get(name, default), f"{where}: LinearTransformation {name}")
+                  for name, default in (("factor", "1"), ("offset", "0"))))
+        elif child.tag not in (_q("ssd", "ConnectionGeometry"), _q("ssd", "Annotations")):
+            raise SspError(f"{where}: {child.tag} is not supported (of the transformations, "
+                           "ssc:LinearTransformation is)")
+    return Connection(Endpoint(ends[0], ends[1]), Endpoint(ends[2], ends[3]), transformation)
 
 
-def _read_experiment(root: ET.Element, file: _Document) -> Experiment:
+BASE_UNIT_EXPONENTS = ("kg", "m", "s", "A", "K", "mol", "cd", "rad")
+
+
+def _ssd_units(root: ET.Element) -> dict[str, dict[str, str]]:
+    """Unit name -> BaseUnit attributes, from the SSD's ssd:Units."""
+    return {unit.get("name", ""): dict(base.attrib) if (base := unit.find(
+                "ssc:BaseUnit", NAMESPACES)) is not None else {}
+            for unit in root.iterfind("ssd:Units/ssc:Unit", NAMESPACES)}
+
+
+def _with_unit_conversion(connection: Connection, element: ET.Element,
+                          components: list[Component],
+                          ssd_units: dict[str, dict[str, str]]) -> Connection:
+    """The connection with SSP's unit conversion folded into its transformation: between two
+    Real units of one dimension (m and mm; their BaseUnits from the SSD's ssd:Units, else the
+    FMUs' UnitDefinitions) SSP converts the value into the target's unit before any
+    LinearTransformation, unless the connection says suppressUnitConversion="true". Anything
+    else is left as it is for the static checks to judge (m into N: refused unless
+    transformed)."""
+    if element.get("suppressUnitConversion", "false").strip() in ("true", "1"):
+        return connection
+    by_name = {c.name: c for c in components}
+    try:  # a missing component, variable or FMU is left to the checks, which report it
+        ends = [(by_name[end.component].fmu,
+                 read_interface(by_name[end.component].fmu).variables[end.variable])
+                for end in (connection.source, connection.target)]
+        if any(v.type != "Real" or not v.unit for _, v in ends) or \
+                ends[0][1].unit == ends[1][1].unit:
+            return connection
+        source, target = (_base_unit(ssd_units.get(v.unit) or _fmu_units(Path(fmu)).get(v.unit))
+                          for fmu, v in ends)
+    except (KeyError, InterfaceError, OSError, zipfile.BadZipFile, ET.ParseError, ValueError):
+        return connection
+    if not source or not target or source[0] != target[0]:
+        return connection
+    factor, offset = source[1] / target[1], (source[2] - target[2]) / target[1]
+    given = connection.transformation or LinearTransformation()
+    return replace(connection, transformation=LinearTransformation(
+        given.factor * factor, given.factor * offset + given.offset))
+
+
+def _base_unit(attributes: dict[str, str] | None) -> tuple[tuple, float, float] | None:
+    """(exponents, factor, offset) of a BaseUnit; None for no usable definition."""
+    if not attributes:
+        return None
+    exponents = tuple(int(attributes.get(name, "0")) for name in BASE_UNIT_EXPONENTS)
+    factor, offset = float(attributes.get("factor", "1")), float(attributes.get("offset", "0"))
+    usable = math.isfinite(factor) and factor != 0 and math.isfinite(offset)
+    return (exponents, factor, offset) if usable else None
+
+
+def _finite(text: str, where: str) -> float:
+    try:
+        number = float(text)
+    except ValueError:
+        raise SspError(f"{where} {text!r} is not a number") from None
+    if not math.isfinite(number):
+        raise SspError(f"{where} {text!r} is not finite")
+    return number
+
+
+def _read_experiment(root: ET.Element, file: _Document,
+                     components: list[Component]) -> Experiment:
     """DefaultExperiment's start and stop; the step from our annotation, else from the OSP
-    one, else Experiment's default."""
+    one, else from the FMUs' own DefaultExperiment (_fmu_step)."""
     default = root.find("ssd:DefaultExperiment", NAMESPACES)
-    if default is None:
-        return Experiment()
-    found = {"start": default.get("startTime"), "stop": default.get("stopTime")}
-    master = _quadcosim_master(root)
-    osp = default.find(f"ssd:Annotations/ssc:Annotation[@type='{OSP_ANNOTATION}']/"
-                       "osp:Algorithm/osp:FixedStepAlgorithm", NAMESPACES)
-    if master is not None:
-        found["step"] = master.get("communicationStepSize")
-    elif osp is not None:
-        found["step"] = osp.get("baseStepSize")
+    found = {}
+    if default is not None:
+        found = {"start": default.get("startTime"), "stop": default.get("stopTime")}
+        master = _quadcosim_master(root)
+        osp = default.find(f"ssd:Annotations/ssc:Annotation[@type='{OSP_ANNOTATION}']/"
+                           "osp:Algorithm/osp:FixedStepAlgorithm", NAMESPACES)
+        if master is not None:
+            found["step"] = master.get("communicationStepSize")
+        elif osp is not None:
+            found["step"] = osp.get("baseStepSize")
     values = {}
     for key, text in found.items():
         if text is None:
@@ -536,7 +619,35 @@ def _read_experiment(root: ET.Element, file: _Document) -> Experiment:
             raise SspError(f"{file}: DefaultExperiment: {key} {text!r} is not a number") from None
         if not math.isfinite(values[key]):
             raise SspError(f"{file}: DefaultExperiment: {key} {text!r} is not finite")
+    if "step" not in values:
+        values["step"], values["step_note"] = _fmu_step(components)
     return Experiment(**values)
+
+
+def _fmu_step(components: list[Component]) -> tuple[float, str]:
+    """The step of a system whose description gives none, and a note saying how it was chosen:
+    the DefaultExperiment stepSize the FMUs agree on; the smallest where they differ (no FMU
+    is stepped coarser than it asks); Experiment's default where none gives one. An FMU that
+    cannot be read is passed over (the static checks report it)."""
+    declared = {}
+    for component in components:
+        try:
+            step = read_interface(component.fmu, component.shown).default_step
+        except InterfaceError:
+            continue
+        if step is not None and math.isfinite(step) and step > 0:
+            declared[component.name] = step
+    if not declared:
+        step = Experiment().step
+        return step, (f"step {step:.12g} s: neither the SSP nor any FMU's DefaultExperiment "
+                      "gives one, so the default; choose one with --step")
+    step = min(declared.values())
+    if len(set(declared.values())) == 1:
+        return step, (f"step {step:.12g} s: the SSP gives none, and it is the DefaultExperiment "
+                      f"stepSize of every FMU that gives one ({', '.join(declared)})")
+    listing = ", ".join(f"{name} {value:.12g} s" for name, value in declared.items())
+    return step, (f"step {step:.12g} s: the SSP gives none and the FMUs' DefaultExperiment "
+                  f"stepSizes differ ({listing}): the smallest; choose one with --step")
 
 
 def _quadcosim_master(root: ET.Element) -> ET.Element | None:

@@ -122,7 +122,8 @@ def test_info_of_a_system_prints_its_components_and_connection_table(fmu_dir, tm
 def test_validate_checks_fmus_and_the_paper_loops(fmu_dir):
     result = quadcosim("validate", "--fmu-dir", fmu_dir)
     assert result.returncode == 0, result.stdout
-    assert result.stdout.count("no problems found") == 7  # five FMUs, two loops
+    fmus = len(list(Path(fmu_dir).glob("*.fmu")))  # the project's, and an example's if built
+    assert result.stdout.count("no problems found") == fmus + 2  # every FMU, the two loops
 
 
 def test_validate_reports_a_corrupt_fmu_first_then_the_loops_made_of_it(fmu_dir, tmp_path):
