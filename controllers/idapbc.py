@@ -16,17 +16,8 @@ from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from types import MethodType
 
-from quadcosim.controllers.design_model import (
-    ATTITUDE,
-    ATTITUDE_GRADIENT,
-    PSEUDO_INVERSE,
-    TO_BODY,
-    TRANSPOSE,
-    DesignConstants,
-    DesignModel,
-    wrap_angle,
-)
-from quadcosim.hotpaths import compiled_function
+from quadcosim.controllers.design_model import DesignConstants, DesignModel, wrap_angle
+from quadcosim.hotpaths import compiled_function, ida_pbc_command
 from quadcosim.quantity import NON_NEGATIVE, POSITIVE, Bounds, quantity, require_valid
 
 DAMPING_READINGS = {
@@ -73,66 +64,10 @@ class IdaPbcParameters(DesignConstants):
         choices=DAMPING_READINGS)
 
 
-# The damping readings as two lines of text each: what enters B_J' (v0..v5, from the velocity
-# errors e0..e5) and u_aa (aa0..aa3, from B_J' v in bt0..bt3).
-_DAMPED_INPUT = {
-    0: "v0, v1, v2, v3, v4, v5 = k1 * e0, k2 * e1, k3 * e2, k4 * e3, k5 * e4, k6 * e5",
-    1: "v0, v1, v2, v3, v4, v5 = e0, e1, e2, e3, e4, e5",
-    2: "v0, v1, v2, v3, v4, v5 = e0, e1, e2, e3, e4, e5",
-}
-_DAMPED_OUTPUT = {
-    0: "aa0, aa1, aa2, aa3 = -bt0, -bt1, -bt2, -bt3",
-    1: "aa0, aa1, aa2, aa3 = -k1 * bt0, -k2 * bt1, -k3 * bt2, -k4 * bt3",
-    2: "aa0, aa1, aa2, aa3 = (-kv_passive * bt0, -kv_passive * bt1, -kv_passive * bt2,\n"
-       "                          -kv_passive * bt3)",
-}
-
-_COMMAND_START = '''def command(self, state: "Sequence[float]",
-            ref: "Sequence[float]") -> "tuple[float, float, float, float]":
-    """Omega_i^2 (raw, unsaturated) for the measured state (12, quadcosim.plant.signals.STATE order)
-    and the reference (12, quadcosim.controllers.signals.REFERENCE_SIGNALS order)."""
-    x, y, z, phi, theta, psi, x_dot, y_dot, z_dot, phi_dot, theta_dot, psi_dot = state
-    xr, yr, zr, psir, xrd, yrd, zrd, psird, xrdd, yrdd, zrdd, psirdd = ref
-    m_d, Ixx_d, Iyy_d, Izz_d, kp1, kp2, kp3, kp4, k1, k2, k3, k4, k5, k6, kv_passive = (
-        self.law_terms)
-    model = self.model
-    weight, Ixx, Iyy, Izz, Izz_Iyy = model.gradient_terms
-    sigma, s, per_collective, per_yaw, per_pair = model.pseudo_inverse_terms
-    S, C, L, K = model.transpose_terms
-    sf, cf, st, ct, sp, cp = sin(phi), cos(phi), sin(theta), cos(theta), sin(psi), cos(psi)
-    ex, ey, ez, epsi = x - xr, y - yr, z - zr, wrap_angle(psi - psir)
-    e0, e1, e2 = x_dot - xrd, y_dot - yrd, z_dot - zrd
-    e3, e4, e5 = phi_dot, theta_dot, psi_dot - psird
-'''
-
-_COMMAND_END = '''
-    # H_d = 1/2 q_dot_e' M_d q_dot_e + U_d(q_e), the closed-loop storage function.
-    kinetic = (m_d * (e0 * e0 + e1 * e1 + e2 * e2) + Ixx_d * e3 * e3 + Iyy_d * e4 * e4
-               + Izz_d * e5 * e5)
-    potential = kp1 * ex * ex + kp2 * ey * ey + kp3 * ez * ez + kp4 * epsi * epsi
-    self.H_d = 0.5 * (kinetic + potential)
-    self.u_me, self.u_aa = (u0, u1, u2, u3), (aa0, aa1, aa2, aa3)
-    return (u0 + aa0, u1 + aa1, u2 + aa2, u3 + aa3)
-'''
-
-
-def _command_source(damping: int) -> str:
-    """IdaPbc.command for one damping reading, with the design model's maps spliced in: of
-    its seven calls only wrap_angle is left, which saves a fifth of the law's time
-    (quadcosim/hotpaths.py)."""
-    return (_COMMAND_START + ATTITUDE + ATTITUDE_GRADIENT
-            + "\n    # u_me = B_J^# (grad_q H - grad U_d + M_d q_r_ddot), eq. (23).\n"
-            "    v0, v1 = m_d * xrdd - kp1 * ex, m_d * yrdd - kp2 * ey\n"
-            "    v2 = weight + m_d * zrdd - kp3 * ez\n"
-            "    v3, v4, v5 = d_phi, d_theta, Izz_d * psirdd - kp4 * epsi\n"
-            + TO_BODY + PSEUDO_INVERSE
-            + f"\n    # u_aa, the damping term in reading {damping}.\n"
-            f"    {_DAMPED_INPUT[damping]}\n"
-            + TO_BODY + TRANSPOSE + f"    {_DAMPED_OUTPUT[damping]}\n" + _COMMAND_END)
-
-
+# One law per damping reading, eq. (23) with the design model's maps spliced in
+# (quadcosim/hotpaths); of its calls only wrap_angle is left.
 _COMMANDS = {damping: compiled_function(
-    "command", _command_source(damping), __name__,
+    "command", ida_pbc_command(damping), __name__,
     {"sin": math.sin, "cos": math.cos, "wrap_angle": wrap_angle, "Sequence": Sequence},
     variant=f"damping={damping}") for damping in DAMPING_READINGS}
 

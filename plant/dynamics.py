@@ -15,128 +15,19 @@ M = [[m I3, -m R S(r) W], [m W' S(r) R', W' I W]] is solved here through the equ
 Newton-Euler equations (Euler's equation about the centre of mass, then the acceleration of B
 from that of the centre of mass), which need only the constant inertia about the centre of mass
 and its inverse; tests/plant checks the result against M, C and G built independently.
-`stage_accelerations` and `rk4_step` are compiled from one text of the stage (`_STAGE`), which
-the RK4 step holds four times over: the innermost loop of every simulation, without calls.
+`stage_accelerations` and `rk4_step` are compiled from one text of the stage, which the RK4
+step holds four times over: the innermost loop of every simulation, without calls (the texts:
+quadcosim/hotpaths; `python -m quadcosim.hotpaths dump DIR` writes them out).
 """
 
 import math
 from collections.abc import Sequence
 from math import cos, sin
 
-from quadcosim.hotpaths import compiled_function
+from quadcosim.hotpaths import RK4_STEP, STAGE_ACCELERATIONS, compiled_function
 from quadcosim.plant.parameters import PlantParameters
 
 QUIET = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0)  # no process noise
-
-
-# One stage evaluation, written once and spliced into the two methods compiled below: RK4 needs
-# four per step, and four calls of a function cost 10 % of the plant's step (passing attitude,
-# load and noise, unpacking the constants: measured by an interleaved A/B). {f}, {t}, {p} are
-# the attitude, {fd}, {td}, {pd} its rates; the six accelerations land in {k}0..{k}5.
-_STAGE = """
-    sf, cf = sin({f}), cos({f})
-    st, ct = sin({t}), cos({t})
-    sp, cp = sin({p}), cos({p})
-    # Body angular velocity omega = W eta_dot.
-    ctpsid = ct * {pd}
-    wx = {fd} - st * {pd}
-    wy = cf * {td} + sf * ctpsid
-    wz = cf * ctpsid - sf * {td}
-    if disturbed:
-        ax_f, ay_f, az_f, tcx, tcy, tcz = self._with_disturbance(sp, cp, st, ct, sf, cf, load,
-                                                                 f_dist)
-    # Euler's equation about the centre of mass: I_com alpha = tau_com - omega x I_com omega.
-    hx = Cxx * wx + Cxy * wy + Cxz * wz
-    hy = Cxy * wx + Cyy * wy + Cyz * wz
-    hz = Cxz * wx + Cyz * wy + Czz * wz
-    ex = tcx - (wy * hz - wz * hy)
-    ey = tcy - (wz * hx - wx * hz)
-    ez = tcz - (wx * hy - wy * hx)
-    ax = J11 * ex + J12 * ey + J13 * ez
-    ay = J12 * ex + J22 * ey + J23 * ez
-    az = J13 * ex + J23 * ey + J33 * ez
-    # Acceleration of B in body axes, gravity aside: a_com - alpha x r - omega x (omega x r).
-    wr = wx * rx + wy * ry + wz * rz
-    ww = wx * wx + wy * wy + wz * wz
-    bx = ax_f - (ay * rz - az * ry) - wx * wr + rx * ww
-    by = ay_f - (az * rx - ax * rz) - wy * wr + ry * ww
-    bz = az_f - (ax * ry - ay * rx) - wz * wr + rz * ww
-    # R b = Rz(psi) Ry(theta) Rx(phi) b, one plane rotation after the other (1: after Rx,
-    # 2: after Ry).
-    by1, bz1 = cf * by - sf * bz, sf * by + cf * bz
-    bx2, bz2 = ct * bx + st * bz1, ct * bz1 - st * bx
-    # eta_ddot = W^-1 (alpha - W_dot eta_dot); with sf^2 + cf^2 = 1, W_dot eta_dot enters
-    # through the two products wdot_1 and wdot_2.
-    thpsid = {td} * {pd}
-    wdot_1 = {fd} * {td} + st * thpsid
-    wdot_2 = ctpsid * {fd}
-    psi_dd = (sf * ay + cf * az + wdot_1) / ct
-    {k}0 = cp * bx2 - sp * by1
-    {k}1 = sp * bx2 + cp * by1
-    {k}2 = bz2
-    {k}3 = ax + ct * thpsid + st * psi_dd + n3
-    {k}4 = cf * ay - sf * az - wdot_2 + n4
-    {k}5 = psi_dd + n5
-"""
-
-# What every stage reads: the constants, the load (`disturbed` adds f_dist to it per stage).
-_CONSTANTS = """
-    rx, ry, rz, Cxx, Cyy, Czz, Cxy, Cxz, Cyz, J11, J12, J13, J22, J23, J33 = self.stage_terms
-    ax_f, ay_f, az_f, tcx, tcy, tcz = load
-    disturbed = f_dist[0] or f_dist[1] or f_dist[2]
-"""
-
-_STAGE_ACCELERATIONS = (
-    '''def stage_accelerations(self, phi, theta, psi, phid, thd, psid, load, f_dist, spin_noise):
-    """q_ddot without gravity and linear noise, from the attitude and its rates alone:
-    position and linear velocity do not enter (no aerodynamic drag in model (2)), which lets
-    the RK4 stages carry 6 numbers, not 12, and the accelerations held over a step (gravity,
-    linear noise) join once per step. `load` is `self.load(wrench)`, `spin_noise` the noise
-    on (phi, theta, psi)_ddot."""
-''' + _CONSTANTS + """    n3, n4, n5 = spin_noise
-""" + _STAGE.format(f="phi", t="theta", p="psi", fd="phid", td="thd", pd="psid", k="a") + """
-    return (a0, a1, a2, a3, a4, a5)
-""")
-
-_RK4_STEP = (
-    '''def rk4_step(self, s, load, f_dist, noise, h):
-    """One classical RK4 step of length h under `load` (what `load` or `rotor_load` return)
-    and the world force f_dist, both held over the step like the noise (6 accelerations).
-
-    The stages only need the attitude and its rates; the position update of RK4 is then
-    xi + h xi_dot + h^2/6 (a1 + a2 + a3), exactly what the 12-state scheme computes, and an
-    acceleration g_c constant over the step (gravity, linear noise) adds h^2/2 g_c to the
-    position and h g_c to the velocity."""
-''' + _CONSTANTS + """    x, y, z, f, t, p, xd, yd, zd, fd, td, pd = s
-    n0, n1, n2, n3, n4, n5 = noise
-    gz = n2 - self.g
-    hh = 0.5 * h
-""" + _STAGE.format(f="f", t="t", p="p", fd="fd", td="td", pd="pd", k="a") + """
-    f2, t2, p2 = f + hh * fd, t + hh * td, p + hh * pd
-    fd2, td2, pd2 = fd + hh * a3, td + hh * a4, pd + hh * a5
-""" + _STAGE.format(f="f2", t="t2", p="p2", fd="fd2", td="td2", pd="pd2", k="b") + """
-    f3, t3, p3 = f + hh * fd2, t + hh * td2, p + hh * pd2
-    fd3, td3, pd3 = fd + hh * b3, td + hh * b4, pd + hh * b5
-""" + _STAGE.format(f="f3", t="t3", p="p3", fd="fd3", td="td3", pd="pd3", k="c") + """
-    f4, t4, p4 = f + h * fd3, t + h * td3, p + h * pd3
-    fd4, td4, pd4 = fd + h * c3, td + h * c4, pd + h * c5
-""" + _STAGE.format(f="f4", t="t4", p="p4", fd="fd4", td="td4", pd="pd4", k="d") + """
-    h6, hq, h2 = h / 6.0, h * h / 6.0, hh * h
-    return [
-        x + h * xd + hq * (a0 + b0 + c0) + h2 * n0,
-        y + h * yd + hq * (a1 + b1 + c1) + h2 * n1,
-        z + h * zd + hq * (a2 + b2 + c2) + h2 * gz,
-        f + h6 * (fd + 2.0 * (fd2 + fd3) + fd4),
-        t + h6 * (td + 2.0 * (td2 + td3) + td4),
-        p + h6 * (pd + 2.0 * (pd2 + pd3) + pd4),
-        xd + h6 * (a0 + 2.0 * (b0 + c0) + d0) + h * n0,
-        yd + h6 * (a1 + 2.0 * (b1 + c1) + d1) + h * n1,
-        zd + h6 * (a2 + 2.0 * (b2 + c2) + d2) + h * gz,
-        fd + h6 * (a3 + 2.0 * (b3 + c3) + d3),
-        td + h6 * (a4 + 2.0 * (b4 + c4) + d4),
-        pd + h6 * (a5 + 2.0 * (b5 + c5) + d5),
-    ]
-""")
 
 
 class QuadrotorDynamics:
@@ -197,9 +88,9 @@ class QuadrotorDynamics:
         return (bs_m * d13, bs_m * d24, bc_m * total, x24 * d24 - x_all * total,
                 y13 * d13 + y_all * total, kc * (w1 - w2 + w3 - w4) - z24 * d24 + z13 * d13)
 
-    stage_accelerations = compiled_function("stage_accelerations", _STAGE_ACCELERATIONS,
+    stage_accelerations = compiled_function("stage_accelerations", STAGE_ACCELERATIONS,
                                             __name__, {"sin": sin, "cos": cos})
-    rk4_step = compiled_function("rk4_step", _RK4_STEP, __name__, {"sin": sin, "cos": cos})
+    rk4_step = compiled_function("rk4_step", RK4_STEP, __name__, {"sin": sin, "cos": cos})
 
     def _with_disturbance(self, sp, cp, st, ct, sf, cf, load, f_dist) -> tuple[float, ...]:
         """`load` with the world force f_dist at B added: R' F joins the specific force, and its

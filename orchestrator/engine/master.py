@@ -11,18 +11,17 @@ the run cleanly: the observers are finished with what they have.
 
 import contextlib
 import ctypes
-import hashlib
-import linecache
 import logging
 import math
 import signal
 import threading
 import time as clock
 import traceback
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from quadcosim.hotpaths import compiled_function, stepping_loop
 from quadcosim.orchestrator.engine.checks import check_system
 from quadcosim.orchestrator.engine.fmu import FmuCallError, FmuInstance, FmuPool, UnpackError
 from quadcosim.orchestrator.engine.interface import FmuInterface, Variable, read_interface
@@ -38,34 +37,6 @@ from quadcosim.orchestrator.engine.system import (
 
 RECORDABLE = ("Real", "Integer", "Boolean", "Enumeration")
 POLL_STEPS = 100  # Ctrl-C waits at most this many steps (0.1 s of the paper loop at 1 kHz)
-
-
-# The stepping loop, compiled per system (Master._steps_function). Per step: the transfers in
-# order, the observers at output instants, fmi2DoStep on every component; the first refusal
-# ends the run.
-_STEPS = """
-def take_steps(master, observers, steps, start, h, every, poll, terms=terms):
-    [{terms}] = terms
-    step_size, no_rejection = c_double(h), c_int(1)
-    for k in range(steps):
-        t = start + k * h
-{transfers}
-        if k % poll == 0:
-            if master.stop_requested:
-                master._record(t, observers)  # the state where the run stops
-                raise KeyboardInterrupt
-            if k % every == 0:
-                master._record(t, observers)
-        now = c_double(t)
-{do_steps}
-        master.completed = k + 1
-"""
-_TRANSFER = """        status = f{i}(c{i}, refs{i}, n{i}, values{i})
-        if status > 1:
-            master._fail(name{i}, f{i}.__name__, status, t)"""
-_DO_STEP = """        status = do_step{i}(s{i}, now, step_size, no_rejection)
-        if status > 1:
-            master._fail(stepper{i}, "fmi2DoStep", status, t)"""
 
 
 def _copy(dst, src, nbytes: ctypes.c_size_t, _unused) -> int:
@@ -187,6 +158,27 @@ def record_selection(system: System, interfaces: dict[str, FmuInterface],
     if problems:
         raise RunError("cannot record " + "; ".join(problems))
     return chosen
+
+
+def compiled_stepping_loop(transfers: int, components: int) -> Callable:
+    """The master's stepping loop for a system of that many transfers and components.
+
+    Parameters
+    ----------
+    transfers : int
+        Raw fmi2Get*/fmi2Set* calls (and buffer copies) per communication step.
+    components : int
+        fmi2DoStep calls per communication step.
+
+    Returns
+    -------
+    Callable
+        ``take_steps(master, observers, steps, start, h, every, poll, terms)``, compiled from
+        quadcosim.hotpaths.stepping_loop.
+    """
+    namespace = {"c_double": ctypes.c_double, "c_int": ctypes.c_int} if components else {}
+    return compiled_function("take_steps", stepping_loop(transfers, components), __name__,
+                             namespace, variant=f"{transfers} transfers, {components} components")
 
 
 def _nearest(interval: float, experiment: Experiment) -> str:
@@ -404,33 +396,18 @@ class Master:
         # covers both), at least every POLL_STEPS steps whatever the output interval.
         poll = math.gcd(self.every, POLL_STEPS)
         self.completed = 0
+        terms = (*(x for op in self.ops for x in op),
+                 *(x for stepper in self.steppers for x in stepper))
         self._steps_function()(self, observers, experiment.steps, experiment.start,
-                               experiment.step, self.every, poll)
+                               experiment.step, self.every, poll, terms)
         t_end = experiment.start + experiment.steps * experiment.step
         self._exchange(t_end)
         self._record(t_end, observers)
 
-    def _steps_function(self):
-        """The stepping loop with this system's transfers and doSteps written out one by one
-        (_STEPS): loops over them cost the master 1.5 % of the paper loop's time (twelve
-        paired runs of the old and the new master, each beside the floor loop of
-        benchmarks/loops.py, which has them written out: 1.027 -> 1.011 x the floor)."""
-        transfers = "\n".join(_TRANSFER.format(i=i) for i in range(len(self.ops)))
-        do_steps = "\n".join(_DO_STEP.format(i=i) for i in range(len(self.steppers)))
-        terms = ", ".join([f"f{i}, c{i}, refs{i}, n{i}, values{i}, name{i}"
-                           for i in range(len(self.ops))]
-                          + [f"do_step{i}, s{i}, stepper{i}" for i in range(len(self.steppers))])
-        source = _STEPS.format(terms=terms, transfers=transfers or "        pass",
-                               do_steps=do_steps or "        pass")
-        # Filed by its text: two systems of one name but other wiring keep their own lines.
-        digest = hashlib.sha256(source.encode()).hexdigest()[:10]
-        filename = f"<quadcosim master steps: {self.system.name} {digest}>"
-        linecache.cache[filename] = (len(source), None, source.splitlines(True), filename)
-        scope = {"__name__": __name__, "c_double": ctypes.c_double, "c_int": ctypes.c_int,
-                 "terms": (*(x for op in self.ops for x in op),
-                           *(x for stepper in self.steppers for x in stepper))}
-        exec(compile(source, filename, "exec"), scope)
-        return scope["take_steps"]
+    def _steps_function(self) -> Callable:
+        """The stepping loop with this system's transfers and doSteps written out one by one;
+        it takes them, flat, as its last argument."""
+        return compiled_stepping_loop(len(self.ops), len(self.steppers))
 
     def run(self, observers: Sequence[Observer] = ()) -> RunResult:
         """Instantiate, initialize, simulate, free; observers see every recorded row. Ctrl-C
