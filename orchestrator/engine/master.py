@@ -24,25 +24,20 @@ from pathlib import Path
 from quadcosim.hotpaths import compiled_function, stepping_loop
 from quadcosim.orchestrator.engine.checks import check_system
 from quadcosim.orchestrator.engine.fmu import FmuCallError, FmuInstance, FmuPool, UnpackError
-from quadcosim.orchestrator.engine.interface import FmuInterface, Variable, read_interface
+from quadcosim.orchestrator.engine.interface import FmuInterface, read_interface
 from quadcosim.orchestrator.engine.interrupts import NotedInterrupt
-from quadcosim.orchestrator.engine.schedule import ALGORITHMS, Get, Set, transfer_order
+from quadcosim.orchestrator.engine.recording import compile_recording, record_groups
+from quadcosim.orchestrator.engine.schedule import ALGORITHMS, transfer_order
 from quadcosim.orchestrator.engine.system import (
-    Connection,
     Endpoint,
     Experiment,
     System,
     SystemDefinitionError,
 )
+from quadcosim.orchestrator.engine.transfers import compile_transfers, variable
 
 RECORDABLE = ("Real", "Integer", "Boolean", "Enumeration")
 POLL_STEPS = 100  # Ctrl-C waits at most this many steps (0.1 s of the paper loop at 1 kHz)
-
-
-def _copy(dst, src, nbytes: ctypes.c_size_t, _unused) -> int:
-    """A transfer step that duplicates a fanned-out source's values (status OK)."""
-    ctypes.memmove(dst, src, nbytes.value)
-    return 0
 
 
 def _hand(observers, row: list) -> None:
@@ -51,17 +46,6 @@ def _hand(observers, row: list) -> None:
             observer.record(row)
         except Exception as error:
             raise ObserverError(observer, f"at t = {row[0]:.6g} s", error) from error
-
-
-def _coalesce(spots: list[tuple[ctypes.Array, int]]) -> list[tuple[ctypes.Array, int, int]]:
-    """(buffer, index) per column -> (buffer, start, stop) slices, neighbours merged."""
-    pieces: list[list] = []
-    for buffer, index in spots:
-        if pieces and pieces[-1][0] is buffer and pieces[-1][2] == index:
-            pieces[-1][2] = index + 1
-        else:
-            pieces.append([buffer, index, index + 1])
-    return [tuple(p) for p in pieces]
 
 
 class RunError(RuntimeError):
@@ -221,27 +205,11 @@ class Master:
                 f"{experiment.step} s{_nearest(output_interval, experiment)}")
         self.interfaces = {c.name: read_interface(c.fmu) for c in system.components}
         self.recorded = record_selection(system, self.interfaces, record)
-        self.record_groups = self._record_groups()
+        self.record_groups = record_groups(system, self.interfaces, self.recorded)
         self.columns = [str(e) for *_, chosen in self.record_groups for e in chosen]
-        self.kinds = {c: self._variable(c.source).type for c in system.connections}
+        self.kinds = {c: variable(self.interfaces, c.source).type for c in system.connections}
         self.order = transfer_order([c.name for c in system.components], system.connections,
                                     self.interfaces, self.kinds, algorithm)
-
-    def _variable(self, end: Endpoint) -> Variable:
-        return self.interfaces[end.component].variables[end.variable]
-
-    def _record_groups(self) -> list[tuple[str, str, list[Endpoint]]]:
-        """The recorded variables as (component, FMI call type, endpoints), in column order:
-        one fmi2Get* call each."""
-        groups = []
-        for c in self.system.components:
-            mine = [e for e in self.recorded if e.component == c.name]
-            for kind in ("Real", "Integer", "Boolean"):
-                chosen = [e for e in mine if self._variable(e).type in
-                          ((kind, "Enumeration") if kind == "Integer" else (kind,))]
-                if chosen:
-                    groups.append((c.name, kind, chosen))
-        return groups
 
     # --- set-up -----------------------------------------------------------------------------
     def _instantiate(self, pool: FmuPool) -> None:
@@ -251,105 +219,19 @@ class Master:
             self._instances[c.name] = FmuInstance(c.name, interface, pool.unzip(self._fmus[c.name]))
 
     def _compile(self, instances: dict[str, FmuInstance]) -> None:
-        """Resolve every transfer to (function, component, refs, n, values, name).
-
-        Each destination has one input buffer per type, one fmi2Set* call writes it. A source
-        that feeds one destination reads its outputs straight into that destination's buffer;
-        one that feeds several reads into its own buffer, then copies each destination's run.
-        """
-        segments: dict[Get, list[tuple[str, int, list[Connection]]]] = {}
-        inputs: dict[Set, tuple] = {}
-        for node in (n for n in self.order if isinstance(n, Set)):
-            mine = [c for c in self.system.connections
-                    if c.target.component == node.component and self.kinds[c] == node.kind]
-            # Grouped by source, so that each source's values form one contiguous run.
-            conns = [c for s in dict.fromkeys(c.source.component for c in mine)
-                     for c in mine if c.source.component == s]
-            refs, values = instances[node.component].buffer([self._variable(c.target)
-                                                             for c in conns])
-            inputs[node] = (refs, values)
-            for source in dict.fromkeys(c.source.component for c in conns):
-                run = [c for c in conns if c.source.component == source]
-                segments.setdefault(Get(source, node.kind), []).append(
-                    (node.component, conns.index(run[0]), run))
-        self.ops, self._keep = [], []
-        self.landing: dict[Endpoint, tuple[ctypes.Array, int]] = {}  # where a read output sits
-        for position_in_order, node in enumerate(self.order):
-            inst = instances[node.component]
-            if isinstance(node, Set):
-                refs, values = inputs[node]
-                self.ops.append((inst.raw["set"][node.kind], inst.handle, refs,
-                                 ctypes.c_size_t(len(refs)), values, inst.name))
-                continue
-            runs = segments[node]
-            wanted = [self._variable(c.source) for _, _, run in runs for c in run]
-            refs, own = inst.buffer(wanted)
-            fresh = self._fresh_after(position_in_order)
-            if len(runs) == 1:
-                target, offset, run = runs[0]
-                buffer = inputs[Set(target, node.kind)][1]
-                self._land(run, buffer, offset, fresh)
-                self.ops.append((inst.raw["get"][node.kind], inst.handle, refs,
-                                 ctypes.c_size_t(len(refs)), self._offset(buffer, offset),
-                                 inst.name))
-                continue
-            self.ops.append((inst.raw["get"][node.kind], inst.handle, refs,
-                             ctypes.c_size_t(len(refs)), own, inst.name))
-            position = 0
-            for target, offset, run in runs:
-                self._land(run, own, position, fresh)
-                dst = self._offset(inputs[Set(target, node.kind)][1], offset)
-                src = self._offset(own, position)
-                nbytes = ctypes.c_size_t(len(run) * ctypes.sizeof(own._type_))
-                self.ops.append((_copy, dst, src, nbytes, None, inst.name))
-                position += len(run)
-        self._keep.append(inputs)
+        """The exchange (engine.transfers) as self.ops, the doSteps as self.steppers, then the
+        recorder's reads."""
+        transfers = compile_transfers(self.system, self.interfaces, self.order, self.kinds,
+                                      instances)
+        self.ops, self.landing, self._keep = transfers.ops, transfers.landing, transfers.buffers
         self.steppers = [(inst.do_step, inst.handle, inst.name) for inst in instances.values()]
         self._compile_recorder(instances)
 
-    def _fresh_after(self, position: int):
-        """A test of an output's name: does its value, read at `position` of the transfer order,
-        still hold at the end of the exchange (no input it depends on directly is set later)?"""
-        node = self.order[position]
-        later = {c.target.variable for c in self.system.connections
-                 if c.target.component == node.component and Set(node.component, self.kinds[c])
-                 in self.order[position + 1:]}
-        feedthrough = self.interfaces[node.component].feedthrough
-        return lambda variable: not later.intersection(feedthrough.get(variable, ()))
-
-    def _land(self, run: list[Connection], buffer, offset: int, fresh) -> None:
-        for j, c in enumerate(run):
-            if fresh(c.source.variable):
-                self.landing.setdefault(c.source, (buffer, offset + j))
-
-    def _offset(self, array, index: int):
-        """A pointer to array[index], for FMI calls that fill or read a slice in place."""
-        ctype = array._type_
-        self._keep.append(array)
-        return ctypes.cast(ctypes.addressof(array) + index * ctypes.sizeof(ctype),
-                           ctypes.POINTER(ctype))
-
     def _compile_recorder(self, instances: dict[str, FmuInstance]) -> None:
-        """Two plans for the same columns: `reads` asks every recorded output of its FMU (the
-        row after a failure), `extra_reads` + `pieces` take what the exchange has just read
-        from its buffers and ask the FMUs only for the rest (every other row)."""
-        reads, extra_reads, pieces = [], [], []
-        for name, kind, chosen in self.record_groups:
-            inst = instances[name]
-            get = inst.raw["get"][kind]
-            refs, values = inst.buffer([self._variable(e) for e in chosen])
-            reads.append((get, inst.handle, refs, ctypes.c_size_t(len(refs)), values, name))
-            extra = [e for e in chosen if e not in self.landing]
-            spot = {}
-            if extra:
-                refs, values = inst.buffer([self._variable(e) for e in extra])
-                extra_reads.append((get, inst.handle, refs, ctypes.c_size_t(len(refs)),
-                                    values, name))
-                self._keep.append(values)
-                spot = {e: (values, i) for i, e in enumerate(extra)}
-            pieces += [self.landing.get(e) or spot[e] for e in chosen]
-        self.reads, self.extra_reads = reads, extra_reads
-        self.pieces = _coalesce(pieces)
+        """The recorded columns' reads (engine.recording), taking what the exchange reads from
+        where it lands (self.landing)."""
+        self.recording = compile_recording(self.record_groups, self.interfaces, instances,
+                                           self.landing)
 
     def _initialize(self, instances: dict[str, FmuInstance]) -> None:
         """Parameters, then initialization mode with start values propagated along the
@@ -383,11 +265,8 @@ class Master:
         inst.fail(function, status)
 
     def _record(self, t: float, observers: Sequence[Observer]) -> None:
-        self._call(self.extra_reads, t)
-        row = [t]
-        for values, lo, hi in self.pieces:
-            row += values[lo:hi]
-        _hand(observers, row)
+        self._call(self.recording.extra_reads, t)
+        _hand(observers, self.recording.row(t))
 
     def _simulate(self, observers) -> None:
         """Step to the stop time (self.completed counts the steps done)."""
@@ -486,16 +365,6 @@ class Master:
         Fatal is not asked again)."""
         t = error.time + (self.system.experiment.step if error.function == "fmi2DoStep" else 0)
         broken = {n for n, i in self._instances.items() if (i.failed_status or 0) > 2}
-        row = [t]
-        with contextlib.suppress(FmuCallError):
-            for f, c, refs, n, values, name in self.reads:
-                if name in broken:
-                    row += [float("nan")] * n.value
-                    continue
-                status = f(c, refs, n, values)
-                if status > 1:
-                    self._fail(name, f.__name__, status, t)
-                row += values
-        row += [float("nan")] * (1 + len(self.columns) - len(row))  # what a failed read left
+        row = self.recording.row_after_failure(t, broken, self._fail)
         with contextlib.suppress(ObserverError):
             _hand(observers, row)

@@ -111,13 +111,14 @@ def test_recorded_rows_reusing_the_exchange_equal_asking_every_fmu(fmu_dir, algo
         assert masters[kind].run([memory]).ok
         rows[kind] = np.array(memory.rows)
     assert np.array_equal(rows[Master], rows[AskingMaster])  # bit for bit, the 4 s pulse too
-    asked = sorted((name, n.value) for _, _, _, n, _, name in masters[Master].extra_reads)
+    reads = masters[Master].recording.extra_reads
+    asked = sorted((name, n.value) for _, _, _, n, _, name in reads)
     # The reference and the disturbance are read whole by the exchange, so never asked again.
     # Gauss-Seidel reads the controller after setting its inputs: its 4 commands are reused;
     # Jacobi reads it before (they depend on the new inputs), so all 13 outputs are asked.
     # The plant: its 12 states are reused, E, Omega2_applied_1..4 (Real) and 2 Integers asked.
     assert asked == [("controller", controller_asked), ("plant", 2), ("plant", 5)]
-    assert len(masters[AskingMaster].extra_reads) == 5
+    assert len(masters[AskingMaster].recording.extra_reads) == 5
 
 
 def test_time_is_not_accumulated_and_the_last_instant_is_recorded(fmu_dir):
