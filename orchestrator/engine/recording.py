@@ -124,6 +124,7 @@ def compile_recording(groups: list[RecordGroup], interfaces: dict[str, FmuInterf
     Returns
     -------
     Recording
+        Both read plans and the row layout, over buffers of their own.
     """
     reads, extra_reads, spots, buffers = [], [], [], []
     for name, kind, chosen in groups:

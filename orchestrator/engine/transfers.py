@@ -60,7 +60,7 @@ def _pointer(array: ctypes.Array, index: int, keep: list):
                        ctypes.POINTER(ctype))
 
 
-def _still_fresh(system: System, interfaces: dict[str, FmuInterface], order: list,
+def _still_fresh(system: System, interfaces: dict[str, FmuInterface], order: list[Get | Set],
                  kinds: dict[Connection, str], position: int) -> Callable[[str], bool]:
     """A test of an output's name: does its value, read at `position` of the transfer order,
     still hold at the end of the exchange (no input it depends on directly is set later)?"""
@@ -72,7 +72,8 @@ def _still_fresh(system: System, interfaces: dict[str, FmuInterface], order: lis
     return lambda name: not later.intersection(feedthrough.get(name, ()))
 
 
-def compile_transfers(system: System, interfaces: dict[str, FmuInterface], order: list,
+def compile_transfers(system: System, interfaces: dict[str, FmuInterface],
+                      order: list[Get | Set],
                       kinds: dict[Connection, str],
                       instances: dict[str, FmuInstance]) -> Transfers:
     """Resolve every transfer of `order` to a raw FMI call on its buffers.
@@ -83,8 +84,8 @@ def compile_transfers(system: System, interfaces: dict[str, FmuInterface], order
         The system whose connections are transferred.
     interfaces : dict[str, FmuInterface]
         Each component's interface, by component name.
-    order : list
-        The Get and Set nodes of `schedule.transfer_order`.
+    order : list[Get | Set]
+        The nodes of `schedule.transfer_order`.
     kinds : dict[Connection, str]
         The FMI type of each connection.
     instances : dict[str, FmuInstance]
