@@ -20,8 +20,8 @@ FOLDERS = {
 
 def modules() -> dict[str, Path]:
     """Every project module by import name."""
-    found = {f"quadcosim.{p.stem}": p for p in (REPO / "quadcosim").glob("*.py")}
-    for package, folder in FOLDERS.items():
+    found = {}
+    for package, folder in {"quadcosim": REPO / "quadcosim", **FOLDERS}.items():
         for path in folder.rglob("*.py"):
             parts = path.relative_to(folder).with_suffix("").parts
             name = ".".join((package, *parts)).removesuffix(".__init__")
