@@ -9,6 +9,7 @@ slice) instead of pythonfmu's per-variable getter calls (this is the per-step ho
 
 import ctypes
 import functools
+import json
 import math
 import traceback
 from dataclasses import dataclass, fields
@@ -78,6 +79,19 @@ def entry_point(method):
 VARIABILITY = {"parameter": Fmi2Variability.fixed, "input": Fmi2Variability.continuous,
                "output": Fmi2Variability.continuous}
 
+# The FMI 2.0 co-simulation states an instance goes through, in order (fmi2Reset goes back to
+# the first): their FMI names and how a host reaches each.
+INSTANTIATED, INITIALIZING, STEPPING, TERMINATED = range(4)
+PHASE_NAMES = ("instantiated", "initializationMode", "stepComplete", "terminated")
+REACHED_BY = ("fmi2Instantiate or fmi2Reset", "fmi2EnterInitializationMode",
+              "fmi2ExitInitializationMode", "fmi2Terminate")
+VALUE_REFERENCES = 2 ** 32  # fmi2ValueReference is an unsigned int; pythonfmu passes it signed
+STATE_KEYS = ("values", "time", "phase", "model")
+# How far (relative to 1 s + |t|) a step may start from where the last one ended: masters
+# compute t_k in their own way (a running sum, start + k h, integer nanoseconds), a few ulp
+# apart; a larger gap is a step going backwards or skipping time.
+TIME_SLACK = 1e-9
+
 
 class TableSlave(Fmi2Slave):
     """Base of the quadcosim FMUs; subclasses set VARIABLES and implement the hooks below."""
@@ -94,8 +108,9 @@ class TableSlave(Fmi2Slave):
         release_state_at_exit(self.resources, type(self).__name__)
         self.values = [v.start for v in self.VARIABLES]
         self.index = {v.name: i for i, v in enumerate(self.VARIABLES)}
-        self.initialized = False
-        self.terminated = False
+        self.phase = INSTANTIATED
+        self.initialized = False  # phase >= STEPPING: the parameters are fixed, the model built
+        self.experiment_set = False
         self.law = None
         self.stale = True
         self.time = 0.0
@@ -103,6 +118,7 @@ class TableSlave(Fmi2Slave):
         self._last_checked = None
         self._last_run: tuple[int, int] | None = None  # _last_checked as a slice, if it is one
         self._last_integers = None  # the last value references read by fmi2GetInteger, checked
+        self._last_reals = None  # the same for fmi2GetReal
         for i, v in enumerate(self.VARIABLES):
             self.register_variable(self._scalar(i, v))
 
@@ -124,30 +140,35 @@ class TableSlave(Fmi2Slave):
         return self.values[i]
 
     def _store(self, i: int, x) -> None:
-        self._check_settable((i,))
+        self._check_settable((i,), "fmi2Set", self.VARIABLES[i].integer)
         self.values[i] = x
         self.stale = True
 
     # --- FMI entry points (the hot ones, get/set_real, do_step and get_integer, guard
-    # themselves: no decorator frame) ---------------------------------------------------------
+    # themselves: no decorator frame). The state and value-reference checks of a get or set
+    # run when its references differ from the last call's; every change of state forgets
+    # those, so that a master transferring the same references every step pays one list
+    # compare. ----------------------------------------------------------------------------------
     def get_real(self, vrs: list[int]) -> list[float]:
         try:
+            if vrs != self._last_reals:
+                self._check_readable(vrs, "fmi2GetReal", integer=False)
+                self._last_reals = vrs
             if self.stale:
                 self.refresh()
                 self.stale = False
             v = self.values
             return [v[i] for i in vrs]
         except BaseException as error:
-            error = self._unknown_reference(vrs) or error
             self._survive(error)
-            raise error from None
+            raise
 
     def set_real(self, vrs: list[int], values: list[float]) -> None:
         try:
             if vrs != self._last_checked:
-                key = (self.initialized, *vrs)
+                key = (self.phase, *vrs)
                 if key not in self._checked_sets:
-                    self._check_settable(vrs, real=True)
+                    self._check_settable(vrs, "fmi2SetReal", integer=False)
                     self._checked_sets.add(key)
                 self._last_checked = vrs
                 # A master sets the same run of inputs every step: one slice assignment then.
@@ -168,19 +189,35 @@ class TableSlave(Fmi2Slave):
     @entry_point
     def setup_experiment(self, start_time: float, stop_time: float | None = None,
                          tolerance: float | None = None) -> None:
+        self._require("fmi2SetupExperiment", INSTANTIATED)
+        if not math.isfinite(start_time):
+            self.fail(f"fmi2SetupExperiment: startTime = {start_time!r} s is not finite")
+        if stop_time is not None and not stop_time >= start_time:
+            self.fail(f"fmi2SetupExperiment: stopTime = {stop_time!r} s is before startTime = "
+                      f"{start_time!r} s")
         self.time = start_time
+        self.experiment_set = True
+
+    @entry_point
+    def enter_initialization_mode(self) -> None:
+        self._require("fmi2EnterInitializationMode", INSTANTIATED)
+        if not self.experiment_set:
+            self.fail("fmi2EnterInitializationMode before fmi2SetupExperiment: FMI 2.0 has the "
+                      "experiment set up first, in state instantiated")
+        self._enter(INITIALIZING)
 
     @entry_point
     def exit_initialization_mode(self) -> None:
+        self._require("fmi2ExitInitializationMode", INITIALIZING)
         self.start()
-        self.initialized = True
-        self._last_checked = None
+        self._enter(STEPPING)
         self.stale = True
 
     def do_step(self, current_time: float, step_size: float) -> bool:
         try:
-            if not (0.0 < step_size < math.inf and self.initialized) or self.terminated:
-                self._refuse_step(step_size)
+            if not (0.0 < step_size < math.inf and self.phase == STEPPING
+                    and abs(current_time - self.time) <= TIME_SLACK * (1.0 + abs(self.time))):
+                self._refuse_step(current_time, step_size)
             ok = self.advance(step_size)
             self.time = current_time + step_size
             self.stale = True
@@ -190,28 +227,77 @@ class TableSlave(Fmi2Slave):
             raise
 
     @entry_point
+    def terminate(self) -> None:
+        self._require("fmi2Terminate", INITIALIZING, STEPPING)
+        self._enter(TERMINATED)
+
+    @entry_point
     def _get_fmu_state(self) -> dict:
         """The whole instance as plain JSON-able data (also what fmi2SerializeFMUstate writes)."""
-        return {"values": list(self.values), "time": self.time, "initialized": self.initialized,
+        return {"values": list(self.values), "time": self.time, "phase": self.phase,
                 "model": self.snapshot()}
 
     @entry_point
     def _set_fmu_state(self, state: dict) -> None:
         """Into any instance: the model is rebuilt from the restored parameters (they may not
-        be this instance's), and the checks cached for the old mode are dropped."""
+        be this instance's), and the checks cached for the old state are dropped. A state that
+        does not fit, or whose model part the model refuses, leaves the instance as it was."""
+        if problem := self._state_problem(state):
+            self.fail(f"fmi2SetFMUstate: {problem}")
+        before = self._get_fmu_state()
+        try:
+            self._apply_state(state)
+        except Exception as error:
+            self._apply_state(before)
+            self.fail(f"fmi2SetFMUstate: the state does not fit this FMU ({error!r})")
+
+    def _apply_state(self, state: dict) -> None:
         self.values[:] = state["values"]
         self.time = state["time"]
-        self.initialized = state["initialized"]
-        self.terminated = False
-        self._last_checked = self._last_run = self._last_integers = None
+        self._enter(state["phase"])
         self.rebuild()
         self.restore(state["model"])
         self.stale = True
 
+    @classmethod
+    def _state_problem(cls, state: object) -> str | None:
+        """What makes `state` no state of this FMU (None: it is one)."""
+        if not isinstance(state, dict):
+            return f"not a state of {cls.__name__}"
+        if "invalid" in state:
+            return state["invalid"]
+        if sorted(state) != sorted(STATE_KEYS):
+            return f"a state of {cls.__name__} has the keys {list(STATE_KEYS)}, not {list(state)}"
+        values, time, phase = state["values"], state["time"], state["phase"]
+        if not (isinstance(values, list) and len(values) == len(cls.VARIABLES)
+                and all(type(x) in (int, float) for x in values)):
+            return f"a state of {cls.__name__} holds {len(cls.VARIABLES)} numbers"
+        if type(time) not in (int, float) or not math.isfinite(time):
+            return f"time {time!r} is not a finite number"
+        if phase not in (INSTANTIATED, INITIALIZING, STEPPING, TERMINATED):
+            return f"state {phase!r} is none of {list(range(4))}"
+        return None
+
+    @classmethod
+    def _fmu_state_from_bytes(cls, data: bytes) -> dict:
+        """The state in `data`; never raises, because pythonfmu would then release the
+        instance's objects once per call (the second bad call leaves the host a freed
+        instance): bytes that hold no state give a state that fmi2SetFMUstate refuses with
+        the reason."""
+        try:
+            state = json.loads(data.decode("utf-8"))
+        except (ValueError, RecursionError) as error:  # bad UTF-8 or JSON, nesting too deep
+            return {"invalid": f"the bytes given to fmi2DeSerializeFMUstate are no state of "
+                               f"{cls.__name__} ({type(error).__name__}: {error})"}
+        if problem := cls._state_problem(state):
+            return {"invalid": f"the bytes given to fmi2DeSerializeFMUstate are no state of "
+                               f"{cls.__name__}: {problem}"}
+        return state
+
     def get_integer(self, vrs: list[int]) -> list[int]:
         try:
             if vrs != self._last_integers:
-                self._check_integers(vrs)
+                self._check_readable(vrs, "fmi2GetInteger", integer=True)
                 self._last_integers = vrs
             if self.stale:
                 self.refresh()
@@ -224,19 +310,10 @@ class TableSlave(Fmi2Slave):
 
     @entry_point
     def set_integer(self, vrs: list[int], values: list[int]) -> None:
-        self._check_integers(vrs, "set it with fmi2SetReal")
-        self._check_settable(vrs)
+        self._check_settable(vrs, "fmi2SetInteger", integer=True)
         for i, x in zip(vrs, values):
             self.values[i] = x
         self.stale = True
-
-    @entry_point
-    def enter_initialization_mode(self) -> None:
-        pass
-
-    @entry_point
-    def terminate(self) -> None:
-        self.terminated = True
 
     # No Boolean or String variables: pythonfmu's versions would fail without the guard.
     @entry_point
@@ -254,6 +331,15 @@ class TableSlave(Fmi2Slave):
     @entry_point
     def set_string(self, vrs: list[int], values: list[str]) -> NoReturn:
         self._no_variables_of("String", vrs)
+
+    def to_xml(self, model_options: dict | None = None):
+        """pythonfmu's modelDescription; it reads the start values through get_real and
+        get_integer, which FMI allows only from initialization mode on."""
+        self._enter(INITIALIZING)
+        try:
+            return super().to_xml(model_options or {})
+        finally:
+            self._enter(INSTANTIATED)
 
     def log(self, msg: str, status: Fmi2Status = Fmi2Status.ok, category=None,
             debug=None) -> None:
@@ -277,44 +363,64 @@ class TableSlave(Fmi2Slave):
             self.log(f"{self.instance_name}: internal error at t = {self.time:.6g} s: "
                      f"{type(error).__name__}: {error}\n{text}", Fmi2Status.error)
 
-    def _refuse_step(self, step_size: float) -> None:
-        if self.terminated:
-            self.fail("fmi2DoStep after fmi2Terminate; only fmi2Reset or fmi2FreeInstance may "
-                      "follow")
-        if not self.initialized:
-            self.fail("fmi2DoStep before fmi2ExitInitializationMode")
-        self.fail(f"communication step size {step_size!r} s: it must be a finite number > 0")
+    def _enter(self, phase: int) -> None:
+        """Move to `phase`; the checks cached for the last one no longer hold."""
+        self.phase = phase
+        self.initialized = phase >= STEPPING
+        self._last_checked = self._last_run = self._last_integers = self._last_reals = None
+
+    def _require(self, function: str, *phases: int) -> None:
+        """A usage error unless the instance is in one of `phases`."""
+        if self.phase not in phases:
+            allowed = " or ".join(f"{PHASE_NAMES[p]} (after {REACHED_BY[p]})" for p in phases)
+            self.fail(f"{function} in state {PHASE_NAMES[self.phase]} (after "
+                      f"{REACHED_BY[self.phase]}): FMI 2.0 allows it only in state {allowed}")
+
+    def _refuse_step(self, current_time: float, step_size: float) -> NoReturn:
+        self._require("fmi2DoStep", STEPPING)
+        if not 0.0 < step_size < math.inf:
+            self.fail(f"communication step size {step_size!r} s: it must be a finite number > 0")
+        self.fail(f"fmi2DoStep from t = {current_time!r} s: the last step ended at t = "
+                  f"{self.time!r} s, where the next one must start")
 
     def _unknown_reference(self, vrs) -> FmuUsageError | None:
         """The usage error for the first value reference in `vrs` that names no variable
-        (None when all do)."""
+        (None when all do). pythonfmu passes a reference of 2**31 or more as a negative
+        number: the error names the one the host gave."""
         unknown = [i for i in vrs if not 0 <= i < len(self.VARIABLES)]
         if unknown:
             return FmuUsageError(f"{self.instance_name}: no variable has valueReference "
-                                 f"{unknown[0]}")
+                                 f"{unknown[0] % VALUE_REFERENCES} (they are 0 to "
+                                 f"{len(self.VARIABLES) - 1})")
         return None
 
     def _no_variables_of(self, kind: str, vrs: list[int]) -> NoReturn:
-        self.fail(f"has no {kind} variables (valueReference {list(vrs)} asked for); its "
-                  "variables are Real and Integer")
+        self.fail(f"has no {kind} variables (valueReference "
+                  f"{[i % VALUE_REFERENCES for i in vrs]} asked for); its variables are Real "
+                  "and Integer")
 
-    def _check_integers(self, vrs, instead: str = "read it with fmi2GetReal") -> None:
-        if unknown := self._unknown_reference(vrs):
-            raise unknown
-        for i in vrs:
-            if not self.VARIABLES[i].integer:
-                raise FmuUsageError(f"{self.instance_name}: {self.VARIABLES[i].name} is a Real; "
-                                    f"{instead}")
-
-    def _check_settable(self, vrs, real: bool = False) -> None:
-        """`real`: for fmi2SetReal, which must not truncate a value into an Integer."""
+    def _check_type(self, vrs, integer: bool, verb: str) -> None:
+        """Every reference names a variable of the call's type; `verb`: "Get" or "Set"."""
         if unknown := self._unknown_reference(vrs):
             raise unknown
         for i in vrs:
             v = self.VARIABLES[i]
-            if real and v.integer:
-                raise FmuUsageError(f"{self.instance_name}: {v.name} is an Integer; set it with "
-                                    "fmi2SetInteger")
+            if v.integer != integer:
+                kind = "an Integer" if v.integer else "a Real"
+                right = "Integer" if v.integer else "Real"
+                raise FmuUsageError(f"{self.instance_name}: {v.name} is {kind}; "
+                                    f"{'read' if verb == 'Get' else 'set'} it with "
+                                    f"fmi2{verb}{right}")
+
+    def _check_readable(self, vrs, function: str, integer: bool) -> None:
+        self._require(function, INITIALIZING, STEPPING, TERMINATED)
+        self._check_type(vrs, integer, "Get")
+
+    def _check_settable(self, vrs, function: str, integer: bool) -> None:
+        self._require(function, INSTANTIATED, INITIALIZING, STEPPING)
+        self._check_type(vrs, integer, "Set")
+        for i in vrs:
+            v = self.VARIABLES[i]
             if v.causality == "output":
                 raise FmuUsageError(f"{self.instance_name}: {v.name} is an output; only inputs "
                                     "and parameters can be set")

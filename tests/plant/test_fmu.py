@@ -284,7 +284,9 @@ def test_a_state_restored_into_an_instance_of_other_parameters_runs_as_saved(pla
     (lambda fmu: fmu.doStep(0.0, -H), "communication step size -0.001 s: it must be a finite "
                                       "number > 0"),
     (lambda fmu: fmu.doStep(0.0, math.nan), "communication step size nan s"),
-    (lambda fmu: (fmu.terminate(), fmu.doStep(0.0, H)), "fmi2DoStep after fmi2Terminate"),
+    (lambda fmu: (fmu.terminate(), fmu.doStep(0.0, H)),
+     "fmi2DoStep in state terminated (after fmi2Terminate): FMI 2.0 allows it only in state "
+     "stepComplete (after fmi2ExitInitializationMode)"),
     (lambda fmu: fmu.getReal([9999]), "no variable has valueReference 9999"),
     (lambda fmu: fmu.setInteger([9999], [3]), "no variable has valueReference 9999"),
     (lambda fmu: fmu.setInteger([0], [3]), "Omega2_1 is a Real; set it with fmi2SetReal"),
@@ -308,7 +310,8 @@ def test_a_step_before_initialization_is_refused(plant_fmu):
     slave.fmu.setupExperiment(startTime=0.0)
     with pytest.raises(FMICallException):
         slave.fmu.doStep(0.0, H)
-    assert "early: fmi2DoStep before fmi2ExitInitializationMode" in slave.text()
+    assert ("early: fmi2DoStep in state instantiated (after fmi2Instantiate or fmi2Reset): "
+            "FMI 2.0 allows it only in state stepComplete") in slave.text()
     slave.fmu.freeInstance()
 
 
