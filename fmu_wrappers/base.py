@@ -11,8 +11,11 @@ import ctypes
 import functools
 import json
 import math
+import os
+import sys
 import traceback
 from dataclasses import dataclass, fields
+from pathlib import Path
 from typing import NoReturn
 
 from pythonfmu import Fmi2Causality, Fmi2Slave, Fmi2Variability, Integer, Real
@@ -53,6 +56,29 @@ class FmuUsageError(ValueError):
 
     def __repr__(self) -> str:
         return str(self)
+
+
+# The FMU's Linux front libraries loaded in this process (fmi2_guard.c, one per unpacked copy
+# of the FMU): told when the slave survived an error, so that they return fmi2Error rather than
+# pythonfmu's fmi2Fatal, and when bytes hold no state. Their flags are per call and thread.
+_FRONTS: dict[str, ctypes.PyDLL] = {}
+
+
+def _find_front(resources: str | None, model_identifier: str) -> None:
+    """Remember the front library beside `resources` if the host has loaded it (not on
+    Windows, nor in the build process, which only imports the slave)."""
+    if resources is None or sys.platform != "linux":
+        return
+    path = str(Path(resources).parent / "binaries" / "linux64" / f"{model_identifier}.so")
+    if path in _FRONTS:
+        return
+    try:
+        front = ctypes.PyDLL(path, mode=os.RTLD_NOLOAD | os.RTLD_NOW)
+        front.quadcosim_state_refused.argtypes = [ctypes.c_char_p]
+        front.quadcosim_instance_survived.argtypes = []
+    except (OSError, AttributeError):  # not loaded, or pythonfmu's library without the front
+        return
+    _FRONTS[path] = front
 
 
 def entry_point(method):
@@ -106,6 +132,7 @@ class TableSlave(Fmi2Slave):
     def __init__(self, **kwargs) -> None:
         super().__init__(**kwargs)
         release_state_at_exit(self.resources, type(self).__name__)
+        _find_front(self.resources, type(self).__name__)
         self.values = [v.start for v in self.VARIABLES]
         self.index = {v.name: i for i, v in enumerate(self.VARIABLES)}
         self.phase = INSTANTIATED
@@ -286,13 +313,15 @@ class TableSlave(Fmi2Slave):
         the reason."""
         try:
             state = json.loads(data.decode("utf-8"))
+            problem = cls._state_problem(state)
         except (ValueError, RecursionError) as error:  # bad UTF-8 or JSON, nesting too deep
-            return {"invalid": f"the bytes given to fmi2DeSerializeFMUstate are no state of "
-                               f"{cls.__name__} ({type(error).__name__}: {error})"}
-        if problem := cls._state_problem(state):
-            return {"invalid": f"the bytes given to fmi2DeSerializeFMUstate are no state of "
-                               f"{cls.__name__}: {problem}"}
-        return state
+            problem = f"{type(error).__name__}: {error}"
+        if problem is None:
+            return state
+        reason = f"the bytes hold no state of {cls.__name__} ({problem})"
+        for front in _FRONTS.values():
+            front.quadcosim_state_refused(reason.encode("utf-8", "replace"))
+        return {"invalid": reason}
 
     def get_integer(self, vrs: list[int]) -> list[int]:
         try:
@@ -349,10 +378,13 @@ class TableSlave(Fmi2Slave):
         super().log(msg.replace("%", "%%"), status, category, debug)
 
     def _survive(self, error: BaseException) -> None:
-        """Report the error, then take the references pythonfmu is about to drop twice."""
+        """Report the error, then take the references pythonfmu is about to drop twice: the
+        instance stays usable, which the front library is told."""
         self._report(error)
         for obj in (type(self), self, self.log_queue):
             ctypes.pythonapi.Py_IncRef(ctypes.py_object(obj))
+        for front in _FRONTS.values():
+            front.quadcosim_instance_survived()
 
     def _report(self, error: BaseException) -> None:
         """Log the error with status Error (pythonfmu then adds its own Fatal line, repr only)."""

@@ -1,5 +1,6 @@
 """Open an FMU in fmpy with every log message captured (tests only)."""
 
+import zipfile
 from pathlib import Path
 
 from fmpy import extract, fmi2, read_model_description
@@ -60,3 +61,17 @@ class Slave:
     def close(self) -> None:
         self.fmu.terminate()
         self.fmu.freeInstance()
+
+
+def without_front(fmu: Path, target: Path) -> Path:
+    """A copy of one of this project's FMUs as plain pythonfmu builds it: pythonfmu's library
+    back in the place of the Linux front library (fmu_wrappers/fmi2_guard.c)."""
+    with zipfile.ZipFile(fmu) as src:
+        entries = {info.filename: src.read(info) for info in src.infolist()}
+    identifier = read_model_description(str(fmu)).coSimulation.modelIdentifier
+    binaries = "binaries/linux64"
+    entries[f"{binaries}/{identifier}.so"] = entries.pop(f"{binaries}/{identifier}_pythonfmu.so")
+    with zipfile.ZipFile(target, "w", zipfile.ZIP_DEFLATED) as dst:
+        for name, data in entries.items():
+            dst.writestr(name, data)
+    return target

@@ -100,6 +100,21 @@ def unpack_problem(folder: PurePath) -> str | None:
             "letters, digits, spaces and / _ . - ~")
 
 
+def slave_module_problem(unzip_dir: Path) -> str | None:
+    """Why the PythonFMU unpacked in `unzip_dir` could not import its slave module (None: it
+    could). pythonfmu 0.7 then crashes its host in fmi2Instantiate (SIGSEGV) rather than
+    failing it (docs/internals.md, "pythonfmu and fmpy workarounds")."""
+    resources = Path(unzip_dir) / "resources"
+    try:  # pythonfmu reads the first line, as it is
+        module = (resources / "slavemodule.txt").read_text(encoding="utf-8").split("\n")[0]
+    except (OSError, UnicodeDecodeError) as error:
+        return f"the FMU's resources/slavemodule.txt cannot be read ({error})"
+    if not module or not (resources / f"{module}.py").is_file():
+        return (f"the FMU's resources/slavemodule.txt names the module {module!r}, but there "
+                f"is no resources/{module}.py")
+    return None
+
+
 def is_pythonfmu(path: Path) -> bool:
     with zipfile.ZipFile(path) as archive:
         return SLAVE_MODULE in archive.namelist()
@@ -146,6 +161,10 @@ class FmuInstance:
                                modelIdentifier=interface.model_identifier, instanceName=name)
         except Exception as error:  # fmpy's "Failed to load shared library ...: <dlerror>"
             raise FmuCallError(name, "loading its library", None, 0.0, str(error)) from None
+        if hasattr(self.slave.dll, "finalizePythonInterpreter") and (
+                why := slave_module_problem(unzip_dir)):  # a PythonFMU's library
+            self.slave.freeLibrary()
+            raise FmuCallError(name, "fmi2Instantiate", None, 0.0, why)
         try:
             self.slave.instantiate(callbacks=callbacks, loggingOn=True)
         except Exception:  # fmpy's "Failed to instantiate model": the FMU returned NULL

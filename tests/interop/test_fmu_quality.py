@@ -30,7 +30,7 @@ from quadcosim.orchestrator.engine.recorder import MemoryRecorder
 from quadcosim.orchestrator.engine.ssp import read_ssp, write_ssp
 from quadcosim.orchestrator.studies.scenarios import closed_loop, load_scenario
 from quadcosim.plant.signals import STATE
-from tests.fmi_slave import Slave
+from tests.fmi_slave import Slave, without_front
 
 pytestmark = pytest.mark.interop
 NAMES = [spec.name for spec in CATALOG]
@@ -438,12 +438,18 @@ def test_a_pythonfmu_crashes_its_host_exactly_where_the_master_refuses_to_unpack
     # pythonfmu 0.7 decodes only %20 of the resource URI fmpy passes (percent-encoded); it then
     # cannot import its slave and calls through a NULL pointer. If this starts to pass for a
     # refused folder, pythonfmu got fixed and orchestrator.engine.fmu.unpack_problem can go.
+    # This project's FMUs decode the URI in their front library and run anywhere.
     folder = tmp_path / name
     folder.mkdir()
-    run = subprocess.run([sys.executable, "-m", "fmpy", "simulate",
-                          str(fmu_dir / "ForcePulses.fmu"), "--stop-time", "0.01"],
-                         capture_output=True, text=True, timeout=120,
-                         env={**os.environ, "TMPDIR": str(folder)})
+    plain = without_front(fmu_dir / "ForcePulses.fmu", tmp_path / "ForcePulses.fmu")
+
+    def exit_code(fmu: Path) -> int:
+        run = subprocess.run([sys.executable, "-m", "fmpy", "simulate", str(fmu),
+                              "--stop-time", "0.01"], capture_output=True, text=True,
+                             timeout=120, env={**os.environ, "TMPDIR": str(folder)})
+        return run.returncode
+
     refused = unpack_problem(folder) is not None
     assert refused == (name in ("a+b", "caf\u00e9"))
-    assert run.returncode == (-11 if refused else 0), run.stderr[-2000:]
+    assert exit_code(plain) == (-11 if refused else 0)
+    assert exit_code(fmu_dir / "ForcePulses.fmu") == 0
