@@ -222,7 +222,7 @@ def test_export_refuses_values_the_fmus_refuse_at_initialization(fmu_dir, tmp_pa
     result = quadcosim("export-ssp", "--controller", "idapbc", "--set", "plant.m=0",
                        "--set", "controller.m_d=0", "--fmu-dir", fmu_dir, "-o", ssp)
     assert result.returncode == 2, result.stderr
-    assert "plant: fmi2ExitInitializationMode returned Fatal" in result.stderr
+    assert "plant: fmi2ExitInitializationMode returned Error" in result.stderr
     assert "m = 0.0 must be a finite number > 0" in result.stderr
     assert "controller: fmi2ExitInitializationMode" in result.stderr
     assert "m_d = 0.0" in result.stderr
@@ -237,7 +237,7 @@ def test_validate_reports_a_value_an_fmu_refuses_at_initialization(fmu_dir, tmp_
     result = quadcosim("validate", ssd)
     assert result.returncode == 1, result.stdout
     assert "1 problem(s)" in result.stdout
-    assert "plant: fmi2ExitInitializationMode returned Fatal at t = 0 s" in result.stdout
+    assert "plant: fmi2ExitInitializationMode returned Error at t = 0 s" in result.stdout
     assert "m = 0.0 must be a finite number > 0" in result.stdout
 
 

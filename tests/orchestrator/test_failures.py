@@ -113,7 +113,7 @@ def test_an_exception_inside_a_controller_fmu_is_reported_and_results_kept(fmu_d
     outcome = run_system(replace(system, components=components), tmp_path)
     assert outcome.result.status == "failed"
     message = outcome.result.message
-    assert message.startswith("controller: fmi2GetReal returned Fatal at t = 0.2 s: ")
+    assert message.startswith("controller: fmi2GetReal returned Error at t = 0.2 s: ")
     assert "ZeroDivisionError" in message and "\n" not in message
     data = read_results(tmp_path / "results.csv")
     assert data["time"][-1] == pytest.approx(0.2, abs=1e-9)
