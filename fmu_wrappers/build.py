@@ -18,6 +18,7 @@ import pythonfmu
 from fmpy.validation import validate_fmu
 from pythonfmu import FmuBuilder
 
+from quadcosim.errors import SetupError
 from quadcosim.fmu_wrappers import bundle as bundler
 from quadcosim.fmu_wrappers import model_description
 from quadcosim.fmu_wrappers.bundle import bundle
@@ -82,14 +83,33 @@ def build(spec: FmuSpec, out_dir: Path) -> Path:
     return target
 
 
-class GuardBuildError(RuntimeError):
-    """The FMU's Linux front library (fmi2_guard.c) could not be compiled."""
+class GuardBuildError(SetupError):
+    """The FMU's Linux front library (fmi2_guard.c) could not be compiled: no C compiler, or
+    the compiler refused the source."""
 
 
 def compile_guard(guid: str, model_identifier: str, work_dir: Path) -> bytes:
-    """The Linux library in front of pythonfmu's (see fmi2_guard.c), for an FMU with `guid`
-    whose pythonfmu library is `<model_identifier>_pythonfmu.so`. The C compiler is $CC, else
-    cc; stripped, so that the same source gives the same bytes."""
+    """The Linux library in front of pythonfmu's (see fmi2_guard.c).
+
+    Parameters
+    ----------
+    guid : str
+        The GUID of the FMU's modelDescription, which the library requires at instantiation.
+    model_identifier : str
+        The FMU's model identifier: pythonfmu's library is `<model_identifier>_pythonfmu.so`.
+    work_dir : Path
+        Where the library is compiled.
+
+    Returns
+    -------
+    bytes
+        The library, stripped, so that the same source gives the same bytes.
+
+    Raises
+    ------
+    GuardBuildError
+        No C compiler ($CC, else cc), or it failed.
+    """
     compiler = os.environ.get("CC", "cc")
     if shutil.which(compiler) is None:
         raise GuardBuildError(f"no C compiler {compiler!r} (set CC): the FMUs' Linux binary "

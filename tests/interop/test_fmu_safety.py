@@ -223,3 +223,12 @@ def test_the_master_refuses_a_pythonfmu_that_could_not_import_its_slave(fmu_dir,
             FmuInstance("pulses", read_interface(plain), folder)
     finally:
         pool.close()
+
+
+def test_a_build_without_a_c_compiler_says_so_and_exits_2(tmp_path):
+    run = subprocess.run([sys.executable, "-m", "quadcosim.fmu_wrappers", "build", "ForcePulses",
+                          "--out", str(tmp_path)], capture_output=True, text=True, timeout=120,
+                         env={**os.environ, "CC": "no-such-cc"})
+    assert run.returncode == 2, run.stderr
+    assert run.stderr.startswith("error: no C compiler 'no-such-cc' (set CC)")
+    assert "Traceback" not in run.stderr and not list(tmp_path.glob("*.fmu"))
