@@ -178,6 +178,18 @@ def test_outputs_are_readable_from_initialization_mode_on(plant):
     assert plant.get("x") == [1.5]
 
 
+def test_the_experiment_must_be_a_finite_start_and_a_later_stop(plant):
+    dll, c = plant.fmu.dll, plant.fmu.component
+    assert dll.fmi2SetupExperiment(c, 0, 0.0, math.nan, 0, 0.0) == ERROR
+    assert dll.fmi2SetupExperiment(c, 0, 0.0, 1.0, 1, 0.5) == ERROR
+    assert dll.fmi2SetupExperiment(c, 0, 0.0, 1.0, 0, 0.5) == OK  # stopTime not defined
+    assert "startTime = nan s is not finite" in plant.text()
+    assert "stopTime = 0.5 s is before startTime = 1.0 s" in plant.text()
+    plant.fmu.enterInitializationMode()
+    plant.fmu.exitInitializationMode()
+    plant.fmu.doStep(1.0, H)  # the experiment starts at 1 s
+
+
 def test_a_step_that_does_not_start_where_the_last_ended_is_refused_and_changes_nothing(plant):
     plant.start()
     plant.set(Omega2_1=7e5)
