@@ -5,30 +5,23 @@
 
 import importlib
 import io
-import os
-import shutil
-import subprocess
 import sys
 import tempfile
 import zipfile
 from pathlib import Path
 
-import fmpy
 import pythonfmu
 from fmpy.validation import validate_fmu
 from pythonfmu import FmuBuilder
 
-from quadcosim.errors import SetupError
 from quadcosim.fmu_wrappers import bundle as bundler
-from quadcosim.fmu_wrappers import model_description
+from quadcosim.fmu_wrappers import model_description, pythonfmu_front
 from quadcosim.fmu_wrappers.bundle import bundle
 from quadcosim.fmu_wrappers.catalog import CATALOG, FmuSpec
 from quadcosim.fmu_wrappers.model_description import complete, stable_guid
 
 FMU_VERSION = "0.1.0"
 FIXED_DATE = (1980, 1, 1, 0, 0, 0)  # zip timestamps: the same source gives the same archive
-GUARD_SOURCE = Path(__file__).with_name("fmi2_guard.c")
-LINUX_BINARIES = "binaries/linux64"
 
 
 # Every block can vary its step, save and restore its state (serialized too) and be
@@ -50,8 +43,9 @@ def _build_code() -> str:
     """The sources that shape an archive without being bundled into it (this module, the
     modelDescription completion and the bundler that renames the modules): a change to them
     makes every FMU stale."""
-    sources = [Path(m.__file__) for m in (sys.modules[__name__], model_description, bundler)]
-    return "".join(path.read_text(encoding="utf-8") for path in [*sources, GUARD_SOURCE])
+    return "".join(Path(m.__file__).read_text(encoding="utf-8")
+                   for m in (sys.modules[__name__], model_description, bundler, pythonfmu_front)
+                   ) + pythonfmu_front.SOURCE.read_text(encoding="utf-8")
 
 
 def _bundle(spec: FmuSpec):
@@ -79,61 +73,16 @@ def build(spec: FmuSpec, out_dir: Path) -> Path:
             if str(tmp_path) in sys.path:
                 sys.path.remove(str(tmp_path))
         target = out_dir / f"{spec.name}.fmu"
-        _finish(built, target, slave_class, b.digest, tmp_path)
+        _finish(built, target, slave_class, b.digest)
     return target
 
 
-class GuardBuildError(SetupError):
-    """The FMU's Linux front library (fmi2_guard.c) could not be compiled: no C compiler, or
-    the compiler refused the source."""
-
-
-def compile_guard(guid: str, model_identifier: str, work_dir: Path) -> bytes:
-    """The Linux library in front of pythonfmu's (see fmi2_guard.c).
-
-    Parameters
-    ----------
-    guid : str
-        The GUID of the FMU's modelDescription, which the library requires at instantiation.
-    model_identifier : str
-        The FMU's model identifier: pythonfmu's library is `<model_identifier>_pythonfmu.so`.
-    work_dir : Path
-        Where the library is compiled.
-
-    Returns
-    -------
-    bytes
-        The library, stripped, so that the same source gives the same bytes.
-
-    Raises
-    ------
-    GuardBuildError
-        No C compiler ($CC, else cc), or it failed.
-    """
-    compiler = os.environ.get("CC", "cc")
-    if shutil.which(compiler) is None:
-        raise GuardBuildError(f"no C compiler {compiler!r} (set CC): the FMUs' Linux binary "
-                              "is compiled from fmu_wrappers/fmi2_guard.c")
-    output = work_dir / "guard.so"
-    command = [compiler, "-std=c99", "-O2", "-shared", "-fPIC", "-fvisibility=hidden", "-s",
-               f"-DQCS_GUID=\"{guid}\"", f"-DQCS_INNER=\"{model_identifier}_pythonfmu.so\"",
-               "-I", str(Path(fmpy.__file__).parent / "c-code"), "-o", str(output),
-               str(GUARD_SOURCE), "-ldl", "-pthread"]
-    result = subprocess.run(command, capture_output=True, text=True)
-    if result.returncode != 0:
-        raise GuardBuildError(f"{compiler} failed on fmi2_guard.c: {result.stderr.strip()}")
-    return output.read_bytes()
-
-
-def _finish(built: Path, target: Path, slave_class: type, digest: str, work_dir: Path) -> None:
-    """Rewrite the archive with the completed modelDescription, the Linux front library
-    before pythonfmu's, and fixed timestamps."""
+def _finish(built: Path, target: Path, slave_class: type, digest: str) -> None:
+    """Rewrite the archive with the completed modelDescription, the Linux front library and
+    fixed timestamps."""
     with zipfile.ZipFile(built) as src:
         entries = {info.filename: src.read(info) for info in src.infolist()}
-    identifier = slave_class.__name__
-    linux = f"{LINUX_BINARIES}/{identifier}.so"
-    entries[f"{LINUX_BINARIES}/{identifier}_pythonfmu.so"] = entries[linux]
-    entries[linux] = compile_guard(stable_guid(digest), identifier, work_dir)
+    pythonfmu_front.put_in_front(entries, slave_class.__name__, stable_guid(digest))
     entries["modelDescription.xml"] = complete(
         entries["modelDescription.xml"], slave_class.VARIABLES, slave_class.DIRECT_FEEDTHROUGH,
         digest, FMU_VERSION,

@@ -10,7 +10,7 @@
  * error itself and stayed usable (it calls quadcosim_instance_survived first). See
  * docs/internals.md, "pythonfmu and fmpy workarounds".
  *
- * Build (fmu_wrappers/build.py): cc -shared -fPIC -DQCS_GUID='"{...}"'
+ * Build (fmu_wrappers/pythonfmu_front.py): cc -shared -fPIC -DQCS_GUID='"{...}"'
  * -DQCS_INNER='"<modelIdentifier>_pythonfmu.so"' -I fmpy/c-code; pythonfmu's library lies
  * beside this one under QCS_INNER and is loaded at the first fmi2Instantiate.
  */
