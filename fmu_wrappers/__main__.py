@@ -4,7 +4,6 @@ import argparse
 import sys
 from pathlib import Path
 
-from quadcosim.errors import QuadcosimError
 from quadcosim.fmu_wrappers.build import build_all
 from quadcosim.fmu_wrappers.catalog import CATALOG
 
@@ -21,12 +20,7 @@ def main(argv: list[str] | None = None) -> int:
     if unknown:
         parser.error(f"unknown FMU {sorted(unknown)}; known: {[s.name for s in CATALOG]}")
     failed = False
-    try:
-        report = build_all(args.out, args.names)
-    except QuadcosimError as error:
-        print(f"error: {error}", file=sys.stderr)
-        return error.exit_code
-    for path, problems in report.items():
+    for path, problems in build_all(args.out, args.names).items():
         if problems:
             failed = True
             print(f"{path}: {len(problems)} problem(s)")

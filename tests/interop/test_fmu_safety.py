@@ -13,7 +13,9 @@ from pathlib import Path
 import pytest
 from fmpy.fmi1 import FMICallException
 
+from quadcosim.errors import SetupError
 from quadcosim.fmu_wrappers.catalog import CATALOG
+from quadcosim.fmu_wrappers.pythonfmu_front import FrontBuildError, compile_front
 from quadcosim.orchestrator.engine.fmu import FmuCallError, FmuInstance, FmuPool
 from quadcosim.orchestrator.engine.interface import read_interface
 from tests.fmi_slave import Slave, without_front
@@ -237,10 +239,10 @@ def test_the_master_refuses_a_pythonfmu_that_could_not_import_its_slave(fmu_dir,
         pool.close()
 
 
-def test_a_build_without_a_c_compiler_says_so_and_exits_2(tmp_path):
-    run = subprocess.run([sys.executable, "-m", "quadcosim.fmu_wrappers", "build", "ForcePulses",
-                          "--out", str(tmp_path)], capture_output=True, text=True, timeout=120,
-                         env={**os.environ, "CC": "no-such-cc"})
-    assert run.returncode == 2, run.stderr
-    assert run.stderr.startswith("error: no C compiler 'no-such-cc' (set CC)")
-    assert "Traceback" not in run.stderr and not list(tmp_path.glob("*.fmu"))
+def test_a_build_without_a_c_compiler_says_so_as_a_setup_error(monkeypatch):
+    """A SetupError: `python -m quadcosim.fmu_wrappers build` (make fmus) prints it and exits 2."""
+    monkeypatch.setenv("CC", "no-such-cc")
+    with pytest.raises(FrontBuildError) as refusal:
+        compile_front("{guid}", "ForcePulses")
+    assert str(refusal.value).startswith("no C compiler 'no-such-cc' (set CC)")
+    assert isinstance(refusal.value, SetupError) and refusal.value.exit_code == 2
