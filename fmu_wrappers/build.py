@@ -17,7 +17,7 @@ from fmpy.validation import validate_fmu
 
 from quadcosim.errors import RunFailure
 from quadcosim.fmu_wrappers import bundle as bundler
-from quadcosim.fmu_wrappers import model_description
+from quadcosim.fmu_wrappers import model_description, pythonfmu_front
 from quadcosim.fmu_wrappers.bundle import bundle
 from quadcosim.fmu_wrappers.catalog import CATALOG, FmuSpec, spec_for_file
 from quadcosim.fmu_wrappers.model_description import complete, stable_guid
@@ -52,7 +52,8 @@ def _build_code() -> str:
     modelDescription completion and the bundler that renames the modules): a change to them
     makes every FMU stale."""
     return "".join(Path(m.__file__).read_text(encoding="utf-8")
-                   for m in (sys.modules[__name__], model_description, bundler))
+                   for m in (sys.modules[__name__], model_description, bundler, pythonfmu_front)
+                   ) + pythonfmu_front.SOURCE.read_text(encoding="utf-8")
 
 
 def _bundle(spec: FmuSpec):
@@ -104,9 +105,11 @@ def _slave_class(spec: FmuSpec) -> type:
 
 
 def _finish(built: Path, target: Path, slave_class: type, digest: str) -> None:
-    """Rewrite the archive with the completed modelDescription and fixed timestamps."""
+    """Rewrite the archive with the completed modelDescription, the Linux front library and
+    fixed timestamps."""
     with zipfile.ZipFile(built) as src:
         entries = {info.filename: src.read(info) for info in src.infolist()}
+    pythonfmu_front.put_in_front(entries, slave_class.__name__, stable_guid(digest))
     entries["modelDescription.xml"] = complete(
         entries["modelDescription.xml"], slave_class.VARIABLES, slave_class.DIRECT_FEEDTHROUGH,
         digest, FMU_VERSION,
