@@ -1,6 +1,7 @@
 """The study's comparison table (table.md, table.json) and one-page report (report.md)."""
 
 import json
+import math
 from collections.abc import Iterable
 from pathlib import Path
 
@@ -8,6 +9,8 @@ from quadcosim.orchestrator.engine.system import Experiment
 from quadcosim.orchestrator.studies.scenarios import LABELS, Scenario, pulse_onsets
 
 TRANSIENT_M = 0.1  # an initial error from which the start transient is worth a sentence
+DEG_PER_RAD = 180.0 / math.pi  # the figures and the table give every angle in degrees
+WHOLE_RUN_MAX = "position_error_max_m"
 
 ROWS = (  # (key, label, scale, format)
     ("position_error_rms_m", "position error RMS, whole run [cm]", 100, ".2f"),
@@ -17,8 +20,8 @@ ROWS = (  # (key, label, scale, format)
     ("x_error_rms_after_10s_m", "x error RMS after 10 s [cm]", 100, ".2f"),
     ("y_error_rms_after_10s_m", "y error RMS after 10 s [cm]", 100, ".2f"),
     ("z_error_rms_after_10s_m", "z error RMS after 10 s [cm]", 100, ".2f"),
-    ("yaw_error_rms_rad", "yaw error RMS, whole run [rad]", 1, ".4f"),
-    ("yaw_error_rms_after_10s_rad", "yaw error RMS after 10 s [rad]", 1, ".4f"),
+    ("yaw_error_rms_rad", "yaw error RMS, whole run [deg]", DEG_PER_RAD, ".3f"),
+    ("yaw_error_rms_after_10s_rad", "yaw error RMS after 10 s [deg]", DEG_PER_RAD, ".3f"),
     ("max_abs_phi_deg", "max abs(phi) [deg]", 1, ".1f"),
     ("max_abs_theta_deg", "max abs(theta) [deg]", 1, ".1f"),
     ("saturated_steps", "steps with a clamped rotor command", 1, "d"),
@@ -53,20 +56,43 @@ def _heading(controller: str, metrics: dict) -> str:
     return label if stopped is None else f"{label} ({stopped})"
 
 
+def max_is_start_offset(table: dict[str, dict]) -> bool:
+    """True when every run's largest position error is the one it started with (to 0.1 mm):
+    the whole-run maximum then tells only where the vehicles started."""
+    def at_start(metrics: dict) -> bool:
+        peak, initial = metrics.get(WHOLE_RUN_MAX), metrics.get("position_error_initial_m")
+        return peak is not None and initial is not None and peak <= initial + 1e-4
+    return bool(table) and all(at_start(m) for m in table.values())
+
+
 def table_markdown(table: dict[str, dict]) -> str:
     """The metrics, one column per controller; a run that did not complete is named in its
-    column's heading and in a note under the table (its figures cover only the time it ran)."""
+    column's heading and in a note under the table (its figures cover only the time it ran).
+    The whole-run maximum of the position error is left out, and a note says why, when it is
+    every run's start offset (max_is_start_offset)."""
     controllers = list(table)
     lines = ["| metric | " + " | ".join(_heading(c, table[c]) for c in controllers) + " |",
              "|---|" + "---:|" * len(controllers)]
+    offset = max_is_start_offset(table)
     for key, label, scale, fmt in ROWS:
+        if key == WHOLE_RUN_MAX and offset:
+            continue
         cells = [_cell(table[c], key, scale, fmt) for c in controllers]
         lines.append(f"| {label} | " + " | ".join(cells) + " |")
+    notes = []
+    if offset:
+        starts = ", ".join(f"{100 * table[c]['position_error_initial_m']:.1f} cm "
+                           f"({LABELS.get(c, c)})" for c in controllers)
+        notes.append(f"The largest position error of each run is its start offset ({starts}), "
+                     "so the whole-run maximum is left out; the whole-run RMS includes that "
+                     "start transient, the rows after 10 s do not.")
     stopped = [f"{LABELS.get(c, c)} {_stopped(table[c])}" for c in controllers
                if _stopped(table[c])]
     if stopped:
-        lines += ["", f"Not completed: {', '.join(stopped)}. Such a column covers its run up to "
-                  "then only (why: report.md, the run's summary.json)."]
+        notes.append(f"Not completed: {', '.join(stopped)}. Such a column covers its run up to "
+                     "then only (why: report.md, the run's summary.json).")
+    for note in notes:
+        lines += ["", note]
     return "\n".join(lines) + "\n"
 
 
@@ -121,8 +147,8 @@ def _settled(ida: dict, bs: dict, start: str) -> list[str]:
         f"- **Against backstepping**: the cascaded controller reaches {b:.2f} cm RMS (max "
         f"{100 * bs['position_error_max_after_10s_m']:.2f} cm) after 10 s, so IDA-PBC "
         f"{verdict} backstepping here (ratio {ratio:.2f}). Yaw error RMS after 10 s: "
-        f"{ida['yaw_error_rms_after_10s_rad']:.4f} rad (IDA-PBC) vs "
-        f"{bs['yaw_error_rms_after_10s_rad']:.4f} rad (backstepping).",
+        f"{DEG_PER_RAD * ida['yaw_error_rms_after_10s_rad']:.3f} deg (IDA-PBC) vs "
+        f"{DEG_PER_RAD * bs['yaw_error_rms_after_10s_rad']:.3f} deg (backstepping).",
         _whole_run(ida, bs, start),
     ]
 

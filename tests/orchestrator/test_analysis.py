@@ -8,12 +8,16 @@ import pytest
 
 from quadcosim.orchestrator.engine.system import Experiment
 from quadcosim.orchestrator.studies.plots import (
-    _after_transient,
+    FIGURES,
+    Pulse,
     all_pulses,
     clamped_rows,
+    figures,
+    load_runs,
     read_summary,
     references,
     rotor_limit,
+    space_limits,
 )
 from quadcosim.orchestrator.studies.report import (
     _disturbance_bullet,
@@ -22,9 +26,11 @@ from quadcosim.orchestrator.studies.report import (
     _pulse_sentence,
     _settled,
     _whole_run,
+    table_markdown,
 )
 from quadcosim.orchestrator.studies.scenarios import pulse_onsets
 from quadcosim.orchestrator.studies.study import pulse_response
+from tests.orchestrator.short_runs import COMPLETED, FAILED, make_runs
 
 PULSES = {"amplitude": 10.0, "width": 0.1, "t_x": 4.0, "t_y": 48.0, "t_z": 80.0}
 NOISY = {"noise_std_lin": 0.2, "noise_std_ang": 0.1, "noise_seed": 3}
@@ -263,11 +269,119 @@ def test_pulse_onsets_are_the_parameters_pulses_within_the_run_in_time_order():
     assert pulse_onsets({**PULSES, "width": 0.0}, Experiment(0.0, 100.0, 0.001)) == []
 
 
-def test_the_error_axes_show_the_errors_after_the_transient_when_it_would_squash_them():
-    t = np.round(np.arange(2001) * 0.01, 10)
-    transient = np.where(t < 3.0, 1.0, 0.01 * np.sin(t))
-    low, high = _after_transient([(t, transient), (t, 0.5 * transient)])
-    # +-1 cm, and 10 % of that 2 cm range either side
-    assert low == pytest.approx(-0.012, abs=1e-4) and high == pytest.approx(0.012, abs=1e-4)
-    assert _after_transient([(t, 0.01 * np.sin(t))]) is None  # nothing to squash them
-    assert _after_transient([(t[:300], transient[:300])]) is None  # no row 5 s after the start
+@pytest.fixture(scope="module")
+def drawn(fmu_dir, tmp_path_factory):
+    """The figures of a completed 12 s IDA-PBC run and a backstepping run that failed at 2 s,
+    from folders not named after their controllers; closed after the tests."""
+    import matplotlib.pyplot as plt
+
+    runs = load_runs(make_runs(fmu_dir, tmp_path_factory.mktemp("flights")))
+    made = figures(runs)
+    yield runs, made
+    for fig in made.values():
+        plt.close(fig)
+
+
+def legend_texts(fig) -> list[str]:
+    return [t.get_text() for legend in [*fig.legends, *(ax.get_legend() for ax in fig.axes)]
+            if legend is not None for t in legend.get_texts()]
+
+
+def test_every_figure_names_the_controllers_and_marks_the_failed_run(drawn):
+    _, made = drawn
+    assert set(made) == set(FIGURES)
+    for name, fig in made.items():
+        title = fig._suptitle.get_text()
+        assert "NOT COMPLETED: backstepping failed at t = 2 s" in title, name
+        texts = " / ".join(legend_texts(fig))
+        assert COMPLETED not in texts and FAILED not in texts, name  # no folder names
+        if name != "energy.png":  # H_d: IDA-PBC's only
+            assert "backstepping (failed at t = 2 s)" in texts, name
+        assert "IDA-PBC" in texts, name
+    # Where it stopped: a red cross on the path, a red line on the time plots.
+    assert "backstepping failed at t = 2 s" in legend_texts(made["fig3_path.png"])
+    assert "backstepping failed at t = 2 s" in legend_texts(made["fig5_roll_pitch.png"])
+
+
+def ylabels(fig) -> list[str]:
+    return [ax.get_ylabel() for ax in fig.axes]
+
+
+def test_the_axes_carry_mathtext_symbols_one_angle_unit_and_errors_in_cm(drawn):
+    _, made = drawn
+    dof = ylabels(made["fig4_controlled_dof.png"])
+    assert dof[:3] == ["$x$ [m]", "$x - x_\\mathrm{ref}$ [cm]", "$x - x_\\mathrm{ref}$ [cm]"]
+    assert "$\\psi$ [deg]" in dof and "$\\psi - \\psi_\\mathrm{ref}$ [deg]" in dof
+    attitude = ylabels(made["fig5_roll_pitch.png"])
+    assert attitude[::2] == ["$\\phi$ [deg]", "$\\theta$ [deg]", "$\\dot{\\phi}$ [deg/s]",
+                             "$\\dot{\\theta}$ [deg/s]"]
+    assert ylabels(made["fig6_control.png"])[::2] == [
+        f"$\\Omega_{i}^2$ [rad$^2$/s$^2$]" for i in range(1, 5)]
+    every = [label for fig in made.values() for label in ylabels(fig)]
+    assert not any("rad]" in label or "rad/s]" in label for label in every)
+    space, plane = made["fig3_path.png"].axes[:2]
+    assert space.name == "3d" and space.get_zlabel() == "$z$ [m]"
+    assert (plane.get_xlabel(), plane.get_ylabel()) == ("$x$ [m]", "$y$ [m]")
+
+
+def test_the_time_plots_show_the_start_beside_the_settled_run_on_its_own_scale(drawn):
+    runs, made = drawn
+    for name in ("fig5_roll_pitch.png", "fig6_control.png"):
+        start, settled = made[name].axes[:2]
+        assert start.get_xlim() == pytest.approx((0.0, 10.0))
+        assert settled.get_xlim() == pytest.approx((10.0, 12.0))
+    dof = made["fig4_controlled_dof.png"].axes
+    start, settled = dof[1], dof[2]  # x - x_ref: the start transient from 1 m off, then cm
+    span = {ax: np.subtract(*ax.get_ylim()[::-1]) for ax in (start, settled)}
+    assert span[start] > 50.0 and span[settled] < 0.2 * span[start]
+    # The settled scale fits the data drawn there, not the failed run's last, absurd row.
+    data = runs.data[COMPLETED]
+    late = data["time"] >= 10.0
+    error = 100 * (data["plant.x"][late] - data["reference.x_ref"][late])
+    low, high = settled.get_ylim()
+    assert low <= error.min() and error.max() <= high
+    assert high - low < 1.3 * (error.max() - error.min())
+
+
+def test_the_command_figure_draws_both_limits_and_the_clamped_samples(drawn):
+    runs, made = drawn
+    assert set(runs.limits.values()) == {2.5e6}  # the plant's Omega2_max, from the summaries
+    start = made["fig6_control.png"].axes[0]
+    levels = {float(line.get_ydata()[0]) for line in start.get_lines()
+              if len(set(line.get_ydata())) == 1 and line.get_color() == "tab:red"}
+    assert {0.0, 2.5e6} <= levels
+    low, high = start.get_ylim()
+    assert low < 0.0 and high > 2.5e6
+    assert any(text.get_text() == "$\\Omega_\\mathrm{max}^2$" for text in start.texts)
+
+
+def test_the_path_figure_stars_the_pulses_and_names_their_force(drawn):
+    runs, made = drawn
+    # Both runs were pushed at 2 s, by different forces: no one force is named for it.
+    assert [(p.time, p.text) for p in runs.pulses] == [(2.0, "pulse"), (11.0, "+Y 10 N")]
+    plane = made["fig3_path.png"].axes[1]
+    assert {t.get_text() for t in plane.texts} == {"pulse at 2 s", "+Y 10 N at 11 s"}
+    # The view holds the path, not the failed run's flight out of the model's domain.
+    (x_low, x_high), (y_low, y_high), _ = space_limits(runs)
+    assert x_high - x_low < 6.0 and y_high - y_low < 8.0
+    assert plane.get_xlim() == pytest.approx((x_low, x_high))
+
+
+def test_a_pulse_is_named_by_its_axis_and_force():
+    assert Pulse(4.0, (10.0, 0.0, 0.0), 0.1).text == "+X 10 N"
+    assert Pulse(48.0, (0.0, -5.0, 0.0)).text == "-Y 5 N"
+    assert Pulse(80.0).text == "pulse"
+
+
+def test_the_table_leaves_out_a_whole_run_maximum_that_is_the_start_offset():
+    far = {"position_error_initial_m": 1.414, "position_error_max_m": 1.414,
+           "position_error_rms_m": 0.14}
+    table = table_markdown({"idapbc": far, "backstepping": far})
+    assert "position error max, whole run" not in table
+    assert ("The largest position error of each run is its start offset (141.4 cm (IDA-PBC), "
+            "141.4 cm (backstepping)), so the whole-run maximum is left out") in table
+    pushed = {**far, "position_error_initial_m": 0.004, "position_error_max_m": 0.12}
+    table = table_markdown({"idapbc": pushed, "backstepping": far})
+    assert "| position error max, whole run [cm] | 12.0 | 141.4 |" in table
+    assert "start offset" not in table
+    assert "| yaw error RMS, whole run [deg] | n/a | n/a |" in table

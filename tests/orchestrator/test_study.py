@@ -1,6 +1,7 @@
 """The paper study end to end: files, the paper's claims on the full scenario, repeatability."""
 
 import json
+import math
 import struct
 import subprocess
 import sys
@@ -10,6 +11,7 @@ import pytest
 
 from quadcosim.orchestrator.studies.batch import study_system
 from quadcosim.orchestrator.studies.plots import FIGURES
+from quadcosim.orchestrator.studies.report import max_is_start_offset
 from quadcosim.orchestrator.studies.scenarios import load_scenario
 from quadcosim.orchestrator.studies.study import check_study, run_study
 
@@ -72,7 +74,7 @@ TABLE_ROWS = (  # the table the README shows, row for row
     "position error RMS, whole run [cm]", "position error max, whole run [cm]",
     "position error RMS after 10 s [cm]", "position error max after 10 s [cm]",
     "x error RMS after 10 s [cm]", "y error RMS after 10 s [cm]", "z error RMS after 10 s [cm]",
-    "yaw error RMS, whole run [rad]", "yaw error RMS after 10 s [rad]", "max abs(phi) [deg]",
+    "yaw error RMS, whole run [deg]", "yaw error RMS after 10 s [deg]", "max abs(phi) [deg]",
     "max abs(theta) [deg]", "steps with a clamped rotor command",
     "control effort, integral of sum Omega_i^2 [rad2/s]",
     "control effort beyond hover, integral of sum abs(Omega_i^2 - m g / (4 b cos alpha)) "
@@ -83,14 +85,21 @@ TABLE_ROWS = (  # the table the README shows, row for row
 
 def test_the_table_has_every_row_with_the_values_of_table_json(short_study):
     table = json.loads((short_study / "table.json").read_text())
-    lines = (short_study / "table.md").read_text().splitlines()[2:]
+    lines = [line for line in (short_study / "table.md").read_text().splitlines()[2:]
+             if line.startswith("|")]
     cells = {line.split(" | ")[0].lstrip("| "): line.rstrip(" |").split(" | ")[1:]
              for line in lines}
-    assert tuple(cells) == TABLE_ROWS
+    # The whole-run maximum is left out when it is each run's start offset (the 8 s run
+    # starts 1.1 m off the path and never strays farther).
+    assert max_is_start_offset(table)
+    assert tuple(cells) == tuple(r for r in TABLE_ROWS
+                                 if r != "position error max, whole run [cm]")
+    assert "so the whole-run maximum is left out" in (short_study / "table.md").read_text()
     for label, key, shown in (
             ("position error RMS, whole run [cm]", "position_error_rms_m",
              lambda v: f"{100 * v:.2f}"),
-            ("yaw error RMS, whole run [rad]", "yaw_error_rms_rad", lambda v: f"{v:.4f}"),
+            ("yaw error RMS, whole run [deg]", "yaw_error_rms_rad",
+             lambda v: f"{math.degrees(v):.3f}"),
             ("max abs(phi) [deg]", "max_abs_phi_deg", lambda v: f"{v:.1f}"),
             ("steps with a clamped rotor command", "saturated_steps", lambda v: f"{v:d}")):
         assert cells[label] == [shown(table[c][key]) for c in ("idapbc", "backstepping")]
