@@ -7,13 +7,14 @@ STAMP  := $(VENV)/.installed
 .PHONY: help venv fmus test lint demo study ssp bench docs-figures readme clean
 
 help:
-	@echo "make demo          the paper study: both controllers, figures, table, report in results/paper/"
+	@echo "make demo          the paper study (make study) and its flight animation, results/paper/flight.gif"
+	@echo "make study         the paper study: both controllers, figures, table, report in results/paper/"
 	@echo "make venv          project-local .venv (uv) with quadcosim installed editable + dev extras"
 	@echo "make fmus          build every FMU into fmus/ and validate it"
 	@echo "make test          venv + fmus, then the whole test suite"
 	@echo "make ssp           fmus/paper_idapbc.ssp and fmus/paper_backstepping.ssp for other FMI tools"
 	@echo "make bench         the performance benchmark (benchmarks/results.md)"
-	@echo "make docs-figures  regenerate the figures and table committed under docs/ (and the README)"
+	@echo "make docs-figures  regenerate the figures, animation and table under docs/ (and the README)"
 	@echo "make readme        regenerate the README's interface tables from the built FMUs"
 	@echo "make lint          ruff"
 	@echo "make clean         remove the venv, built FMUs and results"
@@ -40,8 +41,13 @@ test: $(STAMP) fmus
 lint: $(STAMP)
 	$(PY) -m ruff check .
 
-demo study: $(STAMP) fmus
+study: $(STAMP) fmus
 	$(PY) -m quadcosim study --output results/paper
+
+# A short GIF (50 frames): a few seconds on top of the study.
+demo: study
+	$(PY) -m quadcosim animate results/paper/idapbc results/paper/backstepping \
+	  -o results/paper/flight.gif --fps 10 --duration 5 --size 720x400
 
 ssp: $(STAMP) fmus
 	$(PY) -m quadcosim export-ssp --controller idapbc -o fmus/paper_idapbc.ssp
@@ -52,7 +58,7 @@ bench: $(STAMP) fmus ssp
 
 docs-figures: demo
 	mkdir -p docs/figures
-	cp results/paper/*.png results/paper/table.md docs/figures/
+	cp results/paper/*.png results/paper/flight.gif results/paper/table.md docs/figures/
 	$(MAKE) readme
 
 readme: $(STAMP) fmus

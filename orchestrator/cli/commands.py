@@ -76,6 +76,10 @@ EXAMPLES = {
     "plot": """examples:
   quadcosim plot results/paper/idapbc      # redraw the figures of one earlier run
   quadcosim plot results/paper/idapbc results/paper/backstepping --output figs""",
+    "animate": """examples:
+  quadcosim animate results/paper/idapbc results/paper/backstepping -o flight.gif
+  quadcosim animate results/paper/idapbc --end 10 --fps 20 --duration 8 -o start.gif
+  quadcosim animate results/paper/idapbc results/paper/backstepping --overlay -o both.mp4""",
 }
 
 
@@ -130,7 +134,8 @@ def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="quadcosim", description="FMI co-simulation of the IDA-PBC vs. backstepping "
         "quadrotor study.", formatter_class=argparse.RawDescriptionHelpFormatter,
-        epilog="commands: run, export-ssp, validate, info, study, plot (quadcosim CMD --help)")
+        epilog="commands: run, export-ssp, validate, info, study, plot, animate "
+        "(quadcosim CMD --help)")
     parser.add_argument("--verbose", action="store_true", help="debug logging, tracebacks")
     # Also after the command (`quadcosim run ... --verbose`), where the error hint leads users;
     # SUPPRESS: absent there, it leaves the value given before the command.
@@ -193,8 +198,26 @@ def build_parser() -> argparse.ArgumentParser:
                       help="run folders holding results.csv")
     plot.add_argument("--output", type=path_argument, help="figure folder (default: the single "
                       "run folder, or the parent of several)")
-
+    _add_animate(command("animate", "draw earlier runs flying their path in 3-D, side by side, "
+                         "as a GIF or MP4"))
     return parser
+
+
+def _add_animate(p: argparse.ArgumentParser) -> None:
+    # The defaults are the animation module's (a test holds the two to the same numbers); it
+    # is not imported here, so that no other command loads matplotlib.
+    p.add_argument("runs", nargs="+", type=path_argument, help="run folders holding results.csv")
+    p.add_argument("-o", "--output", type=path_argument, required=True,
+                   help="the .gif (Pillow) or .mp4 (needs ffmpeg on the PATH) to write")
+    p.add_argument("--fps", type=float, help="frames per second, 1 to 60 (default 15)")
+    p.add_argument("--duration", type=float, help="seconds of playback (default 10; at most "
+                   "1800 frames in all)")
+    p.add_argument("--size", help="WIDTHxHEIGHT in pixels (default 480x500 per run side by "
+                   "side, at most 1920x1080)")
+    p.add_argument("--start", type=float, help="first simulated instant to show in s (default: "
+                   "the runs' start)")
+    p.add_argument("--end", type=float, help="last simulated instant in s (default: the end)")
+    p.add_argument("--overlay", action="store_true", help="all runs in one 3-D view")
 
 
 def system_from_args(args: argparse.Namespace) -> tuple[System, Scenario]:
@@ -478,8 +501,25 @@ def cmd_plot(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_animate(args: argparse.Namespace) -> int:
+    from quadcosim.orchestrator.studies.animation import (
+        AnimationError,
+        animate,
+        printed_progress,
+        settings_from,
+    )
+
+    try:
+        path = animate(args.runs, args.output, settings_from(vars(args)),
+                       printed_progress(interactive()))
+    except AnimationError as error:  # a SetupError: exit 2, as for a UsageError
+        raise UsageError(str(error)) from None
+    print(f"wrote {path}")
+    return 0
+
+
 COMMANDS = {"run": cmd_run, "export-ssp": cmd_export, "validate": cmd_validate,
-            "info": cmd_info, "study": cmd_study, "plot": cmd_plot}
+            "info": cmd_info, "study": cmd_study, "plot": cmd_plot, "animate": cmd_animate}
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -96,6 +96,8 @@ class Runs:
     looks: dict[str, Look]
     pulses: list[Pulse]
     limits: dict[str, float | None]  # each run's Omega2_max, where its summary tells it
+    run_pulses: dict[str, list[Pulse]]  # each run's own (runs may be pushed differently)
+    plants: dict[str, dict | None]  # each run's plant parameters as run, where known
 
     @property
     def banner(self) -> str | None:
@@ -822,7 +824,7 @@ def load_runs(run_dirs: dict[str, Path], pulses: list[float] | None = None) -> R
     Returns
     -------
     Runs
-        The data, legend names and colours, pulses and rotor limits.
+        The data, legend names and colours, pulses, rotor limits and plant parameters.
 
     Raises
     ------
@@ -833,7 +835,9 @@ def load_runs(run_dirs: dict[str, Path], pulses: list[float] | None = None) -> R
     summaries = {label: read_summary(Path(d)) for label, d in run_dirs.items()}
     times = all_pulses(data, summaries) if pulses is None else list(pulses)
     return Runs(data, looks(data, summaries), pulses_at(times, data, summaries),
-                {label: rotor_limit(summary) for label, summary in summaries.items()})
+                {label: rotor_limit(summary) for label, summary in summaries.items()},
+                _run_pulses(data, summaries),
+                {label: _as_run(summary, "plant") for label, summary in summaries.items()})
 
 
 def figures(runs: Runs) -> dict[str, Figure]:
