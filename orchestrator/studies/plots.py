@@ -380,15 +380,17 @@ def _last_finite(values: np.ndarray) -> int:
     return int(rows[-1]) if rows.size else 0
 
 
-def space_limits(runs: Runs) -> list[tuple[float, float]]:
-    """The x, y, z limits of a view of the path: the references and the vehicles, but no
-    farther than the references' span (at least 1 m) beyond them (a run that left the model's
-    domain leaves the view, instead of shrinking the path to a dot)."""
+def space_limits(runs: Runs, until: float | None = None) -> list[tuple[float, float]]:
+    """The x, y, z limits of a view of the path (up to the time `until`, default the end):
+    the references and the vehicles, but no farther than the references' span (at least
+    1 m) beyond them (a run that left the model's domain leaves the view, instead of
+    shrinking the path to a dot)."""
     limits = []
     for axis in "xyz":
-        reference = np.concatenate([d[f"reference.{axis}_ref"] for d in runs.data.values()])
+        reference = np.concatenate([d[f"reference.{axis}_ref"][_until(d, until)]
+                                    for d in runs.data.values()])
         reference = reference[np.isfinite(reference)]
-        flown = np.concatenate([d[f"plant.{axis}"][_scale_rows(runs, label)]
+        flown = np.concatenate([d[f"plant.{axis}"][_scale_rows(runs, label) & _until(d, until)]
                                 for label, d in runs.data.items()])
         flown = flown[np.isfinite(flown)]
         both = np.concatenate([reference, flown])
@@ -402,12 +404,17 @@ def space_limits(runs: Runs) -> list[tuple[float, float]]:
     return limits
 
 
-def _inside(d: np.ndarray, prefix: str, limits: list[tuple[float, float]]) -> list[np.ndarray]:
-    """x, y, z of `prefix` ("plant." or "reference.", "_ref"), NaN outside `limits`: the
-    3-D axes do not clip what lies outside their box."""
-    columns = [f"{prefix[0]}{a}{prefix[1]}" for a in "xyz"]
-    values = [np.array(d[c], dtype=float) for c in columns]
-    outside = np.zeros(len(d), dtype=bool)
+def _until(d: np.ndarray, until: float | None) -> np.ndarray:
+    return np.ones(len(d), dtype=bool) if until is None else d["time"] <= until + 1e-9
+
+
+def _inside(d: np.ndarray, prefix: tuple[str, str], limits: list[tuple[float, float]],
+            until: float | None = None) -> list[np.ndarray]:
+    """x, y, z of `prefix` ("plant.", "") or ("reference.", "_ref") up to `until`, NaN
+    outside `limits`: the 3-D axes do not clip what lies outside their box."""
+    rows = _until(d, until)
+    values = [np.array(d[f"{prefix[0]}{a}{prefix[1]}"][rows], dtype=float) for a in "xyz"]
+    outside = np.zeros(int(rows.sum()), dtype=bool)
     for v, (low, high) in zip(values, limits):
         outside |= ~((v >= low) & (v <= high))
     for v in values:
@@ -416,40 +423,37 @@ def _inside(d: np.ndarray, prefix: str, limits: list[tuple[float, float]]) -> li
 
 
 def path_figure(runs: Runs) -> Figure:
-    """Fig. 3: the path in space beside its x-y view, the start, the pulses (stars where each
-    vehicle was at each onset) and where a run that stopped early ended (a red cross)."""
+    """Fig. 3: the path in space beside two views from above, of the whole run and of its
+    start transient (where the laws part), with the start, the pulses (stars where each vehicle
+    was at each onset, named by their force) and a red cross where a run stopped early."""
     fig = plt.figure(figsize=FIGSIZE, dpi=DPI)
-    grid = fig.add_gridspec(1, 2, width_ratios=(1.3, 1.0), left=0.0, right=0.98, top=0.9,
-                            bottom=0.12, wspace=0.24)
-    space = fig.add_subplot(grid[0], projection="3d")
-    plane = fig.add_subplot(grid[1])
+    grid = fig.add_gridspec(2, 2, width_ratios=(1.4, 1.0), left=0.0, right=0.97,
+                            top=0.92 if runs.banner is None else 0.88, bottom=0.1, wspace=0.18,
+                            hspace=0.28)
+    space = fig.add_subplot(grid[:, 0], projection="3d")
+    whole, start = fig.add_subplot(grid[0, 1]), fig.add_subplot(grid[1, 1])
     limits = space_limits(runs)
     for k, (label, d) in enumerate(references(runs.data)):
-        style = REFERENCE_STYLES[k % len(REFERENCE_STYLES)]
-        x, y, z = _inside(d, ("reference.", "_ref"), limits)
-        space.plot(x, y, z, style, lw=1.0, label=label)
-        plane.plot(x, y, style, lw=1.0)
+        space.plot(*_inside(d, ("reference.", "_ref"), limits),
+                   REFERENCE_STYLES[k % len(REFERENCE_STYLES)], lw=1.0, label=label)
     for label, d in runs.data.items():
         look = runs.looks[label]
-        x, y, z = _inside(d, ("plant.", ""), limits)
-        space.plot(x, y, z, color=look.colour, lw=1.0, label=look.legend, alpha=0.9)
-        plane.plot(x, y, color=look.colour, lw=1.0, alpha=0.9)
-    _path_marks(space, plane, runs, limits)
+        space.plot(*_inside(d, ("plant.", ""), limits), color=look.colour, lw=1.0,
+                   label=look.legend, alpha=0.9)
+    _space_marks(space, runs, limits)
     space.set_xlim(*limits[0])
     space.set_ylim(*limits[1])
     space.set_zlim(*limits[2])
     spans = [high - low for low, high in limits]
-    space.set_box_aspect([max(s, 0.3 * max(spans)) for s in spans], zoom=1.08)
+    space.set_box_aspect([max(s, 0.3 * max(spans)) for s in spans], zoom=1.12)
     space.set_xlabel("$x$ [m]")
     space.set_ylabel("$y$ [m]")
     space.set_zlabel("$z$ [m]")
-    plane.set_xlim(*limits[0])
-    plane.set_ylim(*limits[1])
-    plane.set_xlabel("$x$ [m]")
-    plane.set_ylabel("$y$ [m]")
-    plane.set_aspect("equal", adjustable="box")
-    plane.set_title("seen from above ($x$-$y$)")
-    plane.grid(alpha=0.3)
+    first = min(float(d["time"][0]) for d in runs.data.values())
+    _plane(whole, runs, limits, None, "seen from above ($x$-$y$), the whole run")
+    split = first + SETTLED_AFTER
+    _plane(start, runs, space_limits(runs, split), split,
+           f"the start, {first:g} to {split:g} s, from above")
     _title(fig, runs, "Fig. 3: path tracking")
     handles, labels = space.get_legend_handles_labels()
     fig.legend(handles, labels, loc="lower center", ncol=min(4, len(labels)),
@@ -457,29 +461,62 @@ def path_figure(runs: Runs) -> Figure:
     return fig
 
 
-def _path_marks(space, plane, runs: Runs, limits: list[tuple[float, float]]) -> None:
-    """The start points, the pulse stars and the red crosses where runs stopped (at their
-    last position within `limits`)."""
-    starts = sorted({(float(d["plant.x"][0]), float(d["plant.y"][0]), float(d["plant.z"][0]))
-                     for d in runs.data.values()})
-    for k, (x, y, z) in enumerate(starts):
-        marker = "os^v"[k % 4]
-        space.scatter([x], [y], [z], color="k", marker=marker, s=40,
-                      label=f"start ({x:g}, {y:g}, {z:g})")
-        plane.scatter([x], [y], color="k", marker=marker, s=40)
-    for k, pulse in enumerate(runs.pulses):
+def _plane(ax, runs: Runs, limits: list[tuple[float, float]], until: float | None,
+           title: str) -> None:
+    """A view from above of the runs up to `until`, within `limits`, with its marks."""
+    for k, (_, d) in enumerate(references(runs.data)):
+        x, y, _ = _inside(d, ("reference.", "_ref"), limits, until)
+        ax.plot(x, y, REFERENCE_STYLES[k % len(REFERENCE_STYLES)], lw=1.0)
+    for label, d in runs.data.items():
+        x, y, _ = _inside(d, ("plant.", ""), limits, until)
+        ax.plot(x, y, color=runs.looks[label].colour, lw=1.0, alpha=0.9)
+    for (x, y, _), marker in zip(_starts(runs), "os^v"):
+        ax.scatter([x], [y], color="k", marker=marker, s=40, zorder=4)
+    for pulse in runs.pulses:
+        if until is not None and pulse.time > until:
+            continue
         for label, d in runs.data.items():
             i = _index_at(d, pulse.time)
-            if i is None:
-                continue
-            x, y, z = (float(d[f"plant.{a}"][i]) for a in "xyz")
-            star = dict(marker="*", s=160, color=runs.looks[label].colour, edgecolor="k",
-                        linewidth=0.6, zorder=5)
-            space.scatter([x], [y], [z], **star,
-                          label="force pulse (where each vehicle was)" if k == 0 and label == next(
-                              iter(runs.data)) else None)
-            plane.scatter([x], [y], **star)
-        _annotate_pulse(plane, runs, pulse)
+            if i is not None:
+                ax.scatter([d["plant.x"][i]], [d["plant.y"][i]], **_star(runs, label))
+        _annotate_pulse(ax, runs, pulse, limits)
+    for label, d in runs.data.items():
+        look = runs.looks[label]
+        if look.end is not None and (until is None or look.end <= until):
+            x, y, _ = (float(v[_last_finite(v)]) for v in _inside(d, ("plant.", ""), limits))
+            ax.scatter([x], [y], marker="X", s=120, color=STOPPED_COLOUR, zorder=6)
+    ax.set_xlim(*limits[0])
+    ax.set_ylim(*limits[1])
+    ax.set_aspect("equal", adjustable="box")
+    ax.set_xlabel("$x$ [m]")
+    ax.set_ylabel("$y$ [m]")
+    ax.set_title(title, fontsize="medium")
+    ax.grid(alpha=0.3)
+
+
+def _starts(runs: Runs) -> list[tuple[float, float, float]]:
+    return sorted({(float(d["plant.x"][0]), float(d["plant.y"][0]), float(d["plant.z"][0]))
+                   for d in runs.data.values()})
+
+
+def _star(runs: Runs, label: str) -> dict:
+    return dict(marker="*", s=160, color=runs.looks[label].colour, edgecolor="k",
+                linewidth=0.6, zorder=5)
+
+
+def _space_marks(space, runs: Runs, limits: list[tuple[float, float]]) -> None:
+    """The start points, the pulse stars and the red crosses where runs stopped (at their
+    last position within `limits`), in the 3-D view and its legend."""
+    for (x, y, z), marker in zip(_starts(runs), "os^v"):
+        space.scatter([x], [y], [z], color="k", marker=marker, s=40,
+                      label=f"start ({x:g}, {y:g}, {z:g})")
+    for k, pulse in enumerate(runs.pulses):
+        for n, (label, d) in enumerate(runs.data.items()):
+            i = _index_at(d, pulse.time)
+            if i is not None:
+                space.scatter([d["plant.x"][i]], [d["plant.y"][i]], [d["plant.z"][i]],
+                              **_star(runs, label), label="force pulse (where each vehicle "
+                              "was)" if k == 0 and n == 0 else None)
     for label, d in runs.data.items():
         look = runs.looks[label]
         if look.end is None:
@@ -487,14 +524,12 @@ def _path_marks(space, plane, runs: Runs, limits: list[tuple[float, float]]) -> 
         x, y, z = (float(v[_last_finite(v)]) for v in _inside(d, ("plant.", ""), limits))
         space.scatter([x], [y], [z], marker="X", s=120, color=STOPPED_COLOUR, zorder=6,
                       label=f"{look.name} {look.stopped}")
-        plane.scatter([x], [y], marker="X", s=120, color=STOPPED_COLOUR, zorder=6)
 
 
-def _annotate_pulse(plane, runs: Runs, pulse: Pulse) -> None:
-    """'+X 10 N at 4 s' beside the first run's star in the x-y view, on the side of the
-    path's middle (a label outside a closed path would leave the panel)."""
-    middle = [np.nanmean(np.concatenate([d[f"reference.{a}_ref"] for d in runs.data.values()]))
-              for a in "xy"]
+def _annotate_pulse(plane, runs: Runs, pulse: Pulse, limits: list[tuple[float, float]]) -> None:
+    """'+X 10 N at 4 s' beside the first run's star in a view from above, on the side of the
+    view's middle (a label outside a closed path would leave the panel)."""
+    middle = [(low + high) / 2 for low, high in limits[:2]]
     for d in runs.data.values():
         i = _index_at(d, pulse.time)
         if i is not None:

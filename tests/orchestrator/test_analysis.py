@@ -365,6 +365,10 @@ def test_the_path_figure_stars_the_pulses_and_names_their_force(drawn):
     (x_low, x_high), (y_low, y_high), _ = space_limits(runs)
     assert x_high - x_low < 6.0 and y_high - y_low < 8.0
     assert plane.get_xlim() == pytest.approx((x_low, x_high))
+    # Beside it the start, where the laws part, on a scale of its own.
+    start = made["fig3_path.png"].axes[2]
+    assert start.get_title() == "the start, 0 to 10 s, from above"
+    assert np.ptp(start.get_ylim()) < np.ptp(plane.get_ylim())
 
 
 def test_a_pulse_is_named_by_its_axis_and_force():
