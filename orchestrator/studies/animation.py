@@ -37,6 +37,7 @@ from quadcosim.orchestrator.studies.plots import (  # noqa: E402
     Runs,
     load_runs,
     references,
+    same_reference,
     space_limits,
 )
 
@@ -308,10 +309,12 @@ class FlightAnimation:
 
     def _stage(self, ax, group: list[str]) -> None:
         """The view's fixed parts: limits, the reference path, the title."""
-        data = {label: self.runs.data[label] for label in group}
-        for k, (_, d) in enumerate(references(data)):
-            ax.plot(d["reference.x_ref"], d["reference.y_ref"], d["reference.z_ref"],
-                    REFERENCE_STYLES[k % len(REFERENCE_STYLES)], lw=0.7, alpha=0.6)
+        # The longest recording of each reference the group follows: a run that stopped early
+        # still shows the whole path the other runs flew.
+        for k, (_, d) in enumerate(references(self.runs.data)):
+            if any(same_reference(d, self.runs.data[label]) for label in group):
+                ax.plot(d["reference.x_ref"], d["reference.y_ref"], d["reference.z_ref"],
+                        REFERENCE_STYLES[k % len(REFERENCE_STYLES)], lw=0.7, alpha=0.6)
         (x0, x1), (y0, y1), (z0, z1) = self.limits
         ax.set_xlim(x0, x1)
         ax.set_ylim(y0, y1)
@@ -408,8 +411,8 @@ class FlightAnimation:
         tail = position - length * direction
         self.pulse_arrows.append(ax.quiver(*tail, *(length * direction), color=STOPPED_COLOUR,
                                            lw=2.5, arrow_length_ratio=0.35, animated=True))
-        self.pulse_arrows.append(ax.text(*tail, f"{pulse.text} ", color=STOPPED_COLOUR,
-                                         fontsize="small", ha="right", animated=True))
+        self.pulse_arrows.append(ax.text(*tail, f"{pulse.text}\n", color=STOPPED_COLOUR,
+                                         fontsize="small", ha="center", animated=True))
 
     def _in_view(self, point: np.ndarray) -> bool:
         return all(low <= v <= high for v, (low, high) in zip(point, self.limits))

@@ -177,7 +177,7 @@ def pulses_at(times: list[float], runs: dict[str, np.ndarray],
 REFERENCE_COLUMNS = tuple(f"reference.{n}_ref" for n in ("x", "y", "z", "psi"))
 
 
-def _same_reference(a: np.ndarray, b: np.ndarray) -> bool:
+def same_reference(a: np.ndarray, b: np.ndarray) -> bool:
     """True when two runs follow the same reference at the recorded instants they share
     (to 1e-9 s: a failed run's last row lies off the recording grid) and share some."""
     times_a, times_b = np.round(a["time"], 9), np.round(b["time"], 9)
@@ -194,7 +194,7 @@ def references(runs: dict[str, np.ndarray]) -> list[tuple[str, np.ndarray]]:
     those that share it: "reference" when all runs share one, else "reference, <run>"."""
     groups: list[list[tuple[str, np.ndarray]]] = []
     for label, d in runs.items():
-        group = next((g for g in groups if all(_same_reference(r, d) for _, r in g)), None)
+        group = next((g for g in groups if all(same_reference(r, d) for _, r in g)), None)
         if group is None:
             groups.append([(label, d)])
         else:

@@ -287,6 +287,7 @@ def write_report(table: dict[str, dict], scenario: Scenario, out_dir: Path,
         _disturbance_bullet(plant, pulses, experiment),
         "",
         f"Redraw the figures from these files with `quadcosim plot {out_dir}/idapbc "
-        f"{out_dir}/backstepping --output {out_dir}`.",
+        f"{out_dir}/backstepping --output {out_dir}`; watch the two flights with `quadcosim "
+        f"animate {out_dir}/idapbc {out_dir}/backstepping -o {out_dir}/flight.gif`.",
     ]
     (Path(out_dir) / "report.md").write_text("\n".join(text) + "\n", encoding="utf-8")

@@ -113,7 +113,7 @@ def test_a_frame_shows_the_pulses_while_they_act_the_time_and_where_a_run_stoppe
         assert by_label[FAILED].status.get_text() == ""
         movie.draw(21)  # 2.1 s: both pushed at 2 s, IDA-PBC by 10 N along +X
         texts = [a.get_text() for a in movie.pulse_arrows if hasattr(a, "get_text")]
-        assert "+X 10 N " in texts and "+X 1e+09 N " in texts
+        assert "+X 10 N\n" in texts and "+X 1e+09 N\n" in texts
         assert by_label[FAILED].status.get_text() == "backstepping failed at t = 2 s"
         movie.draw(40)  # 4 s: the pulses are over, the failed run stays where it stopped
         assert movie.pulse_arrows == []
@@ -125,7 +125,7 @@ def test_a_frame_shows_the_pulses_while_they_act_the_time_and_where_a_run_stoppe
         assert 150 <= len(trail_x) <= 210  # rows every 10 ms over 2 s
         movie.draw(111)  # 11.1 s: IDA-PBC pushed along +Y
         texts = [a.get_text() for a in movie.pulse_arrows if hasattr(a, "get_text")]
-        assert texts == ["+Y 10 N "]
+        assert texts == ["+Y 10 N\n"]
     finally:
         import matplotlib.pyplot as plt
 
