@@ -111,10 +111,6 @@ class Runs:
         return [p.time for p in self.pulses]
 
 
-def colour(label: str, index: int) -> str:
-    return COLOURS.get(label, EXTRA_COLOURS[index % len(EXTRA_COLOURS)])
-
-
 def recorded_pulses(data: np.ndarray) -> list[Pulse]:
     """The pulses the recorded disturbance outputs show: where any F_x/F_y/F_z becomes
     non-zero (a failed run's last row may hold NaN where nothing was read: not a pulse), with
@@ -380,17 +376,17 @@ def _last_finite(values: np.ndarray) -> int:
     return int(rows[-1]) if rows.size else 0
 
 
-def space_limits(runs: Runs, until: float | None = None) -> list[tuple[float, float]]:
-    """The x, y, z limits of a view of the path (up to the time `until`, default the end):
+def space_limits(runs: Runs, up_to: float | None = None) -> list[tuple[float, float]]:
+    """The x, y, z limits of a view of the path (up to the time `up_to`, default the end):
     the references and the vehicles, but no farther than the references' span (at least
     1 m) beyond them (a run that left the model's domain leaves the view, instead of
     shrinking the path to a dot)."""
     limits = []
     for axis in "xyz":
-        reference = np.concatenate([d[f"reference.{axis}_ref"][_until(d, until)]
+        reference = np.concatenate([d[f"reference.{axis}_ref"][_until(d, up_to)]
                                     for d in runs.data.values()])
         reference = reference[np.isfinite(reference)]
-        flown = np.concatenate([d[f"plant.{axis}"][_scale_rows(runs, label) & _until(d, until)]
+        flown = np.concatenate([d[f"plant.{axis}"][_scale_rows(runs, label) & _until(d, up_to)]
                                 for label, d in runs.data.items()])
         flown = flown[np.isfinite(flown)]
         both = np.concatenate([reference, flown])
@@ -404,15 +400,15 @@ def space_limits(runs: Runs, until: float | None = None) -> list[tuple[float, fl
     return limits
 
 
-def _until(d: np.ndarray, until: float | None) -> np.ndarray:
-    return np.ones(len(d), dtype=bool) if until is None else d["time"] <= until + 1e-9
+def _until(d: np.ndarray, up_to: float | None) -> np.ndarray:
+    return np.ones(len(d), dtype=bool) if up_to is None else d["time"] <= up_to + 1e-9
 
 
 def _inside(d: np.ndarray, prefix: tuple[str, str], limits: list[tuple[float, float]],
-            until: float | None = None) -> list[np.ndarray]:
-    """x, y, z of `prefix` ("plant.", "") or ("reference.", "_ref") up to `until`, NaN
+            up_to: float | None = None) -> list[np.ndarray]:
+    """x, y, z of `prefix` ("plant.", "") or ("reference.", "_ref") up to `up_to`, NaN
     outside `limits`: the 3-D axes do not clip what lies outside their box."""
-    rows = _until(d, until)
+    rows = _until(d, up_to)
     values = [np.array(d[f"{prefix[0]}{a}{prefix[1]}"][rows], dtype=float) for a in "xyz"]
     outside = np.zeros(int(rows.sum()), dtype=bool)
     for v, (low, high) in zip(values, limits):
@@ -461,19 +457,19 @@ def path_figure(runs: Runs) -> Figure:
     return fig
 
 
-def _plane(ax, runs: Runs, limits: list[tuple[float, float]], until: float | None,
+def _plane(ax, runs: Runs, limits: list[tuple[float, float]], up_to: float | None,
            title: str) -> None:
-    """A view from above of the runs up to `until`, within `limits`, with its marks."""
+    """A view from above of the runs up to `up_to`, within `limits`, with its marks."""
     for k, (_, d) in enumerate(references(runs.data)):
-        x, y, _ = _inside(d, ("reference.", "_ref"), limits, until)
+        x, y, _ = _inside(d, ("reference.", "_ref"), limits, up_to)
         ax.plot(x, y, REFERENCE_STYLES[k % len(REFERENCE_STYLES)], lw=1.0)
     for label, d in runs.data.items():
-        x, y, _ = _inside(d, ("plant.", ""), limits, until)
+        x, y, _ = _inside(d, ("plant.", ""), limits, up_to)
         ax.plot(x, y, color=runs.looks[label].colour, lw=1.0, alpha=0.9)
     for (x, y, _), marker in zip(_starts(runs), "os^v"):
         ax.scatter([x], [y], color="k", marker=marker, s=40, zorder=4)
     for pulse in runs.pulses:
-        if until is not None and pulse.time > until:
+        if up_to is not None and pulse.time > up_to:
             continue
         for label, d in runs.data.items():
             i = _index_at(d, pulse.time)
@@ -482,7 +478,7 @@ def _plane(ax, runs: Runs, limits: list[tuple[float, float]], until: float | Non
         _annotate_pulse(ax, runs, pulse, limits)
     for label, d in runs.data.items():
         look = runs.looks[label]
-        if look.end is not None and (until is None or look.end <= until):
+        if look.end is not None and (up_to is None or look.end <= up_to):
             x, y, _ = (float(v[_last_finite(v)]) for v in _inside(d, ("plant.", ""), limits))
             ax.scatter([x], [y], marker="X", s=120, color=STOPPED_COLOUR, zorder=6)
     ax.set_xlim(*limits[0])

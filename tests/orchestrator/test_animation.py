@@ -169,3 +169,21 @@ def test_the_cli_writes_the_gif_with_a_line_when_it_starts(flights, tmp_path):
     assert result.stdout == f"wrote {tmp_path / 'flight.gif'}\n"
     with Image.open(tmp_path / "flight.gif") as gif:
         assert gif.n_frames == 4 and gif.size == animation.PANEL  # one view: overlaid
+
+
+def test_an_mp4_pipes_every_frame_to_ffmpeg(flights, tmp_path, monkeypatch):
+    # A stand-in ffmpeg that keeps what it is given: the raw RGBA frames, in its last
+    # argument, the output file (no ffmpeg on this machine to encode them).
+    bin_dir = tmp_path / "bin"
+    bin_dir.mkdir()
+    fake = bin_dir / "ffmpeg"
+    fake.write_text('#!/bin/sh\nfor last; do :; done\necho "$@" > "$last.args"\n'
+                    'cat > "$last"\n')
+    fake.chmod(0o755)
+    monkeypatch.setenv("PATH", f"{bin_dir}:/usr/bin:/bin")
+    out = animate(list(flights.values()), tmp_path / "flight.mp4",
+                  Settings(fps=4, duration=1.5, size=(321, 200)))
+    assert out.stat().st_size == 6 * 320 * 200 * 4  # 6 frames of 320 x 200 RGBA
+    args = (tmp_path / "flight.mp4.args").read_text().split()
+    assert args[args.index("-s") + 1] == "320x200" and args[args.index("-pix_fmt") + 1] == "rgba"
+    assert args[args.index("-framerate") + 1] == "4"
