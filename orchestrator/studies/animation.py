@@ -233,6 +233,7 @@ class _Flight:
 
     label: str
     data: np.ndarray
+    visible: np.ndarray  # the rows it can be drawn at (_visible_rows)
     colour: str
     arm: float
     hover: float | None
@@ -243,9 +244,14 @@ class _Flight:
     status: object
 
 
-def _finite_rows(d: np.ndarray) -> np.ndarray:
-    pose = [d[f"plant.{n}"] for n in ("x", "y", "z", "phi", "theta", "psi")]
-    return np.flatnonzero(np.all(np.isfinite(pose), axis=0))
+def _visible_rows(d: np.ndarray, limits: list[tuple[float, float]]) -> np.ndarray:
+    """The rows whose pose is finite and whose position lies within `limits` (a run thrown
+    out of the model's domain stays where it was last seen)."""
+    pose = np.array([d[f"plant.{n}"] for n in ("x", "y", "z", "phi", "theta", "psi")])
+    keep = np.all(np.isfinite(pose), axis=0)
+    for values, (low, high) in zip(pose[:3], limits):
+        keep &= (values >= low) & (values <= high)
+    return np.flatnonzero(keep)
 
 
 class FlightAnimation:
@@ -343,7 +349,9 @@ class FlightAnimation:
                            color=STOPPED_COLOUR, fontsize="small")
         for artist in (*arms, hubs, trail, status):
             artist.set_animated(True)
-        return _Flight(label, self.runs.data[label], look.colour, arm, hover_omega2(plant),
+        return _Flight(label, self.runs.data[label],
+                       _visible_rows(self.runs.data[label], self.limits), look.colour, arm,
+                       hover_omega2(plant),
                        self.runs.run_pulses.get(label, self.runs.pulses), arms, hubs, trail,
                        status)
 
@@ -358,17 +366,12 @@ class FlightAnimation:
         self.clock.set_text(f"t = {t:6.2f} s")
 
     def _draw(self, flight: _Flight, t: float) -> None:
-        d, rows = flight.data, _finite_rows(flight.data)
+        d, rows = flight.data, flight.visible
         if not rows.size:
             return
         shown = rows[d["time"][rows] <= t + 1e-9]
         i = int(shown[-1]) if shown.size else int(rows[0])
         position = np.array([d[f"plant.{a}"][i] for a in "xyz"], dtype=float)
-        if not self._in_view(position):  # a run thrown out of the model's domain
-            inside = [r for r in shown if self._in_view(np.array([d[f"plant.{a}"][r]
-                                                                  for a in "xyz"]))]
-            i = int(inside[-1]) if inside else i
-            position = np.array([d[f"plant.{a}"][i] for a in "xyz"], dtype=float)
         attitude = np.array([d[f"plant.{a}"][i] for a in ("phi", "theta", "psi")])
         hubs, tips = vehicle_at(position, attitude, flight.arm, self._thrust(flight, i))
         for line, (a, b) in zip(flight.arms[:2], ((0, 2), (1, 3))):
@@ -377,8 +380,7 @@ class FlightAnimation:
             line.set_data_3d(*np.column_stack([hub, tip]))
         flight.hubs.set_data_3d(*hubs.T)
         back = shown[d["time"][shown] >= t - self.trail_span]
-        trail = [self._clipped(d[f"plant.{a}"][back], k) for k, a in enumerate("xyz")]
-        flight.trail.set_data_3d(*trail)
+        flight.trail.set_data_3d(*(d[f"plant.{a}"][back] for a in "xyz"))
         look = self.runs.looks[flight.label]
         ended = look.end is not None and t >= look.end - 1e-9
         flight.status.set_text(f"{look.name} {look.stopped}" if ended else "")
@@ -413,13 +415,6 @@ class FlightAnimation:
                                            lw=2.5, arrow_length_ratio=0.35, animated=True))
         self.pulse_arrows.append(ax.text(*tail, f"{pulse.text}\n", color=STOPPED_COLOUR,
                                          fontsize="small", ha="center", animated=True))
-
-    def _in_view(self, point: np.ndarray) -> bool:
-        return all(low <= v <= high for v, (low, high) in zip(point, self.limits))
-
-    def _clipped(self, values: np.ndarray, axis: int) -> np.ndarray:
-        low, high = self.limits[axis]
-        return np.where((values >= low) & (values <= high), values, np.nan)
 
 
 class _GifOfCanvas(animation.PillowWriter):

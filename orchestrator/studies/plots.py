@@ -90,14 +90,30 @@ class Look:
 
 @dataclass
 class Runs:
-    """The runs a figure draws, keyed by label, with what the figures need to know of them."""
+    """The runs a figure draws, keyed by label, with what the figures need to know of them.
+
+    Attributes
+    ----------
+    data : dict of str to numpy.ndarray
+        Each run's results.csv as a structured array.
+    looks : dict of str to Look
+        Each run's legend name, colour and how it ended.
+    pulses : list of Pulse
+        The pulses every time plot marks.
+    limits : dict of str to float or None
+        Each run's Omega2_max, where its summary tells it.
+    run_pulses : dict of str to list of Pulse
+        Each run's own pulses (runs may be pushed differently).
+    plants : dict of str to dict or None
+        Each run's plant parameters as run, where its summary tells them.
+    """
 
     data: dict[str, np.ndarray]
     looks: dict[str, Look]
     pulses: list[Pulse]
-    limits: dict[str, float | None]  # each run's Omega2_max, where its summary tells it
-    run_pulses: dict[str, list[Pulse]]  # each run's own (runs may be pushed differently)
-    plants: dict[str, dict | None]  # each run's plant parameters as run, where known
+    limits: dict[str, float | None]
+    run_pulses: dict[str, list[Pulse]]
+    plants: dict[str, dict | None]
 
     @property
     def banner(self) -> str | None:
@@ -105,10 +121,6 @@ class Runs:
         stopped = [f"{look.name} {look.stopped}" for look in self.looks.values() if look.stopped]
         return None if not stopped else ("NOT COMPLETED: " + "; ".join(stopped)
                                          + " (its curves end there)")
-
-    @property
-    def times(self) -> list[float]:
-        return [p.time for p in self.pulses]
 
 
 def recorded_pulses(data: np.ndarray) -> list[Pulse]:
