@@ -187,3 +187,14 @@ def test_an_mp4_pipes_every_frame_to_ffmpeg(flights, tmp_path, monkeypatch):
     args = (tmp_path / "flight.mp4.args").read_text().split()
     assert args[args.index("-s") + 1] == "320x200" and args[args.index("-pix_fmt") + 1] == "rgba"
     assert args[args.index("-framerate") + 1] == "4"
+
+
+def test_the_progress_is_a_line_and_on_a_terminal_a_frame_counter(capsys):
+    for on_terminal in (False, True):
+        progress = animation.printed_progress(on_terminal)
+        for frame in range(4):
+            progress(frame, 4)
+        err = capsys.readouterr().err
+        counter = "\r  frame 1/4 (25 %)\r  frame 2/4 (50 %)\r  frame 3/4 (75 %)\r  frame 4/4 " \
+                  "(100 %)\n"
+        assert err == "rendering 4 frames\n" + (counter if on_terminal else "")
