@@ -44,7 +44,7 @@ lint: $(STAMP)
 study: $(STAMP) fmus
 	$(PY) -m quadcosim study --output results/paper
 
-# A short GIF (50 frames): a few seconds on top of the study.
+# A short GIF of the two runs of the study: 50 frames of 720 x 400 px.
 demo: study
 	$(PY) -m quadcosim animate results/paper/idapbc results/paper/backstepping \
 	  -o results/paper/flight.gif --fps 10 --duration 5 --size 720x400

@@ -9,15 +9,18 @@ import pytest
 from quadcosim.orchestrator.engine.system import Experiment
 from quadcosim.orchestrator.studies.plots import (
     FIGURES,
+    NEEDED,
     Pulse,
     all_pulses,
     clamped_rows,
+    controller_of,
     figures,
     load_runs,
     read_summary,
     references,
     rotor_limit,
     space_limits,
+    stopped_note,
 )
 from quadcosim.orchestrator.studies.report import (
     _disturbance_bullet,
@@ -389,3 +392,21 @@ def test_the_table_leaves_out_a_whole_run_maximum_that_is_the_start_offset():
     assert "| position error max, whole run [cm] | 12.0 | 141.4 |" in table
     assert "start offset" not in table
     assert "| yaw error RMS, whole run [deg] | n/a | n/a |" in table
+
+
+def test_how_a_run_ended_and_its_controller_are_read_without_a_summary_too():
+    names = [*NEEDED, "controller.H_d"]
+    d = np.zeros(3, dtype=[(n, float) for n in names])
+    d["time"] = [0.0, 0.01, 0.02]
+    assert stopped_note({"status": "completed"}, d) is None
+    assert stopped_note({"status": "interrupted", "end_time": 31.25}, d) == (
+        "interrupted at t = 31.25 s")
+    # No summary.json (a killed run): an unread last row is a failed step; else it is not known.
+    assert stopped_note(None, d) == "no summary.json: rows to t = 0.02 s, status unknown"
+    d["plant.x"][-1] = math.nan
+    assert stopped_note(None, d) == "failed at t = 0.02 s"
+    assert controller_of(None, d) == "idapbc"  # only IDA-PBC records H_d
+    assert controller_of({"components": {"controller": {"fmu": "BacksteppingController.fmu"}}},
+                         d) == "backstepping"
+    plain = np.zeros(3, dtype=[(n, float) for n in NEEDED])
+    assert controller_of(None, plain) is None
