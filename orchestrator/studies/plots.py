@@ -52,6 +52,7 @@ FORCES = ("F_x", "F_y", "F_z")
 SYMBOLS = {"x": "x", "y": "y", "z": "z", "psi": r"\psi", "phi": r"\phi", "theta": r"\theta",
            "phi_dot": r"\dot{\phi}", "theta_dot": r"\dot{\theta}"}
 CM_PER_M = 100.0
+NO_SUMMARY = "no summary.json"  # how a run without one is named: it may have completed
 MIN_SPAN = 0.004  # of a panel's time range: the narrowest clamp shading drawn, to be seen
 
 
@@ -118,9 +119,13 @@ class Runs:
     @property
     def banner(self) -> str | None:
         """The line every figure's title adds when a run did not complete."""
-        stopped = [f"{look.name} {look.stopped}" for look in self.looks.values() if look.stopped]
-        return None if not stopped else ("NOT COMPLETED: " + "; ".join(stopped)
-                                         + " (its curves end there)")
+        stopped = [look for look in self.looks.values() if look.stopped]
+        if not stopped:
+            return None
+        known = any(not look.stopped.startswith(NO_SUMMARY) for look in stopped)
+        return (("NOT COMPLETED: " if known else "")
+                + "; ".join(f"{look.name} {look.stopped}" for look in stopped)
+                + " (its curves end there)")
 
 
 def recorded_pulses(data: np.ndarray) -> list[Pulse]:
@@ -241,7 +246,7 @@ def stopped_note(summary: dict | None, data: np.ndarray) -> str | None:
         last = data[-1]
         if any(not math.isfinite(float(last[n])) for n in NEEDED if n in data.dtype.names):
             return f"failed at t = {_last_time(data):.4g} s"
-        return f"no summary.json: rows to t = {_last_time(data):.4g} s, status unknown"
+        return f"{NO_SUMMARY}: rows to t = {_last_time(data):.4g} s, status unknown"
     status = summary.get("status", "completed")
     if status == "completed":
         return None

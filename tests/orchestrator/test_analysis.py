@@ -10,7 +10,9 @@ from quadcosim.orchestrator.engine.system import Experiment
 from quadcosim.orchestrator.studies.plots import (
     FIGURES,
     NEEDED,
+    Look,
     Pulse,
+    Runs,
     all_pulses,
     clamped_rows,
     controller_of,
@@ -403,6 +405,10 @@ def test_how_a_run_ended_and_its_controller_are_read_without_a_summary_too():
         "interrupted at t = 31.25 s")
     # No summary.json (a killed run): an unread last row is a failed step; else it is not known.
     assert stopped_note(None, d) == "no summary.json: rows to t = 0.02 s, status unknown"
+    unknown = Runs({}, {"a": Look("IDA-PBC", "tab:blue", stopped_note(None, d), 0.02)}, [],
+                   {}, {}, {})
+    assert unknown.banner == ("IDA-PBC no summary.json: rows to t = 0.02 s, status unknown "
+                              "(its curves end there)")  # not called a failure
     d["plant.x"][-1] = math.nan
     assert stopped_note(None, d) == "failed at t = 0.02 s"
     assert controller_of(None, d) == "idapbc"  # only IDA-PBC records H_d
