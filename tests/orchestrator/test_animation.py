@@ -104,6 +104,9 @@ def test_a_vehicle_has_its_rotors_on_its_arms_and_its_thrust_along_its_z_axis():
 
 def test_a_frame_shows_the_pulses_while_they_act_the_time_and_where_a_run_stopped(flights):
     runs = load_runs(flights)
+    assert animation.frame_times(runs, Settings(fps=2, duration=2, start=1, end=4)) == (
+        pytest.approx([1.0, 2.0, 3.0, 4.0]))  # fps x duration frames, evenly over the span
+    assert animation.frame_times(runs, Settings(fps=2, duration=1))[-1] == 12.0  # the end
     times = np.linspace(0.0, 12.0, 121)  # a frame every 0.1 s: a pulse holds 4 of them
     movie = FlightAnimation(runs, times, (480, 320), overlay=False)
     by_label = {flight.label: flight for flight in movie.flights}
