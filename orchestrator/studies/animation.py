@@ -25,6 +25,7 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 from matplotlib import animation  # noqa: E402
 from matplotlib.figure import Figure  # noqa: E402
+from matplotlib.lines import Line2D  # noqa: E402
 from matplotlib.ticker import MaxNLocator  # noqa: E402
 from PIL import Image  # noqa: E402
 
@@ -287,8 +288,11 @@ class FlightAnimation:
             ax = self.figure.add_subplot(1, len(groups), k + 1, projection="3d")
             self._stage(ax, group)
             self.axes.append(ax)
-            for label in group:
-                self.flights.append(self._flight(ax, label, span))
+            for row, label in enumerate(group):
+                # Alone, a stop note goes under the title; overlaid, one a line under the legend.
+                note_at = ((0.5, 0.9, "center") if len(group) == 1
+                           else (0.03, 0.9 - 0.06 * (len(group) + row), "left"))
+                self.flights.append(self._flight(ax, label, span, note_at))
         self.clock = self.figure.text(0.5, 0.02, "", ha="center", fontsize="large",
                                       family="monospace", animated=True)
         self.figure.subplots_adjust(left=0.0, right=0.96, bottom=0.06, top=0.92, wspace=0.06)
@@ -334,10 +338,15 @@ class FlightAnimation:
         for axis in (ax.xaxis, ax.yaxis, ax.zaxis):  # few ticks: their text is most of a frame
             axis.set_major_locator(MaxNLocator(3))
         looks = [self.runs.looks[label] for label in group]
-        ax.set_title("\n".join(look.legend for look in looks), fontsize="medium",
-                     color=looks[0].colour if len(looks) == 1 else "k")
+        if len(looks) == 1:
+            ax.set_title(looks[0].legend, fontsize="medium", color=looks[0].colour)
+        else:  # overlaid: a legend tells the colours apart
+            handles = [Line2D([], [], color=look.colour, lw=2.2) for look in looks]
+            ax.legend(handles, [look.legend for look in looks], loc="upper left",
+                      fontsize="small", frameon=False)
 
-    def _flight(self, ax, label: str, span: float) -> _Flight:
+    def _flight(self, ax, label: str, span: float,
+                note_at: tuple[float, float, str]) -> _Flight:
         look = self.runs.looks[label]
         plant = self.runs.plants.get(label) or {}
         arm = max(float(plant.get("l", ARM)), MIN_ARM * span)
@@ -345,8 +354,9 @@ class FlightAnimation:
         arms += [ax.plot([], [], [], color="0.25", lw=1.0)[0] for _ in range(4)]  # thrust
         hubs = ax.plot([], [], [], "o", color=look.colour, ms=4, mec="k", mew=0.5)[0]
         trail = ax.plot([], [], [], color=look.colour, lw=1.2, alpha=0.8)[0]
-        status = ax.text2D(0.5, 0.9, "", transform=ax.transAxes, ha="center",
-                           color=STOPPED_COLOUR, fontsize="small")
+        x, y, align = note_at
+        status = ax.text2D(x, y, "", transform=ax.transAxes, ha=align, color=STOPPED_COLOUR,
+                           fontsize="small")
         for artist in (*arms, hubs, trail, status):
             artist.set_animated(True)
         return _Flight(label, self.runs.data[label],
