@@ -79,6 +79,15 @@ def table_markdown(table: dict[str, dict]) -> str:
             continue
         cells = [_cell(table[c], key, scale, fmt) for c in controllers]
         lines.append(f"| {label} | " + " | ".join(cells) + " |")
+    for note in _notes(table, offset):
+        lines += ["", note]
+    return "\n".join(lines) + "\n"
+
+
+def _notes(table: dict[str, dict], offset: bool) -> list[str]:
+    """The notes under the table: why the whole-run maximum is left out (`offset`), which runs
+    did not complete."""
+    controllers = list(table)
     notes = []
     if offset:
         starts = ", ".join(f"{100 * table[c]['position_error_initial_m']:.1f} cm "
@@ -91,9 +100,7 @@ def table_markdown(table: dict[str, dict]) -> str:
     if stopped:
         notes.append(f"Not completed: {', '.join(stopped)}. Such a column covers its run up to "
                      "then only (why: report.md, the run's summary.json).")
-    for note in notes:
-        lines += ["", note]
-    return "\n".join(lines) + "\n"
+    return notes
 
 
 def write_table(table: dict[str, dict], out_dir: Path) -> None:
