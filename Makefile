@@ -14,7 +14,7 @@ help:
 	@echo "make test          venv + fmus, then the whole test suite"
 	@echo "make ssp           fmus/paper_idapbc.ssp and fmus/paper_backstepping.ssp for other FMI tools"
 	@echo "make bench         the performance benchmark (benchmarks/results.md)"
-	@echo "make docs-figures  regenerate the figures, animation and table under docs/ (and the README)"
+	@echo "make docs-figures  regenerate the figures and table committed under docs/ (and the README)"
 	@echo "make readme        regenerate the README's interface tables from the built FMUs"
 	@echo "make lint          ruff"
 	@echo "make clean         remove the venv, built FMUs and results"
