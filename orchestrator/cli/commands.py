@@ -77,7 +77,7 @@ EXAMPLES = {
   quadcosim plot results/paper/idapbc      # redraw the figures of one earlier run
   quadcosim plot results/paper/idapbc results/paper/backstepping --output figs""",
     "animate": """examples:
-  quadcosim animate results/paper/idapbc results/paper/backstepping -o flight.gif
+  quadcosim animate results/paper -o flight.gif     # a study's runs, side by side
   quadcosim animate results/paper/idapbc --end 10 --fps 20 --duration 8 -o start.gif
   quadcosim animate results/paper/idapbc results/paper/backstepping --overlay -o both.mp4""",
 }
@@ -206,7 +206,8 @@ def build_parser() -> argparse.ArgumentParser:
 def _add_animate(p: argparse.ArgumentParser) -> None:
     # The defaults are the animation module's (a test holds the two to the same numbers); it
     # is not imported here, so that no other command loads matplotlib.
-    p.add_argument("runs", nargs="+", type=path_argument, help="run folders holding results.csv")
+    p.add_argument("runs", nargs="+", type=path_argument, help="run folders holding results.csv, "
+                   "or a study's folder (its runs)")
     p.add_argument("-o", "--output", type=path_argument, required=True,
                    help="the .gif (Pillow) or .mp4 (needs ffmpeg on the PATH) to write")
     p.add_argument("--fps", type=float, help="frames per second, 1 to 60 (default 15)")

@@ -185,22 +185,34 @@ def check(settings: Settings, panels: int) -> tuple[int, int]:
     return width, height
 
 
+def study_runs(folder: Path) -> list[Path]:
+    """The run folders of a study folder (`quadcosim study --output FOLDER`): its
+    subfolders holding a results.csv, in name order; [folder] itself when it holds one."""
+    folder = Path(folder)
+    if (folder / "results.csv").is_file() or not folder.is_dir():
+        return [folder]
+    runs = sorted(p for p in folder.iterdir() if (p / "results.csv").is_file())
+    return runs or [folder]
+
+
 def run_labels(folders: Sequence[Path]) -> dict[str, Path]:
-    """{label: folder}: each folder's name, or its path where two share a name.
+    """{label: folder}: each folder's name, or its path where two share a name; a study
+    folder stands for its runs (study_runs).
 
     Raises
     ------
     AnimationError
         When a folder is given twice or holds no results.csv.
     """
+    folders = [run for folder in folders for run in study_runs(folder)]
     resolved = [Path(f).resolve() for f in folders]
     twice = sorted({str(f) for f, r in zip(folders, resolved) if resolved.count(r) > 1})
     if twice:
         raise AnimationError(f"{', '.join(twice)} given more than once; give each run once")
     for folder in folders:
         if not (Path(folder) / "results.csv").is_file():
-            raise AnimationError(f"{folder} holds no results.csv (a folder written by "
-                                 "quadcosim run or study)")
+            raise AnimationError(f"{folder} holds no results.csv, nor do its subfolders (give "
+                                 "a folder written by quadcosim run, or a study's)")
     names = [Path(f).name for f in folders]
     return {(name if names.count(name) == 1 else str(f)): Path(f)
             for name, f in zip(names, folders)}

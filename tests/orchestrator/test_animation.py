@@ -150,7 +150,7 @@ def test_an_mp4_without_ffmpeg_on_the_path_is_refused_with_exit_2(flights, tmp_p
 @pytest.mark.parametrize("args, message", [
     (["{run}", "-o", "{tmp}/flight.png"], "name the animation <name>.gif (Pillow) or "
                                           "<name>.mp4"),
-    (["{tmp}", "-o", "{tmp}/flight.gif"], "{tmp} holds no results.csv"),
+    (["{tmp}", "-o", "{tmp}/flight.gif"], "{tmp} holds no results.csv, nor do its subfolders"),
     (["{run}", "{run}", "-o", "{tmp}/flight.gif"], "given more than once"),
     (["{run}", "-o", "{tmp}/nowhere/flight.gif"], "the folder {tmp}/nowhere does not exist"),
     (["{run}", "-o", "{tmp}/flight.gif", "--start", "20"], "--start 20 / --end 12: give 0 <= "
@@ -165,8 +165,10 @@ def test_the_cli_refuses_what_it_cannot_animate(flights, tmp_path, capsys, args,
 
 
 def test_the_cli_writes_the_gif_with_a_line_when_it_starts(flights, tmp_path):
-    result = quadcosim("animate", *flights.values(), "-o", tmp_path / "flight.gif", "--fps",
-                       "4", "--duration", "1", "--overlay")
+    study = flights[COMPLETED].parent  # a folder of runs, as `quadcosim study` writes: both
+    assert animation.run_labels([study]) == flights
+    result = quadcosim("animate", study, "-o", tmp_path / "flight.gif", "--fps", "4",
+                       "--duration", "1", "--overlay")
     assert result.returncode == 0, result.stderr
     assert result.stderr == "rendering 4 frames\n"  # not a terminal: no frame counter
     assert result.stdout == f"wrote {tmp_path / 'flight.gif'}\n"
