@@ -7,7 +7,8 @@ STAMP  := $(VENV)/.installed
 .PHONY: help venv fmus test lint demo study ssp bench docs-figures readme clean
 
 help:
-	@echo "make demo          the paper study: both controllers, figures, table, report in results/paper/"
+	@echo "make demo          the paper study (make study) and its flight animation, results/paper/flight.gif"
+	@echo "make study         the paper study: both controllers, figures, table, report in results/paper/"
 	@echo "make venv          project-local .venv (uv) with quadcosim installed editable + dev extras"
 	@echo "make fmus          build every FMU into fmus/ and validate it"
 	@echo "make test          venv + fmus, then the whole test suite"
@@ -44,8 +45,13 @@ test: $(STAMP) fmus
 lint: $(STAMP)
 	$(PY) -m ruff check .
 
-demo study: $(STAMP) fmus
+study: $(STAMP) fmus
 	$(PY) -m quadcosim study --output results/paper
+
+# A short GIF of the two runs of the study: 50 frames of 720 x 400 px.
+demo: study
+	$(PY) -m quadcosim animate results/paper/idapbc results/paper/backstepping \
+	  -o results/paper/flight.gif --fps 10 --duration 5 --size 720x400
 
 ssp: $(STAMP) fmus
 	$(PY) -m quadcosim export-ssp --controller idapbc -o fmus/paper_idapbc.ssp
@@ -56,7 +62,7 @@ bench: $(STAMP) fmus ssp
 
 docs-figures: demo
 	mkdir -p docs/figures
-	cp results/paper/*.png results/paper/table.md docs/figures/
+	cp results/paper/*.png results/paper/flight.gif results/paper/table.md docs/figures/
 	$(MAKE) readme
 
 readme: $(STAMP) fmus
