@@ -45,6 +45,7 @@ from quadcosim.orchestrator.studies.scenarios import (
     Scenario,
     ScenarioError,
     closed_loop,
+    controller_label,
     load_scenario,
 )
 
@@ -69,6 +70,10 @@ EXAMPLES = {
   quadcosim study --stop-time 20 --set plant.noise_seed=2 --output results/seed2
   quadcosim study --set controller.kp_3=60 --set controller.c_1=3  # each to the controller
                                            # that has it (kp_3: IDA-PBC, c_1: backstepping)""",
+    "new-controller": """examples:
+  quadcosim new-controller my_law --dir mine   # mine/my_law.py and mine/test_my_law.py""",
+    "build": """examples:
+  quadcosim build mine/my_law.py -o mine      # mine/MyLaw.fmu""",
     "plot": """examples:
   quadcosim plot results/paper/idapbc      # redraw the figures of one earlier run
   quadcosim plot results/paper/idapbc results/paper/backstepping --output figs""",
@@ -114,12 +119,22 @@ def path_argument(text: str) -> Path:
     return Path(text)
 
 
+def controller_argument(text: str) -> str:
+    """An argparse type: a built-in controller's name or the path of a controller .fmu."""
+    if text in CONTROLLERS or text.lower().endswith(".fmu"):
+        return text
+    raise argparse.ArgumentTypeError(f"{text!r} is neither a built-in controller "
+                                     f"({', '.join(sorted(CONTROLLERS))}) nor an .fmu path")
+
+
 def _add_system_options(p: argparse.ArgumentParser) -> None:
     p.add_argument("--scenario", type=path_argument, default=PAPER,
                    help="scenario JSON (default: the paper's, "
                         "orchestrator/studies/scenarios/paper.json)")
-    p.add_argument("--controller", choices=sorted(CONTROLLERS), default=None,
-                   help="controller of the paper loop (default: the scenario's, idapbc)")
+    p.add_argument("--controller", type=controller_argument, default=None,
+                   metavar="NAME|FILE.fmu",
+                   help=f"controller of the paper loop: {', '.join(sorted(CONTROLLERS))}, or "
+                   "the path of a controller FMU (default: the scenario's, idapbc)")
     p.add_argument("--set", action="append", default=[], metavar="INSTANCE.PARAM=VALUE",
                    help="override a parameter (repeatable)")
     p.add_argument("--fmu-dir", type=path_argument, default=None,
@@ -130,7 +145,8 @@ def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="quadcosim", description="FMI co-simulation of the IDA-PBC vs. backstepping "
         "quadrotor study.", formatter_class=argparse.RawDescriptionHelpFormatter,
-        epilog="commands: run, export-ssp, validate, info, study, plot, animate "
+        epilog="commands: run, export-ssp, validate, info, study, plot, animate, "
+        "new-controller, build "
         "(quadcosim CMD --help)")
     parser.add_argument("--verbose", action="store_true", help="debug logging, tracebacks")
     # Also after the command (`quadcosim run ... --verbose`), where the error hint leads users;
@@ -179,8 +195,12 @@ def build_parser() -> argparse.ArgumentParser:
                    "wiring of a system")
     info.add_argument("file", type=path_argument, help="an .fmu, or an .ssp / .ssd file")
 
-    study = command("study", "run the paper study with both controllers: figures, table, report")
+    study = command("study", "run the paper study with both controllers (or those given): "
+                    "figures, table, report")
     study.add_argument("--scenario", type=path_argument, default=PAPER, help="scenario JSON")
+    study.add_argument("--controller", type=controller_argument, action="append",
+                       metavar="NAME|FILE.fmu", help="a controller to compare (repeatable; "
+                       "default: idapbc and backstepping)")
     study.add_argument("--set", action="append", default=[], metavar="INSTANCE.PARAM=VALUE")
     study.add_argument("--stop-time", type=float, help="stop time in s (default: scenario's)")
     study.add_argument("--fmu-dir", type=path_argument, default=Path("fmus"),
@@ -196,6 +216,17 @@ def build_parser() -> argparse.ArgumentParser:
                       "run folder, or the parent of several)")
     _add_animate(command("animate", "draw earlier runs flying their path in 3-D, side by side, "
                          "as a GIF or MP4"))
+    scaffold = command("new-controller", "write a controller FMU source with the loop's "
+                       "interface declared, and its tests")
+    scaffold.add_argument("name", help="snake_case module name, e.g. my_law (FMU MyLaw)")
+    scaffold.add_argument("--dir", type=path_argument, default=Path("."),
+                          help="where to write NAME.py and test_NAME.py (default: here)")
+    scaffold.add_argument("--force", action="store_true", help="overwrite existing files")
+    build = command("build", "build a slave script into an FMU as the project's own are built "
+                    "(bundled, completed modelDescription, validated)")
+    build.add_argument("script", type=path_argument, help="the .py slave script")
+    build.add_argument("-o", "--output", type=path_argument, default=Path("."),
+                       help="folder for <ClassName>.fmu (default: here)")
     return parser
 
 
@@ -228,7 +259,7 @@ def system_from_args(args: argparse.Namespace) -> tuple[System, Scenario]:
                                  "other)")
         system = read_ssp(args.system)
     else:
-        system = closed_loop(scenario, args.fmu_dir or Path("fmus"), args.controller)
+        system = closed_loop(scenario, args.fmu_dir, args.controller)  # None: the project's
     system = system.with_parameters(parse_assignments(args.set))
     changes = {}
     if getattr(args, "stop_time", None) is not None:
@@ -318,7 +349,8 @@ def cmd_run(args: argparse.Namespace) -> int:
         for note in system_notes(system):
             print(f"note: {note}", file=sys.stderr)
     output = output_folder(args.output or Path("results") / (
-        args.controller or scenario.controller if paper_loop else folder_name(system.name)))
+        controller_label(args.controller or scenario.controller) if paper_loop
+        else folder_name(system.name)))
     outcome = run_system(system, output, algorithm, interval,
                          progress=not args.quiet and interactive())
     if outcome.result.ok and not args.quiet:
@@ -484,7 +516,12 @@ def print_system(system: System, algorithm: str | None = None) -> None:
 
 
 def cmd_study(args: argparse.Namespace) -> int:
-    from quadcosim.orchestrator.studies.study import check_study, ensure_fmus, run_study
+    from quadcosim.orchestrator.studies.study import (
+        STUDY_CONTROLLERS,
+        check_study,
+        ensure_fmus,
+        run_study,
+    )
 
     if args.fmu_dir.exists() and not args.fmu_dir.is_dir():
         raise UsageError(f"--fmu-dir {args.fmu_dir} is a file; give the folder the FMUs are "
@@ -495,10 +532,17 @@ def cmd_study(args: argparse.Namespace) -> int:
     except OSError as error:
         raise UsageError(f"--fmu-dir {args.fmu_dir}: cannot build the FMUs there: "
                          f"{error.strerror or error}") from None
+    controllers = tuple(dict.fromkeys(args.controller or STUDY_CONTROLLERS))
+    labels = [controller_label(c) for c in controllers]
+    if len(set(labels)) < len(labels):
+        raise UsageError(f"--controller: two controllers would share a run folder "
+                         f"({', '.join(labels)}); rename one FMU")
     # Checked before the output folder is made: a study refused leaves none behind.
-    check_study(load_scenario(args.scenario), args.fmu_dir, overrides, args.stop_time)
+    check_study(load_scenario(args.scenario), args.fmu_dir, overrides, args.stop_time,
+                controllers)
     outcome = run_study(args.scenario, args.fmu_dir, output_folder(args.output), overrides,
-                        args.stop_time, progress=not args.quiet and interactive())
+                        args.stop_time, progress=not args.quiet and interactive(),
+                        controllers=controllers)
     print((args.output / "table.md").read_text(), end="")
     for controller, message in outcome["failed"].items():
         print(f"error: the {controller} run failed: {message}", file=sys.stderr)
@@ -541,8 +585,30 @@ def cmd_animate(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_new_controller(args: argparse.Namespace) -> int:
+    from quadcosim.fmu_wrappers.scaffold import class_name, new_controller
+
+    script, test = new_controller(args.name, args.dir, force=args.force)
+    print(f"wrote {script} and {test}\n"
+          f"next: quadcosim build {script} -o {args.dir}\n"
+          f"      quadcosim run --controller {args.dir / class_name(args.name)}.fmu")
+    return 0
+
+
+def cmd_build(args: argparse.Namespace) -> int:
+    from quadcosim.fmu_wrappers.build import build_file
+
+    fmu, problems = build_file(args.script, args.output)
+    for problem in problems:
+        print(f"{fmu}: {problem}", file=sys.stderr)
+    verdict = f"{len(problems)} problem(s)" if problems else "no problems"
+    print(f"{fmu}: built, fmpy validate: {verdict}")
+    return 1 if problems else 0
+
+
 COMMANDS = {"run": cmd_run, "export-ssp": cmd_export, "validate": cmd_validate,
-            "info": cmd_info, "study": cmd_study, "plot": cmd_plot, "animate": cmd_animate}
+            "info": cmd_info, "study": cmd_study, "plot": cmd_plot, "animate": cmd_animate,
+            "new-controller": cmd_new_controller, "build": cmd_build}
 
 
 def main(argv: list[str] | None = None) -> int:

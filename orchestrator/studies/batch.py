@@ -34,6 +34,7 @@ from quadcosim.orchestrator.studies.run import run_system
 from quadcosim.orchestrator.studies.scenarios import (
     Scenario,
     closed_loop,
+    controller_label,
     for_controller,
     load_scenario,
 )
@@ -70,10 +71,11 @@ def study_system(scenario: Scenario, fmu_dir: Path, controller: str, overrides: 
 
 def run_one(scenario_path: str, controller: str, fmu_dir: str, out_dir: str, overrides: dict,
             stop: float | None, observers: Sequence[Observer] = ()) -> dict:
-    """One controller's run into out_dir/<controller>/; returns its summary."""
+    """One controller's run into out_dir/<its label>/ (a built-in's name, an FMU's stem);
+    returns its summary."""
     scenario = load_scenario(Path(scenario_path))
     system = study_system(scenario, Path(fmu_dir), controller, overrides, stop)
-    outcome = run_system(system, Path(out_dir) / controller, scenario.algorithm,
+    outcome = run_system(system, Path(out_dir) / controller_label(controller), scenario.algorithm,
                          scenario.output_interval, observers=list(observers))
     return outcome.summary
 
@@ -142,7 +144,7 @@ def run_controllers(scenario_path: Path, controllers: tuple[str, ...], fmu_dir: 
 def _one_after_the_other(args: list[tuple], labels: dict[str, str] | None) -> dict[str, dict]:
     summaries = {}
     for a in args:
-        shown = [Progress(labels.get(a[1], a[1]))] if labels else []
+        shown = [Progress(labels.get(a[1], controller_label(a[1])))] if labels else []
         summaries[a[1]] = run_one(*a, shown)
         if summaries[a[1]]["status"] == "interrupted":
             break
@@ -267,7 +269,7 @@ class _Workers:
 
     def _show(self, latest: dict[str, float]) -> None:
         if self.labels:
-            line = "  ".join(f"{self.labels.get(c, c)}: t = {t:6.1f} s"
+            line = "  ".join(f"{self.labels.get(c, controller_label(c))}: t = {t:6.1f} s"
                              for c, t in latest.items())
             sys.stderr.write(f"\r{line}   ")
             sys.stderr.flush()

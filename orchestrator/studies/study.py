@@ -28,6 +28,7 @@ from quadcosim.orchestrator.studies.scenarios import (
     LABELS,
     PAPER,
     Scenario,
+    controller_label,
     load_scenario,
     pulse_onsets,
 )
@@ -120,11 +121,12 @@ def parameters_as_run(scenario: Scenario, fmu_dir: Path, overrides: dict
     return as_run
 
 
-def check_study(scenario: Scenario, fmu_dir: Path, overrides: dict, stop: float | None) -> None:
+def check_study(scenario: Scenario, fmu_dir: Path, overrides: dict, stop: float | None,
+                controllers: tuple[str, ...] = STUDY_CONTROLLERS) -> None:
     """Every static problem of every controller's loop, then the master's settings (the
     scenario's algorithm and output interval), before any run starts: raises SystemCheckError
     or RunError."""
-    systems = {c: study_system(scenario, fmu_dir, c, overrides, stop) for c in STUDY_CONTROLLERS}
+    systems = {c: study_system(scenario, fmu_dir, c, overrides, stop) for c in controllers}
     problems = [f"{c} loop: {p}" for c, system in systems.items()
                 for p in check_system(system, scenario.algorithm)]
     if problems:
@@ -136,21 +138,25 @@ def check_study(scenario: Scenario, fmu_dir: Path, overrides: dict, stop: float 
 def run_study(scenario_path: Path = PAPER, fmu_dir: Path = Path("fmus"),
               out_dir: Path = Path("results/paper"), overrides: dict | None = None,
               stop: float | None = None, progress: bool = True,
-              echo: Callable[[str], object] = print) -> dict:
-    """Run both controllers, then write figures, table.md/json and report.md."""
+              echo: Callable[[str], object] = print,
+              controllers: tuple[str, ...] = STUDY_CONTROLLERS) -> dict:
+    """Run the controllers (default: both of the paper), then write figures, table.md/json
+    and report.md; a controller is a built-in name or the path of a controller FMU, and its
+    run folder is named after it (scenarios.controller_label)."""
     wall0 = clock.perf_counter()
     ensure_fmus(fmu_dir, echo)
     out_dir = Path(out_dir)
     check_study(load_scenario(scenario_path), fmu_dir, overrides or {}, stop)
-    summaries = run_controllers(scenario_path, STUDY_CONTROLLERS, fmu_dir, out_dir,
+    summaries = run_controllers(scenario_path, controllers, fmu_dir, out_dir,
                                 overrides or {}, stop, LABELS if progress else None)
     if any(s["status"] == "interrupted" for s in summaries.values()) or len(summaries) < len(
-            STUDY_CONTROLLERS):
-        begun = [c for c in STUDY_CONTROLLERS if (out_dir / c / "results.csv").is_file()]
+            controllers):
+        begun = [controller_label(c) for c in controllers
+                 if (out_dir / controller_label(c) / "results.csv").is_file()]
         raise KeyboardInterrupt(f"interrupted; the runs so far are in {out_dir}/ "
                                 f"({', '.join(begun)})" if begun
                                 else "interrupted before any run had begun")
-    run_dirs = {c: out_dir / c for c in STUDY_CONTROLLERS}
+    run_dirs = {controller_label(c): out_dir / controller_label(c) for c in controllers}
     failed = {c: s["message"] for c, s in summaries.items() if s["status"] != "completed"}
     scenario = load_scenario(scenario_path)
     if stop is not None:

@@ -2,6 +2,8 @@
 passes its own tests and tracks the paper's path in the loop; a controller FMU given by path
 drops into the loop, and one that does not fit is refused with every unfed signal named."""
 
+import json
+import os
 import subprocess
 import sys
 
@@ -93,3 +95,51 @@ def test_a_script_without_exactly_one_slave_is_refused(tmp_path, text, why):
     script.write_text(text)
     with pytest.raises(SlaveScriptError, match=why):
         spec_for_file(script)
+
+
+def quadcosim(*args, cwd=None, fmu_dir=None):
+    env = {**os.environ, **({"QUADCOSIM_FMU_DIR": str(fmu_dir)} if fmu_dir else {})}
+    return subprocess.run([sys.executable, "-m", "quadcosim", *map(str, args)], cwd=cwd,
+                          env=env, capture_output=True, text=True, timeout=600)
+
+
+def test_the_command_line_takes_a_controller_from_nothing_to_a_run(tmp_path, fmu_dir):
+    made = quadcosim("new-controller", "my_law", "--dir", tmp_path / "mine")
+    assert made.returncode == 0, made.stderr
+    assert "quadcosim build" in made.stdout
+    built = quadcosim("build", tmp_path / "mine" / "my_law.py", "-o", tmp_path / "mine")
+    assert built.returncode == 0, built.stdout + built.stderr
+    assert "MyLaw.fmu: built, fmpy validate: no problems" in built.stdout
+    run = quadcosim("run", "--controller", tmp_path / "mine" / "MyLaw.fmu", "--stop-time", "2",
+                    "--set", "controller.kp_pos=5", "--quiet", cwd=tmp_path, fmu_dir=fmu_dir)
+    assert run.returncode == 0, run.stderr
+    summary = json.loads((tmp_path / "results" / "MyLaw" / "summary.json").read_text())
+    assert summary["status"] == "completed"
+    assert summary["components"]["controller"]["parameters_as_run"]["kp_pos"] == 5
+
+
+@pytest.mark.parametrize("argument, message", [
+    ("lqr", "neither a built-in controller"),
+    ("missing/Nothing.fmu", "do not exist"),
+])
+def test_a_controller_that_is_neither_is_refused_with_exit_2(argument, message, tmp_path,
+                                                            fmu_dir):
+    run = quadcosim("run", "--controller", argument, "--stop-time", "1", cwd=tmp_path,
+                    fmu_dir=fmu_dir)
+    assert run.returncode == 2
+    assert message in run.stderr and "Traceback" not in run.stderr
+
+
+def test_a_study_compares_any_number_of_controllers(scaffolded, tmp_path, fmu_dir):
+    fmu = scaffolded[3]
+    run = quadcosim("study", "--controller", "idapbc", "--controller", fmu, "--stop-time", "2",
+                    "--output", tmp_path / "two", "--fmu-dir", fmu_dir, "--quiet")
+    assert run.returncode == 0, run.stderr
+    (header,) = [line for line in run.stdout.splitlines() if line.startswith("| metric")]
+    assert header == "| metric | IDA-PBC | MyPd |"
+    assert {p.name for p in (tmp_path / "two").iterdir() if p.is_dir()} == {"idapbc", "MyPd"}
+
+
+def test_new_controller_refuses_a_bad_name_with_exit_2(tmp_path):
+    run = quadcosim("new-controller", "My-Law", "--dir", tmp_path)
+    assert run.returncode == 2 and "snake_case" in run.stderr

@@ -411,7 +411,9 @@ def test_info_columns_never_run_together(fmu_dir):
 
 def test_an_unknown_controller_is_refused_by_argparse():
     result = quadcosim("run", "--controller", "pid")
-    assert result.returncode == 2 and "invalid choice: 'pid'" in result.stderr
+    assert result.returncode == 2
+    assert "'pid' is neither a built-in controller (backstepping, idapbc) nor an .fmu path" in (
+        result.stderr)
 
 
 def test_a_scenario_of_ones_own_runs_into_its_own_folder_not_the_papers(fmu_dir, tmp_path):
