@@ -570,17 +570,13 @@ def cmd_plot(args: argparse.Namespace) -> int:
 
 def cmd_animate(args: argparse.Namespace) -> int:
     from quadcosim.orchestrator.studies.animation import (
-        AnimationError,
         animate,
         printed_progress,
         settings_from,
     )
 
-    try:
-        path = animate(args.runs, args.output, settings_from(vars(args)),
-                       printed_progress(interactive()))
-    except AnimationError as error:  # a SetupError: exit 2, as for a UsageError
-        raise UsageError(str(error)) from None
+    path = animate(args.runs, args.output, settings_from(vars(args)),
+                   printed_progress(interactive()))  # AnimationError: a SetupError, exit 2
     print(f"wrote {path}")
     return 0
 
