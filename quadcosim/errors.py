@@ -32,7 +32,7 @@ import copyreg
 
 
 class QuadcosimError(Exception):
-    """Base of every error the project raises on purpose.
+    """Base of every error the project raises on purpose; catch it to catch them all.
 
     Attributes
     ----------
@@ -50,17 +50,19 @@ class QuadcosimError(Exception):
 
 
 class SetupError(QuadcosimError, ValueError):
-    """The input is wrong: a system, SSP, scenario, parameter or interface (exit 2)."""
+    """Raised when the input is wrong: a system, SSP, scenario, parameter or interface (exit 2)."""
 
     exit_code = 2
 
 
 class RunError(SetupError):
-    """A run cannot start as set up (a bad setting, a system the static checks refuse):
-    nothing was simulated (exit 2)."""
+    """Raised when a run cannot start as set up: nothing was simulated (exit 2).
+
+    A bad setting, or a system the static checks refuse.
+    """
 
 
 class RunFailure(QuadcosimError, RuntimeError):
-    """A simulation, FMU call, observer or unpacking failed while running (exit 1)."""
+    """Raised when a simulation, FMU call, observer or unpacking fails while running (exit 1)."""
 
     exit_code = 1

@@ -28,7 +28,9 @@ from quadcosim.orchestrator.engine.system import (
 
 
 class SystemCheckError(RunError):
-    """The system cannot run (or be exported) as given: the static checks, or the FMUs taken
+    """Raised when the static checks or a trial initialization find a system cannot run.
+
+    The system cannot run (or be exported) as given: the static checks, or the FMUs taken
     through initialization with their parameters, found problems.
 
     Parameters
@@ -78,9 +80,20 @@ def _load(system: System) -> tuple[dict[str, FmuInterface], list[str]]:
 
 
 def archive_problems(interface: FmuInterface) -> list[str]:
-    """What the archive lacks to be instantiated here: a binary for this platform and, in a
-    PythonFMU archive, the slave script (pythonfmu 0.7 crashes the host process, fmpy's too,
-    when it cannot load its slave)."""
+    """What the archive lacks to be instantiated on this platform.
+
+    Parameters
+    ----------
+    interface : FmuInterface
+        The FMU's interface (its archive is opened at `interface.path`).
+
+    Returns
+    -------
+    list of str
+        A missing binary for this platform and, in a PythonFMU archive, a missing slave script
+        (pythonfmu 0.7 crashes the host process, fmpy's too, when it cannot load its slave);
+        empty when nothing is missing.
+    """
     with zipfile.ZipFile(interface.path) as archive:
         names = set(archive.namelist())
         if not interface.generation_tool.startswith("PythonFMU"):
@@ -106,8 +119,19 @@ def archive_problems(interface: FmuInterface) -> list[str]:
 
 
 def unpack_problems(interfaces: Iterable[FmuInterface]) -> list[str]:
-    """Whether the PythonFMUs among `interfaces` can be unpacked where the master unpacks them
-    (the temp folder) and find themselves there: one problem naming them all, or none."""
+    """Whether the PythonFMUs among `interfaces` can run from where the master unpacks them.
+
+    Parameters
+    ----------
+    interfaces : iterable of FmuInterface
+        The system's FMUs; only the PythonFMUs among them are concerned.
+
+    Returns
+    -------
+    list of str
+        One problem naming them all when they cannot be unpacked into the temp folder and
+        find themselves there; empty when they can.
+    """
     python = [i.path.name for i in interfaces if is_pythonfmu(i.path)]  # as FmuPool judges
     why = unpack_problem(Path(tempfile.gettempdir())) if python else None
     return [f"{', '.join(python)}: {why}"] if why else []
@@ -212,10 +236,20 @@ def _connection_problem(src: Variable, dst: Variable,
 
 
 def system_notes(system: System) -> list[str]:
-    """What a run of `system` does that its description does not say outright, for `validate`
-    and summary.json: how a step the description lacks was chosen, values passed between a
-    unit and none or converted, String outputs results.csv leaves out. Components whose FMU
-    cannot be read are skipped (check_system reports them)."""
+    """What a run of `system` does that its description does not say outright.
+
+    Parameters
+    ----------
+    system : System
+        The system; components whose FMU cannot be read are skipped (`check_system`
+        reports them).
+
+    Returns
+    -------
+    list of str
+        For `validate` and summary.json: how a step the description lacks was chosen, values
+        passed between a unit and none or converted, String outputs results.csv leaves out.
+    """
     notes = [system.experiment.step_note] if system.experiment.step_note else []
     interfaces, _ = _load(system)
     for conn in system.connections:
@@ -239,8 +273,26 @@ def system_notes(system: System) -> list[str]:
 
 
 def check_system(system: System, algorithm: str = "gauss-seidel") -> list[str]:
-    """Every problem that would stop `system` from running with `algorithm` (empty list: it
-    can run)."""
+    """Every problem that would stop a system from running, found without running it.
+
+    Like fmpy's validation, it lists them all rather than stopping at the first: component
+    names, FMU files (present, readable, with a binary for this platform), parameter and start
+    values against the FMUs' declarations, connections (endpoints, causality, types, units,
+    inputs fed twice or not at all), the experiment, and algebraic loops.
+
+    Parameters
+    ----------
+    system : System
+        The system to check; its FMUs are read, not instantiated.
+    algorithm : str
+        "gauss-seidel" (default) or "jacobi": only Gauss-Seidel can meet an algebraic loop.
+
+    Returns
+    -------
+    list of str
+        Every problem, each naming the offender and what would be valid; empty when the
+        system can run.
+    """
     problems = [p for c in system.components if (p := name_problem(c.name))]
     interfaces, found = _load(system)
     problems += found
@@ -255,9 +307,22 @@ def check_system(system: System, algorithm: str = "gauss-seidel") -> list[str]:
 
 
 def name_problem(name: object) -> str | None:
-    """Why `name` cannot name a component (None: it can): it heads its columns in a
-    comma-separated header (<name>.<variable>). A name with a '.' runs, but `--set` and
-    `record` read "a.b.c" as component "a"."""
+    """Why `name` cannot name a component.
+
+    A name heads its columns in a comma-separated header (<name>.<variable>). A name with a
+    '.' runs, but `--set` and `record` read "a.b.c" as component "a".
+
+    Parameters
+    ----------
+    name : object
+        The name given.
+
+    Returns
+    -------
+    str or None
+        Why it is no name (not a non-empty string, or one holding ',', '"' or control
+        characters); None when it is one.
+    """
     if not isinstance(name, str) or not name:
         return f"component name {name!r}: a name is a non-empty string"
     odd = sorted({ch for ch in name if ch in ',"' or not ch.isprintable()})

@@ -59,40 +59,91 @@ def _hand(observers, row: list) -> None:
 
 
 class OutputIntervalError(RunError):
-    """The output interval is no whole number of communication steps."""
+    """Raised when the output interval is no whole number of communication steps."""
 
 
 @dataclass
 class RunResult:
-    status: str  # "completed", "failed", "interrupted"
+    """How a run ended.
+
+    Attributes
+    ----------
+    status : str
+        "completed", "failed" or "interrupted" (Ctrl-C).
+    message : str
+        Why it failed or was interrupted, or how an FMU ended it; "" for a plain completion.
+    end_time : float
+        The simulated time reached, in seconds.
+    steps : int
+        The communication steps done.
+    wall_time : float
+        The run's wall-clock time, in seconds.
+    columns : list of str
+        The recorded columns: "time", then `instance.variable` in row order.
+    guids : dict of str to str
+        Component name -> the GUID of its FMU.
+    terminated_by : str
+        The FMU that ended a completed run before the stop time, if any ("" otherwise).
+    """
+
+    status: str
     message: str
     end_time: float
     steps: int
     wall_time: float
     columns: list[str]
     guids: dict[str, str] = field(default_factory=dict)
-    terminated_by: str = ""  # the FMU that ended a completed run before the stop time, if any
+    terminated_by: str = ""
 
     @property
     def ok(self) -> bool:
+        """Whether the run completed."""
         return self.status == "completed"
 
 
 class Observer:
-    """Receives the recorded rows; override what you need."""
+    """Receives the recorded rows of a run; subclasses override what they need.
+
+    The master calls `start` once, `record` at every output instant, `finish` once at the
+    end. An exception raised by any of them stops the run as failed (an `ObserverError`
+    in the result's message); every observer is finished all the same.
+    """
 
     def start(self, system: System, columns: list[str]) -> None:
-        """Called once before the first row."""
+        """Called once before the first row.
+
+        Parameters
+        ----------
+        system : System
+            The system being run.
+        columns : list of str
+            The recorded columns after "time", `instance.variable`, in row order.
+        """
 
     def record(self, row: list) -> None:
-        """One row: time, then one value per column after 'time'."""
+        """Called with each recorded row, in time order.
+
+        Parameters
+        ----------
+        row : list of float
+            The time, then one value per column given to `start` (NaN where a failed FMU
+            could not be read, in the last row of a failed run). A new list per row, the same
+            one for every observer: an observer may keep it, but not change it.
+        """
 
     def finish(self, result: RunResult) -> None:
-        """Called once at the end, whatever the outcome."""
+        """Called once at the end, whatever the outcome.
+
+        Parameters
+        ----------
+        result : RunResult
+            How the run ended; an observer whose work failed may set its status to "failed"
+            and say why in its message.
+        """
 
 
 class ObserverError(RunFailure):
-    """An observer failed (a full disk, a dead writer): the run stops as failed."""
+    """Raised when an observer fails (a full disk, a dead writer): the run stops as failed."""
 
     def __init__(self, observer: Observer, action: str, error: Exception) -> None:
         super().__init__(f"{type(observer).__name__} failed {action}: "
@@ -101,8 +152,28 @@ class ObserverError(RunFailure):
 
 def record_selection(system: System, interfaces: dict[str, FmuInterface],
                      names: list[str] | None) -> list[Endpoint]:
-    """The recorded variables: the given 'instance.variable' names, or every output; raises
-    RunError naming every name that is not a recordable variable of the system."""
+    """The recorded variables of a run.
+
+    Parameters
+    ----------
+    system : System
+        The system run.
+    interfaces : dict of str to FmuInterface
+        Component name -> its FMU's interface.
+    names : list of str or None
+        The `instance.variable` names to record; None: every output of a recordable type.
+
+    Returns
+    -------
+    list of Endpoint
+        The recorded variables, in the order given.
+
+    Raises
+    ------
+    RunError
+        Naming every name that is not a recordable variable of the system (not a string, no
+        such component or variable, a String, named twice).
+    """
     if names is None:
         return [Endpoint(c.name, v.name) for c in system.components
                 for v in interfaces[c.name].of_causality("output") if v.type in RECORDABLE]
@@ -171,11 +242,51 @@ def _nearest(interval: float, experiment: Experiment) -> str:
 
 
 class Master:
-    """Runs one System; `run(observers)` returns a RunResult and never raises for a failed
-    simulation. The constructor raises RunError when the run cannot start: SystemCheckError
-    with every problem of the static checks (engine.checks), or a bad setting. One run at
-    a time per Master; Masters in several threads share one interpreter (no speed-up) and only
-    the main thread's run answers Ctrl-C."""
+    """The fixed-step co-simulation master of one System.
+
+    The constructor checks everything that can be checked without running (the static
+    checks of engine.checks, the settings); `run(observers)` then returns a RunResult and
+    never raises for a failed simulation. One run at a time per Master; Masters in several
+    threads share one interpreter (no speed-up) and only the main thread's run answers Ctrl-C.
+
+    Parameters
+    ----------
+    system : System
+        The system to run.
+    algorithm : str
+        "gauss-seidel" (default: each component gets the outputs its sources have just
+        computed) or "jacobi" (every input from the previous communication point).
+    output_interval : float
+        Seconds between recorded rows, a whole number of communication steps; default 0.01.
+    record : list of str, optional
+        The `instance.variable` names to record; default every output of a recordable type
+        (Real, Integer, Boolean, Enumeration).
+
+    Attributes
+    ----------
+    system : System
+        As given.
+    algorithm : str
+        As given.
+    interfaces : dict of str to FmuInterface
+        Component name -> its FMU's interface.
+    recorded : list of Endpoint
+        The recorded variables.
+    columns : list of str
+        The recorded columns after "time", in row order.
+    order : list
+        The transfers of one communication point, in the order they are made.
+
+    Raises
+    ------
+    SystemCheckError
+        With every problem the static checks find.
+    OutputIntervalError
+        For an output interval that is no positive multiple of the step (the nearest valid
+        ones are named).
+    RunError
+        For an unknown algorithm or a `record` name that is no recordable variable.
+    """
 
     def __init__(self, system: System, algorithm: str = "gauss-seidel",
                  output_interval: float = 0.01, record: list[str] | None = None) -> None:
@@ -284,12 +395,30 @@ class Master:
         return compiled_stepping_loop(len(self.ops), len(self.steppers))
 
     def run(self, observers: Sequence[Observer] = ()) -> RunResult:
-        """Instantiate, initialize, simulate, free; observers see every recorded row. Ctrl-C
-        stops the simulation and nothing after it: the clean-up and the observers' finish
-        (the last rows on their way to disk) run to the end whatever is pressed. A press made
-        after the simulation had ended is passed on once all that is done (KeyboardInterrupt
-        from here with the default handler), so that a caller running one simulation after
-        another stops too."""
+        """Instantiate, initialize, simulate and free the FMUs; observers see every row.
+
+        A Discard/Error/Fatal of an FMU, a failing observer or Ctrl-C stop the run cleanly:
+        the observers are finished with what they have. Ctrl-C stops the simulation and
+        nothing after it: the clean-up and the observers' finish (the last rows on their way
+        to disk) run to the end whatever is pressed. A press made after the simulation had
+        ended is passed on once all that is done (KeyboardInterrupt from here with the
+        default handler), so that a caller running one simulation after another stops too.
+
+        Parameters
+        ----------
+        observers : sequence of Observer
+            Each is started, handed every recorded row and finished, in this order.
+
+        Returns
+        -------
+        RunResult
+            Completed, failed or interrupted; a failed simulation raises nothing.
+
+        Raises
+        ------
+        RunError
+            When this Master is running already (in another thread).
+        """
         # Ctrl-C sets a flag the loop checks every POLL_STEPS steps, so the interrupt never
         # lands inside an FMU's Python code nor in the clean-up; pressing again changes nothing.
         if not self._running.acquire(blocking=False):
@@ -306,6 +435,7 @@ class Master:
 
     @property
     def stop_requested(self) -> bool:
+        """Whether Ctrl-C was pressed during the last run."""
         return self._interrupt.pressed
 
     def _run(self, observers: Sequence[Observer]) -> RunResult:

@@ -24,21 +24,40 @@ SEND_BYTES = 1 << 15
 
 
 class CsvRecorder(Observer):
-    """Streams rows to results.csv (header `time,<instance>.<variable>,...`), values with 17
-    significant digits (they read back exactly).
+    """An observer that streams the rows to a results.csv file.
 
-    The formatting runs in a child process (csv_writer.py) fed with the raw float64 rows at
-    least every `flush_seconds` of wall time, which writes and flushes each batch: a crash of
-    the run keeps what was sent, the master's own cost per row is an array append."""
+    The header is `time,<instance>.<variable>,...`, the values have 17 significant digits
+    (they read back exactly). The formatting runs in a child process (csv_writer.py) fed with
+    the raw float64 rows at least every `flush_seconds` of wall time, which writes and flushes
+    each batch: a crash of the run keeps what was sent, the master's own cost per row is an
+    array append.
+
+    Parameters
+    ----------
+    path : Path
+        The CSV file; its folder is made if missing, a file there is replaced.
+    flush_seconds : float
+        The longest wall time rows wait before they are sent to the writer; default 1.
+    batch_rows : int, optional
+        Rows per send; default as many as fit in SEND_BYTES.
+    """
 
     def __init__(self, path: Path, flush_seconds: float = 1.0,
                  batch_rows: int | None = None) -> None:
-        """batch_rows: rows per send (default: as many as fit in SEND_BYTES)."""
         self.path, self.flush_seconds, self.batch_rows = Path(path), flush_seconds, batch_rows
         self.rows = 0
         self.writer: subprocess.Popen | None = None
 
     def start(self, system: System, columns: list[str]) -> None:
+        """Write the header and start the writer process.
+
+        Parameters
+        ----------
+        system : System
+            The system being run.
+        columns : list of str
+            The recorded columns after "time".
+        """
         self.path.parent.mkdir(parents=True, exist_ok=True)
         self.path.write_text(",".join(["time", *columns]) + "\n", encoding="utf-8")
         width = len(columns) + 1
@@ -52,6 +71,18 @@ class CsvRecorder(Observer):
             stdin=subprocess.PIPE, stderr=subprocess.PIPE, start_new_session=True)
 
     def record(self, row: list) -> None:
+        """Queue a row, sending the batch to the writer when it is full or due.
+
+        Parameters
+        ----------
+        row : list of float
+            The time, then one value per column.
+
+        Raises
+        ------
+        OSError
+            When the writer has stopped (a full disk); the message gives its last word.
+        """
         self.batch.fromlist(row)  # half the time of extend() for a list (measured)
         self.rows += 1
         if (len(self.batch) >= self.batch_values
@@ -68,6 +99,18 @@ class CsvRecorder(Observer):
         self.last_send = clock.monotonic()
 
     def finish(self, result: RunResult) -> None:
+        """Send the last rows and wait until the writer has written them.
+
+        Parameters
+        ----------
+        result : RunResult
+            How the run ended (the rows are written whatever the outcome).
+
+        Raises
+        ------
+        OSError
+            When the writer failed (a full disk); the message gives its last word.
+        """
         if self.writer is None:
             return
         try:
@@ -86,36 +129,80 @@ class CsvRecorder(Observer):
 
 
 class MemoryRecorder(Observer):
-    """Keeps every row; `data` is a numpy structured array with one field per column (only
-    the time column, and no row, when the run failed before it started recording)."""
+    """An observer that keeps every row in memory.
+
+    Attributes
+    ----------
+    columns : list of str
+        "time", then the recorded columns.
+    rows : list of list of float
+        The rows as the master handed them.
+    """
 
     def __init__(self) -> None:
         self.columns, self.rows = ["time"], []
 
     def start(self, system: System, columns: list[str]) -> None:
+        """Forget the rows of an earlier run and take this run's columns.
+
+        Parameters
+        ----------
+        system : System
+            The system being run.
+        columns : list of str
+            The recorded columns after "time".
+        """
         self.columns = ["time", *columns]
         self.rows: list[list] = []
 
     def record(self, row: list) -> None:
+        """Keep the row.
+
+        Parameters
+        ----------
+        row : list of float
+            The time, then one value per column.
+        """
         self.rows.append(row)
 
     @property
     def data(self) -> np.ndarray:
+        """The rows as a numpy structured array with one float64 field per column.
+
+        Only the time column, and no row, when the run failed before it started recording.
+        """
         if not self.rows:
             return np.zeros(0, dtype=[(name, "f8") for name in self.columns])
         return structured(np.array(self.rows, dtype="f8"), self.columns)
 
 
 class ResultsError(SetupError):
-    """A file that is not a readable results.csv."""
+    """Raised for a file that is not a readable results.csv."""
 
 
 def read_results(path: Path) -> np.ndarray:
-    """results.csv back as the same structured array (column names kept verbatim); raises
-    ResultsError naming the file when it is not one.
+    """A results.csv read back as the structured array `MemoryRecorder.data` gives.
 
     A last line without its newline is the row a full disk or a killed writer cut short (the
-    writer ends every row with one): it is left out, the whole rows before it are read."""
+    writer ends every row with one): it is left out, the whole rows before it are read.
+
+    Parameters
+    ----------
+    path : Path
+        The results.csv (of `quadcosim run`, `run_system` or a `CsvRecorder`).
+
+    Returns
+    -------
+    numpy.ndarray
+        One float64 field per column, the column names kept verbatim; no row when the file
+        holds only its header.
+
+    Raises
+    ------
+    ResultsError
+        Naming the file, when it cannot be read or is not a results.csv (no whole header
+        line, a value that is no number, a row wider or narrower than the header).
+    """
     try:
         with Path(path).open(encoding="utf-8", newline="\n") as f:
             first_line = f.readline()

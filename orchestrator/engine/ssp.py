@@ -65,7 +65,7 @@ CONNECTOR_KINDS = ("input", "output", "parameter", "calculatedParameter", "inout
 
 
 class SspError(SetupError):
-    """An SSP file that cannot be read, or a System that cannot be written as one."""
+    """Raised for an SSP file that cannot be read, or a System that cannot be written as one."""
 
 
 def _q(prefix: str, tag: str) -> str:
@@ -88,6 +88,27 @@ def write_ssp(system: System, path: Path, *, algorithm: str = "gauss-seidel") ->
     and with fixed entry dates, so the same system and FMUs give the same bytes (reproducible
     exports, and one extraction cache entry in `read_ssp`). `algorithm` is recorded for
     quadcosim's master; other tools run their own (libcosim and fmpy.ssp: fixed-step Jacobi).
+
+    Parameters
+    ----------
+    system : System
+        The system; its FMU files are read (their interfaces give the connectors' types and
+        units) and copied into the archive.
+    path : Path
+        The archive to write; a file there is replaced.
+    algorithm : str
+        The master algorithm recorded for quadcosim ("gauss-seidel" or "jacobi").
+
+    Returns
+    -------
+    Path
+        `path`.
+
+    Raises
+    ------
+    SspError
+        For a component whose FMU file does not exist, a parameter its FMU lacks or a value
+        its FMU variable cannot take, or a unit two FMUs define differently, each named.
     """
     path = Path(path)
     sources = _resource_names(system)
@@ -294,6 +315,24 @@ def read_ssp(path: Path) -> System:
     sources are relative to its folder. Parameter bindings are applied in document order
     (later values override earlier ones), system-level bindings (names `component.variable`)
     last.
+
+    Parameters
+    ----------
+    path : Path
+        A `.ssp` archive or a `.ssd` file.
+
+    Returns
+    -------
+    System
+        Its components, connections (with their linear transformations, SSP's unit
+        conversions folded in) and experiment.
+
+    Raises
+    ------
+    SspError
+        Naming the file and the element, for a file that is missing, a folder, a damaged
+        archive or no SSP, and for what a flat System cannot hold (nested systems,
+        transformations other than linear, parameter mappings) or values that do not parse.
     """
     ssd = _locate(Path(path))
     root = _parse(ssd, "SystemStructureDescription", SSD_NS)

@@ -16,12 +16,27 @@ INT32 = (-2**31, 2**31 - 1)
 
 
 class SystemDefinitionError(SetupError):
-    """A malformed system description (bad name, bad reference)."""
+    """Raised for a malformed system description (bad name, bad reference)."""
 
 
 def value_problem(value: object, kind: str) -> str | None:
-    """Why `value` is not a valid value of FMI type `kind` (None when it is): the one rule of
-    the static checks and the SSP writer, so that what `quadcosim run` takes exports too."""
+    """Why `value` is not a valid value of an FMI type.
+
+    The one rule of the static checks and the SSP writer, so that what `quadcosim run` takes
+    exports too.
+
+    Parameters
+    ----------
+    value : object
+        The value given (a parameter's, a start value's).
+    kind : str
+        The FMI type: "Real", "Integer", "Enumeration", "Boolean" or "String".
+
+    Returns
+    -------
+    str or None
+        Why it is not one, to follow the value in a message; None when it is one.
+    """
     if isinstance(value, bool) and kind in ("Real", "Integer", "Enumeration"):
         return "is a Boolean, not a number"
     try:
@@ -45,12 +60,39 @@ def value_problem(value: object, kind: str) -> str | None:
 
 @dataclass(frozen=True)
 class Endpoint:
+    """One variable of one component, `instance.variable` as text.
+
+    Parameters
+    ----------
+    component : str
+        The component's (instance's) name.
+    variable : str
+        The FMU variable's name (it may contain dots).
+    """
+
     component: str
     variable: str
 
     @classmethod
     def parse(cls, text: str) -> "Endpoint":
-        """'instance.variable' (the variable may itself contain dots)."""
+        """The endpoint written as `instance.variable`.
+
+        Parameters
+        ----------
+        text : str
+            `instance.variable`; the text up to the first dot names the component, the rest
+            (which may itself contain dots) the variable.
+
+        Returns
+        -------
+        Endpoint
+            The component and the variable.
+
+        Raises
+        ------
+        SystemDefinitionError
+            When the text has no dot, or nothing before or after it.
+        """
         component, dot, variable = text.partition(".")
         if not dot or not component or not variable:
             raise SystemDefinitionError(f"{text!r} is not of the form instance.variable")
@@ -62,8 +104,9 @@ class Endpoint:
 
 @dataclass(frozen=True)
 class LinearTransformation:
-    """What SSP's ssc:LinearTransformation does to a Real on its way along a connection: the
-    target gets factor * value + offset (a unit conversion, m into mm: factor 1000).
+    """SSP's ssc:LinearTransformation of a Real on its way along a connection.
+
+    The target gets factor * value + offset (a unit conversion, m into mm: factor 1000).
 
     Parameters
     ----------
@@ -75,7 +118,13 @@ class LinearTransformation:
     offset: float = 0.0
 
     def problem(self) -> str | None:
-        """Why this is no transformation a run can apply (None: it is one)."""
+        """Why this is no transformation a run can apply.
+
+        Returns
+        -------
+        str or None
+            The factor or offset that is not a finite number; None when a run can apply it.
+        """
         for name, value in (("factor", self.factor), ("offset", self.offset)):
             if isinstance(value, bool) or not isinstance(value, numbers.Real) \
                     or not math.isfinite(value):
@@ -88,15 +137,27 @@ class LinearTransformation:
 
 
 def _shortest(number: float) -> str:
-    """The shortest text that reads back as `number` ('2' for 2.0)."""
+    """The shortest text that reads back as `number` ("2" for 2.0)."""
     return repr(float(number)).removesuffix(".0")
 
 
 @dataclass(frozen=True)
 class Connection:
-    source: Endpoint  # an output
-    target: Endpoint  # an input
-    transformation: LinearTransformation | None = None  # applied to the value on its way
+    """A connection from an output to an input.
+
+    Parameters
+    ----------
+    source : Endpoint
+        The output.
+    target : Endpoint
+        The input it feeds.
+    transformation : LinearTransformation, optional
+        Applied to the value on its way (None: passed on as it is).
+    """
+
+    source: Endpoint
+    target: Endpoint
+    transformation: LinearTransformation | None = None
 
     def __str__(self) -> str:
         return f"{self.source} -> {self.target}"
@@ -104,13 +165,30 @@ class Connection:
 
 @dataclass
 class Component:
+    """One FMU instance of a system, with the parameter values it is given.
+
+    Parameters
+    ----------
+    name : str
+        The instance name; it heads the component's columns (`name.variable`).
+    fmu : Path
+        The FMU archive.
+    parameters : dict of str to float, int, bool or str
+        Variable name -> value, set before initialization (parameters, and start values of
+        inputs no connection drives); default none.
+    origin : str
+        How messages name the FMU when `fmu` is a copy (an SSP's entry); default "", the
+        path itself.
+    """
+
     name: str
     fmu: Path
     parameters: dict[str, ParameterValue] = field(default_factory=dict)
-    origin: str = ""  # how messages name the FMU when `fmu` is a copy (an SSP's entry)
+    origin: str = ""
 
     @property
     def shown(self) -> str:
+        """How messages name the FMU: `origin`, else the path of `fmu`."""
         return self.origin or str(self.fmu)
 
 
@@ -123,11 +201,24 @@ TIME_RESOLUTION = 1e4
 
 @dataclass(frozen=True)
 class Experiment:
+    """The simulated interval and the fixed communication step, in seconds.
+
+    Parameters
+    ----------
+    start : float
+        The start time; default 0.
+    stop : float
+        The stop time, a whole number of steps after the start; default 100.
+    step : float
+        The communication step h (the master's times are start + k h); default 1e-3.
+    step_note : str
+        How the step was chosen when the system description gave none (a note for the
+        user); not part of the experiment's identity (ignored by ==); default "".
+    """
+
     start: float = 0.0
     stop: float = 100.0
     step: float = 1e-3
-    # How the step was chosen when the system description gave none (a note for the user);
-    # not part of the experiment's identity.
     step_note: str = field(default="", compare=False)
 
     @property
@@ -136,7 +227,15 @@ class Experiment:
         return round((self.stop - self.start) / self.step)
 
     def problem(self) -> str | None:
-        """Why a fixed-step master cannot run this experiment (None: it can)."""
+        """Why a fixed-step master cannot run this experiment.
+
+        Returns
+        -------
+        str or None
+            What is wrong and what would be valid (times that are not finite numbers, a step
+            that is not positive or too fine for the times' doubles, more than `MAX_STEPS`
+            steps, a stop time that is no whole number of steps); None when it can run.
+        """
         start, stop, step = self.start, self.stop, self.step
         wrong = [f"{name} = {value!r}" for name, value in zip(("start", "stop", "step"),
                                                               (start, stop, step))
@@ -166,12 +265,46 @@ class Experiment:
 
 @dataclass
 class System:
+    """A co-simulation system: components, the connections between them, the experiment.
+
+    Plain data: no FMU is loaded until a `Master` runs it. It is what an SSP file holds
+    (`read_ssp`, `write_ssp`).
+
+    Parameters
+    ----------
+    components : list of Component
+        The FMU instances, each name used once.
+    connections : list of Connection
+        Output -> input, at most one connection into each input.
+    experiment : Experiment
+        Start, stop and step; default `Experiment()`.
+    name : str
+        The system's name (the SSP's, summary.json's); default "system".
+    """
+
     components: list[Component]
     connections: list[Connection]
     experiment: Experiment = field(default_factory=Experiment)
     name: str = "system"
 
     def component(self, name: str) -> Component:
+        """The component of that name.
+
+        Parameters
+        ----------
+        name : str
+            The instance name.
+
+        Returns
+        -------
+        Component
+            The component itself (not a copy).
+
+        Raises
+        ------
+        SystemDefinitionError
+            When no component has that name; the message lists those there are.
+        """
         for c in self.components:
             if c.name == name:
                 return c
@@ -179,7 +312,25 @@ class System:
         raise SystemDefinitionError(f"no component named {name!r}; components: {known}")
 
     def with_parameters(self, values: dict[str, ParameterValue]) -> "System":
-        """A copy with 'instance.parameter' -> value overrides applied."""
+        """A copy with parameter values overridden.
+
+        Parameters
+        ----------
+        values : dict of str to float, int, bool or str
+            `instance.parameter` -> value; each replaces (or adds to) the component's
+            parameters. This system is left as it is.
+
+        Returns
+        -------
+        System
+            The copy, with copies of the components and their parameters.
+
+        Raises
+        ------
+        SystemDefinitionError
+            For a key not of the form `instance.parameter`, or one whose instance is no
+            component of the system (the message lists those there are).
+        """
         components = {c.name: replace(c, parameters=dict(c.parameters)) for c in self.components}
         for key, value in values.items():
             end = Endpoint.parse(key)
@@ -191,14 +342,35 @@ class System:
         return replace(self, components=list(components.values()))
 
     def with_experiment(self, **changes) -> "System":
-        """A copy with the experiment's start, stop or step changed (a step given here drops
-        the note on how the description's step was chosen)."""
+        """A copy with the experiment's start, stop or step changed.
+
+        Parameters
+        ----------
+        **changes : float
+            `start`, `stop` or `step`, in seconds (any field of `Experiment`). A step given
+            here drops the note on how the description's step was chosen.
+
+        Returns
+        -------
+        System
+            The copy; this system is left as it is.
+        """
         if "step" in changes:
             changes.setdefault("step_note", "")
         return replace(self, experiment=replace(self.experiment, **changes))
 
     def connection_table(self) -> str:
-        """The wiring as an aligned text table, one connection per line."""
+        """The wiring as an aligned text table, one connection per line.
+
+        It prints the wiring the way python-control prints an interconnection
+        (`quadcosim info loop.ssp` shows it).
+
+        Returns
+        -------
+        str
+            A header, then `source -> target` per connection, with its linear
+            transformation, if any, in parentheses.
+        """
         rows = [(str(c.source), str(c.target)
                  + (f"  ({c.transformation})" if c.transformation else ""))
                 for c in self.connections]

@@ -34,9 +34,20 @@ def _owner(columns: list[str], names: tuple[str, ...]) -> str | None:
 
 
 def hover_omega2(plant: Mapping[str, object]) -> float | None:
-    """Each rotor's Omega^2 in hover, m g / (4 b cos(alpha)) (a rotor tilted by alpha lifts
-    with b cos(alpha) Omega^2, and the tilts cancel sideways), from the plant's parameters
-    (alpha 0 when they hold none); None when they hold no positive m, g and b."""
+    """Each rotor's Omega^2 in hover, m g / (4 b cos(alpha)).
+
+    A rotor tilted by alpha lifts with b cos(alpha) Omega^2, and the tilts cancel sideways.
+
+    Parameters
+    ----------
+    plant : mapping of str to object
+        The plant's parameters: m, g, b and alpha (0 when they hold none).
+
+    Returns
+    -------
+    float or None
+        Omega^2 in rad^2/s^2; None when they hold no positive m, g and b.
+    """
     try:
         m, g, b = (float(plant[name]) for name in ("m", "g", "b"))
         lift = b * math.cos(float(plant.get("alpha", 0.0)))
@@ -46,7 +57,20 @@ def hover_omega2(plant: Mapping[str, object]) -> float | None:
 
 
 def plant_parameters(system: System, plant: str) -> dict[str, object]:
-    """The plant component's parameters as run: given, else its FMU's start values."""
+    """The plant component's parameters as run: given, else its FMU's start values.
+
+    Parameters
+    ----------
+    system : System
+        The system run.
+    plant : str
+        The plant component's name.
+
+    Returns
+    -------
+    dict of str to object
+        Parameter name -> value; empty when the system has no such component.
+    """
     component = next((c for c in system.components if c.name == plant), None)
     if component is None:
         return {}
@@ -54,17 +78,45 @@ def plant_parameters(system: System, plant: str) -> dict[str, object]:
 
 
 class TrackingMetrics(Observer):
-    """Position/yaw error statistics, attitude peaks, saturation and control effort. The
-    settled figures are over the rows from `settled_after` s after the first row on, and only
-    when those span at least `settled_for` s (else None: too few rows for a statistic)."""
+    """An observer of tracking metrics: position/yaw errors, attitude peaks, saturation, effort.
+
+    A system "has a reference" when one component outputs x_ref, y_ref, z_ref, psi_ref and
+    another outputs x .. psi; the metrics compare the two, accumulated row by row (no growth
+    with the run length). The settled figures are over the rows from `settled_after` s after
+    the first row on, and only when those span at least `settled_for` s (else None: too few
+    rows for a statistic).
+
+    Parameters
+    ----------
+    settled_after : float
+        Seconds after the first row from which the settled figures are taken; default
+        SETTLED_AFTER.
+    settled_for : float
+        The shortest settled window, in seconds, whose statistics are given; default
+        SETTLED_FOR.
+    hover_omega2 : float, optional
+        Each rotor's Omega^2 in hover, in rad^2/s^2, for the effort beyond hover; default
+        from the plant's m, g, b when the run gives them.
+    """
 
     def __init__(self, settled_after: float = SETTLED_AFTER, settled_for: float = SETTLED_FOR,
                  hover_omega2: float | None = None) -> None:
         self.settled_after, self.settled_for = settled_after, settled_for
-        self.hover_omega2 = hover_omega2  # else from the plant's m, g, b when the run gives them
+        self.hover_omega2 = hover_omega2
         self.active = False
 
     def start(self, system: System | None, columns: list[str]) -> None:
+        """Find the pose and reference columns and reset the statistics.
+
+        Parameters
+        ----------
+        system : System or None
+            The system run (its plant's parameters give the hover Omega^2); None when the
+            rows come from a results.csv.
+        columns : list of str
+            The recorded columns after "time"; without a pose and a reference among them the
+            metrics stay inactive.
+        """
         columns = [c for c in columns if c != "time"]
         plant, ref = _owner(columns, POSE), _owner(columns, REFERENCE)
         self.active = plant is not None and ref is not None
@@ -90,6 +142,16 @@ class TrackingMetrics(Observer):
         self.saturated_steps = 0
 
     def record(self, row: list) -> None:
+        """Add a row to the statistics.
+
+        A row whose position, yaw or their references are not finite (NaN in the last row
+        of a failed run) is left out.
+
+        Parameters
+        ----------
+        row : list of float
+            The time, then one value per column.
+        """
         if not self.active:
             return
         t = row[0]
@@ -128,7 +190,14 @@ class TrackingMetrics(Observer):
             self.saturated_steps = int(row[self.saturation])
 
     def summary(self) -> dict | None:
-        """The metrics as plain data (None when the system has no reference)."""
+        """The metrics as plain data.
+
+        Returns
+        -------
+        dict or None
+            Metric name (with its unit) -> value, None for a figure the rows do not give;
+            None when the system has no reference or no row was recorded.
+        """
         if not self.active or self.n == 0:
             return None
         settled = (self.n_late > 0 and self.last_time - self.first_time - self.settled_after
@@ -158,4 +227,10 @@ class TrackingMetrics(Observer):
                 for k, v in figures.items()}
 
     def finish(self, result: RunResult) -> None:
-        """Nothing to release; `summary()` stays available."""
+        """Nothing to release; `summary()` stays available.
+
+        Parameters
+        ----------
+        result : RunResult
+            How the run ended.
+        """

@@ -36,6 +36,23 @@ from quadcosim.orchestrator.studies.metrics import TrackingMetrics
 
 @dataclass
 class Outcome:
+    """What `run_system` made of a run.
+
+    Attributes
+    ----------
+    result : RunResult
+        How the run ended.
+    metrics : dict or None
+        The tracking metrics (`TrackingMetrics.summary()`); None for a system without a
+        reference.
+    summary : dict
+        What summary.json holds.
+    output_dir : Path
+        The folder of results.csv and summary.json.
+    memory : MemoryRecorder or None
+        The rows in memory, when they were kept (`keep_in_memory`).
+    """
+
     result: RunResult
     metrics: dict | None
     summary: dict
@@ -44,7 +61,10 @@ class Outcome:
 
     @property
     def data(self) -> np.ndarray:
-        """Every recorded row as a structured array (from memory if kept, else results.csv)."""
+        """Every recorded row as a structured array (from memory if kept, else results.csv).
+
+        One float64 field per column (`outcome.data["plant.z"]`).
+        """
         if self.memory is not None:
             return self.memory.data
         return read_results(self.output_dir / "results.csv")
@@ -97,8 +117,44 @@ def run_system(system: System, output_dir: Path, algorithm: str = "gauss-seidel"
                output_interval: float = 0.01, record: list[str] | None = None,
                progress: bool = False, keep_in_memory: bool = False,
                observers: Sequence[Observer] = ()) -> Outcome:
-    """Check, run and write results.csv + summary.json; raises SystemCheckError or RunError
-    when the run cannot start, returns an Outcome (possibly failed) otherwise."""
+    """Check and run a system into an output folder: results.csv, summary.json, metrics.
+
+    The Python API behind `quadcosim run`. The results of an earlier run in the folder are
+    removed before it starts; summary.json is written when the run ends (a folder without one
+    holds a run that did not end normally).
+
+    Parameters
+    ----------
+    system : System
+        The system to run.
+    output_dir : Path
+        The folder for results.csv and summary.json, made if missing.
+    algorithm : str
+        "gauss-seidel" (default) or "jacobi".
+    output_interval : float
+        Seconds between recorded rows, a whole number of steps; default 0.01.
+    record : list of str, optional
+        The `instance.variable` names to record; default every output.
+    progress : bool
+        Show a progress line (simulated time, real-time factor, ETA) on stderr.
+    keep_in_memory : bool
+        Keep the rows in memory as well (`Outcome.data` then reads no file).
+    observers : sequence of Observer
+        More observers, handed every row after the CSV recorder and the metrics.
+
+    Returns
+    -------
+    Outcome
+        The run's result, metrics and summary, possibly of a failed or interrupted run.
+
+    Raises
+    ------
+    SystemCheckError
+        When the static checks find problems (nothing written then).
+    RunError
+        When the run cannot start otherwise: a bad setting (`Master`'s), or an output folder
+        that cannot be made.
+    """
     master = Master(system, algorithm, output_interval, record)  # checks: nothing written yet
     output_dir = Path(output_dir)
     try:

@@ -37,11 +37,31 @@ def pulse_onsets(disturbance: dict, experiment: Experiment) -> list[tuple[str, f
 
 
 class ScenarioError(SetupError):
-    """A scenario file that cannot be read or names something that does not exist."""
+    """Raised for a scenario file that cannot be read or names something that does not exist."""
 
 
 @dataclass
 class Scenario:
+    """The settings of one closed-loop study, as a scenario JSON file holds them.
+
+    Parameters
+    ----------
+    name : str
+        The scenario's name (the file's stem when the file names none).
+    controller : str
+        The default controller of `closed_loop`, one of CONTROLLERS; default "idapbc".
+    algorithm : str
+        The master algorithm, "gauss-seidel" (default) or "jacobi".
+    experiment : Experiment
+        Start, stop and step; default `Experiment()`.
+    output_interval : float
+        Seconds between recorded rows; default 0.01.
+    parameters : dict of str to dict
+        Block ("reference", "controller", "plant", "disturbance") -> {parameter: value}.
+    description : str
+        What the scenario is, in words.
+    """
+
     name: str
     controller: str = "idapbc"
     algorithm: str = "gauss-seidel"
@@ -52,8 +72,25 @@ class Scenario:
 
 
 def load_scenario(path: Path = PAPER) -> Scenario:
-    """A scenario from its JSON file (see orchestrator/studies/scenarios/paper.json); raises
-    ScenarioError listing every problem of the file."""
+    """A scenario from its JSON file.
+
+    Parameters
+    ----------
+    path : Path
+        The JSON file (see orchestrator/studies/scenarios/paper.json, the default: the
+        paper's study).
+
+    Returns
+    -------
+    Scenario
+        The file's settings, with defaults for the keys it leaves out.
+
+    Raises
+    ------
+    ScenarioError
+        For a folder, a missing file or invalid JSON, and otherwise listing every problem of
+        the file (unknown keys, values of the wrong kind, unknown controllers or algorithms).
+    """
     path = Path(path)
     if path.is_dir():
         raise ScenarioError(f"scenario {path} is a folder; give a .json file")
