@@ -28,12 +28,13 @@ VARIADIC = (inspect.Parameter.VAR_POSITIONAL, inspect.Parameter.VAR_KEYWORD)
 def sections(doc: str) -> tuple[list[str], dict[str, list[str]]]:
     """The docstring's summary paragraph (its lines) and its sections (name -> body lines).
 
-    A section starts at a line followed by a line of dashes as long as it.
+    A section starts at a line underlined with dashes, at least as many as its characters (as
+    numpydoc reads them).
     """
     lines = inspect.cleandoc(doc).splitlines()
     starts = [i for i in range(len(lines) - 1)
               if lines[i].strip() and re.fullmatch(r"-{3,}", lines[i + 1].strip())
-              and len(lines[i + 1].strip()) == len(lines[i].strip())]
+              and len(lines[i + 1].strip()) >= len(lines[i].strip())]
     head = lines[:starts[0]] if starts else lines
     summary = []
     for line in head:
@@ -127,7 +128,7 @@ def function_problems(name: str, function) -> list[str]:
     if inspect.isgeneratorfunction(function):
         if "Yields" not in found:
             problems.append(f"{name}: a generator without a Yields section")
-    elif signature.return_annotation is not None and "Returns" not in found:
+    elif signature.return_annotation not in (None, "None") and "Returns" not in found:
         problems.append(f"{name}: no Returns section (and no `-> None`)")
     return problems + raises_problems(name, function, found)
 
@@ -181,8 +182,8 @@ def problems_of(name: str, obj: object, owner: type | None) -> list[str]:
     return function_problems(name, obj)
 
 
-@pytest.mark.parametrize(("name", "obj", "owner"), public_api(), ids=lambda v: v
-                         if isinstance(v, str) else "")
+@pytest.mark.parametrize(("name", "obj", "owner"),
+                         [pytest.param(*entry, id=entry[0]) for entry in public_api()])
 def test_public_docstring_has_numpydoc_sections(name, obj, owner):
     problems = problems_of(name, obj, owner)
     assert not problems, "\n".join(problems)
