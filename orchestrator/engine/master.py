@@ -254,8 +254,9 @@ class Master:
     system : System
         The system to run.
     algorithm : str
-        "gauss-seidel" (default: each component gets the outputs its sources have just
-        computed) or "jacobi" (every input from the previous communication point).
+        "gauss-seidel" (default: a feedthrough component, such as a controller, is read
+        only after all its inputs are written) or "jacobi" (every output is read before any
+        input is written: each component sees the others as they were after the last step).
     output_interval : float
         Seconds between recorded rows, a whole number of communication steps; default 0.01.
     record : list of str, optional
