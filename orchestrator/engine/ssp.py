@@ -10,20 +10,38 @@ what a flat `System` cannot hold (nested systems, transformations, parameter map
 than dropping it silently.
 """
 
+import contextlib
 import getpass
 import hashlib
 import math
 import os
 import shutil
+import stat
 import tempfile
+import time as clock
 import xml.etree.ElementTree as ET
 import zipfile
-from dataclasses import dataclass
+import zlib
+from collections.abc import Iterable, Iterator
+from dataclasses import dataclass, field
 from pathlib import Path
 from urllib.parse import quote, unquote, urlparse
 from urllib.request import url2pathname
 
-from quadcosim.orchestrator.engine.interface import FmuInterface, Variable, read_interface
+from quadcosim.orchestrator.engine.inputs import (
+    InputFileError,
+    describe_os_error,
+    file_problem,
+    parse_double,
+    parse_integer,
+    regular_file,
+)
+from quadcosim.orchestrator.engine.interface import (
+    FmuInterface,
+    InterfaceError,
+    Variable,
+    read_interface,
+)
 from quadcosim.orchestrator.engine.system import (
     Component,
     Connection,
@@ -255,13 +273,226 @@ def _write_experiment(root: ET.Element, experiment: Experiment, algorithm: str) 
 # Reading
 
 
+# Limits of the reader (docs/cli.md): an archive is untrusted input, and what it can make the
+# reader parse, unpack and keep is bounded. Each is refused with a message naming it.
+MAX_ENTRIES = 10_000  # entries in one archive
+MAX_XML_BYTES = 16 << 20  # the SSD, or one .ssv, uncompressed (refused before parsing)
+MAX_UNPACKED_BYTES = 1 << 30  # what one archive unpacks: the FMUs its SSD references
+MAX_RATIO = 100  # uncompressed / compressed size of an entry larger than RATIO_FLOOR_BYTES
+RATIO_FLOOR_BYTES = 1 << 20
+CACHE_MAX_BYTES = 2 << 30  # the extraction cache; least recently used archives go first
+CACHE_KEEP_S = 600  # an archive unpacked this recently is never evicted (a run may use it)
+CACHE_UNUSED_S = 7 * 24 * 3600  # an archive not read for a week is removed
+PARTIAL_MAX_AGE_S = 3600  # an unfinished extraction this old is a killed process's
+_SYMLINK = 0o120000
+
+
+class _Disk:
+    """Files of a bare .ssd: its .ssv and FMU sources are files on disk."""
+
+    def problem(self, path: Path) -> str | None:
+        """Why `path` is not a readable file (None when it is)."""
+        return file_problem(path)
+
+    def read(self, path: Path, label: str) -> bytes:
+        size = os.stat(path).st_size
+        if size > MAX_XML_BYTES:
+            raise SspError(f"{label}: {size} bytes, over the limit for an SSP document "
+                           f"(MAX_XML_BYTES = {MAX_XML_BYTES})")
+        with open(path, "rb") as f:
+            return f.read(MAX_XML_BYTES + 1)
+
+
+class _Entries(_Disk):
+    """Files of an archive: a path under `folder` (where its FMUs are unpacked) is an entry,
+    read from the archive, and the FMUs referenced are noted for unpacking."""
+
+    def __init__(self, archive: Path, zip_file: zipfile.ZipFile, folder: Path) -> None:
+        self.archive, self.zip, self.folder = archive, zip_file, folder
+        infos = zip_file.infolist()
+        if len(infos) > MAX_ENTRIES:
+            raise SspError(f"{archive}: {len(infos)} entries, over the limit of an SSP archive "
+                           f"(MAX_ENTRIES = {MAX_ENTRIES})")
+        self.entries: dict[str, list[zipfile.ZipInfo]] = {}
+        for info in infos:
+            self.entries.setdefault(info.filename, []).append(info)
+        self.fmus: dict[str, zipfile.ZipInfo] = {}
+
+    def name(self, path: Path) -> str | None:
+        """The entry name of a path inside the archive's folder (None for one outside)."""
+        return path.relative_to(self.folder).as_posix() if path.is_relative_to(self.folder) \
+            else None
+
+    def entry(self, name: str) -> zipfile.ZipInfo:
+        """The one entry `name`, checked to be a file within the limits."""
+        found = self.entries.get(name, [])
+        if not found:
+            raise SspError(f"{self.archive}: no entry {name!r}")
+        if len(found) > 1:
+            raise SspError(f"{self.archive}: {len(found)} entries named {name!r}; an SSP "
+                           "archive holds each file once")
+        info = found[0]
+        if (info.external_attr >> 16) & 0o170000 == _SYMLINK:
+            raise SspError(f"{self.archive}: entry {name!r} is a symbolic link; an SSP archive "
+                           "holds its files themselves")
+        if info.is_dir():
+            raise SspError(f"{self.archive}: entry {name!r} is a folder, not a file")
+        if info.file_size > RATIO_FLOOR_BYTES \
+                and info.file_size > MAX_RATIO * max(info.compress_size, 1):
+            raise SspError(f"{self.archive}: entry {name!r} expands {info.compress_size} bytes "
+                           f"to {info.file_size}, over the compression ratio limit "
+                           f"(MAX_RATIO = {MAX_RATIO})")
+        return info
+
+    def problem(self, path: Path) -> str | None:
+        name = self.name(path)
+        if name is None:
+            return super().problem(path)
+        if name not in self.entries:
+            return "not found in the archive"
+        self.entry(name)  # a duplicate, a link, a folder or a bomb is refused outright
+        return None
+
+    def read(self, path: Path, label: str) -> bytes:
+        name = self.name(path)
+        if name is None:
+            return super().read(path, label)
+        info = self.entry(name)
+        if info.file_size > MAX_XML_BYTES:
+            raise SspError(f"{label}: {info.file_size} bytes, over the limit for an SSP "
+                           f"document (MAX_XML_BYTES = {MAX_XML_BYTES})")
+        with self._damage_named(name), self.zip.open(info) as f:
+            return f.read(MAX_XML_BYTES + 1)
+
+    def want(self, path: Path) -> None:
+        """Note an FMU source to unpack (when it is an entry)."""
+        if (name := self.name(path)) is not None:
+            self.fmus[name] = self.entry(name)
+
+    @contextlib.contextmanager
+    def _damage_named(self, name: str) -> Iterator[None]:
+        try:
+            yield
+        except (zipfile.BadZipFile, zlib.error, EOFError, NotImplementedError) as error:
+            raise SspError(f"{self.archive}: entry {name!r} is damaged ({error})") from None
+
+    def unpack(self) -> None:
+        """The noted FMUs into the folder, unless a complete copy is there; then the cache is
+        trimmed."""
+        total = sum(info.file_size for info in self.fmus.values())
+        if total > MAX_UNPACKED_BYTES:
+            raise SspError(f"{self.archive}: its FMUs unpack to {total} bytes, over the limit "
+                           f"(MAX_UNPACKED_BYTES = {MAX_UNPACKED_BYTES})")
+        if _is_intact(self.folder, self.fmus.values()):
+            os.utime(self.folder)  # recently used: the last the cache evicts
+        else:
+            self._extract()
+        _trim_cache(self.folder.parent, keep=self.folder)
+
+    def _extract(self) -> None:
+        """Into a private folder renamed into place, so that a concurrent or interrupted run
+        never sees a partial one."""
+        partial = Path(tempfile.mkdtemp(dir=self.folder.parent,
+                                        prefix=f".{self.folder.name[:12]}.{os.getpid()}."))
+        try:
+            for name, info in self.fmus.items():
+                file = partial / name
+                file.parent.mkdir(parents=True, exist_ok=True)
+                with self._damage_named(name), self.zip.open(info) as source, \
+                        open(file, "xb") as target:
+                    shutil.copyfileobj(source, target, 1 << 20)
+            shutil.rmtree(self.folder, ignore_errors=True)
+            partial.rename(self.folder)
+        except OSError as error:
+            if not _is_intact(self.folder, self.fmus.values()):  # not simply lost a race
+                raise SspError(f"{self.archive}: cannot unpack it into {self.folder.parent}: "
+                               f"{describe_os_error(error)}") from None
+        finally:
+            shutil.rmtree(partial, ignore_errors=True)
+
+
+def _is_intact(folder: Path, entries: Iterable[zipfile.ZipInfo]) -> bool:
+    """Whether every entry is in `folder` as a regular file of its size and CRC-32 (a temp
+    cleaner, a full disk or a hand may have changed the copy since)."""
+    for info in entries:
+        file = folder / info.filename
+        try:
+            status = file.lstat()
+            if not stat.S_ISREG(status.st_mode) or status.st_size != info.file_size:
+                return False
+            crc = 0
+            with open(file, "rb") as f:
+                while chunk := f.read(1 << 20):
+                    crc = zlib.crc32(chunk, crc)
+        except OSError:
+            return False
+        if crc != info.CRC:
+            return False
+    return True
+
+
+def _trim_cache(root: Path, keep: Path) -> None:
+    """Remove unfinished extractions of dead processes, stray files, archives unused for
+    CACHE_UNUSED_S, then the least recently used until the cache is within CACHE_MAX_BYTES
+    (never `keep`, nor one used in the last CACHE_KEEP_S)."""
+    now = clock.time()
+    folders = []
+    for entry in os.scandir(root):
+        path = Path(entry.path)
+        try:
+            used = entry.stat(follow_symlinks=False).st_mtime
+        except OSError:
+            continue
+        if entry.name.startswith("."):
+            if now - used > PARTIAL_MAX_AGE_S or not _alive(entry.name):
+                _remove(path)
+        elif (not entry.is_dir(follow_symlinks=False) or len(entry.name) != 64
+              or path != keep and now - used > CACHE_UNUSED_S):
+            _remove(path)
+        else:
+            folders.append((used, path))
+    sizes = {path: _size(path) for _, path in folders}
+    total = sum(sizes.values())
+    for used, path in sorted(folders):
+        if total <= CACHE_MAX_BYTES:
+            break
+        if path != keep and now - used > CACHE_KEEP_S:
+            _remove(path)
+            total -= sizes[path]
+
+
+def _alive(partial_name: str) -> bool:
+    """Whether the process that names an unfinished extraction (.HASH.PID.xxx) still runs."""
+    try:
+        pid = int(partial_name.split(".")[2])
+        os.kill(pid, 0)
+    except (IndexError, ValueError, ProcessLookupError):
+        return False
+    except PermissionError:  # another user's process of that number: alive
+        return True
+    return True
+
+
+def _size(folder: Path) -> int:
+    return sum(f.stat().st_size for f in folder.rglob("*") if f.is_file())
+
+
+def _remove(path: Path) -> None:
+    if path.is_dir() and not path.is_symlink():
+        shutil.rmtree(path, ignore_errors=True)
+    else:
+        with contextlib.suppress(OSError):
+            path.unlink()
+
+
 @dataclass(frozen=True)
 class _Document:
-    """An SSD or SSV being read: where its relative URIs resolve, and how messages name it
-    (the user's archive, not its extracted copy)."""
+    """An SSD or SSV being read: where its relative URIs resolve, how messages name it (the
+    user's archive, not its extracted copy), and where its files come from."""
 
     path: Path
     label: str
+    files: _Disk = field(default_factory=_Disk, compare=False)
 
     @property
     def base(self) -> Path:
@@ -271,101 +502,165 @@ class _Document:
         return self.label
 
 
-def read_ssp(path: Path) -> System:
+@dataclass(frozen=True)
+class SspContents:
+    """What an SSP holds: the System and the master algorithm quadcosim recorded in it (None
+    when another tool wrote it)."""
+
+    system: System
+    algorithm: str | None
+
+
+@dataclass(frozen=True)
+class _Value:
+    """A parameter value as the SSP gives it: its ssv type, and where (for messages)."""
+
+    value: ParameterValue
+    kind: str
+    where: str
+
+
+def read_ssp(path: Path, *, unpack: bool = True) -> System:
     """The System in a `.ssp` archive or a bare `.ssd` file.
 
-    An archive is extracted once into a cache folder under the temp folder, keyed by its
-    SHA-256, and the components' FMU paths point at the extracted copies; a bare `.ssd`'s
-    sources are relative to its folder. Parameter bindings are applied in document order
-    (later values override earlier ones), system-level bindings (names `component.variable`)
-    last.
+    An archive's FMUs (those its SSD references, nothing else) are unpacked once into a cache
+    folder under the temp folder, keyed by the archive's SHA-256 and checked on every use, and
+    the components' FMU paths point at the copies; a bare `.ssd`'s sources are relative to its
+    folder. Parameter bindings are applied in document order (later values override earlier
+    ones), system-level bindings (names `component.variable`) last.
+
+    Parameters
+    ----------
+    path : Path
+        The .ssp or .ssd file.
+    unpack : bool
+        False: unpack nothing (the FMU paths name where the copies would be), for a reader
+        that only shows the system; the value types are then not checked against the FMUs.
+
+    Returns
+    -------
+    System
+
+    Raises
+    ------
+    SspError
+        Naming the file (and the entry) for anything that is not a valid SSP within the
+        reader's limits (MAX_ENTRIES, MAX_XML_BYTES, MAX_UNPACKED_BYTES, MAX_RATIO).
     """
-    ssd = _locate(Path(path))
-    root = _parse(ssd, "SystemStructureDescription", SSD_NS)
+    return read_ssp_contents(path, unpack=unpack).system
+
+
+def read_ssp_contents(path: Path, *, unpack: bool = True) -> SspContents:
+    """The System and the recorded algorithm from one reading of the SSD (see read_ssp).
+
+    Parameters
+    ----------
+    path : Path
+        The .ssp or .ssd file.
+    unpack : bool
+        As for read_ssp.
+
+    Returns
+    -------
+    SspContents
+
+    Raises
+    ------
+    SspError
+        As read_ssp.
+    """
+    path = Path(path)
+    if not _is_archive(path):
+        document = _Document(path, str(path))
+        contents, typed = _contents(_parse(document, "SystemStructureDescription", SSD_NS),
+                                    document)
+        _check_value_types(contents.system, typed)
+        return contents
+    try:
+        with zipfile.ZipFile(path) as archive:
+            folder = _cache_root() / (_digest(path) if unpack else "unpacked")
+            files = _Entries(path, archive, folder)
+            if SSD_NAME not in files.entries:
+                raise SspError(f"{path}: not an SSP archive (no {SSD_NAME} at its root)")
+            document = _Document(folder / SSD_NAME, str(path), files)
+            contents, typed = _contents(
+                _parse(document, "SystemStructureDescription", SSD_NS), document)
+            if unpack:
+                files.unpack()
+    except zipfile.BadZipFile as error:
+        raise SspError(f"{path}: damaged archive ({error})") from None
+    if unpack:
+        _check_value_types(contents.system, typed)
+    return contents
+
+
+def read_algorithm(path: Path) -> str | None:
+    """The master algorithm quadcosim recorded in the SSP (None when another tool wrote it);
+    nothing is unpacked."""
+    return read_ssp_contents(path, unpack=False).algorithm
+
+
+def _contents(root: ET.Element, ssd: _Document
+              ) -> tuple[SspContents, dict[str, dict[str, _Value]]]:
+    """The contents, and each component's values with their ssv types."""
     system = root.find("ssd:System", NAMESPACES)
     if system is None:
         raise SspError(f"{ssd}: no ssd:System element")
     _reject_unsupported(system, ssd)
-    components = [_read_component(e, ssd)
-                  for e in system.iterfind("ssd:Elements/ssd:Component", NAMESPACES)]
-    _apply_system_bindings(system, components, ssd)
+    read = [_read_component(e, ssd)
+            for e in system.iterfind("ssd:Elements/ssd:Component", NAMESPACES)]
+    components = [component for component, _ in read]
+    typed = {component.name: values for component, values in read}
+    _apply_system_bindings(system, components, typed, ssd)
     connections = [_read_connection(e, ssd)
                    for e in system.iterfind("ssd:Connections/ssd:Connection", NAMESPACES)]
-    return System(components, connections, _read_experiment(root, ssd),
-                  root.get("name") or system.get("name") or "system")
+    contents = SspContents(
+        System(components, connections, _read_experiment(root, ssd),
+               root.get("name") or system.get("name") or "system"),
+        None if (master := _quadcosim_master(root)) is None else master.get("algorithm"))
+    return contents, typed
 
 
-def read_algorithm(path: Path) -> str | None:
-    """The master algorithm quadcosim recorded in the SSP (None when another tool wrote it)."""
-    ssd = _locate(Path(path))
-    master = _quadcosim_master(_parse(ssd, "SystemStructureDescription", SSD_NS))
-    return None if master is None else master.get("algorithm")
-
-
-def _locate(path: Path) -> _Document:
-    """The SSD to read: the file itself, or SystemStructure.ssd of the extracted archive."""
-    if path.is_dir():
-        raise SspError(f"{path} is a folder; give the .ssp archive or the .ssd file in it")
-    if not path.is_file():
-        raise SspError(f"{path}: no such file")
-    if not zipfile.is_zipfile(path):
-        if path.read_bytes()[:4] == b"PK\x03\x04":  # a zip whose end is missing
-            raise SspError(f"{path}: damaged archive (truncated: no end of central directory)")
-        return _Document(path, str(path))
-    return _Document(_extract(path) / SSD_NAME, str(path))
-
-
-def _extract(archive: Path) -> Path:
-    """The archive's cache folder, keyed by its SHA-256 and reused while complete (a temp
-    cleaner may have removed files from it)."""
-    target = _cache_root() / hashlib.sha256(archive.read_bytes()).hexdigest()
+def _is_archive(path: Path) -> bool:
+    """Whether `path` (checked to be a regular file) is a zip archive rather than an SSD."""
     try:
-        with zipfile.ZipFile(archive) as z:
-            if SSD_NAME not in z.namelist():
-                raise SspError(f"{archive}: not an SSP archive (no {SSD_NAME} at its root)")
-            if not _is_complete(target, z):
-                _extract_to(z, target)
-    except zipfile.BadZipFile as error:
-        raise SspError(f"{archive}: damaged archive ({error})") from None
-    return target
+        regular_file(path, "SSP file")
+    except InputFileError as error:
+        raise SspError(str(error)) from None
+    if zipfile.is_zipfile(path):
+        return True
+    with open(path, "rb") as f:
+        if f.read(4) == b"PK\x03\x04":  # a zip whose end is missing
+            raise SspError(f"{path}: damaged archive (truncated: no end of central directory)")
+    return False
+
+
+def _digest(path: Path) -> str:
+    with open(path, "rb") as f:
+        return hashlib.file_digest(f, "sha256").hexdigest()
 
 
 def _cache_root() -> Path:
     """Per user, and refused when another user owns it: the cache holds code (FMU binaries)
     that would be loaded without a second look."""
-    root = Path(tempfile.gettempdir()) / f"quadcosim-ssp-{getpass.getuser()}"
+    root = Path(tempfile.gettempdir()).resolve() / f"quadcosim-ssp-{getpass.getuser()}"
     root.mkdir(mode=0o700, exist_ok=True)
     if hasattr(os, "getuid") and root.stat().st_uid != os.getuid():
         raise SspError(f"{root} belongs to another user; remove it or set TMPDIR")
     return root
 
 
-def _is_complete(folder: Path, archive: zipfile.ZipFile) -> bool:
-    for entry in archive.infolist():
-        file = folder / entry.filename
-        if not entry.is_dir() and not (file.is_file() and file.stat().st_size == entry.file_size):
-            return False
-    return True
-
-
-def _extract_to(archive: zipfile.ZipFile, target: Path) -> None:
-    """Extract into a private folder renamed into place, so a concurrent or interrupted run
-    never sees a partial one."""
-    partial = Path(tempfile.mkdtemp(dir=target.parent, prefix=f".{target.name[:12]}."))
-    try:
-        archive.extractall(partial)
-        shutil.rmtree(target, ignore_errors=True)
-        partial.rename(target)
-    except OSError:
-        if not target.is_dir():  # not simply lost a race with another extraction
-            raise
-    finally:
-        shutil.rmtree(partial, ignore_errors=True)
-
-
 def _parse(document: _Document, root_tag: str, namespace: str) -> ET.Element:
+    """The document's root element, its size checked before it is parsed."""
     try:
-        root = ET.parse(document.path).getroot()
+        data = document.files.read(document.path, document.label)
+    except OSError as error:
+        raise SspError(f"{document}: cannot read it: {describe_os_error(error)}") from None
+    if len(data) > MAX_XML_BYTES:  # grew while it was read
+        raise SspError(f"{document}: over the limit for an SSP document (MAX_XML_BYTES = "
+                       f"{MAX_XML_BYTES})")
+    try:
+        root = ET.fromstring(data)
     except ET.ParseError as error:
         raise SspError(f"{document}: not an SSP file (XML error: {error})") from None
     if root.tag != f"{{{namespace}}}{root_tag}":
@@ -388,35 +683,43 @@ def _reject_unsupported(system: ET.Element, file: _Document) -> None:
             raise SspError(f"{file}: {what} are not supported")
 
 
-def _read_component(element: ET.Element, file: _Document) -> Component:
+def _read_component(element: ET.Element, file: _Document
+                    ) -> tuple[Component, dict[str, _Value]]:
+    """The component, and its values with their ssv types (checked against the FMU's
+    variables once the FMU is at hand)."""
     name = element.get("name", "")
     kind = element.get("type", FMU_TYPE)
     if kind != FMU_TYPE:
         raise SspError(f"{file}: component {name!r} has type {kind!r}; only FMUs ({FMU_TYPE}) "
                        "are supported")
-    fmu = _resolve(element.get("source", ""), file.base)
+    source = element.get("source", "")
+    fmu = _resolve(source, file, f"component {name!r}")
     # An entry of the archive (its SSD extracted, the source relative, inside it): messages
     # name it as the archive's, not by its extracted copy.
-    extracted = str(file.path) != file.label and fmu.is_relative_to(file.base.resolve())
-    if not fmu.is_file():
-        where = "in the archive" if extracted else f"({fmu})"
-        raise SspError(f"{file}: component {name!r}: source {element.get('source')!r} not "
-                       f"found {where}")
+    extracted = str(file.path) != file.label and fmu.is_relative_to(file.base)
+    if (why := file.files.problem(fmu)) is not None:
+        shown = " not found" if why == "no such file" else (
+            f" {why}" if why.startswith("not found") else f": {why}")
+        raise SspError(f"{file}: component {name!r}: source {source!r}{shown}"
+                       + ("" if extracted else f" ({fmu})"))
+    if isinstance(file.files, _Entries):
+        file.files.want(fmu)
     for connector in element.iterfind("ssd:Connectors/ssd:Connector", NAMESPACES):
         _check_connector(connector, name, file)
-    parameters: dict[str, ParameterValue] = {}
+    typed: dict[str, _Value] = {}
     for binding in element.iterfind("ssd:ParameterBindings/ssd:ParameterBinding", NAMESPACES):
-        parameters.update(_read_binding(binding, file, f"component {name!r}"))
-    return Component(name, fmu, parameters,
-                     f"{file}: {element.get('source')}" if extracted else "")
+        typed.update(_read_binding(binding, file, f"component {name!r}"))
+    return Component(name, fmu, {k: v.value for k, v in typed.items()},
+                     f"{file}: {source}" if extracted else ""), typed
 
 
-def _resolve(source: str, base: Path) -> Path:
-    """A component source URI as a path: relative to the SSD's folder, or a file: URI."""
+def _resolve(source: str, file: _Document, owner: str) -> Path:
+    """A source URI as a path: relative to the SSD's folder, or a file: URI."""
     uri = urlparse(source)
-    if uri.scheme == "file":
-        return Path(url2pathname(uri.path))
-    return (base / unquote(uri.path)).resolve()
+    path = url2pathname(uri.path) if uri.scheme == "file" else unquote(uri.path)
+    if "\0" in path:
+        raise SspError(f"{file}: {owner}: source {source!r} holds a NUL character")
+    return Path(path) if uri.scheme == "file" else (file.base / path).resolve()
 
 
 def _check_connector(connector: ET.Element, component: str, file: _Document) -> None:
@@ -432,7 +735,7 @@ def _check_connector(connector: ET.Element, component: str, file: _Document) -> 
                            + ", ".join(CONNECTOR_TYPES))
 
 
-def _read_binding(binding: ET.Element, file: _Document, owner: str) -> dict[str, ParameterValue]:
+def _read_binding(binding: ET.Element, file: _Document, owner: str) -> dict[str, _Value]:
     """The values of one ParameterBinding: its .ssv source, if any, then inline sets; names
     carry the binding's prefix."""
     kind = binding.get("type", PARAMETER_SET_TYPE)
@@ -442,14 +745,16 @@ def _read_binding(binding: ET.Element, file: _Document, owner: str) -> dict[str,
     sets = []
     source = binding.get("source")
     if source is not None:
-        ssv = _Document(_resolve(source, file.base), f"{file}, {source}")
-        if not ssv.path.is_file():
-            raise SspError(f"{file}: {owner}: parameter file {source!r} not found")
+        ssv = _Document(_resolve(source, file, owner), f"{file}, {source}", file.files)
+        if (why := file.files.problem(ssv.path)) is not None:
+            shown = " not found" if why in ("no such file", "not found in the archive") \
+                else f": {why}"
+            raise SspError(f"{file}: {owner}: parameter file {source!r}{shown}")
         sets.append((_parse(ssv, "ParameterSet", SSV_NS), ssv))
     sets += [(s, file) for s in binding.iterfind("ssd:ParameterValues/ssv:ParameterSet",
                                                   NAMESPACES)]
     prefix = binding.get("prefix", "")
-    values: dict[str, ParameterValue] = {}
+    values: dict[str, _Value] = {}
     for parameter_set, where in sets:
         for parameter in parameter_set.iterfind("ssv:Parameters/ssv:Parameter", NAMESPACES):
             name = prefix + parameter.get("name", "")
@@ -459,15 +764,19 @@ def _read_binding(binding: ET.Element, file: _Document, owner: str) -> dict[str,
 
 BOOLEANS = {"true": True, "1": True, "false": False, "0": False}  # xs:boolean
 PARSERS = {
-    "Real": float,  # also takes xs:double's INF, -INF, NaN
-    "Integer": int,
-    "Boolean": lambda text: BOOLEANS[text.strip()],
+    "Real": parse_double,  # xs:double, with its INF, -INF, NaN
+    "Integer": parse_integer,
+    "Boolean": lambda text: BOOLEANS[text.strip(" \t\r\n")],
     "String": str,
 }
+# The ssv type each FMI type takes (SSP 1.0: a parameter's type is its connector's).
+SSV_TYPE = {"Real": "Real", "Integer": "Integer", "Enumeration": "Integer",
+            "Boolean": "Boolean", "String": "String"}
 
 
-def _parameter_value(parameter: ET.Element, where: str) -> ParameterValue:
-    """The typed value: float for Real, int for Integer, bool, str."""
+def _parameter_value(parameter: ET.Element, where: str) -> _Value:
+    """The typed value: float for Real, int for Integer, bool, str, in XML Schema's spelling
+    (no Python-only forms such as "0_2")."""
     for child in parameter:
         namespace, _, kind = child.tag[1:].partition("}")
         if namespace != SSV_NS:
@@ -479,14 +788,16 @@ def _parameter_value(parameter: ET.Element, where: str) -> ParameterValue:
         if text is None:
             raise SspError(f"{where}: ssv:{kind} has no value attribute")
         try:
-            return PARSERS[kind](text)
+            return _Value(PARSERS[kind](text), kind, where)
         except (KeyError, ValueError):
-            raise SspError(f"{where}: ssv:{kind} value {text!r} does not parse") from None
+            raise SspError(f"{where}: ssv:{kind} value {text!r} does not parse (XML Schema's "
+                           f"{'xs:double' if kind == 'Real' else 'xs:' + kind.lower()})"
+                           ) from None
     raise SspError(f"{where}: no typed value (ssv:Real, ssv:Integer, ...)")
 
 
 def _apply_system_bindings(system: ET.Element, components: list[Component],
-                           file: _Document) -> None:
+                           typed: dict[str, dict[str, _Value]], file: _Document) -> None:
     """Bindings on the ssd:System, with names `component.variable`, override the components'."""
     by_name = {c.name: c for c in components}
     for binding in system.iterfind("ssd:ParameterBindings/ssd:ParameterBinding", NAMESPACES):
@@ -495,7 +806,24 @@ def _apply_system_bindings(system: ET.Element, components: list[Component],
             if not dot or component not in by_name:
                 raise SspError(f"{file}: system parameter {key!r} names no component; "
                                "components: " + ", ".join(by_name))
-            by_name[component].parameters[variable] = value
+            by_name[component].parameters[variable] = value.value
+            typed[component][variable] = value
+
+
+def _check_value_types(system: System, typed: dict[str, dict[str, _Value]]) -> None:
+    """Refuse a value whose ssv type is not its variable's (an ssv:String for a Real); an FMU
+    that cannot be read, or a name it lacks, is left to the static checks to report."""
+    for component in system.components:
+        try:
+            variables = read_interface(component.fmu).variables
+        except (InterfaceError, OSError):
+            continue
+        for name, value in typed[component.name].items():
+            variable = variables.get(name)
+            if variable is not None and SSV_TYPE.get(variable.type) != value.kind:
+                raise SspError(f"{value.where}: ssv:{value.kind} value {value.value!r} for a "
+                               f"variable the FMU declares {variable.type}; write it as "
+                               f"ssv:{SSV_TYPE.get(variable.type, variable.type)}")
 
 
 def _read_connection(element: ET.Element, file: _Document) -> Connection:
