@@ -3,7 +3,8 @@
 Exit codes: 0 success, 1 a run that failed (results so far are kept; a value an FMU itself
 refuses at initialization, e.g. plant.m=0, fails the run) or `validate` found problems, 2 bad
 usage or a system that does not pass the static checks (e.g. plant.m=-1, below the declared
-minimum, or for export-ssp a value an FMU refuses at initialization), 130 interrupted.
+minimum, or for export-ssp a value an FMU refuses at initialization), 128 + the signal when
+interrupted (130 Ctrl-C, 143 SIGTERM, 129 SIGHUP; docs/cli.md).
 `export-ssp` and `validate` take each FMU through initialization with its parameters, so that
 no SSP is written or called valid whose FMUs refuse those.
 """
@@ -12,6 +13,7 @@ import argparse
 import logging
 import os
 import re
+import signal
 import sys
 import tempfile
 import traceback
@@ -19,13 +21,21 @@ from pathlib import Path
 
 from fmpy.validation import validate_fmu
 
+from quadcosim.errors import QuadcosimError
 from quadcosim.orchestrator.engine.checks import archive_problems, check_system, unpack_problems
 from quadcosim.orchestrator.engine.fmu import (
     end_process,
     fmu_libraries_loaded,
     initialization_problems,
 )
+from quadcosim.orchestrator.engine.inputs import (
+    describe_os_error,
+    is_double,
+    is_integer,
+    looks_numeric,
+)
 from quadcosim.orchestrator.engine.interface import InterfaceError, read_interface
+from quadcosim.orchestrator.engine.interrupts import last_stop_signal
 from quadcosim.orchestrator.engine.master import (
     Master,
     OutputIntervalError,
@@ -34,7 +44,7 @@ from quadcosim.orchestrator.engine.master import (
 )
 from quadcosim.orchestrator.engine.recorder import ResultsError
 from quadcosim.orchestrator.engine.schedule import ALGORITHMS
-from quadcosim.orchestrator.engine.ssp import SspError, read_algorithm, read_ssp, write_ssp
+from quadcosim.orchestrator.engine.ssp import SspError, read_ssp_contents, write_ssp
 from quadcosim.orchestrator.engine.system import (
     Component,
     ParameterValue,
@@ -83,16 +93,27 @@ class UsageError(Exception):
     """A mistake on the command line (exit code 2)."""
 
 
+NON_FINITE = ("inf", "+inf", "-inf", "nan")
+
+
 def parse_value(text: str) -> ParameterValue:
-    """'1' -> 1, '0.5' -> 0.5, 'true' -> True, anything else stays a string."""
-    lowered = text.strip().lower()
-    if lowered in ("true", "false"):
-        return lowered == "true"
-    for kind in (int, float):
-        try:
-            return kind(text)
-        except ValueError:
-            pass
+    """'1' -> 1, '0.5' -> 0.5, 'true' -> True, other text stays a string.
+
+    Numbers are read as JSON and XML Schema spell them (ASCII digits, one '.', an exponent;
+    INF, -INF, NaN, in any case), so that a value means the same on the command line, in a
+    scenario and in an SSP. A spelling only Python reads as a number ('0_2', '1_000',
+    non-ASCII digits, 'infinity') raises UsageError rather than running with what Python
+    made of it."""
+    stripped = text.strip()
+    if stripped.lower() in ("true", "false"):
+        return stripped.lower() == "true"
+    if is_integer(stripped):
+        return int(stripped)
+    if is_double(stripped) or stripped.lower() in NON_FINITE:
+        return float(stripped)
+    if looks_numeric(stripped):
+        raise UsageError(f"{text!r} is not a number as JSON or XML write it: ASCII digits, "
+                         "one '.', an exponent (2.5, -1e-3, INF, NaN), no '_'")
     return text
 
 
@@ -103,7 +124,10 @@ def parse_assignments(items: list[str]) -> dict[str, ParameterValue]:
         if not eq or "." not in key:
             raise UsageError(f"--set {item!r}: write instance.parameter=value, "
                              "e.g. --set plant.m=2.5")
-        values[key.strip()] = parse_value(value)
+        try:
+            values[key.strip()] = parse_value(value)
+        except UsageError as error:
+            raise UsageError(f"--set {item!r}: {error}") from None
     return values
 
 
@@ -206,7 +230,8 @@ def system_from_args(args: argparse.Namespace) -> tuple[System, Scenario]:
                 raise UsageError(f"{option} chooses for the paper loop; {args.system} runs the "
                                  "components it holds, with their FMUs (leave out one or the "
                                  "other)")
-        system = read_ssp(args.system)
+        contents = read_ssp_contents(args.system)  # the SSD parsed once per command
+        system, args.recorded_algorithm = contents.system, contents.algorithm
     else:
         system = closed_loop(scenario, args.fmu_dir or Path("fmus"), args.controller)
     system = system.with_parameters(parse_assignments(args.set))
@@ -220,14 +245,15 @@ def system_from_args(args: argparse.Namespace) -> tuple[System, Scenario]:
 
 def output_folder(path: Path) -> Path:
     """`path`, created if need be, with a file made and removed in it; a UsageError saying
-    why when that fails (a file there, no permission, a read-only file system)."""
-    if path.exists() and not path.is_dir():
-        raise UsageError(f"--output {path} is a file; give a folder")
+    why when that fails (a file there, no permission, a read-only file system, a name too
+    long)."""
     try:
+        if path.exists() and not path.is_dir():
+            raise UsageError(f"--output {path} is a file; give a folder")
         path.mkdir(parents=True, exist_ok=True)
     except OSError as error:
         raise UsageError(f"cannot create the output folder {path}: "
-                         f"{error.strerror or error}") from None
+                         f"{describe_os_error(error)}") from None
     try:
         with tempfile.TemporaryFile(dir=path):
             pass
@@ -274,7 +300,7 @@ def print_metrics(outcome: Outcome) -> None:
 def cmd_run(args: argparse.Namespace) -> int:
     system, scenario = system_from_args(args)
     paper_loop = not args.system and args.scenario.resolve() == PAPER.resolve()
-    recorded = read_algorithm(args.system) if args.system else None
+    recorded = args.recorded_algorithm if args.system else None
     if args.algorithm is None and recorded is not None and recorded not in ALGORITHMS:
         raise UsageError(f"{args.system} records the algorithm {recorded!r}; valid: "
                          f"{', '.join(ALGORITHMS)} (choose one with --algorithm)")
@@ -296,7 +322,7 @@ def cmd_run(args: argparse.Namespace) -> int:
     if outcome.result.status == "interrupted":
         print(f"interrupted at t = {outcome.result.end_time:g} s; results so far in {output}",
               file=sys.stderr)
-        return 130
+        return interrupted_status()
     if not outcome.result.ok:
         csv = output / "results.csv"
         kept = f"\n  the rows recorded until the failure are in {csv}" if csv.is_file() else ""
@@ -350,13 +376,16 @@ def cmd_validate(args: argparse.Namespace) -> int:
             failed |= _report(str(path), _fmu_problems(path))
             continue
         try:
-            system = read_ssp(path)
+            contents = read_ssp_contents(path)
         except (SspError, OSError) as error:
             failed |= _report(str(path), [str(error)])
             continue
-        recorded = read_algorithm(path)  # what `quadcosim run` would run it with
-        failed |= _report(str(path), system_problems(
-            system, recorded if recorded in ALGORITHMS else "gauss-seidel"))
+        recorded = contents.algorithm  # what `quadcosim run` would run it with
+        unknown = [] if recorded is None or recorded in ALGORITHMS else [
+            f"it records the algorithm {recorded!r}, which `quadcosim run` refuses; valid: "
+            f"{', '.join(ALGORITHMS)}"]
+        failed |= _report(str(path), unknown or system_problems(contents.system,
+                                                                recorded or "gauss-seidel"))
     for label, loop in loops:  # the paper loops, after the FMUs they are made of
         failed |= _report(label, [str(loop)] if isinstance(loop, ScenarioError)
                           else system_problems(loop))
@@ -398,7 +427,8 @@ def cmd_info(args: argparse.Namespace) -> int:
                          "paper loops' .ssp)")
     suffix = args.file.suffix.lower()
     if suffix in (".ssp", ".ssd"):
-        print_system(read_ssp(args.file), read_algorithm(args.file))
+        contents = read_ssp_contents(args.file, unpack=False)  # info leaves no FMU copies
+        print_system(contents.system, contents.algorithm)
         return 0
     if suffix != ".fmu" or args.file.is_dir():
         raise UsageError(f"{args.file}: info reads an .fmu, .ssp or .ssd file")
@@ -478,6 +508,12 @@ def cmd_plot(args: argparse.Namespace) -> int:
     return 0
 
 
+def interrupted_status() -> int:
+    """128 + the stop signal noted (130 for Ctrl-C, 143 for SIGTERM, 129 for SIGHUP), as a
+    shell reports a process that signal ended."""
+    return 128 + (last_stop_signal() or signal.SIGINT)
+
+
 COMMANDS = {"run": cmd_run, "export-ssp": cmd_export, "validate": cmd_validate,
             "info": cmd_info, "study": cmd_study, "plot": cmd_plot}
 
@@ -509,9 +545,12 @@ def run_command(argv: list[str] | None) -> int:
             ResultsError, InterfaceError) as error:
         print(f"error: {error}", file=sys.stderr)
         return 2
+    except QuadcosimError as error:  # FolderInUseError, and the family's other members
+        print(f"error: {error}", file=sys.stderr)
+        return error.exit_code
     except KeyboardInterrupt as interrupt:
         print(str(interrupt) or "interrupted", file=sys.stderr)
-        return 130
+        return interrupted_status()
     except BrokenPipeError:  # `quadcosim info X | head`: the reader left, nothing to report
         os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
         return 1

@@ -7,6 +7,7 @@ another core. Standard library only (it starts with -I -S); the file already hol
     python csv_writer.py RESULTS_CSV N_COLUMNS   < rows
 """
 
+import os
 import sys
 
 # Rows are read into one buffer and formatted 32 rows per string. Fresh objects per read, whose
@@ -25,7 +26,10 @@ def main(argv: list[str]) -> int:
     source = sys.stdin.buffer
     buffer = bytearray(READ_BYTES + row_bytes)
     filled = 0  # bytes in the buffer; after a chunk, only the start of an incomplete row
-    with open(path, "a", encoding="utf-8", newline="\n") as out:
+    # Not through a symbolic link (one planted as results.csv would have its target written).
+    out = os.open(path, os.O_WRONLY | os.O_APPEND | os.O_NOFOLLOW | os.O_CLOEXEC)
+    whole_size = os.lseek(out, 0, os.SEEK_END)  # the file up to its last whole row
+    try:
         while True:
             with memoryview(buffer) as view:
                 got = source.readinto1(view[filled:filled + READ_BYTES])
@@ -37,14 +41,34 @@ def main(argv: list[str]) -> int:
                     for start in range(0, len(values), step):
                         part = tuple(values[start:start + step])
                         rows = len(part) // columns
-                        out.write((piece if rows == ROWS_PER_PIECE else line * rows) % part)
+                        text = (piece if rows == ROWS_PER_PIECE else line * rows) % part
+                        whole_size = _append(out, text.encode("ascii"), whole_size, path)
             buffer[:filled - whole] = buffer[whole:filled]
             filled -= whole
-            out.flush()  # the parent sends at least once a second: that is the flush cadence
+    except OSError as error:
+        print(f"csv_writer: {error}", file=sys.stderr)
+        return 1
+    finally:
+        os.close(out)
     if filled:
         print(f"csv_writer: {filled} bytes of an incomplete row at the end", file=sys.stderr)
         return 1
     return 0
+
+
+def _append(out: int, data: bytes, whole_size: int, path: str) -> int:
+    """Write `data` (whole rows) at the end, unbuffered: what the parent sent (at least once
+    a second) is on disk when the next read waits. On a failure (a full disk, a size limit) cut the
+    file back to its last whole row, so that any CSV reader takes it, and raise OSError."""
+    written = 0
+    try:
+        while written < len(data):
+            written += os.write(out, data[written:])
+    except OSError as error:
+        os.ftruncate(out, whole_size + data.rfind(b"\n", 0, written) + 1)
+        raise OSError(error.errno, f"writing {path} failed: {error.strerror}; cut back to its "
+                      f"last whole row") from None
+    return whole_size + len(data)
 
 
 if __name__ == "__main__":

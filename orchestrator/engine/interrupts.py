@@ -1,38 +1,121 @@
-"""Ctrl-C while FMUs run: noted, and acted on between FMU calls.
+"""Ctrl-C, SIGTERM and SIGHUP while FMUs run: noted, acted on between FMU calls, and within a
+bounded wall time whatever the FMUs do.
 
 A KeyboardInterrupt raised inside an FMU's Python code comes back from pythonfmu as a failed
 FMI call (fmi2Fatal, or no instance at all), which the caller would then report as the FMU's
-problem. So whoever calls FMUs notes a press instead and acts on it when the call is over."""
+problem. So whoever calls FMUs notes a stop signal instead and acts on it when the call is
+over: the master at its next poll, with every observer finished (results.csv whole,
+summary.json written) and the unpacked FMUs removed.
 
+A call that does not return (an FMU that hangs, or one step that takes minutes) would hold
+that off for good. So a noted signal also starts a watchdog: when the run has not wound up
+STOP_SECONDS later, the watchdog thread runs the owner's `overdue` callback (the master
+finishes the observers with what they have and removes the unpacked FMUs) and ends the
+process with 128 + the signal number. An FMU whose C code never returns while holding the
+interpreter lock leaves no Python thread to run: HARD_STOP_SECONDS after the signal,
+faulthandler prints where every thread is and ends the process (exit 1), without summary.
+"""
+
+import contextlib
+import faulthandler
+import os
 import signal
+import sys
 import threading
+from collections.abc import Callable
+
+STOP_SIGNALS = (signal.SIGINT, signal.SIGTERM, signal.SIGHUP)
+STOP_SECONDS = 5.0  # from the signal until a run that has not stopped is wound up anyway
+HARD_STOP_SECONDS = 20.0  # from the signal until a process that could not even do that ends
+SIGNAL_NAMES = {signal.SIGINT: "Ctrl-C (SIGINT)", signal.SIGTERM: "SIGTERM",
+                signal.SIGHUP: "SIGHUP (its terminal closed)"}
+
+_last_signal: int | None = None
+
+
+def last_stop_signal() -> int | None:
+    """The stop signal this process noted last (None: none), for its exit status 128 + n."""
+    return _last_signal
 
 
 class NotedInterrupt:
-    """For the duration of a `with`, SIGINT sets `pressed` instead of raising. Only in the main
-    thread (the only one Python delivers signals to), and never over an inherited SIG_IGN: a
-    background job keeps ignoring Ctrl-C."""
+    """For the duration of a `with`, SIGINT, SIGTERM and SIGHUP set `pressed` instead of
+    raising or ending the process. Only in the main thread (the only one Python delivers
+    signals to), and never over an inherited SIG_IGN: a background job keeps ignoring Ctrl-C,
+    a nohup'ed one SIGHUP.
 
-    def __init__(self) -> None:
-        self.pressed = False
-        self._previous = None
+    Attributes
+    ----------
+    pressed : bool
+        A stop signal arrived during the `with`.
+    signum : int or None
+        The first one.
+    overdue : callable or None
+        Run by the watchdog STOP_SECONDS after the signal, when the `with` has not ended: it
+        winds up what it can and returns True, after which the process ends with status
+        128 + signum; False (the owner is winding up by itself) lets the process go on.
+    """
+
+    def __init__(self, stop_seconds: float = STOP_SECONDS) -> None:
+        self.pressed, self.signum = False, None
+        self.overdue: Callable[[], bool] | None = None
+        self.stop_seconds = stop_seconds
+        self._previous: dict[int, object] = {}
+        self._watchdog: threading.Timer | None = None
+        self._active = False
 
     def __enter__(self) -> "NotedInterrupt":
-        self.pressed = False
-        current = signal.getsignal(signal.SIGINT)
-        if threading.current_thread() is threading.main_thread() \
-                and current not in (signal.SIG_IGN, None):
-            self._previous = signal.signal(signal.SIGINT, self._note)
+        self.pressed, self.signum, self._active = False, None, True
+        if threading.current_thread() is threading.main_thread():
+            for signum in STOP_SIGNALS:
+                if signal.getsignal(signum) not in (signal.SIG_IGN, None):
+                    self._previous[signum] = signal.signal(signum, self._note)
         return self
 
     def __exit__(self, *_exc) -> None:
-        if self._previous is not None:
-            signal.signal(signal.SIGINT, self._previous)
-            self._previous = None
+        self._active = False
+        for signum, previous in self._previous.items():
+            signal.signal(signum, previous)
+        self._previous.clear()
+        if self._watchdog is not None:
+            self._watchdog.cancel()
+            self._watchdog = None
+            faulthandler.cancel_dump_traceback_later()
 
-    def _note(self, _signum, _frame) -> None:
-        self.pressed = True
+    @property
+    def reason(self) -> str:
+        """'interrupted by Ctrl-C (SIGINT)', '... by SIGTERM', as a run's message says it."""
+        return f"interrupted by {SIGNAL_NAMES.get(self.signum, 'a signal')}"
+
+    def _note(self, signum: int, _frame) -> None:
+        global _last_signal
+        if self.pressed:
+            return  # pressing again changes nothing: the first one is being acted on
+        self.pressed, self.signum, _last_signal = True, signum, signum
+        self._watchdog = threading.Timer(self.stop_seconds, self._give_up)
+        self._watchdog.daemon = True
+        self._watchdog.start()
+        faulthandler.dump_traceback_later(HARD_STOP_SECONDS, exit=True)
+
+    def _give_up(self) -> None:
+        """In the watchdog thread: the run did not stop in time."""
+        if not self._active:
+            return
+        try:
+            wound_up = self.overdue is None or self.overdue()
+        except Exception as error:  # the process must end all the same
+            print(f"quadcosim: winding up the run failed: {error!r}", file=sys.stderr)
+            wound_up = True
+        if not wound_up:
+            return
+        print(f"quadcosim: {self.reason}; the run had not stopped {self.stop_seconds:g} s later "
+              "(an FMU call that does not return?): its files are wound up, the process ends",
+              file=sys.stderr)
+        for stream in (sys.stdout, sys.stderr):
+            with contextlib.suppress(OSError, ValueError):
+                stream.flush()
+        os._exit(128 + (self.signum or signal.SIGINT))
 
     def raise_if_pressed(self) -> None:
         if self.pressed:
-            raise KeyboardInterrupt
+            raise KeyboardInterrupt(self.reason)

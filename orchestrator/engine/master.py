@@ -450,7 +450,7 @@ class Master:
         finally:
             self._running.release()
         if self.stop_requested and result.status != "interrupted":
-            signal.raise_signal(signal.SIGINT)
+            signal.raise_signal(self._interrupt.signum)
         return result
 
     @property
@@ -458,9 +458,10 @@ class Master:
         return self._interrupt.pressed
 
     def _run(self, observers: Sequence[Observer]) -> RunResult:
-        experiment = self.system.experiment
         pool, self._instances = FmuPool(), {}
         wall0 = clock.perf_counter()
+        self._finishing = threading.Lock()
+        self._interrupt.overdue = lambda: self._abandon(observers, pool, wall0)
         status, message, self.completed, self._started = "completed", "", 0, False
         try:
             self._instantiate(pool)
@@ -480,7 +481,7 @@ class Master:
         except (ObserverError, UnpackError) as error:
             status, message = "failed", str(error)
         except KeyboardInterrupt:
-            status, message = "interrupted", "interrupted by the user (Ctrl-C)"
+            status, message = "interrupted", self._interrupt.reason
         except Exception as error:  # unforeseen: the observers are finished all the same
             logging.getLogger(__name__).debug("the run failed", exc_info=True)
             where = traceback.extract_tb(error.__traceback__)[-1]
@@ -490,10 +491,19 @@ class Master:
             for inst in self._instances.values():
                 inst.free()
             pool.close()
-        end_time = experiment.start + self.completed * experiment.step
-        result = RunResult(status, message, end_time, self.completed,
-                           clock.perf_counter() - wall0, ["time", *self.columns],
-                           {n: i.guid for n, i in self.interfaces.items()})
+        result = self._result(status, message, wall0)
+        if not self._finishing.acquire(blocking=False):
+            threading.Event().wait()  # the watchdog is winding up (interrupts): it ends us
+        self._finish(observers, result)
+        return result
+
+    def _result(self, status: str, message: str, wall0: float) -> RunResult:
+        end_time = self.system.experiment.start + self.completed * self.system.experiment.step
+        return RunResult(status, message, end_time, self.completed,
+                         clock.perf_counter() - wall0, ["time", *self.columns],
+                         {n: i.guid for n, i in self.interfaces.items()})
+
+    def _finish(self, observers: Sequence[Observer], result: RunResult) -> None:
         for observer in observers:
             try:
                 observer.finish(result)
@@ -501,7 +511,19 @@ class Master:
                 if result.ok:
                     result.status = "failed"
                     result.message = str(ObserverError(observer, "to finish", error))
-        return result
+
+    def _abandon(self, observers: Sequence[Observer], pool: FmuPool, wall0: float) -> bool:
+        """In the interrupt's watchdog thread, when a stop signal was not acted on in time (an
+        FMU call that does not return): the observers finished with the rows so far and the
+        unpacked FMUs removed, unless the run is winding up by itself (False)."""
+        if not self._finishing.acquire(blocking=False):
+            return False
+        self._finish(observers, self._result(
+            "interrupted", f"{self._interrupt.reason}; stopped after "
+            f"{self._interrupt.stop_seconds:g} s without waiting for an FMU call that had not "
+            "returned", wall0))
+        pool.close()
+        return True
 
     def _record_failure_state(self, observers, error: FmuCallError) -> None:
         """One last row with the outputs as the failure left them: after a failed doStep(t, h)

@@ -4,6 +4,7 @@ Each sees only the rows the master hands it (libcosim's observer idea)."""
 
 import itertools
 import math
+import os
 import subprocess
 import sys
 import time as clock
@@ -39,7 +40,10 @@ class CsvRecorder(Observer):
 
     def start(self, system: System, columns: list[str]) -> None:
         self.path.parent.mkdir(parents=True, exist_ok=True)
-        self.path.write_text(",".join(["time", *columns]) + "\n", encoding="utf-8")
+        # Not through a symbolic link: one planted as results.csv would have its target written.
+        header = os.open(self.path, os.O_WRONLY | os.O_CREAT | os.O_TRUNC | os.O_NOFOLLOW, 0o644)
+        with open(header, "w", encoding="utf-8") as out:
+            out.write(",".join(["time", *columns]) + "\n")
         width = len(columns) + 1
         rows = self.batch_rows if self.batch_rows is not None else SEND_BYTES // (8 * width)
         self.batch_values = width * max(1, rows)

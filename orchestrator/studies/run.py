@@ -29,6 +29,7 @@ from quadcosim.orchestrator.engine.recorder import (
     read_results,
 )
 from quadcosim.orchestrator.engine.system import System
+from quadcosim.orchestrator.studies.folder_lock import folder_lock
 from quadcosim.orchestrator.studies.metrics import TrackingMetrics
 
 
@@ -94,7 +95,8 @@ def run_system(system: System, output_dir: Path, algorithm: str = "gauss-seidel"
                progress: bool = False, keep_in_memory: bool = False,
                observers: Sequence[Observer] = ()) -> Outcome:
     """Check, run and write results.csv + summary.json; raises SystemCheckError or RunError
-    when the run cannot start, returns an Outcome (possibly failed) otherwise."""
+    when the run cannot start, FolderInUseError when another live run or study holds the
+    output folder, returns an Outcome (possibly failed) otherwise."""
     master = Master(system, algorithm, output_interval, record)  # checks: nothing written yet
     output_dir = Path(output_dir)
     try:
@@ -102,9 +104,19 @@ def run_system(system: System, output_dir: Path, algorithm: str = "gauss-seidel"
     except OSError as error:  # a file there, no permission
         raise RunError(f"cannot make the output folder {output_dir}: "
                        f"{error.strerror or error}") from None
-    for earlier in ("results.csv", "summary.json"):  # an earlier run's would mix with this one
-        if (output_dir / earlier).is_file():
-            (output_dir / earlier).unlink()
+    with folder_lock(output_dir, "quadcosim run"):  # FolderInUseError: another run writes there
+        for earlier in ("results.csv", "summary.json"):  # an earlier run's would mix with ours
+            earlier_file = output_dir / earlier
+            if earlier_file.is_symlink() or earlier_file.is_file():  # a link: not followed
+                earlier_file.unlink()
+        return _run_in(master, system, output_dir, algorithm, output_interval, keep_in_memory,
+                       observers, progress)
+
+
+def _run_in(master: Master, system: System, output_dir: Path, algorithm: str,
+            output_interval: float, keep_in_memory: bool, observers: Sequence[Observer],
+            progress: bool) -> Outcome:
+    """The run into its (locked) output folder."""
     metrics = TrackingMetrics()
     memory = MemoryRecorder() if keep_in_memory else None
     summary = SummaryWriter(output_dir / "summary.json", system, metrics, algorithm,

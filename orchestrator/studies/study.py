@@ -19,6 +19,7 @@ from quadcosim.orchestrator.engine.interface import read_interface
 from quadcosim.orchestrator.engine.master import Master, SystemCheckError
 from quadcosim.orchestrator.engine.recorder import read_results
 from quadcosim.orchestrator.studies.batch import run_controllers, study_system
+from quadcosim.orchestrator.studies.folder_lock import folder_lock
 from quadcosim.orchestrator.studies.metrics import TrackingMetrics, hover_omega2
 from quadcosim.orchestrator.studies.plots import FIGURES, draw_figures, pulse_instants, until
 from quadcosim.orchestrator.studies.report import write_report, write_table
@@ -142,6 +143,16 @@ def run_study(scenario_path: Path = PAPER, fmu_dir: Path = Path("fmus"),
     ensure_fmus(fmu_dir, echo)
     out_dir = Path(out_dir)
     check_study(load_scenario(scenario_path), fmu_dir, overrides or {}, stop)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    with folder_lock(out_dir, "quadcosim study"):  # FolderInUseError: another study is there
+        return _study_in(scenario_path, fmu_dir, out_dir, overrides, stop, progress, echo,
+                         wall0)
+
+
+def _study_in(scenario_path: Path, fmu_dir: Path, out_dir: Path, overrides: dict | None,
+              stop: float | None, progress: bool, echo: Callable[[str], object],
+              wall0: float) -> dict:
+    """The runs, figures, table and report into the (locked) output folder."""
     summaries = run_controllers(scenario_path, STUDY_CONTROLLERS, fmu_dir, out_dir,
                                 overrides or {}, stop, LABELS if progress else None)
     if any(s["status"] == "interrupted" for s in summaries.values()) or len(summaries) < len(

@@ -2,6 +2,7 @@
 
 import json
 import os
+import re
 import subprocess
 import sys
 import zipfile
@@ -10,7 +11,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from quadcosim.orchestrator.cli.commands import parse_value
+from quadcosim.orchestrator.cli.commands import UsageError, parse_assignments, parse_value
 from quadcosim.orchestrator.engine.interface import read_interface
 from quadcosim.orchestrator.engine.recorder import read_results
 from quadcosim.orchestrator.engine.ssp import read_ssp
@@ -434,3 +435,21 @@ def test_a_set_value_is_typed_as_the_fmu_variable_would_take_it(text, value):
     # An Integer parameter (noise_seed, n_substeps) must arrive as int, a Boolean as bool.
     parsed = parse_value(text)
     assert parsed == value and type(parsed) is type(value)
+
+
+@pytest.mark.parametrize("text", ["0_2", "2_5", "1_000", "\u0663", "\uff11", "infinity",
+                                  "1e1_0"])
+def test_a_set_value_in_python_only_number_syntax_is_refused(text):
+    # float() reads "0_2" as 2.0, "2_5" as 25 and "\u0663" (Arabic-Indic 3) as 3.0.
+    with pytest.raises(UsageError, match=re.escape(f"{text!r} is not a number as JSON or XML "
+                                                   "write it")):
+        parse_value(text)
+    with pytest.raises(UsageError, match=re.escape(f"--set 'plant.m={text}'")):
+        parse_assignments([f"plant.m={text}"])
+
+
+def test_set_values_out_of_the_strict_grammar_exit_2(fmu_dir):
+    result = quadcosim("run", "--set", "plant.m=0_2", "--stop-time", "0.01", "--fmu-dir",
+                       fmu_dir)
+    assert result.returncode == 2 and "Traceback" not in result.stderr
+    assert result.stderr.startswith("error: --set 'plant.m=0_2': '0_2' is not a number")

@@ -2,16 +2,21 @@
 CsvRecorder drives it: rows arrive whole whatever the reads cut, a cut last row is an error, and
 its memory does not grow with the number of sends."""
 
+import contextlib
+import csv as pycsv
 import random
+import resource
+import signal
 import subprocess
 import sys
 import time
 from array import array
 from pathlib import Path
 
+import numpy as np
 import pytest
 
-from quadcosim.orchestrator.engine.recorder import WRITER
+from quadcosim.orchestrator.engine.recorder import WRITER, CsvRecorder
 
 COLUMNS = 48  # the paper loop's 47 outputs and the time
 
@@ -89,3 +94,42 @@ def test_memory_does_not_grow_with_the_sends(tmp_path):
     writer.stdin.close()
     assert writer.wait() == 0
     assert grown < 1024, f"the writer grew by {grown} kB"
+
+
+def test_a_full_disk_cuts_the_file_back_to_its_last_whole_row(tmp_path):
+    """A file size limit (RLIMIT_FSIZE: EFBIG, as ENOSPC on a full disk) mid-row: the file ends
+    with its last whole row, which numpy.loadtxt and Python's csv then read."""
+    csv = tmp_path / "out.csv"
+    csv.write_text(",".join(f"c{i}" for i in range(COLUMNS)) + "\n")
+    limit = 20_011  # no row boundary falls there
+
+    def limited() -> None:
+        signal.signal(signal.SIGXFSZ, signal.SIG_IGN)  # EFBIG instead of the process killed
+        resource.setrlimit(resource.RLIMIT_FSIZE, (limit, limit))
+
+    rows = rows_of_every_width(random.Random(3), 100)  # about 90 kB of text
+    writer = subprocess.Popen([sys.executable, "-I", "-S", str(WRITER), str(csv), str(COLUMNS)],
+                              stdin=subprocess.PIPE, stderr=subprocess.PIPE, preexec_fn=limited)
+    with contextlib.suppress(BrokenPipeError):
+        writer.stdin.write(array("d", [v for row in rows for v in row]).tobytes())
+        writer.stdin.close()
+    assert writer.wait() == 1
+    assert "cut back to its last whole row" in writer.stderr.read().decode()
+    data = csv.read_bytes()
+    assert data.endswith(b"\n") and limit - 24 * COLUMNS < len(data) <= limit  # within a row of it
+    kept = np.loadtxt(csv, delimiter=",", skiprows=1, ndmin=2)
+    assert kept.tolist() == rows[:len(kept)]
+    with csv.open(newline="") as f:
+        assert all(len(row) == COLUMNS for row in pycsv.reader(f))
+
+
+def test_a_symbolic_link_as_results_csv_is_not_followed(tmp_path):
+    target = tmp_path / "elsewhere.txt"
+    link = tmp_path / "results.csv"
+    link.symlink_to(target)  # dangling
+    with pytest.raises(OSError):
+        CsvRecorder(link).start(None, ["a"])
+    writer = subprocess.run([sys.executable, "-I", "-S", str(WRITER), str(link), "1"],
+                            input=b"", capture_output=True)
+    assert writer.returncode == 1 and b"Too many levels of symbolic links" in writer.stderr
+    assert not target.exists()

@@ -2,6 +2,8 @@
 named."""
 
 import json
+import os
+import re
 
 import pytest
 
@@ -53,7 +55,10 @@ def test_a_scenarios_controller_block_serves_both_controllers(fmu_dir, tmp_path)
 @pytest.mark.parametrize("content, message", [
     ([], "the file holds a JSON list; a scenario is an object with keys"),
     ({"experiment": {"stop": "abc"}}, "experiment stop = 'abc' must be a finite number"),
-    ({"experiment": {"stop": 1e400}}, "experiment stop = inf must be a finite number"),
+    # json.dumps writes 1e400 as Infinity, which is no JSON: refused as such (issue 27).
+    ({"experiment": {"stop": 1e400}}, "not valid JSON (Infinity is not a JSON number"),
+    ({"parameters": {"plant": {"m": "0_2"}}}, "parameter plant.m = '0_2': not a number as JSON "
+                                              "writes it"),
     ({"experiment": {"end": 5}}, "experiment: unknown key 'end'; valid: start, stop, step"),
     ({"experiment": 5}, "'experiment' must be an object {start, stop, step}"),
     ({"output_interval": "x"}, "output_interval = 'x' must be a positive number of seconds"),
@@ -87,9 +92,23 @@ def test_every_problem_is_named_not_just_the_first(tmp_path):
     (lambda p: p.mkdir(), "is a folder; give a .json file"),
     (lambda p: p.write_bytes(b"\xff\xfe{}"), "not valid JSON"),
     (lambda p: p.write_text("{"), "not valid JSON"),
+    (lambda p: p.write_text('{"experiment": {"stop": 1e400}}'),
+     "experiment stop = inf must be a finite number"),
+    (lambda p: p.write_text('{"experiment": {"stop": ' + "1" * 5000 + "}}"),
+     re.escape("a number too long to read (Exceeds the limit (4300 digits)")),
+    (lambda p: p.write_text("[" * 100_000 + "]" * 100_000), "nested too deeply"),
+    (lambda p: os.mkfifo(p), re.escape("a FIFO (named pipe), not a regular file")),
+    (lambda p: p.write_text(" " * (1 << 20) + "{}"), "over the limit for a scenario"),
 ])
 def test_a_file_that_is_no_json_is_refused(tmp_path, write, message):
     path = tmp_path / "bad.json"
     write(path)
-    with pytest.raises(ScenarioError, match=message):
+    with pytest.raises(ScenarioError, match=message) as error:
+        load_scenario(path)
+    assert str(path) in str(error.value)
+
+
+def test_an_over_long_scenario_name_is_named(tmp_path):
+    path = tmp_path / ("s" * 300 + ".json")
+    with pytest.raises(ScenarioError, match=re.escape(f"scenario {path}: the name is too long")):
         load_scenario(path)

@@ -10,6 +10,7 @@ import math
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from quadcosim.orchestrator.engine.inputs import file_problem, is_double, looks_numeric
 from quadcosim.orchestrator.engine.interface import InterfaceError, read_interface
 from quadcosim.orchestrator.engine.schedule import ALGORITHMS
 from quadcosim.orchestrator.engine.system import Component, Connection, Endpoint, Experiment, System
@@ -20,6 +21,7 @@ LABELS = {"idapbc": "IDA-PBC", "backstepping": "backstepping"}  # as tables and 
 BLOCKS = {"reference": "ReferenceTrajectory.fmu", "plant": "QuadrotorPlant.fmu",
           "disturbance": "ForcePulses.fmu"}
 PULSE_WIRING = (("F_x", "F_dist_x"), ("F_y", "F_dist_y"), ("F_z", "F_dist_z"))
+MAX_SCENARIO_BYTES = 1 << 20  # a scenario is a page of settings; more is not one
 SCENARIO_KEYS = {"name", "description", "controller", "algorithm", "experiment",
                  "output_interval", "parameters"}
 
@@ -53,14 +55,7 @@ def load_scenario(path: Path = PAPER) -> Scenario:
     """A scenario from its JSON file (see orchestrator/studies/scenarios/paper.json); raises
     ScenarioError listing every problem of the file."""
     path = Path(path)
-    if path.is_dir():
-        raise ScenarioError(f"scenario {path} is a folder; give a .json file")
-    try:
-        data = json.loads(path.read_text(encoding="utf-8"))
-    except FileNotFoundError:
-        raise ScenarioError(f"scenario file {path} does not exist") from None
-    except (json.JSONDecodeError, UnicodeDecodeError) as error:
-        raise ScenarioError(f"{path}: not valid JSON ({error})") from None
+    data = _read_json(path)
     problems = scenario_problems(data)
     if problems:
         raise ScenarioError(f"{path}: " + "; ".join(problems))
@@ -70,6 +65,36 @@ def load_scenario(path: Path = PAPER) -> Scenario:
         experiment=Experiment(**{k: float(v) for k, v in data.get("experiment", {}).items()}),
         output_interval=float(data.get("output_interval", 0.01)),
         parameters=data.get("parameters", {}), description=data.get("description", ""))
+
+
+def _read_json(path: Path) -> object:
+    """The parsed file, strictly JSON (no NaN or Infinity), within MAX_SCENARIO_BYTES; a
+    ScenarioError naming the file for anything else."""
+    why = file_problem(path)
+    if why == "no such file":
+        raise ScenarioError(f"scenario file {path} does not exist")
+    if why is not None and why.startswith("a folder"):
+        raise ScenarioError(f"scenario {path} is a folder; give a .json file")
+    if why is not None:
+        raise ScenarioError(f"scenario {path}: {why}")
+    if (size := path.stat().st_size) > MAX_SCENARIO_BYTES:
+        raise ScenarioError(f"scenario {path}: {size} bytes, over the limit for a scenario "
+                            f"(MAX_SCENARIO_BYTES = {MAX_SCENARIO_BYTES})")
+    try:
+        return json.loads(path.read_text(encoding="utf-8"), parse_constant=_no_constant)
+    except ScenarioError as error:
+        raise ScenarioError(f"{path}: not valid JSON ({error})") from None
+    except (json.JSONDecodeError, UnicodeDecodeError) as error:
+        raise ScenarioError(f"{path}: not valid JSON ({error})") from None
+    except RecursionError:
+        raise ScenarioError(f"{path}: nested too deeply to be a scenario (objects and arrays "
+                            "within one another)") from None
+    except ValueError as error:  # int(): "Exceeds the limit (4300 digits) ..."
+        raise ScenarioError(f"{path}: a number too long to read ({error})") from None
+
+
+def _no_constant(name: str) -> None:
+    raise ScenarioError(f"{name} is not a JSON number; scenario values must be finite")
 
 
 def _is_number(value) -> bool:
@@ -116,6 +141,11 @@ def _parameter_problems(parameters) -> list[str]:
     problems = [f"{shape}; {name!r} is not a block" for name in parameters if name not in blocks]
     problems += [f"{shape}; {name!r} holds {values!r}" for name, values in parameters.items()
                  if name in blocks and not isinstance(values, dict)]
+    problems += [f"parameter {block}.{name} = {value!r}: not a number as JSON writes it (ASCII "
+                 "digits, one '.', an exponent, no '_'); write the number itself"
+                 for block, values in parameters.items() if isinstance(values, dict)
+                 for name, value in values.items() if isinstance(value, str)
+                 and looks_numeric(value) and not is_double(value)]
     return problems
 
 
