@@ -10,6 +10,7 @@ from dataclasses import dataclass
 from quadcosim.quantity import NON_NEGATIVE, POSITIVE, Bounds, quantity, range_problems
 
 PITCH_LIMIT = math.radians(89.0)  # W(eta) is singular at |theta| = 90 deg
+MAX_SUBSTEPS = 1000  # sub-steps of 1 us at the study's 1 ms step: finer than any use
 INERTIA_INPUTS = ("m", "Ixx", "Iyy", "Izz", "Ixy", "Ixz", "Iyz", "rx", "ry", "rz")
 
 
@@ -60,8 +61,10 @@ class PlantParameters:
                                     bounds=NON_NEGATIVE)
     # >= 0 because random.Random takes |seed|: -3 would silently repeat the run of 3.
     noise_seed: int = quantity(1, "", "Seed of the acceleration noise", bounds=NON_NEGATIVE)
+    # At most MAX_SUBSTEPS: each sub-step is four evaluations of the dynamics, so a value
+    # such as 1e6 made one communication step take minutes (issue 27).
     n_substeps: int = quantity(1, "", "RK4 sub-steps per communication step",
-                               bounds=Bounds(1))
+                               bounds=Bounds(1, MAX_SUBSTEPS), per_step_cost=True)
 
     def inertia(self) -> tuple[tuple[float, float, float], ...]:
         """The inertia tensor about B, entries as printed in Table 1."""

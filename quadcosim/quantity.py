@@ -34,12 +34,28 @@ NON_NEGATIVE = Bounds(0.0)
 
 
 def quantity(default: float | int, unit: str, description: str, display_unit: str = "", *,
-             bounds: Bounds | None = None, choices: dict[int, str] | None = None) -> Field:
+             bounds: Bounds | None = None, choices: dict[int, str] | None = None,
+             per_step_cost: bool = False) -> Field:
     """A dataclass field with its SI unit ("" for dimensionless), a one-line description and
     the values it admits: `bounds`, or for an integer code `choices` (code -> meaning).
-    Every float must be finite in any case."""
+    Every float must be finite in any case.
+
+    Parameters
+    ----------
+    per_step_cost : bool
+        The value sets the work of one step (sub-steps, iterations): such a parameter must
+        declare a finite maximum, so that no accepted value makes a step take hours.
+
+    Raises
+    ------
+    ValueError
+        For a per-step cost without a finite upper bound.
+    """
+    if per_step_cost and (bounds is None or not math.isfinite(bounds.high)):
+        raise ValueError(f"{description!r}: a parameter that sets a per-step cost must declare "
+                         "a finite maximum (bounds=Bounds(low, high))")
     metadata = {"unit": unit, "description": description, "display_unit": display_unit,
-                "bounds": bounds, "choices": choices}
+                "bounds": bounds, "choices": choices, "per_step_cost": per_step_cost}
     return field(default=default, metadata=metadata)
 
 
