@@ -14,7 +14,8 @@ import pytest
 from quadcosim.orchestrator.cli.commands import UsageError, parse_assignments, parse_value
 from quadcosim.orchestrator.engine.interface import read_interface
 from quadcosim.orchestrator.engine.recorder import read_results
-from quadcosim.orchestrator.engine.ssp import read_ssp
+from quadcosim.orchestrator.engine.ssp import SSD_NAME, read_ssp, write_ssp
+from quadcosim.orchestrator.engine.system import Component, Experiment, System
 from quadcosim.orchestrator.studies.scenarios import PAPER
 
 REPO = Path(__file__).resolve().parents[2]
@@ -453,3 +454,80 @@ def test_set_values_out_of_the_strict_grammar_exit_2(fmu_dir):
                        fmu_dir)
     assert result.returncode == 2 and "Traceback" not in result.stderr
     assert result.stderr.startswith("error: --set 'plant.m=0_2': '0_2' is not a number")
+
+
+@pytest.fixture(scope="module")
+def small_ssp(fmu_dir, tmp_path_factory) -> Path:
+    system = System([Component("plant", fmu_dir / "QuadrotorPlant.fmu", {"m": 2.5})], [],
+                    Experiment(stop=0.05), name="small")
+    return write_ssp(system, tmp_path_factory.mktemp("small") / "small.ssp")
+
+
+def with_ssd(ssp: Path, path: Path, change) -> Path:
+    """A copy of `ssp` whose SystemStructure.ssd is change(text)."""
+    with zipfile.ZipFile(ssp) as source, zipfile.ZipFile(path, "w") as target:
+        for info in source.infolist():
+            data = source.read(info)
+            target.writestr(info, change(data.decode()) if info.filename == SSD_NAME else data)
+    return path
+
+
+def test_info_of_an_archive_leaves_no_copy_of_its_fmus(small_ssp, tmp_path):
+    temp = tmp_path / "temp"
+    temp.mkdir()
+    result = subprocess.run([sys.executable, "-m", "quadcosim", "info", str(small_ssp)],
+                            cwd=REPO, capture_output=True, text=True, timeout=120,
+                            env={**os.environ, "TMPDIR": str(temp)})
+    assert result.returncode == 0, result.stderr
+    assert result.stdout.startswith("small: 1 components") and "m=2.5" in result.stdout
+    assert not [f for f in temp.rglob("*") if f.is_file()]
+
+
+def test_validate_refuses_an_unknown_algorithm_as_run_does(small_ssp, tmp_path):
+    ssp = with_ssd(small_ssp, tmp_path / "newton.ssp",
+                   lambda text: text.replace('algorithm="gauss-seidel"', 'algorithm="newton"'))
+    validate = quadcosim("validate", ssp)
+    assert validate.returncode == 1
+    assert (f"{ssp}: 1 problem(s)\n  - it records the algorithm 'newton', which `quadcosim run` "
+            "refuses; valid: gauss-seidel, jacobi") in validate.stdout
+    run = quadcosim("run", ssp, "--output", tmp_path / "out", "--quiet")
+    assert run.returncode == 2 and "records the algorithm 'newton'" in run.stderr
+
+
+def test_validate_names_a_damaged_member_and_goes_on(small_ssp, fmu_dir, tmp_path):
+    data = bytearray(small_ssp.read_bytes())
+    with zipfile.ZipFile(small_ssp) as z:
+        info = z.getinfo("resources/QuadrotorPlant.fmu")
+    start = info.header_offset + 30 + len(info.filename) + len(info.extra)
+    data[start + 500:start + 600] = bytes(100)
+    damaged = tmp_path / "damaged.ssp"
+    damaged.write_bytes(bytes(data))
+    result = quadcosim("validate", damaged, fmu_dir / "ForcePulses.fmu")
+    assert result.returncode == 1 and "Traceback" not in result.stderr
+    assert f"  - {damaged}: entry 'resources/QuadrotorPlant.fmu' is damaged (" in result.stdout
+    assert "ForcePulses.fmu: no problems found" in result.stdout
+    run = quadcosim("run", damaged, "--output", tmp_path / "out", "--quiet")
+    assert run.returncode == 2
+    assert run.stderr.startswith(f"error: {damaged}: entry 'resources/QuadrotorPlant.fmu' is "
+                                 "damaged (")
+
+
+@pytest.mark.parametrize("make, message", [
+    (os.mkfifo, "a FIFO (named pipe), not a regular file"),
+    (lambda path: path.with_name("x" * 300 + ".ssp"),
+     "the name is too long for the file system (at most 255 bytes per name)"),
+])
+def test_a_system_file_that_is_no_file_is_named(tmp_path, make, message):
+    path = tmp_path / "pipe.ssp"
+    path = make(path) or path
+    result = quadcosim("run", path, "--quiet")
+    assert result.returncode == 2 and "Traceback" not in result.stderr
+    assert result.stderr == f"error: SSP file {path}: {message}\n"
+
+
+def test_an_over_long_output_folder_is_named(fmu_dir, tmp_path):
+    out = tmp_path / ("o" * 300)
+    result = quadcosim("run", "--stop-time", "0.01", "--fmu-dir", fmu_dir, "--output", out)
+    assert result.returncode == 2 and "Traceback" not in result.stderr
+    assert result.stderr == (f"error: cannot create the output folder {out}: the name is too "
+                             "long for the file system (at most 255 bytes per name)\n")
