@@ -22,7 +22,7 @@ import os
 import signal
 import sys
 import threading
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
 
 STOP_SIGNALS = (signal.SIGINT, signal.SIGTERM, signal.SIGHUP)
 STOP_SECONDS = 5.0  # from the signal until a run that has not stopped is wound up anyway
@@ -36,6 +36,33 @@ _last_signal: int | None = None
 def last_stop_signal() -> int | None:
     """The stop signal this process noted last (None: none), for its exit status 128 + n."""
     return _last_signal
+
+
+@contextlib.contextmanager
+def terminate_as_ctrl_c() -> Iterator[None]:
+    """For the duration of the `with`, SIGTERM and SIGHUP act as Ctrl-C: whoever handles SIGINT
+    (a study, which forwards it to its runs' processes) acts on them, and the exit status
+    still names the signal (last_stop_signal). Not over an inherited SIG_IGN; and while SIGINT
+    is ignored, the signal keeps its own default action."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    previous = {signum: signal.signal(signum, _as_ctrl_c) for signum in STOP_SIGNALS[1:]
+                if signal.getsignal(signum) not in (signal.SIG_IGN, None)}
+    try:
+        yield
+    finally:
+        for signum, handler in previous.items():
+            signal.signal(signum, handler)
+
+
+def _as_ctrl_c(signum: int, _frame) -> None:
+    global _last_signal
+    _last_signal = signum
+    if signal.getsignal(signal.SIGINT) is signal.SIG_IGN:
+        signal.signal(signum, signal.SIG_DFL)
+        signal.raise_signal(signum)
+    signal.raise_signal(signal.SIGINT)
 
 
 class NotedInterrupt:

@@ -16,6 +16,7 @@ import numpy as np
 
 from quadcosim.orchestrator.engine.checks import check_system
 from quadcosim.orchestrator.engine.interface import read_interface
+from quadcosim.orchestrator.engine.interrupts import terminate_as_ctrl_c
 from quadcosim.orchestrator.engine.master import Master, SystemCheckError
 from quadcosim.orchestrator.engine.recorder import read_results
 from quadcosim.orchestrator.studies.batch import run_controllers, study_system
@@ -138,13 +139,16 @@ def run_study(scenario_path: Path = PAPER, fmu_dir: Path = Path("fmus"),
               out_dir: Path = Path("results/paper"), overrides: dict | None = None,
               stop: float | None = None, progress: bool = True,
               echo: Callable[[str], object] = print) -> dict:
-    """Run both controllers, then write figures, table.md/json and report.md."""
+    """Run both controllers, then write figures, table.md/json and report.md; raises
+    FolderInUseError when another live study holds `out_dir`, KeyboardInterrupt when stopped
+    by Ctrl-C, SIGTERM or SIGHUP (the runs' files kept)."""
     wall0 = clock.perf_counter()
     ensure_fmus(fmu_dir, echo)
     out_dir = Path(out_dir)
     check_study(load_scenario(scenario_path), fmu_dir, overrides or {}, stop)
     out_dir.mkdir(parents=True, exist_ok=True)
-    with folder_lock(out_dir, "quadcosim study"):  # FolderInUseError: another study is there
+    # SIGTERM, SIGHUP: stopped as by Ctrl-C, which the batch forwards to the runs' processes.
+    with folder_lock(out_dir, "quadcosim study"), terminate_as_ctrl_c():
         return _study_in(scenario_path, fmu_dir, out_dir, overrides, stop, progress, echo,
                          wall0)
 

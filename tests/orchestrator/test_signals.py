@@ -91,3 +91,22 @@ def test_a_step_that_never_returns_still_stops_within_the_bound(fmu_dir, hang_fm
     data = read_results(out / "results.csv")
     assert data["time"].tolist() == pytest.approx([0.0, 0.01, 0.02, 0.03, 0.04, 0.05])
     assert [p.name for p in temp.iterdir()] == [f"quadcosim-ssp-{getpass.getuser()}"]  # cache
+
+
+def test_sigterm_stops_a_study_as_ctrl_c_does(fmu_dir, tmp_path):
+    # The study's batch forwards Ctrl-C to its workers; SIGTERM killed the study process, and
+    # left its workers to notice their parent gone (issue 27, defect 8).
+    out, temp = tmp_path / "study", tmp_path / "temp"
+    process = start(["study", "--stop-time", "30", "--fmu-dir", fmu_dir, "--output", out], temp)
+    wait_for_rows(out / "idapbc" / "results.csv", 5_000)
+    wait_for_rows(out / "backstepping" / "results.csv", 5_000)
+    process.send_signal(signal.SIGTERM)
+    _, stderr = process.communicate(timeout=120)
+    assert process.returncode == 128 + signal.SIGTERM, stderr
+    assert f"interrupted; the runs so far are in {out}/" in stderr
+    for run in ("idapbc", "backstepping"):
+        summary = json.loads((out / run / "summary.json").read_text())
+        assert summary["status"] == "interrupted"
+        assert read_results(out / run / "results.csv")["time"][-1] == summary["end_time"] < 30
+    assert not list(out.rglob(".quadcosim.lock"))
+    assert list(temp.iterdir()) == []
