@@ -78,7 +78,7 @@ def test_model_description_declares_the_parameter_ranges(plant_fmu):
     assert declared["m"] == ("0.0", None) and declared["g"] == ("0.0", None)
     assert declared["alpha"] == (repr(-math.pi / 2), repr(math.pi / 2))
     assert declared["theta0"] == ("-" + pitch, pitch)
-    assert declared["n_substeps"] == ("1", None) and declared["noise_seed"] == ("0", None)
+    assert declared["n_substeps"] == ("1", "1000") and declared["noise_seed"] == ("0", None)
     assert set(declared) == {"m", "l", "b", "k_tau", "g", "alpha", "Omega2_max", "theta0",
                              "noise_std_lin", "noise_std_ang", "noise_seed", "n_substeps"}
 
@@ -142,7 +142,7 @@ def test_outputs_during_initialization_show_the_initial_state(plant_fmu):
     ("l", 0.0, "l = 0.0 must be"),
     ("b", 0.0, "b = 0.0 must be"),
     ("Ixy", 0.05, "not positive definite"),
-    ("n_substeps", 0, "n_substeps = 0 must be an integer >= 1"),
+    ("n_substeps", 0, "n_substeps = 0 must lie in [1, 1000]"),
     ("noise_seed", -3, "noise_seed = -3 must be an integer >= 0"),
     ("noise_std_lin", -0.1, "noise_std_lin = -0.1 must be a finite number >= 0"),
 ])
