@@ -17,6 +17,7 @@ import math
 import os
 import shutil
 import stat
+import struct
 import tempfile
 import time as clock
 import xml.etree.ElementTree as ET
@@ -373,7 +374,8 @@ class _Entries(_Disk):
     def _damage_named(self, name: str) -> Iterator[None]:
         try:
             yield
-        except (zipfile.BadZipFile, zlib.error, EOFError, NotImplementedError) as error:
+        except (zipfile.BadZipFile, zlib.error, EOFError, NotImplementedError,
+                RuntimeError) as error:  # RuntimeError: an encrypted entry
             raise SspError(f"{self.archive}: entry {name!r} is damaged ({error})") from None
 
     def unpack(self) -> None:
@@ -587,7 +589,7 @@ def read_ssp_contents(path: Path, *, unpack: bool = True) -> SspContents:
                 _parse(document, "SystemStructureDescription", SSD_NS), document)
             if unpack:
                 files.unpack()
-    except zipfile.BadZipFile as error:
+    except (zipfile.BadZipFile, struct.error, EOFError, NotImplementedError) as error:
         raise SspError(f"{path}: damaged archive ({error})") from None
     if unpack:
         _check_value_types(contents.system, typed)
@@ -661,7 +663,7 @@ def _parse(document: _Document, root_tag: str, namespace: str) -> ET.Element:
                        f"{MAX_XML_BYTES})")
     try:
         root = ET.fromstring(data)
-    except ET.ParseError as error:
+    except (ET.ParseError, LookupError) as error:  # LookupError: an unknown encoding declared
         raise SspError(f"{document}: not an SSP file (XML error: {error})") from None
     if root.tag != f"{{{namespace}}}{root_tag}":
         raise SspError(f"{document}: not an SSP file (root element is {root.tag}, expected "

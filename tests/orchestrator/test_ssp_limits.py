@@ -267,3 +267,21 @@ def test_a_string_for_a_real_is_refused(tmp_path, fmu_dir):
             "parameter 'm': ssv:String value '2.75' for a variable the FMU declares Real; "
             "write it as ssv:Real")):
         read_ssp(ssd)
+
+
+def test_an_unknown_declared_encoding_is_an_xml_error(tmp_path, fmu_dir):
+    ssd = bare(tmp_path, fmu_dir / PLANT, SSD.replace('encoding="UTF-8"', 'encoding="UTF-9"'))
+    with pytest.raises(SspError, match=re.escape(f"{ssd}: not an SSP file (XML error: unknown "
+                                                 "encoding")):
+        read_ssp(ssd)
+
+
+def test_an_archive_needing_an_unknown_zip_version_is_damaged(tmp_path, plant_bytes):
+    path = archive_of(tmp_path / "v.ssp", good_entries(plant_bytes))
+    data = bytearray(path.read_bytes())
+    central = data.index(b"PK\x01\x02")
+    data[central + 6:central + 8] = (66).to_bytes(2, "little")  # "needs zip version 6.6"
+    path.write_bytes(bytes(data))
+    with pytest.raises(SspError, match=re.escape(f"{path}: damaged archive (zip file version "
+                                                 "6.6)")):
+        read_ssp(path)
