@@ -30,6 +30,7 @@ from quadcosim.orchestrator.engine.fmu import (
 )
 from quadcosim.orchestrator.engine.inputs import (
     describe_os_error,
+    file_problem,
     is_double,
     is_integer,
     looks_numeric,
@@ -368,10 +369,14 @@ def cmd_validate(args: argparse.Namespace) -> int:
                 loops.append((f"paper loop ({c})", closed_loop(scenario, args.fmu_dir, c)))
             except ScenarioError as error:
                 loops.append((f"paper loop ({c})", error))
-    missing = [str(path) for path in files if not path.exists()]
+    problems = {path: file_problem(path) for path in files}
+    missing = [str(path) for path, why in problems.items() if why == "no such file"]
     if missing:
         raise UsageError(f"{', '.join(missing)}: no such file")
     for path in files:  # in the order given, each file's problems or "no problems found"
+        if problems[path] is not None and not problems[path].startswith("a folder"):
+            failed |= _report(str(path), [f"{path}: {problems[path]}"])  # a FIFO would block
+            continue
         if path.suffix.lower() == ".fmu":
             failed |= _report(str(path), _fmu_problems(path))
             continue
@@ -422,9 +427,12 @@ def _report(label: str, problems: list[str]) -> bool:
 
 
 def cmd_info(args: argparse.Namespace) -> int:
-    if not args.file.exists():
+    why = file_problem(args.file)
+    if why == "no such file":
         raise UsageError(f"{args.file} does not exist (run `make fmus`, or `make ssp` for the "
                          "paper loops' .ssp)")
+    if why is not None and not why.startswith("a folder"):  # a FIFO would block the reading
+        raise UsageError(f"{args.file}: {why}")
     suffix = args.file.suffix.lower()
     if suffix in (".ssp", ".ssd"):
         contents = read_ssp_contents(args.file, unpack=False)  # info leaves no FMU copies

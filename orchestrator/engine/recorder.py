@@ -7,6 +7,7 @@ import math
 import os
 import subprocess
 import sys
+import threading
 import time as clock
 from array import array
 from pathlib import Path
@@ -37,6 +38,9 @@ class CsvRecorder(Observer):
         self.path, self.flush_seconds, self.batch_rows = Path(path), flush_seconds, batch_rows
         self.rows = 0
         self.writer: subprocess.Popen | None = None
+        # A stop signal's watchdog may finish the recorder from its thread while the run's
+        # thread still records (interrupts.NotedInterrupt): one at a time, no row lost.
+        self._sending = threading.Lock()
 
     def start(self, system: System, columns: list[str]) -> None:
         self.path.parent.mkdir(parents=True, exist_ok=True)
@@ -55,11 +59,12 @@ class CsvRecorder(Observer):
             stdin=subprocess.PIPE, stderr=subprocess.PIPE, start_new_session=True)
 
     def record(self, row: list) -> None:
-        self.batch.fromlist(row)  # half the time of extend() for a list (measured)
-        self.rows += 1
-        if (len(self.batch) >= self.batch_values
-                or clock.monotonic() - self.last_send >= self.flush_seconds):
-            self._send()
+        with self._sending:
+            self.batch.fromlist(row)  # half the time of extend() for a list (measured)
+            self.rows += 1
+            if (len(self.batch) >= self.batch_values
+                    or clock.monotonic() - self.last_send >= self.flush_seconds):
+                self._send()
 
     def _send(self) -> None:
         try:
@@ -73,6 +78,10 @@ class CsvRecorder(Observer):
     def finish(self, result: RunResult) -> None:
         if self.writer is None:
             return
+        with self._sending:
+            self._finish_writer()
+
+    def _finish_writer(self) -> None:
         try:
             if self.writer.poll() is None:
                 self._send()

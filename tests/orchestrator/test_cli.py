@@ -531,3 +531,17 @@ def test_an_over_long_output_folder_is_named(fmu_dir, tmp_path):
     assert result.returncode == 2 and "Traceback" not in result.stderr
     assert result.stderr == (f"error: cannot create the output folder {out}: the name is too "
                              "long for the file system (at most 255 bytes per name)\n")
+
+
+def test_a_fifo_given_as_an_fmu_is_named_not_read(fmu_dir, tmp_path):
+    # Reading a FIFO blocks until someone writes to it: `info` and `validate` would hang.
+    fifo = tmp_path / "Plant.fmu"
+    os.mkfifo(fifo)
+    info = quadcosim("info", fifo)
+    assert info.returncode == 2 and info.stderr == (f"error: {fifo}: a FIFO (named pipe), not "
+                                                    "a regular file\n")
+    validate = quadcosim("validate", fifo, fmu_dir / "ForcePulses.fmu")
+    assert validate.returncode == 1
+    assert f"{fifo}: 1 problem(s)\n  - {fifo}: a FIFO (named pipe), not a regular file" in \
+        validate.stdout
+    assert "ForcePulses.fmu: no problems found" in validate.stdout
