@@ -131,6 +131,7 @@ def test_a_symbolic_link_named_results_csv_is_not_followed(fmu_dir, tmp_path):
     assert not (out / "results.csv").is_symlink() and len(read_results(out / "results.csv")) == 6
 
 
+@pytest.mark.slow
 def test_a_study_holds_its_folder(fmu_dir, held):
     folder, pid = held
     result = subprocess.run([sys.executable, "-m", "quadcosim", "study", "--stop-time", "0.05",

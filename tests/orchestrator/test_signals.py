@@ -69,6 +69,7 @@ def hang_fmu(tmp_path_factory) -> Path:
                  tmp_path_factory.mktemp("hang"))
 
 
+@pytest.mark.slow
 def test_a_step_that_never_returns_still_stops_within_the_bound(fmu_dir, hang_fmu, tmp_path):
     plant = Component("plant", fmu_dir / "QuadrotorPlant.fmu")
     system = System([Component("hang", hang_fmu), plant], [], Experiment(stop=10.0), name="hang")
@@ -93,6 +94,7 @@ def test_a_step_that_never_returns_still_stops_within_the_bound(fmu_dir, hang_fm
     assert [p.name for p in temp.iterdir()] == [f"quadcosim-ssp-{getpass.getuser()}"]  # cache
 
 
+@pytest.mark.slow
 def test_sigterm_stops_a_study_as_ctrl_c_does(fmu_dir, tmp_path):
     # The study's batch forwards Ctrl-C to its workers; SIGTERM killed the study process, and
     # left its workers to notice their parent gone (issue 27, defect 8).
