@@ -457,10 +457,30 @@ class Master:
     def stop_requested(self) -> bool:
         return self._interrupt.pressed
 
+    def _abandon(self, observers: Sequence[Observer], pool: FmuPool, wall0: float) -> bool:
+        """In the interrupt's watchdog thread, when a stop signal was not acted on in time (an
+        FMU call that does not return): the observers finished with the rows so far and the
+        unpacked FMUs removed; False when the run has left its FMU calls and ends by itself."""
+        if not self._finishing.acquire(blocking=False):
+            return False
+        experiment = self.system.experiment
+        result = RunResult("interrupted", f"{self._interrupt.reason}; stopped after "
+                           f"{self._interrupt.stop_seconds:g} s without waiting for an FMU call "
+                           "that had not returned",
+                           experiment.start + self.completed * experiment.step, self.completed,
+                           clock.perf_counter() - wall0, ["time", *self.columns],
+                           {n: i.guid for n, i in self.interfaces.items()})
+        for observer in observers:
+            with contextlib.suppress(Exception):  # every observer is finished, come what may
+                observer.finish(result)
+        pool.close()
+        return True
+
     def _run(self, observers: Sequence[Observer]) -> RunResult:
+        experiment = self.system.experiment
         pool, self._instances = FmuPool(), {}
         wall0 = clock.perf_counter()
-        self._finishing = threading.Lock()
+        self._finishing = threading.Lock()  # taken by the run's end, or by _abandon
         self._interrupt.overdue = lambda: self._abandon(observers, pool, wall0)
         status, message, self.completed, self._started = "completed", "", 0, False
         try:
@@ -488,22 +508,15 @@ class Master:
             status, message = "failed", (f"{type(error).__name__}: {error} (at {where.filename}"
                                          f":{where.lineno} in {where.name})")
         finally:
+            if not self._finishing.acquire(blocking=False):
+                threading.Event().wait()  # the watchdog is winding up (interrupts): it ends us
             for inst in self._instances.values():
                 inst.free()
             pool.close()
-        result = self._result(status, message, wall0)
-        if not self._finishing.acquire(blocking=False):
-            threading.Event().wait()  # the watchdog is winding up (interrupts): it ends us
-        self._finish(observers, result)
-        return result
-
-    def _result(self, status: str, message: str, wall0: float) -> RunResult:
-        end_time = self.system.experiment.start + self.completed * self.system.experiment.step
-        return RunResult(status, message, end_time, self.completed,
-                         clock.perf_counter() - wall0, ["time", *self.columns],
-                         {n: i.guid for n, i in self.interfaces.items()})
-
-    def _finish(self, observers: Sequence[Observer], result: RunResult) -> None:
+        end_time = experiment.start + self.completed * experiment.step
+        result = RunResult(status, message, end_time, self.completed,
+                           clock.perf_counter() - wall0, ["time", *self.columns],
+                           {n: i.guid for n, i in self.interfaces.items()})
         for observer in observers:
             try:
                 observer.finish(result)
@@ -511,19 +524,7 @@ class Master:
                 if result.ok:
                     result.status = "failed"
                     result.message = str(ObserverError(observer, "to finish", error))
-
-    def _abandon(self, observers: Sequence[Observer], pool: FmuPool, wall0: float) -> bool:
-        """In the interrupt's watchdog thread, when a stop signal was not acted on in time (an
-        FMU call that does not return): the observers finished with the rows so far and the
-        unpacked FMUs removed, unless the run is winding up by itself (False)."""
-        if not self._finishing.acquire(blocking=False):
-            return False
-        self._finish(observers, self._result(
-            "interrupted", f"{self._interrupt.reason}; stopped after "
-            f"{self._interrupt.stop_seconds:g} s without waiting for an FMU call that had not "
-            "returned", wall0))
-        pool.close()
-        return True
+        return result
 
     def _record_failure_state(self, observers, error: FmuCallError) -> None:
         """One last row with the outputs as the failure left them: after a failed doStep(t, h)
