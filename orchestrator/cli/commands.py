@@ -94,6 +94,12 @@ class UsageError(Exception):
     """A mistake on the command line (exit code 2)."""
 
 
+def interrupted_status() -> int:
+    """128 + the stop signal noted (130 for Ctrl-C, 143 for SIGTERM, 129 for SIGHUP), as a
+    shell reports a process that signal ended."""
+    return 128 + (last_stop_signal() or signal.SIGINT)
+
+
 NON_FINITE = ("inf", "+inf", "-inf", "nan")
 
 
@@ -514,12 +520,6 @@ def cmd_plot(args: argparse.Namespace) -> int:
     for path in draw_figures(dict(zip(labels, args.runs)), out):
         print(f"wrote {path}")
     return 0
-
-
-def interrupted_status() -> int:
-    """128 + the stop signal noted (130 for Ctrl-C, 143 for SIGTERM, 129 for SIGHUP), as a
-    shell reports a process that signal ended."""
-    return 128 + (last_stop_signal() or signal.SIGINT)
 
 
 COMMANDS = {"run": cmd_run, "export-ssp": cmd_export, "validate": cmd_validate,

@@ -139,9 +139,7 @@ def run_study(scenario_path: Path = PAPER, fmu_dir: Path = Path("fmus"),
               out_dir: Path = Path("results/paper"), overrides: dict | None = None,
               stop: float | None = None, progress: bool = True,
               echo: Callable[[str], object] = print) -> dict:
-    """Run both controllers, then write figures, table.md/json and report.md; raises
-    FolderInUseError when another live study holds `out_dir`, KeyboardInterrupt when stopped
-    by Ctrl-C, SIGTERM or SIGHUP (the runs' files kept)."""
+    """Run both controllers, then write figures, table.md/json and report.md."""
     wall0 = clock.perf_counter()
     ensure_fmus(fmu_dir, echo)
     out_dir = Path(out_dir)
@@ -156,7 +154,9 @@ def run_study(scenario_path: Path = PAPER, fmu_dir: Path = Path("fmus"),
 def _study_in(scenario_path: Path, fmu_dir: Path, out_dir: Path, overrides: dict | None,
               stop: float | None, progress: bool, echo: Callable[[str], object],
               wall0: float) -> dict:
-    """The runs, figures, table and report into the (locked) output folder."""
+    """The runs, figures, table and report into the output folder, which run_study holds
+    (FolderInUseError for another live study there); stopped by Ctrl-C, SIGTERM or SIGHUP it
+    raises KeyboardInterrupt, the runs' files kept."""
     summaries = run_controllers(scenario_path, STUDY_CONTROLLERS, fmu_dir, out_dir,
                                 overrides or {}, stop, LABELS if progress else None)
     if any(s["status"] == "interrupted" for s in summaries.values()) or len(summaries) < len(
