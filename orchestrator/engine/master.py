@@ -431,7 +431,7 @@ class Master:
         finally:
             self._running.release()
         if self.stop_requested and result.status != "interrupted":
-            signal.raise_signal(signal.SIGINT)
+            signal.raise_signal(self._interrupt.signum)
         return result
 
     @property
@@ -439,10 +439,31 @@ class Master:
         """Whether Ctrl-C was pressed during the last run."""
         return self._interrupt.pressed
 
+    def _abandon(self, observers: Sequence[Observer], pool: FmuPool, wall0: float) -> bool:
+        """In the interrupt's watchdog thread, when a stop signal was not acted on in time (an
+        FMU call that does not return): the observers finished with the rows so far and the
+        unpacked FMUs removed; False when the run has left its FMU calls and ends by itself."""
+        if not self._finishing.acquire(blocking=False):
+            return False
+        experiment = self.system.experiment
+        result = RunResult("interrupted", f"{self._interrupt.reason}; stopped after "
+                           f"{self._interrupt.stop_seconds:g} s without waiting for an FMU call "
+                           "that had not returned",
+                           experiment.start + self.completed * experiment.step, self.completed,
+                           clock.perf_counter() - wall0, ["time", *self.columns],
+                           {n: i.guid for n, i in self.interfaces.items()})
+        for observer in observers:
+            with contextlib.suppress(Exception):  # every observer is finished, come what may
+                observer.finish(result)
+        pool.close()
+        return True
+
     def _run(self, observers: Sequence[Observer]) -> RunResult:
         experiment = self.system.experiment
         pool, self._instances = FmuPool(), {}
         wall0 = clock.perf_counter()
+        self._finishing = threading.Lock()  # taken by the run's end, or by _abandon
+        self._interrupt.overdue = lambda: self._abandon(observers, pool, wall0)
         status, message, self.completed, self._started = "completed", "", 0, False
         ended: SimulationEnded | None = None
         try:
@@ -468,13 +489,15 @@ class Master:
         except (ObserverError, UnpackError) as error:
             status, message = "failed", str(error)
         except KeyboardInterrupt:
-            status, message = "interrupted", "interrupted by the user (Ctrl-C)"
+            status, message = "interrupted", self._interrupt.reason
         except Exception as error:  # unforeseen: the observers are finished all the same
             logging.getLogger(__name__).debug("the run failed", exc_info=True)
             where = traceback.extract_tb(error.__traceback__)[-1]
             status, message = "failed", (f"{type(error).__name__}: {error} (at {where.filename}"
                                          f":{where.lineno} in {where.name})")
         finally:
+            if not self._finishing.acquire(blocking=False):
+                threading.Event().wait()  # the watchdog is winding up (interrupts): it ends us
             for inst in self._instances.values():
                 inst.free()
             pool.close()

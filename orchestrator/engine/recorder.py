@@ -4,8 +4,10 @@ Each sees only the rows the master hands it (libcosim's observer idea)."""
 
 import itertools
 import math
+import os
 import subprocess
 import sys
+import threading
 import time as clock
 from array import array
 from pathlib import Path
@@ -47,6 +49,9 @@ class CsvRecorder(Observer):
         self.path, self.flush_seconds, self.batch_rows = Path(path), flush_seconds, batch_rows
         self.rows = 0
         self.writer: subprocess.Popen | None = None
+        # A stop signal's watchdog may finish the recorder from its thread while the run's
+        # thread still records (interrupts.NotedInterrupt): one at a time, no row lost.
+        self._sending = threading.Lock()
 
     def start(self, system: System, columns: list[str]) -> None:
         """Write the header and start the writer process.
@@ -59,7 +64,10 @@ class CsvRecorder(Observer):
             The recorded columns after "time".
         """
         self.path.parent.mkdir(parents=True, exist_ok=True)
-        self.path.write_text(",".join(["time", *columns]) + "\n", encoding="utf-8")
+        # Not through a symbolic link: one planted as results.csv would have its target written.
+        header = os.open(self.path, os.O_WRONLY | os.O_CREAT | os.O_TRUNC | os.O_NOFOLLOW, 0o644)
+        with open(header, "w", encoding="utf-8") as out:
+            out.write(",".join(["time", *columns]) + "\n")
         width = len(columns) + 1
         rows = self.batch_rows if self.batch_rows is not None else SEND_BYTES // (8 * width)
         self.batch_values = width * max(1, rows)
@@ -83,11 +91,12 @@ class CsvRecorder(Observer):
         OSError
             When the writer has stopped (a full disk); the message gives its last word.
         """
-        self.batch.fromlist(row)  # half the time of extend() for a list (measured)
-        self.rows += 1
-        if (len(self.batch) >= self.batch_values
-                or clock.monotonic() - self.last_send >= self.flush_seconds):
-            self._send()
+        with self._sending:
+            self.batch.fromlist(row)  # half the time of extend() for a list (measured)
+            self.rows += 1
+            if (len(self.batch) >= self.batch_values
+                    or clock.monotonic() - self.last_send >= self.flush_seconds):
+                self._send()
 
     def _send(self) -> None:
         try:
@@ -113,6 +122,10 @@ class CsvRecorder(Observer):
         """
         if self.writer is None:
             return
+        with self._sending:
+            self._finish_writer()
+
+    def _finish_writer(self) -> None:
         try:
             if self.writer.poll() is None:
                 self._send()

@@ -16,9 +16,11 @@ import numpy as np
 
 from quadcosim.orchestrator.engine.checks import SystemCheckError, check_system
 from quadcosim.orchestrator.engine.interface import read_interface
+from quadcosim.orchestrator.engine.interrupts import terminate_as_ctrl_c
 from quadcosim.orchestrator.engine.master import Master
 from quadcosim.orchestrator.engine.recorder import read_results
 from quadcosim.orchestrator.studies.batch import run_controllers, study_system
+from quadcosim.orchestrator.studies.folder_lock import folder_lock
 from quadcosim.orchestrator.studies.metrics import TrackingMetrics, hover_omega2
 from quadcosim.orchestrator.studies.plots import FIGURES, draw_figures, pulse_instants, until
 from quadcosim.orchestrator.studies.report import write_report, write_table
@@ -146,7 +148,20 @@ def run_study(scenario_path: Path = PAPER, fmu_dir: Path = Path("fmus"),
     wall0 = clock.perf_counter()
     ensure_fmus(fmu_dir, echo)
     out_dir = Path(out_dir)
-    check_study(load_scenario(scenario_path), fmu_dir, overrides or {}, stop)
+    check_study(load_scenario(scenario_path), fmu_dir, overrides or {}, stop, controllers)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    # SIGTERM, SIGHUP: stopped as by Ctrl-C, which the batch forwards to the runs' processes.
+    with folder_lock(out_dir, "quadcosim study"), terminate_as_ctrl_c():
+        return _study_in(scenario_path, fmu_dir, out_dir, overrides, stop, progress, echo,
+                         wall0, controllers)
+
+
+def _study_in(scenario_path: Path, fmu_dir: Path, out_dir: Path, overrides: dict | None,
+              stop: float | None, progress: bool, echo: Callable[[str], object],
+              wall0: float, controllers: tuple[str, ...]) -> dict:
+    """The runs, figures, table and report into the output folder, which run_study holds
+    (FolderInUseError for another live study there); stopped by Ctrl-C, SIGTERM or SIGHUP it
+    raises KeyboardInterrupt, the runs' files kept."""
     summaries = run_controllers(scenario_path, controllers, fmu_dir, out_dir,
                                 overrides or {}, stop, LABELS if progress else None)
     if any(s["status"] == "interrupted" for s in summaries.values()) or len(summaries) < len(
