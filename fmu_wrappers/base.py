@@ -41,6 +41,31 @@ class Var:
     maximum: float | None = None
 
 
+def signals_of(names: tuple[str, ...], causality: str, unit_of: dict[str, str],
+               description_of: dict[str, str],
+               display_unit_of: dict[str, str]) -> tuple[Var, ...]:
+    """FMU inputs or outputs for the loop's signal `names`, described from its vocabulary.
+
+    Parameters
+    ----------
+    names : tuple of str
+        The signals, in value-reference order.
+    causality : str
+        "input" or "output".
+    unit_of, description_of : dict
+        Each signal's SI unit and description.
+    display_unit_of : dict
+        The display unit of the signals that have one.
+
+    Returns
+    -------
+    tuple of Var
+        One variable per name, starting at 0.0.
+    """
+    return tuple(Var(n, causality, unit_of[n], description_of[n], 0.0, display_unit_of.get(n, ""))
+                 for n in names)
+
+
 def parameters_of(cls: type, exclude: tuple[str, ...] = ()) -> tuple[Var, ...]:
     """FMU parameters from a parameter dataclass whose fields are `quadcosim.quantity` fields."""
     return tuple(

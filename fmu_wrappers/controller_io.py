@@ -12,14 +12,11 @@ from quadcosim.controllers.signals import (
     CONTROLLER_INPUT_UNIT_OF,
     CONTROLLER_INPUTS,
 )
-from quadcosim.fmu_wrappers.base import TableSlave, Var
+from quadcosim.fmu_wrappers.base import TableSlave, Var, signals_of
 from quadcosim.plant.signals import ROTOR_COMMANDS
 
-INPUTS = tuple(
-    Var(n, "input", CONTROLLER_INPUT_UNIT_OF[n], CONTROLLER_INPUT_DESCRIPTION[n], 0.0,
-        CONTROLLER_INPUT_DISPLAY_UNIT_OF.get(n, ""))
-    for n in CONTROLLER_INPUTS
-)
+INPUTS = signals_of(CONTROLLER_INPUTS, "input", CONTROLLER_INPUT_UNIT_OF,
+                    CONTROLLER_INPUT_DESCRIPTION, CONTROLLER_INPUT_DISPLAY_UNIT_OF)
 N_IN = len(INPUTS)
 COMMAND = N_IN  # value reference of Omega2_1; diagnostics follow Omega2_4
 

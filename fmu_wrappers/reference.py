@@ -14,13 +14,10 @@ from quadcosim.controllers.signals import (
 from quadcosim.fmu_wrappers.base import (
     TableSlave as Fmi2Slave,  # pythonfmu finds "(Fmi2Slave)" by text
 )
-from quadcosim.fmu_wrappers.base import Var, parameters_of
+from quadcosim.fmu_wrappers.base import parameters_of, signals_of
 
-OUTPUTS = tuple(
-    Var(n, "output", REFERENCE_UNIT_OF[n], REFERENCE_DESCRIPTION[n], 0.0,
-        REFERENCE_DISPLAY_UNIT_OF.get(n, ""))
-    for n in REFERENCE_SIGNALS
-)
+OUTPUTS = signals_of(REFERENCE_SIGNALS, "output", REFERENCE_UNIT_OF, REFERENCE_DESCRIPTION,
+                     REFERENCE_DISPLAY_UNIT_OF)
 
 
 class ReferenceTrajectory(Fmi2Slave):

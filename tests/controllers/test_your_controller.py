@@ -3,7 +3,6 @@ passes its own tests and tracks the paper's path in the loop; a controller FMU g
 drops into the loop, and one that does not fit is refused with every unfed signal named."""
 
 import json
-import os
 import subprocess
 import sys
 
@@ -14,6 +13,7 @@ from quadcosim.fmu_wrappers.catalog import SlaveScriptError, spec_for_file
 from quadcosim.fmu_wrappers.scaffold import ScaffoldError, class_name, new_controller
 from quadcosim.orchestrator.studies.run import run_system
 from quadcosim.orchestrator.studies.scenarios import ScenarioError, closed_loop, load_scenario
+from tests.cli_runner import quadcosim
 
 
 @pytest.fixture(scope="module")
@@ -95,12 +95,6 @@ def test_a_script_without_exactly_one_slave_is_refused(tmp_path, text, why):
     script.write_text(text)
     with pytest.raises(SlaveScriptError, match=why):
         spec_for_file(script)
-
-
-def quadcosim(*args, cwd=None, fmu_dir=None):
-    env = {**os.environ, **({"QUADCOSIM_FMU_DIR": str(fmu_dir)} if fmu_dir else {})}
-    return subprocess.run([sys.executable, "-m", "quadcosim", *map(str, args)], cwd=cwd,
-                          env=env, capture_output=True, text=True, timeout=600)
 
 
 def test_the_command_line_takes_a_controller_from_nothing_to_a_run(tmp_path, fmu_dir):

@@ -17,13 +17,9 @@ from quadcosim.orchestrator.engine.recorder import read_results
 from quadcosim.orchestrator.engine.ssp import SSD_NAME, read_ssp, write_ssp
 from quadcosim.orchestrator.engine.system import Component, Experiment, System
 from quadcosim.orchestrator.studies.scenarios import PAPER
+from tests.cli_runner import quadcosim
 
 REPO = Path(__file__).resolve().parents[2]
-
-
-def quadcosim(*args) -> subprocess.CompletedProcess:
-    return subprocess.run([sys.executable, "-m", "quadcosim", *map(str, args)], cwd=REPO,
-                          capture_output=True, text=True, timeout=300)
 
 
 @pytest.mark.parametrize("command", ["", "run", "export-ssp", "validate", "info", "study",

@@ -30,13 +30,9 @@ from quadcosim.orchestrator.engine.recorder import (
 from quadcosim.orchestrator.engine.system import Component, Experiment, System
 from quadcosim.orchestrator.studies.run import run_system
 from quadcosim.orchestrator.studies.scenarios import closed_loop, load_scenario
+from tests.cli_runner import quadcosim
 
 REPO = Path(__file__).resolve().parents[2]
-
-
-def quadcosim(*args, **kwargs) -> subprocess.CompletedProcess:
-    return subprocess.run([sys.executable, "-m", "quadcosim", *args], cwd=REPO,
-                          capture_output=True, text=True, timeout=300, **kwargs)
 
 
 def test_plant_discard_stops_the_run_with_the_state_and_keeps_results(fmu_dir, tmp_path):
