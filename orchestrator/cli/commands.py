@@ -51,6 +51,8 @@ from quadcosim.orchestrator.studies.scenarios import (
     closed_loop,
     load_scenario,
 )
+from quadcosim.orchestrator.studies.sweep.cli import add_commands as add_sweep_commands
+from quadcosim.orchestrator.studies.sweep.cli import cmd_sweep
 
 EXAMPLES = {
     "run": """examples:
@@ -194,6 +196,7 @@ def build_parser() -> argparse.ArgumentParser:
     plot.add_argument("--output", type=path_argument, help="figure folder (default: the single "
                       "run folder, or the parent of several)")
 
+    add_sweep_commands(command)
     return parser
 
 
@@ -479,7 +482,7 @@ def cmd_plot(args: argparse.Namespace) -> int:
 
 
 COMMANDS = {"run": cmd_run, "export-ssp": cmd_export, "validate": cmd_validate,
-            "info": cmd_info, "study": cmd_study, "plot": cmd_plot}
+            "info": cmd_info, "study": cmd_study, "plot": cmd_plot, "sweep": cmd_sweep}
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -219,7 +219,7 @@ def parse_values(text: str) -> list:
     if text.count(":") == 2 and "," not in text:
         start, stop, count = (part.strip() for part in text.split(":"))
         return evenly_spaced(float(start), float(stop), _count(count))
-    return [_scalar(item) for item in text.split(",") if item.strip()]
+    return [parse_scalar(item) for item in text.split(",") if item.strip()]
 
 
 def _count(text: str) -> int:
@@ -236,7 +236,8 @@ def evenly_spaced(start: float, stop: float, count: int) -> list[float]:
     return [start + (stop - start) * i / (count - 1) for i in range(count)]
 
 
-def _scalar(text: str):
+def parse_scalar(text: str):
+    """'1' -> 1, '0.5' -> 0.5, 'true' -> True, anything else the text (as `--set` reads)."""
     lowered = text.strip().lower()
     if lowered in ("true", "false"):
         return lowered == "true"

@@ -1,0 +1,152 @@
+"""`quadcosim sweep`: its options and what it does.
+
+Kept here, not in cli/commands.py, which only adds these parsers and their handlers: a
+handler turns the project's errors (SetupError: exit 2) into one line on stderr itself.
+"""
+
+import argparse
+import json
+import sys
+from collections.abc import Callable
+from pathlib import Path
+
+from quadcosim.errors import QuadcosimError
+from quadcosim.orchestrator.studies.sweep.results import SWEEP
+from quadcosim.orchestrator.studies.sweep.spec import (
+    RUN_LIMIT,
+    SweepSpecError,
+    build_spec,
+    load_spec_file,
+    parse_scalar,
+    parse_vary,
+)
+
+EXAMPLES = {
+    "sweep": """examples:
+  quadcosim sweep --controller idapbc --stop-time 12 --vary plant.noise_seed=1,2,3,4 \\
+      --output results/seeds
+  quadcosim sweep --vary plant.x0=-3:3:11 --vary plant.y0=-3:3:11 --stop-time 20 \\
+      --output results/basin                 # both laws, a 121-point grid each
+  quadcosim sweep my_sweep.json --workers 2 --output results/mine
+  quadcosim sweep my_sweep.json --scheduler tcp://10.0.0.5:8786 --output results/mine
+  quadcosim sweep --resume --output results/mine   # runs what an interrupted sweep misses
+(spec file, seeds, limits and files: docs/sweeps.md)"""
+}
+
+
+def add_commands(command: Callable[[str, str], argparse.ArgumentParser]) -> None:
+    """Add the `sweep` subcommand through the CLI's `command(name, help)`
+    (which makes a subparser)."""
+    sweep = command("sweep", "run a study of many co-simulations (grid, Monte Carlo, gains) "
+                    "on Dask: runs.csv, sweep.json, report")
+    sweep.epilog = EXAMPLES["sweep"]
+    sweep.add_argument("spec", nargs="?", type=Path, help="a sweep spec JSON file "
+                       "(docs/sweeps.md); the options below add to it or replace its keys")
+    sweep.add_argument("--controller", choices=["idapbc", "backstepping", "both"],
+                       help="the laws to run (default: the spec's, else both)")
+    sweep.add_argument("--scenario", type=Path, help="scenario JSON (default: the paper's)")
+    sweep.add_argument("--stop-time", type=float, help="stop time of every run in s")
+    sweep.add_argument("--vary", action="append", default=[], metavar="INST.PARAM=VALUES",
+                       help="v1,v2,... or start:stop:count (repeatable: a full grid)")
+    sweep.add_argument("--set", action="append", default=[], metavar="INST.PARAM=VALUE",
+                       help="a parameter fixed in every run (repeatable)")
+    sweep.add_argument("--seeds", type=int, help="noise-seed replicates: N plant noise seeds "
+                       "derived from --seed (docs/sweeps.md)")
+    sweep.add_argument("--seed", type=int, help="the sweep's seed (default 0)")
+    sweep.add_argument("--workers", type=int, help="worker processes of the embedded "
+                       "LocalCluster (default: one per core)")
+    sweep.add_argument("--scheduler", metavar="ADDRESS", help="run on an existing Dask "
+                       "cluster, e.g. tcp://127.0.0.1:8786, instead of an embedded one")
+    sweep.add_argument("--resume", action="store_true", help="run only the runs missing "
+                       "from --output (the same spec; with none given, the one recorded)")
+    sweep.add_argument("--timeout", type=float, metavar="S", help="a run taking more than "
+                       "S s of wall time is stopped and recorded as timeout")
+    sweep.add_argument("--yes-large", action="store_true", help=f"run a sweep of more than "
+                       f"{RUN_LIMIT:,} runs")
+    sweep.add_argument("--fmu-dir", type=Path, default=Path("fmus"))
+    sweep.add_argument("--output", type=Path, required=True, help="the sweep's folder")
+
+
+def _spec_data(args: argparse.Namespace) -> dict:
+    """The spec: the file's (or, resuming with none given, the recorded one), with the
+    options merged in."""
+    given = (args.spec or args.vary or args.set or args.seeds is not None
+             or args.seed is not None or args.controller or args.scenario
+             or args.stop_time is not None)
+    recorded = args.output / SWEEP
+    if args.resume and not given and recorded.is_file():
+        return json.loads(recorded.read_text(encoding="utf-8"))["spec"]
+    data = load_spec_file(args.spec) if args.spec else {}
+    options = {"controller": args.controller, "stop_time": args.stop_time, "seeds": args.seeds,
+               "seed": args.seed, "scenario": str(args.scenario) if args.scenario else None}
+    data.update({k: v for k, v in options.items() if v is not None})
+    problems = []
+    grid = dict(data.get("grid", {})) if isinstance(data.get("grid", {}), dict) else {}
+    for name, values in parse_vary(args.vary).items():
+        if name in grid:
+            problems.append(f"{name} is in the spec file's grid and given by --vary; give it "
+                            "once")
+        grid[name] = values
+    if grid:
+        data["grid"] = grid
+    fixed = dict(data.get("set", {})) if isinstance(data.get("set", {}), dict) else {}
+    for item in args.set:
+        name, eq, text = item.partition("=")
+        if not eq or "." not in name:
+            problems.append(f"--set {item!r}: write inst.param=value, e.g. --set plant.m=2.5")
+            continue
+        fixed[name.strip()] = parse_scalar(text)
+    if fixed:
+        data["set"] = fixed
+    if problems:
+        raise SweepSpecError(problems)
+    return data
+
+
+def _option_problems(args: argparse.Namespace) -> list[str]:
+    problems = []
+    if args.workers is not None and args.workers < 1:
+        problems.append(f"--workers {args.workers}: give at least 1")
+    if args.workers is not None and args.scheduler:
+        problems.append("--workers sizes the embedded cluster; with --scheduler the cluster's "
+                        "own workers run the sweep (leave out one or the other)")
+    if args.timeout is not None and not args.timeout > 0:
+        problems.append(f"--timeout {args.timeout:g}: give a positive number of seconds")
+    if args.output.exists() and not args.output.is_dir():
+        problems.append(f"--output {args.output} is a file; give a folder")
+    return problems
+
+
+def cmd_sweep(args: argparse.Namespace) -> int:
+    """`quadcosim sweep`: validate everything, run, write, report; the exit code."""
+    try:
+        return _sweep(args)
+    except QuadcosimError as error:
+        print(f"error: {error}", file=sys.stderr)
+        return error.exit_code
+
+
+def _sweep(args: argparse.Namespace) -> int:
+    from quadcosim.orchestrator.studies.sweep.runner import Cluster, run_sweep
+
+    problems = _option_problems(args)
+    spec = None
+    try:
+        spec = build_spec(_spec_data(args), args.fmu_dir, confirmed=args.yes_large)
+    except SweepSpecError as error:
+        problems += error.problems
+    if problems:
+        raise SweepSpecError(problems)
+    print(f"sweep: {spec.run_count():,} runs ({', '.join(spec.controllers)}; varied: "
+          f"{', '.join(spec.varied) or 'nothing'}) into {args.output}/", file=sys.stderr)
+    outcome = run_sweep(spec, args.output, Cluster(args.scheduler, args.workers), args.resume,
+                        args.timeout, echo=lambda text: print(text, file=sys.stderr))
+    counts = ", ".join(f"{n} {s}" for s, n in outcome.counts.items() if n)
+    print(f"sweep: {counts or 'no runs'} in {args.output / 'runs.csv'} "
+          f"({outcome.runs_this_session} runs in {outcome.wall_time_s:.1f} s, "
+          f"{outcome.throughput:.2f} runs/s)", file=sys.stderr)
+    if outcome.interrupted:
+        print(f"interrupted; the runs so far are in {args.output}/runs.csv: run the same "
+              "command with --resume to finish", file=sys.stderr)
+        return 130
+    return 0

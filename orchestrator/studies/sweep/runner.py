@@ -1,0 +1,480 @@
+"""A sweep's runs on Dask distributed: an embedded LocalCluster, or an existing scheduler.
+
+Each task is one co-simulation, run in a worker process through the project's engine (the
+same loop as `quadcosim study` builds, the same Master, the same TrackingMetrics as
+`quadcosim run`), and returns the run's row of runs.csv. pythonfmu FMUs run in their host's
+interpreter, so the workers are processes with one thread each; every task instantiates its
+FMUs afresh (no instance is reused across runs, so no run depends on the one before).
+
+The client keeps a bounded number of tasks in flight (a few per worker thread), writes each
+row as its run ends, and at the end sorts runs.csv by run id, so that an interrupted and
+resumed sweep ends with the file an uninterrupted one writes.
+"""
+
+import contextlib
+import hashlib
+import itertools
+import logging
+import math
+import os
+import platform
+import sys
+import time as clock
+from collections.abc import Callable
+from dataclasses import dataclass
+from importlib import metadata
+from pathlib import Path
+
+from quadcosim.errors import SetupError
+from quadcosim.orchestrator.engine.master import Master, RunResult
+from quadcosim.orchestrator.studies.batch import study_system
+from quadcosim.orchestrator.studies.metrics import TrackingMetrics
+from quadcosim.orchestrator.studies.scenarios import BLOCKS, CONTROLLERS, load_scenario
+from quadcosim.orchestrator.studies.sweep.results import (
+    RUNS,
+    STATUSES,
+    SWEEP,
+    RunsWriter,
+    header,
+    metric_names,
+    read_rows,
+    rewrite_sorted,
+    write_json,
+)
+from quadcosim.orchestrator.studies.sweep.spec import RunPoint, SweepSpec
+
+IN_FLIGHT_PER_THREAD = 4  # enough to keep a worker busy between two answers of the client
+DIVERGED = "left the model's domain"  # the plant's Discard: the state left where it is defined
+PROGRESS_EVERY_S = (0.5, 30.0)  # on a terminal, else (a log file)
+
+
+class SweepError(SetupError):
+    """A sweep that cannot start: a folder holding another sweep, a resume that does not
+    match, a scheduler that cannot be reached (exit 2)."""
+
+
+class DeadlineMaster(Master):
+    """A Master whose run stops, as a Ctrl-C stops it, once `timeout` seconds of wall time
+    have passed in its simulation (looked at every few steps: see master.POLL_STEPS).
+
+    Parameters
+    ----------
+    system, algorithm, output_interval
+        As for Master.
+    timeout : float or None
+        The wall-time limit of the simulation in seconds (None: none).
+    """
+
+    def __init__(self, system, algorithm: str, output_interval: float,
+                 timeout: float | None) -> None:
+        super().__init__(system, algorithm, output_interval)
+        self.timeout, self.deadline, self.timed_out = timeout, None, False
+
+    @property
+    def stop_requested(self) -> bool:
+        if self.deadline is not None and clock.monotonic() > self.deadline:
+            self.timed_out = True
+        return self.timed_out or super().stop_requested
+
+    def _simulate(self, observers) -> None:
+        # Armed only while stepping: the master asks once more after the run, and a deadline
+        # passed then must not turn a completed run into a press of Ctrl-C.
+        if self.timeout is not None:
+            self.deadline = clock.monotonic() + self.timeout
+        try:
+            super()._simulate(observers)
+        finally:
+            self.deadline = None
+
+
+@dataclass(frozen=True)
+class Task:
+    """What a worker needs for one run (plain data: it crosses to other machines).
+
+    Parameters
+    ----------
+    run : RunPoint
+        The run.
+    scenario : str
+        The scenario file's path.
+    fmu_dir : str
+        The FMU folder's path (the same path on every worker machine).
+    overrides : dict
+        The run's `inst.param` values.
+    stop : float or None
+        The stop time, or None for the scenario's.
+    timeout : float or None
+        The run's wall-time limit.
+    """
+
+    run: RunPoint
+    scenario: str
+    fmu_dir: str
+    overrides: dict
+    stop: float | None
+    timeout: float | None
+
+
+def run_task(task: Task) -> dict:
+    """One run in this process; its row of runs.csv (a failure is a row, never raised).
+
+    Parameters
+    ----------
+    task : Task
+
+    Returns
+    -------
+    dict
+        run_id, point, controller, the varied values, seed, status (completed / failed /
+        diverged / timeout), end_time_s, message and the metrics.
+    """
+    logging.getLogger("quadcosim.fmu").setLevel(logging.CRITICAL + 1)  # the row tells
+    run = task.run
+    row = {"run_id": run.run_id, "point": run.point, "controller": run.controller,
+           **run.values, "seed": run.seed}
+    try:
+        scenario = load_scenario(Path(task.scenario))
+        system = study_system(scenario, Path(task.fmu_dir), run.controller, task.overrides,
+                              task.stop)
+        master = DeadlineMaster(system, scenario.algorithm, scenario.output_interval,
+                                task.timeout)
+        metrics = TrackingMetrics()
+        result = master.run([metrics])
+    except Exception as error:  # refused before it ran: a row all the same
+        row.update(status="failed", end_time_s=None, message=f"{type(error).__name__}: {error}")
+        return row
+    finally:
+        _forget_unpacked_folders()
+    row.update(status=_status(result, master.timed_out), end_time_s=result.end_time,
+               message=_message(result, master.timed_out, task.timeout))
+    row.update(metrics.summary() or {})
+    return row
+
+
+def _status(result: RunResult, timed_out: bool) -> str:
+    if timed_out and result.status == "interrupted":
+        return "timeout"
+    if result.ok:
+        return "completed"
+    return "diverged" if DIVERGED in result.message else "failed"
+
+
+def _message(result: RunResult, timed_out: bool, timeout: float | None) -> str:
+    if timed_out and result.status == "interrupted":
+        return f"stopped after the --timeout of {timeout:g} s wall time"
+    return result.message
+
+
+def _forget_unpacked_folders() -> None:
+    """Drop from sys.path the resources folders of FMUs unpacked and removed since: pythonfmu
+    adds one at every instantiation, and a worker running thousands of runs would keep them
+    all (and search them at every import)."""
+    sys.path[:] = [p for p in sys.path if not p or os.path.exists(p)]
+
+
+def versions() -> dict[str, str]:
+    """The versions a sweep ran with."""
+    found = {"python": platform.python_version()}
+    for package in ("quadcosim", "fmpy", "pythonfmu", "numpy", "dask", "distributed"):
+        try:
+            found[package] = metadata.version(package)
+        except metadata.PackageNotFoundError:
+            found[package] = "not installed"
+    return found
+
+
+def fmu_hashes(fmu_dir: Path, controllers: tuple[str, ...]) -> dict[str, str]:
+    """SHA-256 of every FMU a sweep runs, by file name."""
+    files = [*BLOCKS.values(), *(CONTROLLERS[c] for c in controllers)]
+    return {f: hashlib.sha256((Path(fmu_dir) / f).read_bytes()).hexdigest() for f in files}
+
+
+@dataclass
+class Cluster:
+    """Where the runs go: `scheduler` (an address) or an embedded LocalCluster of `workers`
+    single-threaded worker processes (default: one per core)."""
+
+    scheduler: str | None = None
+    workers: int | None = None
+
+    @contextlib.contextmanager
+    def client(self):
+        """A connected dask.distributed Client (and its LocalCluster, closed after)."""
+        import dask
+        from distributed import Client, LocalCluster
+
+        if not logging.getLogger().isEnabledFor(logging.DEBUG):  # quadcosim --verbose shows it
+            logging.getLogger("distributed").setLevel(logging.ERROR)
+        if self.scheduler:
+            try:
+                client = Client(self.scheduler, timeout="10s")
+            except OSError as error:
+                raise SweepError(f"cannot reach the Dask scheduler at {self.scheduler}: "
+                                 f"{error}") from None
+            with client:
+                yield client
+            return
+        workers = self.workers or os.cpu_count() or 1
+        # A worker that dies runs its task again once; a second death fails the task. Forked
+        # workers start with this process's imports (dask's and the engine's) instead of
+        # importing them again; this process has loaded no FMU library, only read the
+        # modelDescriptions.
+        method = "fork" if sys.platform == "linux" else "spawn"
+        with dask.config.set({"distributed.scheduler.allowed-failures": 1,
+                              "distributed.worker.multiprocessing-method": method}), \
+                LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
+                             dashboard_address=":0", silence_logs=logging.ERROR) as cluster, \
+                Client(cluster) as client:
+            yield client
+
+
+@dataclass
+class Outcome:
+    """What a sweep did: counts by status, wall time, throughput, and whether it was cut
+    short by Ctrl-C."""
+
+    counts: dict[str, int]
+    wall_time_s: float
+    runs_this_session: int
+    interrupted: bool = False
+
+    @property
+    def throughput(self) -> float:
+        return self.runs_this_session / self.wall_time_s if self.wall_time_s > 0 else 0.0
+
+
+def prepare(spec: SweepSpec, out_dir: Path, resume: bool) -> tuple[list[str], set[int]]:
+    """The runs.csv columns and the run ids already in it; SweepError when `out_dir` holds a
+    sweep and `resume` is off, or holds another sweep than `spec`."""
+    columns = header(spec.varied)
+    runs_path, sweep_path = out_dir / RUNS, out_dir / SWEEP
+    if not runs_path.exists():
+        return columns, set()
+    if not resume:
+        raise SweepError(f"{out_dir} holds a sweep already ({RUNS}); pass --resume to run what "
+                         "it misses, or choose another --output")
+    recorded = _read_json(sweep_path)
+    if recorded.get("spec") != spec.source:
+        raise SweepError(f"{out_dir} holds another sweep than this one (its {SWEEP} records "
+                         "another spec): resume it with the same spec and options, or "
+                         "choose another --output")
+    if recorded.get("fmu_sha256") != fmu_hashes(spec.fmu_dir, spec.controllers):
+        raise SweepError(f"the FMUs in {spec.fmu_dir} differ from those {out_dir} was run "
+                         "with (fmu_sha256 in its sweep.json): its rows and new ones would "
+                         "not compare")
+    found, rows = read_rows(runs_path)
+    if found != columns:
+        raise SweepError(f"{runs_path} has other columns than this sweep writes")
+    rewrite_sorted(runs_path, columns, rows)  # drops a half-written last line
+    return columns, {int(r["run_id"]) for r in rows}
+
+
+def _read_json(path: Path) -> dict:
+    import json
+
+    try:
+        return json.loads(path.read_text(encoding="utf-8"))
+    except (OSError, ValueError):
+        return {}
+
+
+def run_sweep(spec: SweepSpec, out_dir: Path, cluster: Cluster, resume: bool = False,
+              timeout: float | None = None, echo: Callable[[str], object] = print,
+              progress: "Progress | None" = None) -> Outcome:
+    """Run every run of `spec` that `out_dir/runs.csv` does not hold yet.
+
+    Parameters
+    ----------
+    spec : SweepSpec
+        The validated sweep.
+    out_dir : Path
+        Where runs.csv and sweep.json go (made if need be).
+    cluster : Cluster
+        The Dask cluster to use.
+    resume : bool
+        Run only the run ids missing from an earlier, interrupted sweep of the same spec.
+    timeout : float or None
+        Each run's wall-time limit in seconds.
+    echo : callable
+        Where one-line messages go.
+    progress : Progress or None
+        The progress display (default: one on stderr).
+
+    Returns
+    -------
+    Outcome
+
+    Raises
+    ------
+    SweepError
+        When the folder holds another sweep, or the scheduler cannot be reached.
+    """
+    out_dir = Path(out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    columns, done = prepare(spec, out_dir, resume)
+    total = spec.run_count()
+    pending = (r for r in spec.runs() if r.run_id not in done)
+    first = next(pending, None)
+    started = clock.time()
+    wall0 = clock.perf_counter()
+    record = _record(spec, total, started)
+    write_json(out_dir / SWEEP, {**record, "state": "running"})
+    writer = RunsWriter(out_dir / RUNS, columns)
+    progress = progress or Progress(total, len(done))
+    interrupted = False
+    try:
+        if first is not None:  # else nothing to run: no cluster to start
+            with cluster.client() as client:
+                if link := _dashboard(client):
+                    echo(f"Dask dashboard: {link}")
+                _drive(client, spec, itertools.chain([first], pending), timeout, writer,
+                       progress)
+    except KeyboardInterrupt:
+        interrupted = True
+    finally:
+        writer.close()
+        progress.close()
+        _, rows = read_rows(out_dir / RUNS)
+        rewrite_sorted(out_dir / RUNS, columns, rows)
+    wall = clock.perf_counter() - wall0
+    counts = {s: sum(1 for r in rows if r["status"] == s) for s in STATUSES}
+    outcome = Outcome(counts, wall, len(rows) - len(done), interrupted)
+    sessions = _read_json(out_dir / SWEEP).get("sessions", []) if resume else []
+    sessions.append({"started": started, "wall_time_s": wall, "runs": outcome.runs_this_session,
+                     "throughput_runs_per_s": outcome.throughput,
+                     "cluster": cluster.scheduler or f"LocalCluster of "
+                     f"{cluster.workers or os.cpu_count()} single-threaded processes"})
+    write_json(out_dir / SWEEP, {
+        **record, "state": "interrupted" if interrupted else "finished",
+        "runs_recorded": len(rows), "counts": counts,
+        "wall_time_s": sum(s["wall_time_s"] for s in sessions),
+        "throughput_runs_per_s": outcome.throughput, "sessions": sessions})
+    return outcome
+
+
+def _record(spec: SweepSpec, total: int, started: float) -> dict:
+    return {"spec": spec.source, "runs": total, "controllers": list(spec.controllers),
+            "varied": spec.varied, "metrics": metric_names(), "scenario": str(spec.scenario),
+            "fmu_dir": str(spec.fmu_dir.resolve()), "versions": versions(),
+            "fmu_sha256": fmu_hashes(spec.fmu_dir, spec.controllers),
+            "platform": f"{platform.system()} {platform.machine()}", "started": started}
+
+
+def _dashboard(client) -> str | None:
+    try:
+        import bokeh  # noqa: F401  (the dashboard is up only with it)
+    except ImportError:
+        return None
+    return client.dashboard_link
+
+
+def _drive(client, spec: SweepSpec, pending, timeout: float | None, writer: RunsWriter,
+           progress: "Progress") -> None:
+    """Submit the pending runs a window at a time, and write each row as its run ends."""
+    from distributed import as_completed
+
+    threads = max(1, sum(client.nthreads().values()))
+    window = threads * IN_FLIGHT_PER_THREAD
+    scenario, fmu_dir = str(Path(spec.scenario).resolve()), str(spec.fmu_dir.resolve())
+
+    def submit(run: RunPoint):
+        task = Task(run, scenario, fmu_dir, spec.overrides(run), spec.stop_time, timeout)
+        future = client.submit(run_task, task, key=f"quadcosim-sweep-run-{run.run_id}-"
+                               f"{os.getpid()}-{clock.monotonic_ns()}", pure=False)
+        runs[future.key] = run
+        return future
+
+    runs: dict[str, RunPoint] = {}
+    queue = as_completed([submit(r) for r in _take(pending, window)])
+    progress.running(min(window, queue.count()))
+    for future in queue:
+        run = runs.pop(future.key)
+        row = _row_of(future, run)
+        writer.append(row)
+        for nxt in _take(pending, 1):
+            queue.add(submit(nxt))
+        progress.running(queue.count())
+        progress.finished(row["status"])
+        future.release()
+
+
+def _take(iterator, n: int) -> list:
+    out = []
+    for item in iterator:
+        out.append(item)
+        if len(out) == n:
+            break
+    return out
+
+
+def _row_of(future, run: RunPoint) -> dict:
+    """The row a finished task returned, or the failed row of a task whose worker died (a
+    KilledWorker once Dask's retry is spent) or that could not run at all."""
+    if future.status == "finished":
+        return future.result()
+    error = future.exception()
+    kind = type(error).__name__
+    why = (f"the worker process running it died, and again on the retry ({error})"
+           if kind == "KilledWorker" else f"{kind}: {error}")
+    return {"run_id": run.run_id, "point": run.point, "controller": run.controller,
+            **run.values, "seed": run.seed, "status": "failed", "end_time_s": None,
+            "message": why}
+
+
+class Progress:
+    """Done / failed / running counts, runs per second and an ETA on stderr: redrawn in place
+    twice a second on a terminal, else one line every 30 s.
+
+    Parameters
+    ----------
+    total : int
+        Runs in the sweep.
+    already : int
+        Runs recorded before this session (a resume).
+    stream : file, optional
+        Where to write (default sys.stderr).
+    """
+
+    def __init__(self, total: int, already: int = 0, stream=None) -> None:
+        self.stream = stream or sys.stderr
+        self.tty = self.stream.isatty()
+        self.every = PROGRESS_EVERY_S[0] if self.tty else PROGRESS_EVERY_S[1]
+        self.total, self.done, self.failed, self.in_flight = total, already, 0, 0
+        self.already, self.start, self.shown = already, clock.perf_counter(), 0.0
+
+    def running(self, n: int) -> None:
+        self.in_flight = n
+
+    def finished(self, status: str) -> None:
+        self.done += 1
+        self.failed += status != "completed"
+        now = clock.perf_counter()
+        if now - self.shown >= self.every or self.done == self.total:
+            self.shown = now
+            self._show(now)
+
+    def line(self, now: float) -> str:
+        elapsed = now - self.start
+        rate = (self.done - self.already) / elapsed if elapsed > 0 else 0.0
+        left = self.total - self.done
+        eta = _duration(left / rate) if rate > 0 else "?"
+        return (f"sweep: {self.done}/{self.total} done ({self.failed} not completed), "
+                f"{self.in_flight} running, {rate:.2f} runs/s, ETA {eta}")
+
+    def _show(self, now: float) -> None:
+        text = self.line(now)
+        self.stream.write(f"\r{text}   " if self.tty else f"{text}\n")
+        self.stream.flush()
+
+    def close(self) -> None:
+        if self.tty and self.shown:
+            self.stream.write("\n")
+            self.stream.flush()
+
+
+def _duration(seconds: float) -> str:
+    if not math.isfinite(seconds):
+        return "?"
+    minutes, secs = divmod(int(round(seconds)), 60)
+    hours, minutes = divmod(minutes, 60)
+    return f"{hours}h{minutes:02d}m" if hours else f"{minutes}m{secs:02d}s"

@@ -1,0 +1,50 @@
+"""`quadcosim sweep` on the command line: every refusal is one message and exit 2, before
+any cluster starts or any file is written."""
+
+import json
+
+from quadcosim.orchestrator.cli.commands import run_command
+
+
+def sweep(*args: str) -> int:
+    return run_command(["sweep", *args])
+
+
+def test_bad_varies_and_options_are_listed_together(tmp_path, capsys):
+    out = tmp_path / "out"
+    code = sweep("--vary", "plant.mass=1,2", "--vary", "plant.m=-1", "--vary", "plant.x0=0:1:0",
+                 "--workers", "0", "--timeout", "-1", "--output", str(out))
+    error = capsys.readouterr().err
+    assert code == 2
+    assert "Traceback" not in error and error.startswith("error: the sweep cannot run")
+    for expected in ("--workers 0", "--timeout -1", "plant.mass is not a parameter",
+                     "plant.m = -1 is below the minimum", "plant.x0 is an empty dimension"):
+        assert expected in error, expected
+    assert not out.exists()
+
+
+def test_malformed_vary_and_unknown_controller_gain(tmp_path, capsys):
+    assert sweep("--vary", "m=1", "--output", str(tmp_path / "a")) == 2
+    assert "write inst.param=v1,v2" in capsys.readouterr().err
+    assert sweep("--controller", "idapbc", "--vary", "controller.c_7=1,2", "--output",
+                 str(tmp_path / "b")) == 2
+    assert "it is backstepping's" in capsys.readouterr().err
+
+
+def test_too_many_runs_need_yes_large(tmp_path, capsys):
+    code = sweep("--vary", "plant.x0=0:1:400", "--vary", "plant.y0=0:1:400", "--output",
+                 str(tmp_path / "big"))
+    assert code == 2 and "320,000 runs, more than the limit of 100,000" in capsys.readouterr().err
+
+
+def test_spec_file_problems_and_an_earlier_sweep(tmp_path, capsys):
+    spec = tmp_path / "spec.json"
+    spec.write_text(json.dumps({"grid": {"plant.m": [2.0]}, "random": [{"samples": 2}]}))
+    assert sweep(str(spec), "--vary", "plant.m=2.5", "--output", str(tmp_path / "o")) == 2
+    error = capsys.readouterr().err
+    assert "plant.m is in the spec file's grid and given by --vary" in error
+    out = tmp_path / "earlier"
+    out.mkdir()
+    (out / "runs.csv").write_text("run_id\n")
+    assert sweep("--controller", "idapbc", "--vary", "plant.m=2", "--output", str(out)) == 2
+    assert "holds a sweep already" in capsys.readouterr().err
