@@ -124,7 +124,7 @@ def dask_cluster(tmp_path_factory):
                       for _ in range(2)]
         with Client(address, timeout="90s") as client:
             client.wait_for_workers(2, timeout=90)
-        yield address
+        yield address, processes[1:]
     finally:
         for process in processes:
             stop(process)
@@ -133,7 +133,7 @@ def dask_cluster(tmp_path_factory):
 @pytest.mark.slow
 def test_a_real_dask_cluster_gives_the_same_runs_csv(local_sweep, dask_cluster, tmp_path):
     out = tmp_path / "remote"
-    run_sweep(sweep_spec(), out, Cluster(scheduler=dask_cluster), echo=lambda _text: None)
+    run_sweep(sweep_spec(), out, Cluster(scheduler=dask_cluster[0]), echo=lambda _text: None)
     assert (out / "runs.csv").read_bytes() == (local_sweep / "runs.csv").read_bytes()
 
 
@@ -144,16 +144,11 @@ def test_resume_after_kill_9_equals_the_uninterrupted_sweep(local_sweep, dask_cl
     spec_file.write_text(json.dumps(SPEC))
     out = tmp_path / "killed"
     command = [sys.executable, "-m", "quadcosim", "sweep", str(spec_file), "--scheduler",
-               dask_cluster, "--fmu-dir", str(ROOT / "fmus"), "--output", str(out)]
+               dask_cluster[0], "--fmu-dir", str(ROOT / "fmus"), "--output", str(out)]
     sweep = subprocess.Popen(command, cwd=ROOT, start_new_session=True,
                              stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     try:
-        deadline = time.monotonic() + 90
-        while time.monotonic() < deadline and sweep.poll() is None:
-            runs = out / "runs.csv"
-            if runs.is_file() and len(read_rows(runs)[1]) >= 2:
-                break
-            time.sleep(0.02)
+        wait_for_rows(out / "runs.csv", 2, sweep)
         assert sweep.poll() is None, "the sweep ended before it could be killed"
         os.killpg(sweep.pid, signal.SIGKILL)  # no clean-up, no sorting, no sweep.json update
     finally:
@@ -162,11 +157,41 @@ def test_resume_after_kill_9_equals_the_uninterrupted_sweep(local_sweep, dask_cl
         sweep.wait(10)
     before = read_rows(out / "runs.csv")[1]
     assert 2 <= len(before) < 6
-    outcome = run_sweep(sweep_spec(), out, Cluster(scheduler=dask_cluster), resume=True,
+    outcome = run_sweep(sweep_spec(), out, Cluster(scheduler=dask_cluster[0]), resume=True,
                         echo=lambda _text: None)
     assert outcome.runs_this_session == 6 - len(before)  # only the missing ones ran
     assert (out / "runs.csv").read_bytes() == (local_sweep / "runs.csv").read_bytes()
     assert json.loads((out / "sweep.json").read_text())["state"] == "finished"
+
+
+def wait_for_rows(path: Path, count: int, process: subprocess.Popen) -> None:
+    """Until `path` holds `count` rows, or the process ended, or 90 s passed."""
+    deadline = time.monotonic() + 90
+    while time.monotonic() < deadline and process.poll() is None:
+        if path.is_file() and len(read_rows(path)[1]) >= count:
+            return
+        time.sleep(0.02)
+
+
+@pytest.mark.slow
+def test_a_worker_killed_mid_run_has_its_run_retried(local_sweep, dask_cluster, tmp_path):
+    """Last of the module: it leaves the cluster one worker."""
+    address, workers = dask_cluster
+    spec_file = tmp_path / "spec.json"
+    spec_file.write_text(json.dumps(SPEC))
+    out = tmp_path / "retried"
+    sweep = subprocess.Popen([sys.executable, "-m", "quadcosim", "sweep", str(spec_file),
+                              "--scheduler", address, "--fmu-dir", str(ROOT / "fmus"),
+                              "--output", str(out)], cwd=ROOT, stdout=subprocess.DEVNULL,
+                             stderr=subprocess.PIPE, text=True)
+    try:
+        wait_for_rows(out / "runs.csv", 1, sweep)  # both workers busy: 6 runs, 2 workers
+        workers[0].kill()
+        _, error = sweep.communicate(timeout=120)
+    finally:
+        stop(sweep)
+    assert sweep.returncode == 0, error
+    assert (out / "runs.csv").read_bytes() == (local_sweep / "runs.csv").read_bytes()
 
 
 def test_a_half_written_last_line_is_left_out(tmp_path):
