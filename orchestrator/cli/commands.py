@@ -52,7 +52,7 @@ from quadcosim.orchestrator.studies.scenarios import (
     load_scenario,
 )
 from quadcosim.orchestrator.studies.sweep.cli import add_commands as add_sweep_commands
-from quadcosim.orchestrator.studies.sweep.cli import cmd_sweep
+from quadcosim.orchestrator.studies.sweep.cli import cmd_sweep, cmd_sweep_report
 
 EXAMPLES = {
     "run": """examples:
@@ -482,7 +482,8 @@ def cmd_plot(args: argparse.Namespace) -> int:
 
 
 COMMANDS = {"run": cmd_run, "export-ssp": cmd_export, "validate": cmd_validate,
-            "info": cmd_info, "study": cmd_study, "plot": cmd_plot, "sweep": cmd_sweep}
+            "info": cmd_info, "study": cmd_study, "plot": cmd_plot, "sweep": cmd_sweep,
+            "sweep-report": cmd_sweep_report}
 
 
 def main(argv: list[str] | None = None) -> int:

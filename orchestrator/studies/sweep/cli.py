@@ -1,4 +1,4 @@
-"""`quadcosim sweep`: its options and what it does.
+"""`quadcosim sweep` and `quadcosim sweep-report`: their options and what they do.
 
 Kept here, not in cli/commands.py, which only adds these parsers and their handlers: a
 handler turns the project's errors (SetupError: exit 2) into one line on stderr itself.
@@ -30,12 +30,14 @@ EXAMPLES = {
   quadcosim sweep my_sweep.json --workers 2 --output results/mine
   quadcosim sweep my_sweep.json --scheduler tcp://10.0.0.5:8786 --output results/mine
   quadcosim sweep --resume --output results/mine   # runs what an interrupted sweep misses
-(spec file, seeds, limits and files: docs/sweeps.md)"""
+(spec file, seeds, limits and files: docs/sweeps.md)""",
+    "sweep-report": """examples:
+  quadcosim sweep-report results/seeds    # figures, table.md/json, report.md in that folder""",
 }
 
 
 def add_commands(command: Callable[[str, str], argparse.ArgumentParser]) -> None:
-    """Add the `sweep` subcommand through the CLI's `command(name, help)`
+    """Add the `sweep` and `sweep-report` subcommands through the CLI's `command(name, help)`
     (which makes a subparser)."""
     sweep = command("sweep", "run a study of many co-simulations (grid, Monte Carlo, gains) "
                     "on Dask: runs.csv, sweep.json, report")
@@ -64,7 +66,14 @@ def add_commands(command: Callable[[str, str], argparse.ArgumentParser]) -> None
     sweep.add_argument("--yes-large", action="store_true", help=f"run a sweep of more than "
                        f"{RUN_LIMIT:,} runs")
     sweep.add_argument("--fmu-dir", type=Path, default=Path("fmus"))
+    sweep.add_argument("--no-report", action="store_true", help="skip the analysis at the end "
+                       "(quadcosim sweep-report DIR makes it later)")
     sweep.add_argument("--output", type=Path, required=True, help="the sweep's folder")
+
+    report = command("sweep-report", "analyse a sweep's runs.csv: distributions, paired "
+                     "differences, success rates, heatmaps, report.md")
+    report.epilog = EXAMPLES["sweep-report"]
+    report.add_argument("folder", type=Path, help="a folder written by quadcosim sweep")
 
 
 def _spec_data(args: argparse.Namespace) -> dict:
@@ -149,4 +158,23 @@ def _sweep(args: argparse.Namespace) -> int:
         print(f"interrupted; the runs so far are in {args.output}/runs.csv: run the same "
               "command with --resume to finish", file=sys.stderr)
         return 130
+    if not args.no_report:
+        _report(args.output)
+    return 0
+
+
+def _report(folder: Path) -> None:
+    from quadcosim.orchestrator.studies.sweep.analysis import write_report
+
+    for path in write_report(folder):
+        print(f"wrote {path}", file=sys.stderr)
+
+
+def cmd_sweep_report(args: argparse.Namespace) -> int:
+    """`quadcosim sweep-report DIR`: the analysis of a sweep's folder; the exit code."""
+    if not (args.folder / "runs.csv").is_file():
+        print(f"error: {args.folder} holds no runs.csv (a folder written by quadcosim sweep)",
+              file=sys.stderr)
+        return 2
+    _report(args.folder)
     return 0
