@@ -4,13 +4,14 @@ VENV   := .venv
 PY     := $(VENV)/bin/python
 STAMP  := $(VENV)/.installed
 
-.PHONY: help venv fmus test lint demo study ssp bench docs-figures readme clean
+.PHONY: help venv fmus test lint demo study ssp bench docs-figures readme clean robustness
 
 help:
 	@echo "make demo          the paper study: both controllers, figures, table, report in results/paper/"
 	@echo "make venv          project-local .venv (uv) with quadcosim installed editable + dev extras"
 	@echo "make fmus          build every FMU into fmus/ and validate it"
 	@echo "make test          venv + fmus, then the whole test suite"
+	@echo "make robustness    sweeps of both laws (seeds, mismatch, basin, tilt): results/robustness/"
 	@echo "make ssp           fmus/paper_idapbc.ssp and fmus/paper_backstepping.ssp for other FMI tools"
 	@echo "make bench         the performance benchmark (benchmarks/results.md)"
 	@echo "make docs-figures  regenerate the figures and table committed under docs/ (and the README)"
@@ -42,6 +43,10 @@ lint: $(STAMP)
 
 demo study: $(STAMP) fmus
 	$(PY) -m quadcosim study --output results/paper
+
+# Sizes: docs/sweeps.md; ROBUSTNESS="--seeds 64 --grid 21" makes them larger.
+robustness: $(STAMP) fmus
+	$(PY) -m quadcosim.orchestrator.studies.sweep.robustness --output results/robustness $(ROBUSTNESS)
 
 ssp: $(STAMP) fmus
 	$(PY) -m quadcosim export-ssp --controller idapbc -o fmus/paper_idapbc.ssp

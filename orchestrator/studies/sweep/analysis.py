@@ -159,7 +159,7 @@ def by_dimension(sweep: Sweep) -> dict[str, dict[str, list[tuple[float, float, f
     metric = sweep.error_metric
     found = {}
     for name in sweep.varied:
-        if name == "plant.noise_seed":
+        if name == "plant.noise_seed" or name in _zipped_followers(sweep.folder):
             continue
         per = {}
         for controller in sweep.controllers:
@@ -176,6 +176,18 @@ def by_dimension(sweep: Sweep) -> dict[str, dict[str, list[tuple[float, float, f
         if per:
             found[name] = per
     return found
+
+
+def _zipped_followers(folder: Path) -> set[str]:
+    """The parameters of zipped dimensions after their first: they move with it, so the
+    first stands for the dimension."""
+    try:
+        spec = json.loads((folder / SWEEP).read_text(encoding="utf-8"))["spec"]
+    except (OSError, ValueError, KeyError):
+        return set()
+    groups = spec.get("zip", [])
+    groups = groups if isinstance(groups, list) else [groups]
+    return {n for g in groups if isinstance(g, dict) for n in list(g)[1:]}
 
 
 def grid_axes(sweep: Sweep) -> tuple[str, str] | None:
@@ -230,7 +242,8 @@ def write_report(folder: Path) -> list[Path]:
     if axes:
         summary["basin"] = {c: _basin(sweep, c, axes) for c in sweep.controllers}
     path = Path(folder) / "table.json"
-    path.write_text(json.dumps(summary, indent=2, default=_plain) + "\n", encoding="utf-8")
+    path.write_text(json.dumps(_finite(summary), indent=2, default=_plain) + "\n",
+                    encoding="utf-8")
     written.append(path)
     path = Path(folder) / "table.md"
     path.write_text(_table_md(table), encoding="utf-8")
@@ -240,6 +253,17 @@ def write_report(folder: Path) -> list[Path]:
                     encoding="utf-8")
     written.append(path)
     return written
+
+
+def _finite(value):
+    """`value` with every NaN or infinity as None (strict JSON has neither)."""
+    if isinstance(value, float):
+        return value if math.isfinite(value) else None
+    if isinstance(value, dict):
+        return {k: _finite(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [_finite(v) for v in value]
+    return value
 
 
 def _plain(value):

@@ -200,11 +200,8 @@ class Cluster:
     @contextlib.contextmanager
     def client(self):
         """A connected dask.distributed Client (and its LocalCluster, closed after)."""
-        import dask
-        from distributed import Client, LocalCluster
+        from distributed import Client
 
-        if not logging.getLogger().isEnabledFor(logging.DEBUG):  # quadcosim --verbose shows it
-            logging.getLogger("distributed").setLevel(logging.ERROR)
         if self.scheduler:
             try:
                 client = Client(self.scheduler, timeout="10s")
@@ -214,18 +211,30 @@ class Cluster:
             with client:
                 yield client
             return
-        workers = self.workers or os.cpu_count() or 1
-        # A worker that dies runs its task again once; a second death fails the task. Forked
-        # workers start with this process's imports (dask's and the engine's) instead of
-        # importing them again; this process has loaded no FMU library, only read the
-        # modelDescriptions.
-        method = "fork" if sys.platform == "linux" else "spawn"
-        with dask.config.set({"distributed.scheduler.allowed-failures": 1,
-                              "distributed.worker.multiprocessing-method": method}), \
-                LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
-                             dashboard_address=":0", silence_logs=logging.ERROR) as cluster, \
+        with local_cluster(self.workers or os.cpu_count() or 1) as cluster, \
                 Client(cluster) as client:
             yield client
+
+
+@contextlib.contextmanager
+def local_cluster(workers: int):
+    """An embedded LocalCluster of `workers` single-threaded worker processes.
+
+    A worker that dies runs its task again once; a second death fails the task. Forked
+    workers start with this process's imports (dask's and the engine's) instead of importing
+    them again; this process has loaded no FMU library, only read the modelDescriptions.
+    """
+    import dask
+    from distributed import LocalCluster
+
+    if not logging.getLogger().isEnabledFor(logging.DEBUG):  # quadcosim --verbose shows it
+        logging.getLogger("distributed").setLevel(logging.ERROR)
+    method = "fork" if sys.platform == "linux" else "spawn"
+    with dask.config.set({"distributed.scheduler.allowed-failures": 1,
+                          "distributed.worker.multiprocessing-method": method}), \
+            LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
+                         dashboard_address=":0", silence_logs=logging.ERROR) as cluster:
+        yield cluster
 
 
 @dataclass

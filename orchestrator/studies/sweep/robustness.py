@@ -1,0 +1,170 @@
+"""`make robustness`: the paper's two claims put to many runs, into results/robustness/.
+
+- seeds/: paired Monte Carlo of both laws over noise seeds on the paper scenario ("of similar
+  performance");
+- mass/, inertia/, com/: the plant's mass, inertia and centre-of-mass height moved away from
+  the design values the controllers keep (model mismatch);
+- basin/: a grid of start positions (x0, y0), both laws;
+- tilt/: IDA-PBC's design tilt alpha_d from 0 to 10 deg over a coarser start grid (the claim
+  that the tilted design model "increases the controllability and stability").
+
+Each study is a sweep (its own runs.csv, sweep.json, figures and report.md); all run on one
+embedded Dask cluster. report.md beside them gathers the verdicts, computed from the tables.
+Default sizes keep the whole within 10 minutes on 2 cores; the options make them larger.
+
+    python -m quadcosim.orchestrator.studies.sweep.robustness --output results/robustness
+"""
+
+import argparse
+import json
+import math
+import os
+import sys
+import time as clock
+from pathlib import Path
+
+from quadcosim.orchestrator.studies.sweep.analysis import RECOVERED_M, write_report
+from quadcosim.orchestrator.studies.sweep.runner import Cluster, local_cluster, run_sweep
+from quadcosim.orchestrator.studies.sweep.spec import build_spec, evenly_spaced
+
+DESIGN = {"m": 2.24, "Ixx": 0.0363, "Iyy": 0.0363, "Izz": 0.0615, "rz": -0.0311}  # Table 1
+
+
+def studies(seeds: int, grid: int, tilt_grid: int, tilts: int, stop: float) -> dict[str, dict]:
+    """The specs of the robustness studies, by folder name."""
+    scales = [0.6, 0.8, 1.0, 1.2, 1.4]
+    starts = {"plant.x0": f"-3:3:{grid}", "plant.y0": f"-3:3:{grid}"}
+    return {
+        "seeds": {"controller": "both", "stop_time": 20.0, "seeds": seeds, "seed": 2026},
+        "mass": {"controller": "both", "stop_time": stop,
+                 "grid": {"plant.m": [s * DESIGN["m"] for s in scales]}},
+        "inertia": {"controller": "both", "stop_time": stop,  # the three scaled together
+                    "zip": [{f"plant.{n}": [s * DESIGN[n] for s in scales]
+                             for n in ("Ixx", "Iyy", "Izz")}]},
+        "com": {"controller": "both", "stop_time": stop,
+                "grid": {"plant.rz": [-0.15, -0.1, -0.05, DESIGN["rz"], 0.0, 0.05]}},
+        "basin": {"controller": "both", "stop_time": stop, "grid": starts},
+        "tilt": {"controller": "idapbc", "stop_time": stop,
+                 "grid": {"plant.x0": f"-3:3:{tilt_grid}", "plant.y0": f"-3:3:{tilt_grid}",
+                          "controller.alpha_d": [math.radians(d) for d in
+                                                 evenly_spaced(0.0, 10.0, tilts)]}},
+    }
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Run the studies and write the reports; the exit code."""
+    parser = argparse.ArgumentParser(prog="make robustness", description=__doc__.split("\n")[0])
+    parser.add_argument("--output", type=Path, default=Path("results/robustness"))
+    parser.add_argument("--fmu-dir", type=Path, default=Path("fmus"))
+    parser.add_argument("--seeds", type=int, default=32, help="Monte Carlo seeds (32)")
+    parser.add_argument("--grid", type=int, default=11, help="basin grid side (11: 11 x 11)")
+    parser.add_argument("--tilt-grid", type=int, default=5, help="tilt study grid side (5)")
+    parser.add_argument("--tilts", type=int, default=6, help="alpha_d values, 0-10 deg (6)")
+    parser.add_argument("--stop-time", type=float, default=12.0,
+                        help="stop time of the mismatch, basin and tilt runs (12 s)")
+    parser.add_argument("--workers", type=int, default=None)
+    args = parser.parse_args(argv)
+    specs = {name: build_spec(data, args.fmu_dir) for name, data in studies(
+        args.seeds, args.grid, args.tilt_grid, args.tilts, args.stop_time).items()}
+    wall0 = clock.perf_counter()
+    workers = args.workers or os.cpu_count() or 1
+    with local_cluster(workers) as cluster:
+        shared = Cluster(scheduler=cluster.scheduler_address)
+        for name, spec in specs.items():
+            out = args.output / name
+            print(f"{name}: {spec.run_count()} runs into {out}/", file=sys.stderr)
+            outcome = run_sweep(spec, out, shared, resume=(out / "runs.csv").exists(),
+                                echo=lambda text: print(text, file=sys.stderr))
+            if outcome.interrupted:
+                return 130
+            write_report(out)
+    verdict = write_verdict(args.output, list(specs), clock.perf_counter() - wall0, workers)
+    print(verdict.read_text(), end="")
+    return 0
+
+
+def _table(folder: Path) -> dict:
+    return json.loads((folder / "table.json").read_text(encoding="utf-8"))
+
+
+def write_verdict(out: Path, names: list[str], wall: float, workers: int) -> Path:
+    """report.md of the robustness studies, each sentence formatted from a study's table."""
+    text = ["# Robustness of IDA-PBC and backstepping", "",
+            f"{len(names)} sweeps in {wall / 60:.1f} min on {workers} worker processes. A run "
+            f"succeeds when it completed with a settled position error below "
+            f"{100 * RECOVERED_M:g} cm. Each study's own report.md, table and figures are in "
+            "its folder.", ""]
+    seeds = _table(out / "seeds")
+    text += ["## Noise seeds (paper scenario, 20 s)", "", _seeds_sentence(seeds), ""]
+    for name, what in (("mass", "the plant's mass"), ("inertia", "the plant's inertia"),
+                       ("com", "the height of the plant's centre of mass, rz")):
+        table = _table(out / name)
+        text += [f"## Mismatch: {what}", "", _mismatch_sentence(table), ""]
+    basin = _table(out / "basin")
+    text += ["## Basin of attraction over the start (x0, y0)", "",
+             "Recovered share of the start grid: " + ", ".join(
+                 f"{_label(c)} {100 * b['recovered_fraction']:.1f} % of {b['points']} starts"
+                 for c, b in basin.get("basin", {}).items()) + ".", ""]
+    tilt = _table(out / "tilt")
+    text += ["## IDA-PBC's design tilt alpha_d", "", _tilt_sentence(tilt), ""]
+    text += ["Figures: " + ", ".join(f"[{n}/{p.name}]({n}/{p.name})" for n in names
+                                     for p in sorted((out / n).glob("*.png"))), ""]
+    path = out / "report.md"
+    path.write_text("\n".join(text), encoding="utf-8")
+    return path
+
+
+def _label(controller: str) -> str:
+    from quadcosim.orchestrator.studies.scenarios import LABELS
+
+    return LABELS.get(controller, controller)
+
+
+def _seeds_sentence(table: dict) -> str:
+    parts = [f"{_label(c)}: median settled error {100 * e['median']:.2f} cm over "
+             f"{e['completed']} completed runs of {e['runs']}"
+             for c, e in table["controllers"].items() if "median" in e]
+    pair = table.get("paired")
+    if not pair:
+        return "; ".join(parts) + "."
+    p, (low, high) = pair["wilcoxon_p"], pair["ci95"]
+    similar = p is not None and p >= 0.05 and low <= 0 <= high
+    verdict = ("the runs support the paper's 'similar performance'" if similar else
+               f"the runs do not support 'similar performance': "
+               f"{_label(pair['first'] if pair['mean_difference'] < 0 else pair['second'])} "
+               "tracks better")
+    return ("; ".join(parts) + f". Paired over {pair['pairs']} seeds, {_label(pair['first'])} "
+            f"- {_label(pair['second'])} = {100 * pair['mean_difference']:.3f} cm on average "
+            f"(95 % CI [{100 * low:.3f}, {100 * high:.3f}] cm, Wilcoxon p = "
+            f"{'n/a' if p is None else f'{p:.3g}'}): {verdict}.")
+
+
+def _mismatch_sentence(table: dict) -> str:
+    parts = []
+    for name, per in table["by_dimension"].items():
+        for controller, points in per.items():
+            rates = ", ".join(f"{level:.4g}: {100 * rate:.0f} %" for level, rate, _ in points)
+            design = DESIGN.get(name.split(".", 1)[1])
+            shown = f"`{name}` (design value {design:g})" if design is not None else f"`{name}`"
+            parts.append(f"{_label(controller)}'s success rate by {shown}: {rates}")
+    return ". ".join(parts) + "." if parts else "No dimension with more than one value."
+
+
+def _tilt_sentence(table: dict) -> str:
+    points = table["by_dimension"].get("controller.alpha_d", {}).get("idapbc")
+    if not points:
+        return "No alpha_d dimension in the tilt study."
+    shares = ", ".join(f"{math.degrees(level):.0f} deg: {100 * rate:.0f} %"
+                       for level, rate, _ in points)
+    errors = ", ".join(f"{math.degrees(level):.0f} deg: "
+                       + ("n/a" if error is None or not math.isfinite(error)
+                          else f"{100 * error:.2f} cm") for level, _, error in points)
+    first, last = points[0][1], points[-1][1]
+    trend = ("grows" if last > first else "shrinks" if last < first else "does not change")
+    return (f"Recovered share of the start grid by alpha_d: {shares}; it {trend} from 0 to "
+            f"{math.degrees(points[-1][0]):.0f} deg. Median settled error of the completed "
+            f"runs: {errors}.")
+
+
+if __name__ == "__main__":
+    sys.exit(main())
