@@ -48,3 +48,11 @@ def test_spec_file_problems_and_an_earlier_sweep(tmp_path, capsys):
     (out / "runs.csv").write_text("run_id\n")
     assert sweep("--controller", "idapbc", "--vary", "plant.m=2", "--output", str(out)) == 2
     assert "holds a sweep already" in capsys.readouterr().err
+
+
+def test_an_output_folder_that_cannot_be_made(tmp_path, capsys):
+    blocker = tmp_path / "file"
+    blocker.write_text("")
+    code = sweep("--controller", "idapbc", "--vary", "plant.m=2", "--output",
+                 str(blocker / "sub"))
+    assert code == 2 and "cannot make the output folder" in capsys.readouterr().err

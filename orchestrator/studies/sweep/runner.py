@@ -319,7 +319,11 @@ def run_sweep(spec: SweepSpec, out_dir: Path, cluster: Cluster, resume: bool = F
         When the folder holds another sweep, or the scheduler cannot be reached.
     """
     out_dir = Path(out_dir)
-    out_dir.mkdir(parents=True, exist_ok=True)
+    try:
+        out_dir.mkdir(parents=True, exist_ok=True)
+    except OSError as error:  # a file on the way, no permission
+        raise SweepError(f"cannot make the output folder {out_dir}: "
+                         f"{error.strerror or error}") from None
     columns, done = prepare(spec, out_dir, resume)
     total = spec.run_count()
     pending = (r for r in spec.runs() if r.run_id not in done)
