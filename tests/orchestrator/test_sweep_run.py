@@ -211,3 +211,25 @@ def test_a_run_over_its_timeout_is_a_timeout_row():
     assert row["status"] == "timeout" and "--timeout of 0.05 s" in row["message"]
     assert 0 < row["end_time_s"] < 20.0
     assert row["position_error_rms_m"] > 0  # the metrics of the rows it had
+
+
+def test_a_task_whose_worker_died_twice_is_a_failed_row():
+    """What the client makes of Dask's KilledWorker (raised once the retry is spent)."""
+    from types import SimpleNamespace
+
+    from distributed.scheduler import KilledWorker
+
+    from quadcosim.orchestrator.studies.sweep.runner import _row_of
+
+    class Lost:  # the two things _row_of asks of a distributed Future
+        status = "error"
+
+        def exception(self):
+            worker = SimpleNamespace(address="tcp://127.0.0.1:1")
+            return KilledWorker("quadcosim-sweep-run-4", worker, allowed_failures=1)
+
+    run = next(r for r in sweep_spec().runs() if r.run_id == 4)
+    row = _row_of(Lost(), run)
+    assert row["status"] == "failed" and row["run_id"] == 4 and row["seed"] == run.seed
+    assert "died, and again on the retry" in row["message"]
+    assert row["plant.theta_dot0"] == run.values["plant.theta_dot0"]
