@@ -4,7 +4,7 @@ VENV   := .venv
 PY     := $(VENV)/bin/python
 STAMP  := $(VENV)/.installed
 
-.PHONY: help venv fmus test lint demo study ssp bench docs-figures readme clean robustness
+.PHONY: help venv fmus test lint demo study ssp bench docs-figures readme clean robustness bench-sweep
 
 help:
 	@echo "make demo          the paper study: both controllers, figures, table, report in results/paper/"
@@ -14,6 +14,7 @@ help:
 	@echo "make robustness    sweeps of both laws (seeds, mismatch, basin, tilt): results/robustness/"
 	@echo "make ssp           fmus/paper_idapbc.ssp and fmus/paper_backstepping.ssp for other FMI tools"
 	@echo "make bench         the performance benchmark (benchmarks/results.md)"
+	@echo "make bench-sweep   the sweep benchmark: scaling, overhead, memory (benchmarks/sweep_results.md)"
 	@echo "make docs-figures  regenerate the figures and table committed under docs/ (and the README)"
 	@echo "make readme        regenerate the README's interface tables from the built FMUs"
 	@echo "make lint          ruff"
@@ -54,6 +55,9 @@ ssp: $(STAMP) fmus
 
 bench: $(STAMP) fmus ssp
 	$(PY) benchmarks/bench.py
+
+bench-sweep: $(STAMP) fmus
+	$(PY) benchmarks/sweep_bench.py
 
 docs-figures: demo
 	mkdir -p docs/figures

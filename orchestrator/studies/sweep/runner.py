@@ -14,6 +14,7 @@ resumed sweep ends with the file an uninterrupted one writes.
 import contextlib
 import hashlib
 import itertools
+import json
 import logging
 import math
 import os
@@ -246,6 +247,7 @@ class Outcome:
     wall_time_s: float
     runs_this_session: int
     interrupted: bool = False
+    running_s: float = 0.0  # the wall time with the cluster up: its start-up and close left out
 
     @property
     def throughput(self) -> float:
@@ -279,8 +281,6 @@ def prepare(spec: SweepSpec, out_dir: Path, resume: bool) -> tuple[list[str], se
 
 
 def _read_json(path: Path) -> dict:
-    import json
-
     try:
         return json.loads(path.read_text(encoding="utf-8"))
     except (OSError, ValueError):
@@ -334,14 +334,15 @@ def run_sweep(spec: SweepSpec, out_dir: Path, cluster: Cluster, resume: bool = F
     write_json(out_dir / SWEEP, {**record, "state": "running"})
     writer = RunsWriter(out_dir / RUNS, columns)
     progress = progress or Progress(total, len(done))
-    interrupted = False
+    interrupted, running = False, _Stopwatch()
     try:
         if first is not None:  # else nothing to run: no cluster to start
             with cluster.client() as client:
                 if link := _dashboard(client):
                     echo(f"Dask dashboard: {link}")
-                _drive(client, spec, itertools.chain([first], pending), timeout, writer,
-                       progress)
+                with running:
+                    _drive(client, spec, itertools.chain([first], pending), timeout, writer,
+                           progress)
     except KeyboardInterrupt:
         interrupted = True
     finally:
@@ -351,9 +352,10 @@ def run_sweep(spec: SweepSpec, out_dir: Path, cluster: Cluster, resume: bool = F
         rewrite_sorted(out_dir / RUNS, columns, rows)
     wall = clock.perf_counter() - wall0
     counts = {s: sum(1 for r in rows if r["status"] == s) for s in STATUSES}
-    outcome = Outcome(counts, wall, len(rows) - len(done), interrupted)
+    outcome = Outcome(counts, wall, len(rows) - len(done), interrupted, running.seconds)
     sessions = _read_json(out_dir / SWEEP).get("sessions", []) if resume else []
-    sessions.append({"started": started, "wall_time_s": wall, "runs": outcome.runs_this_session,
+    sessions.append({"started": started, "wall_time_s": wall, "running_s": running.seconds,
+                     "runs": outcome.runs_this_session,
                      "throughput_runs_per_s": outcome.throughput,
                      "cluster": cluster.scheduler or f"LocalCluster of "
                      f"{cluster.workers or os.cpu_count()} single-threaded processes"})
@@ -363,6 +365,20 @@ def run_sweep(spec: SweepSpec, out_dir: Path, cluster: Cluster, resume: bool = F
         "wall_time_s": sum(s["wall_time_s"] for s in sessions),
         "throughput_runs_per_s": outcome.throughput, "sessions": sessions})
     return outcome
+
+
+class _Stopwatch:
+    """The seconds spent inside its `with` blocks."""
+
+    def __init__(self) -> None:
+        self.seconds = 0.0
+
+    def __enter__(self) -> "_Stopwatch":
+        self._start = clock.perf_counter()
+        return self
+
+    def __exit__(self, *_exc) -> None:
+        self.seconds += clock.perf_counter() - self._start
 
 
 def _record(spec: SweepSpec, total: int, started: float) -> dict:
