@@ -23,6 +23,7 @@ import sys
 import time as clock
 from pathlib import Path
 
+from quadcosim.errors import QuadcosimError
 from quadcosim.orchestrator.studies.sweep.analysis import RECOVERED_M, write_report
 from quadcosim.orchestrator.studies.sweep.runner import Cluster, local_cluster, run_sweep
 from quadcosim.orchestrator.studies.sweep.spec import build_spec, evenly_spaced
@@ -52,7 +53,17 @@ def studies(seeds: int, grid: int, tilt_grid: int, tilts: int, stop: float) -> d
 
 
 def main(argv: list[str] | None = None) -> int:
-    """Run the studies and write the reports; the exit code."""
+    """Run the studies and write the reports; the exit code (2 for a folder of other sizes:
+    a study whose folder holds another sweep is not mixed with it)."""
+    try:
+        return _main(argv)
+    except QuadcosimError as error:
+        print(f"error: {error} (delete that folder to run the study again at these sizes)",
+              file=sys.stderr)
+        return error.exit_code
+
+
+def _main(argv: list[str] | None) -> int:
     parser = argparse.ArgumentParser(prog="make robustness", description=__doc__.split("\n")[0])
     parser.add_argument("--output", type=Path, default=Path("results/robustness"))
     parser.add_argument("--fmu-dir", type=Path, default=Path("fmus"))

@@ -19,6 +19,7 @@ import logging
 import math
 import os
 import platform
+import signal
 import sys
 import time as clock
 from collections.abc import Callable
@@ -232,10 +233,28 @@ def local_cluster(workers: int):
         logging.getLogger("distributed").setLevel(logging.ERROR)
     method = "fork" if sys.platform == "linux" else "spawn"
     with dask.config.set({"distributed.scheduler.allowed-failures": 1,
-                          "distributed.worker.multiprocessing-method": method}), \
-            LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
-                         dashboard_address=":0", silence_logs=logging.ERROR) as cluster:
-        yield cluster
+                          "distributed.worker.multiprocessing-method": method}):
+        with _sigint_ignored_by_children():
+            cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
+                                   dashboard_address=":0", silence_logs=logging.ERROR)
+        with cluster:
+            yield cluster
+
+
+@contextlib.contextmanager
+def _sigint_ignored_by_children():
+    """Ctrl-C ignored while the workers start, so that they inherit that: a press reaches the
+    whole terminal's process group, and only the client is to act on it (it stops the sweep
+    and closes the workers), not each worker with a traceback of its own."""
+    try:
+        previous = signal.signal(signal.SIGINT, signal.SIG_IGN)
+    except ValueError:  # not the main thread: signals are not ours to set
+        yield
+        return
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGINT, previous)
 
 
 @dataclass
