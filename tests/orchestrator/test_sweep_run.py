@@ -233,3 +233,25 @@ def test_a_task_whose_worker_died_twice_is_a_failed_row():
     assert row["status"] == "failed" and row["run_id"] == 4 and row["seed"] == run.seed
     assert "died, and again on the retry" in row["message"]
     assert row["plant.theta_dot0"] == run.values["plant.theta_dot0"]
+
+
+def test_a_kept_trajectory_is_the_run_alone_downsampled(tmp_path):
+    """One row every 0.1 s (every 10th of the 10 ms output rows), values exactly those of
+    results.csv of the same point run alone."""
+    from quadcosim.orchestrator.engine.recorder import read_results
+
+    spec = sweep_spec()
+    run = next(r for r in spec.runs() if r.run_id == 0)
+    row = run_task(Task(run, str(PAPER), str(FMUS), spec.overrides(run), 2.0, None,
+                        str(tmp_path / "kept"), 0.1))
+    assert row["status"] == "completed"
+    kept = read_results(tmp_path / "kept" / "run_0.csv")
+    scenario = load_scenario(PAPER)
+    system = closed_loop(scenario, FMUS, "idapbc").with_parameters(
+        spec.overrides(run)).with_experiment(stop=2.0)
+    full = run_system(system, tmp_path / "alone", scenario.algorithm,
+                      scenario.output_interval).data
+    assert len(kept) == 21 and kept.dtype.names == full.dtype.names
+    assert [round(t, 9) for t in kept["time"]] == [round(0.1 * i, 9) for i in range(21)]
+    for name in kept.dtype.names:
+        assert list(kept[name]) == list(full[name][::10]), name

@@ -63,6 +63,9 @@ def add_commands(command: Callable[[str, str], argparse.ArgumentParser]) -> None
                        "from --output (the same spec; with none given, the one recorded)")
     sweep.add_argument("--timeout", type=float, metavar="S", help="a run taking more than "
                        "S s of wall time is stopped and recorded as timeout")
+    sweep.add_argument("--keep-trajectories", type=float, metavar="S", help="keep each run's "
+                       "trajectory, one row every S s (rounded to a multiple of the output "
+                       "interval), in OUTPUT/trajectories/run_<id>.csv (default: none)")
     sweep.add_argument("--yes-large", action="store_true", help=f"run a sweep of more than "
                        f"{RUN_LIMIT:,} runs")
     sweep.add_argument("--fmu-dir", type=Path, default=Path("fmus"))
@@ -121,6 +124,9 @@ def _option_problems(args: argparse.Namespace) -> list[str]:
                         "own workers run the sweep (leave out one or the other)")
     if args.timeout is not None and not args.timeout > 0:
         problems.append(f"--timeout {args.timeout:g}: give a positive number of seconds")
+    if args.keep_trajectories is not None and not args.keep_trajectories > 0:
+        problems.append(f"--keep-trajectories {args.keep_trajectories:g}: give a positive "
+                        "interval in seconds")
     if args.output.exists() and not args.output.is_dir():
         problems.append(f"--output {args.output} is a file; give a folder")
     return problems
@@ -149,7 +155,8 @@ def _sweep(args: argparse.Namespace) -> int:
     print(f"sweep: {spec.run_count():,} runs ({', '.join(spec.controllers)}; varied: "
           f"{', '.join(spec.varied) or 'nothing'}) into {args.output}/", file=sys.stderr)
     outcome = run_sweep(spec, args.output, Cluster(args.scheduler, args.workers), args.resume,
-                        args.timeout, echo=lambda text: print(text, file=sys.stderr))
+                        args.timeout, echo=lambda text: print(text, file=sys.stderr),
+                        trajectory_every_s=args.keep_trajectories)
     counts = ", ".join(f"{n} {s}" for s, n in outcome.counts.items() if n)
     print(f"sweep: {counts or 'no runs'} in {args.output / 'runs.csv'} "
           f"({outcome.runs_this_session} runs in {outcome.wall_time_s:.1f} s, "

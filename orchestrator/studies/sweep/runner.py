@@ -28,7 +28,7 @@ from importlib import metadata
 from pathlib import Path
 
 from quadcosim.errors import SetupError
-from quadcosim.orchestrator.engine.master import Master, RunResult
+from quadcosim.orchestrator.engine.master import Master, Observer, RunResult
 from quadcosim.orchestrator.studies.batch import study_system
 from quadcosim.orchestrator.studies.metrics import TrackingMetrics
 from quadcosim.orchestrator.studies.scenarios import BLOCKS, CONTROLLERS, load_scenario
@@ -48,6 +48,7 @@ from quadcosim.orchestrator.studies.sweep.spec import RunPoint, SweepSpec
 IN_FLIGHT_PER_THREAD = 4  # enough to keep a worker busy between two answers of the client
 DIVERGED = "left the model's domain"  # the plant's Discard: the state left where it is defined
 PROGRESS_EVERY_S = (0.5, 30.0)  # on a terminal, else (a log file)
+TRAJECTORIES = "trajectories"  # the folder of the kept trajectories, in the sweep's
 
 
 class SweepError(SetupError):
@@ -107,6 +108,10 @@ class Task:
         The stop time, or None for the scenario's.
     timeout : float or None
         The run's wall-time limit.
+    trajectory_dir : str or None
+        Where to write the run's trajectory, `run_<id>.csv` (None: not kept).
+    trajectory_every_s : float or None
+        The trajectory's sampling interval, rounded to a multiple of the output interval.
     """
 
     run: RunPoint
@@ -115,6 +120,42 @@ class Task:
     overrides: dict
     stop: float | None
     timeout: float | None
+    trajectory_dir: str | None = None
+    trajectory_every_s: float | None = None
+
+
+class Trajectory(Observer):
+    """Every n-th recorded row of a run (and its last), written to a CSV file when the run
+    ends, floats as repr: a downsampled trajectory kept beside runs.csv.
+
+    Parameters
+    ----------
+    path : Path
+        The CSV file (written through a file moved into place).
+    every : int
+        Keep one recorded row in `every`.
+    """
+
+    def __init__(self, path: Path, every: int) -> None:
+        self.path, self.every = Path(path), max(1, every)
+
+    def start(self, system, columns: list[str]) -> None:
+        self.columns, self.rows, self.seen, self.last = ["time", *columns], [], 0, None
+
+    def record(self, row: list) -> None:
+        if self.seen % self.every == 0:
+            self.rows.append(list(row))
+        self.seen += 1
+        self.last = row
+
+    def finish(self, result: RunResult) -> None:
+        if self.last is not None and (not self.rows or self.rows[-1] != list(self.last)):
+            self.rows.append(list(self.last))  # where the run ended (or failed)
+        lines = [",".join(self.columns)] + [",".join(map(repr, r)) for r in self.rows]
+        self.path.parent.mkdir(parents=True, exist_ok=True)
+        partial = self.path.with_name(f".{self.path.name}.part")
+        partial.write_text("\n".join(lines) + "\n", encoding="utf-8")
+        os.replace(partial, self.path)
 
 
 def run_task(task: Task) -> dict:
@@ -141,7 +182,12 @@ def run_task(task: Task) -> dict:
         master = DeadlineMaster(system, scenario.algorithm, scenario.output_interval,
                                 task.timeout)
         metrics = TrackingMetrics()
-        result = master.run([metrics])
+        observers = [metrics]
+        if task.trajectory_dir:
+            every = round(task.trajectory_every_s / scenario.output_interval)
+            observers.append(Trajectory(Path(task.trajectory_dir) / f"run_{run.run_id}.csv",
+                                        every))
+        result = master.run(observers)
     except Exception as error:  # refused before it ran: a row all the same
         row.update(status="failed", end_time_s=None, message=f"{type(error).__name__}: {error}")
         return row
@@ -308,7 +354,8 @@ def _read_json(path: Path) -> dict:
 
 def run_sweep(spec: SweepSpec, out_dir: Path, cluster: Cluster, resume: bool = False,
               timeout: float | None = None, echo: Callable[[str], object] = print,
-              progress: "Progress | None" = None) -> Outcome:
+              progress: "Progress | None" = None,
+              trajectory_every_s: float | None = None) -> Outcome:
     """Run every run of `spec` that `out_dir/runs.csv` does not hold yet.
 
     Parameters
@@ -327,6 +374,9 @@ def run_sweep(spec: SweepSpec, out_dir: Path, cluster: Cluster, resume: bool = F
         Where one-line messages go.
     progress : Progress or None
         The progress display (default: one on stderr).
+    trajectory_every_s : float or None
+        Keep each run's trajectory, one row every so many seconds, in
+        out_dir/trajectories/run_<id>.csv (None: none kept).
 
     Returns
     -------
@@ -360,8 +410,10 @@ def run_sweep(spec: SweepSpec, out_dir: Path, cluster: Cluster, resume: bool = F
                 if link := _dashboard(client):
                     echo(f"Dask dashboard: {link}")
                 with running:
+                    kept = ((str((out_dir / TRAJECTORIES).resolve()), trajectory_every_s)
+                            if trajectory_every_s else (None, None))
                     _drive(client, spec, itertools.chain([first], pending), timeout, writer,
-                           progress)
+                           progress, kept)
     except KeyboardInterrupt:
         interrupted = True
     finally:
@@ -417,7 +469,7 @@ def _dashboard(client) -> str | None:
 
 
 def _drive(client, spec: SweepSpec, pending, timeout: float | None, writer: RunsWriter,
-           progress: "Progress") -> None:
+           progress: "Progress", kept: tuple[str | None, float | None]) -> None:
     """Submit the pending runs a window at a time, and write each row as its run ends."""
     from distributed import as_completed
 
@@ -426,7 +478,7 @@ def _drive(client, spec: SweepSpec, pending, timeout: float | None, writer: Runs
     scenario, fmu_dir = str(Path(spec.scenario).resolve()), str(spec.fmu_dir.resolve())
 
     def submit(run: RunPoint):
-        task = Task(run, scenario, fmu_dir, spec.overrides(run), spec.stop_time, timeout)
+        task = Task(run, scenario, fmu_dir, spec.overrides(run), spec.stop_time, timeout, *kept)
         future = client.submit(run_task, task, key=f"quadcosim-sweep-run-{run.run_id}-"
                                f"{os.getpid()}-{clock.monotonic_ns()}", pure=False)
         runs[future.key] = run
