@@ -10,7 +10,8 @@
 
 Each study is a sweep (its own runs.csv, sweep.json, figures and report.md); all run on one
 embedded Dask cluster. report.md beside them gathers the verdicts, computed from the tables.
-Default sizes keep the whole within 10 minutes on 2 cores; the options make them larger.
+The default sizes aim at 10 minutes on 2 idle cores (docs/sweeps.md: sizes, a measured
+time); the options make them larger.
 
     python -m quadcosim.orchestrator.studies.sweep.robustness --output results/robustness
 """
