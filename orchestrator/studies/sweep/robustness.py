@@ -21,7 +21,6 @@ import json
 import math
 import os
 import sys
-import time as clock
 from pathlib import Path
 
 from quadcosim.errors import QuadcosimError
@@ -44,7 +43,9 @@ def studies(seeds: int, grid: int, tilt_grid: int, tilts: int, stop: float) -> d
                     "zip": [{f"plant.{n}": [s * DESIGN[n] for s in scales]
                              for n in ("Ixx", "Iyy", "Izz")}]},
         "com": {"controller": "both", "stop_time": stop,
-                "grid": {"plant.rz": [-0.15, -0.1, -0.05, DESIGN["rz"], 0.0, 0.05]}},
+                # |rz| below about 0.127 m: beyond, I_B + m S(r)^2 is not positive definite
+                # and the plant refuses to start
+                "grid": {"plant.rz": [-0.1, 2 * DESIGN["rz"], DESIGN["rz"], 0.0, 0.05, 0.1]}},
         "basin": {"controller": "both", "stop_time": stop, "grid": starts},
         "tilt": {"controller": "idapbc", "stop_time": stop,
                  "grid": {"plant.x0": f"-3:3:{tilt_grid}", "plant.y0": f"-3:3:{tilt_grid}",
@@ -78,7 +79,6 @@ def _main(argv: list[str] | None) -> int:
     args = parser.parse_args(argv)
     specs = {name: build_spec(data, args.fmu_dir) for name, data in studies(
         args.seeds, args.grid, args.tilt_grid, args.tilts, args.stop_time).items()}
-    wall0 = clock.perf_counter()
     workers = args.workers or os.cpu_count() or 1
     with local_cluster(workers) as cluster:
         shared = Cluster(scheduler=cluster.scheduler_address)
@@ -90,7 +90,7 @@ def _main(argv: list[str] | None) -> int:
             if outcome.interrupted:
                 return 130
             write_report(out)
-    verdict = write_verdict(args.output, list(specs), clock.perf_counter() - wall0, workers)
+    verdict = write_verdict(args.output, list(specs), workers)
     print(verdict.read_text(), end="")
     return 0
 
@@ -99,10 +99,14 @@ def _table(folder: Path) -> dict:
     return json.loads((folder / "table.json").read_text(encoding="utf-8"))
 
 
-def write_verdict(out: Path, names: list[str], wall: float, workers: int) -> Path:
-    """report.md of the robustness studies, each sentence formatted from a study's table."""
+def write_verdict(out: Path, names: list[str], workers: int) -> Path:
+    """report.md of the robustness studies, each sentence formatted from a study's table (the
+    time: the studies' own wall times, over every session a resume added)."""
+    wall = sum(json.loads((out / n / "sweep.json").read_text(encoding="utf-8"))["wall_time_s"]
+               for n in names)
     text = ["# Robustness of IDA-PBC and backstepping", "",
-            f"{len(names)} sweeps in {wall / 60:.1f} min on {workers} worker processes. A run "
+            f"{len(names)} sweeps, {wall / 60:.1f} min of sweep wall time on {workers} worker "
+            "processes. A run "
             f"succeeds when it completed with a settled position error below "
             f"{100 * RECOVERED_M:g} cm. Each study's own report.md, table and figures are in "
             "its folder.", ""]
