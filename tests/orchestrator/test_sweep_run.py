@@ -161,7 +161,15 @@ def test_resume_after_kill_9_equals_the_uninterrupted_sweep(local_sweep, dask_cl
                         echo=lambda _text: None)
     assert outcome.runs_this_session == 6 - len(before)  # only the missing ones ran
     assert (out / "runs.csv").read_bytes() == (local_sweep / "runs.csv").read_bytes()
-    assert json.loads((out / "sweep.json").read_text())["state"] == "finished"
+    record = json.loads((out / "sweep.json").read_text())
+    assert record["state"] == "finished"
+    assert len(record["sessions"]) == 1  # the killed one never got to record its own
+    run_sweep(sweep_spec(), out, Cluster(scheduler=dask_cluster[0]), resume=True,
+              echo=lambda _text: None)  # nothing left to run: a session all the same
+    record = json.loads((out / "sweep.json").read_text())
+    assert [s["runs"] for s in record["sessions"]] == [6 - len(before), 0]
+    assert record["wall_time_s"] == pytest.approx(sum(s["wall_time_s"]
+                                                      for s in record["sessions"]))
 
 
 def wait_for_rows(path: Path, count: int, process: subprocess.Popen) -> None:

@@ -400,7 +400,9 @@ def run_sweep(spec: SweepSpec, out_dir: Path, cluster: Cluster, resume: bool = F
     started = clock.time()
     wall0 = clock.perf_counter()
     record = _record(spec, total, started)
-    write_json(out_dir / SWEEP, {**record, "state": "running"})
+    # The sessions before this one (a resume): those that ended, by Ctrl-C or normally.
+    sessions = _read_json(out_dir / SWEEP).get("sessions", []) if resume else []
+    write_json(out_dir / SWEEP, {**record, "state": "running", "sessions": sessions})
     writer = RunsWriter(out_dir / RUNS, columns)
     progress = progress or Progress(total, len(done))
     interrupted, running = False, _Stopwatch()
@@ -424,7 +426,6 @@ def run_sweep(spec: SweepSpec, out_dir: Path, cluster: Cluster, resume: bool = F
     wall = clock.perf_counter() - wall0
     counts = {s: sum(1 for r in rows if r["status"] == s) for s in STATUSES}
     outcome = Outcome(counts, wall, len(rows) - len(done), interrupted, running.seconds)
-    sessions = _read_json(out_dir / SWEEP).get("sessions", []) if resume else []
     sessions.append({"started": started, "wall_time_s": wall, "running_s": running.seconds,
                      "runs": outcome.runs_this_session,
                      "throughput_runs_per_s": outcome.throughput,
