@@ -4,7 +4,7 @@ VENV   := .venv
 PY     := $(VENV)/bin/python
 STAMP  := $(VENV)/.installed
 
-.PHONY: help venv fmus test lint demo study ssp bench docs-figures readme clean
+.PHONY: help venv fmus test lint demo study ssp bench docs-figures readme clean robustness bench-sweep
 
 help:
 	@echo "make demo          the paper study (make study) and its flight animation, results/paper/flight.gif"
@@ -12,8 +12,10 @@ help:
 	@echo "make venv          project-local .venv (uv) with quadcosim installed editable + dev extras"
 	@echo "make fmus          build every FMU into fmus/ and validate it"
 	@echo "make test          venv + fmus, then the whole test suite"
+	@echo "make robustness    sweeps of both laws (seeds, mismatch, basin, tilt): results/robustness/"
 	@echo "make ssp           fmus/paper_idapbc.ssp and fmus/paper_backstepping.ssp for other FMI tools"
 	@echo "make bench         the performance benchmark (benchmarks/results.md)"
+	@echo "make bench-sweep   the sweep benchmark: scaling, overhead, memory (benchmarks/sweep_results.md)"
 	@echo "make docs-figures  regenerate the figures and table committed under docs/ (and the README)"
 	@echo "make readme        regenerate the docs' generated tables (interfaces, study table)"
 	@echo "make lint          ruff"
@@ -53,12 +55,19 @@ demo: study
 	$(PY) -m quadcosim animate results/paper/idapbc results/paper/backstepping \
 	  -o results/paper/flight.gif --fps 10 --duration 5 --size 720x400
 
+# Sizes: docs/sweeps.md; ROBUSTNESS="--seeds 64 --grid 21" makes them larger.
+robustness: $(STAMP) fmus
+	$(PY) -m quadcosim.orchestrator.studies.sweep.robustness --output results/robustness $(ROBUSTNESS)
+
 ssp: $(STAMP) fmus
 	$(PY) -m quadcosim export-ssp --controller idapbc -o fmus/paper_idapbc.ssp
 	$(PY) -m quadcosim export-ssp --controller backstepping -o fmus/paper_backstepping.ssp
 
 bench: $(STAMP) fmus ssp
 	$(PY) -m quadcosim.benchmarks
+
+bench-sweep: $(STAMP) fmus
+	$(PY) benchmarks/sweep_bench.py
 
 docs-figures: demo
 	mkdir -p docs/figures

@@ -38,6 +38,7 @@ SAMPLE_ARGUMENTS = {
     "FmuCallError": ("plant", "fmi2DoStep", 3, 0.25, "m must be > 0\nTraceback ..."),
     "ObserverError": (Observer(), "at t = 0.5 s", OSError(28, "No space left on device")),
     "SystemCheckError": (["plant.m: -1 is below the minimum 0", "plant.mass: no such variable"],),
+    "SweepSpecError": (["plant.mass: no such parameter of QuadrotorPlant"],),
 }
 
 

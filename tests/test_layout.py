@@ -83,7 +83,36 @@ def test_field_neutral_helpers_import_no_block():
         assert project <= set(HELPERS), f"{helper} imports {project - set(HELPERS)}"
 
 
+# The one edit allowed: undoing pythonfmu's, documented in docs/internals.md.
+SYS_PATH_WORKAROUNDS = {("quadcosim.orchestrator.engine.fmu", "forget_removed_resource_folders")}
+
+
+def _edits(node: ast.AST) -> bool:
+    """Whether `node` changes sys.path: an assignment to it, or a call that changes a list."""
+    if isinstance(node, (ast.Assign, ast.AugAssign)):
+        targets = node.targets if isinstance(node, ast.Assign) else [node.target]
+        return any("sys.path" in ast.unparse(t) for t in targets)
+    return (isinstance(node, ast.Call) and isinstance(node.func, ast.Attribute)
+            and ast.unparse(node.func.value) == "sys.path"
+            and node.func.attr in {"insert", "append", "extend", "remove", "pop", "clear"})
+
+
+def sys_path_edits(path: Path) -> list[str]:
+    """The functions of `path` that change sys.path ("<module>" for its top level)."""
+    tree = ast.parse(path.read_text(encoding="utf-8"))
+    functions = [n for n in ast.walk(tree) if isinstance(n, ast.FunctionDef | ast.AsyncFunctionDef)]
+    inside = {id(node): f.name for f in functions for node in ast.walk(f)}
+    return sorted({inside.get(id(node), "<module>") for node in ast.walk(tree) if _edits(node)})
+
+
 def test_no_module_edits_sys_path():
-    offenders = [str(path.relative_to(REPO)) for path in modules().values()
-                 if "sys.path" in path.read_text(encoding="utf-8")]
+    offenders = [f"{name}: {function}" for name, path in modules().items()
+                 for function in sys_path_edits(path)
+                 if (name, function) not in SYS_PATH_WORKAROUNDS]
     assert not offenders, f"edit no sys.path (install the package instead): {offenders}"
+
+
+def test_the_check_finds_an_edit(tmp_path):
+    script = tmp_path / "m.py"
+    script.write_text("import sys\nsys.path += ['y']\ndef f():\n    sys.path.insert(0, 'x')\n")
+    assert sys_path_edits(script) == ["<module>", "f"]

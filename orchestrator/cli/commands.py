@@ -58,6 +58,8 @@ from quadcosim.orchestrator.studies.scenarios import (
     controller_label,
     load_scenario,
 )
+from quadcosim.orchestrator.studies.sweep.cli import add_commands as add_sweep_commands
+from quadcosim.orchestrator.studies.sweep.cli import cmd_sweep, cmd_sweep_report
 
 EXAMPLES = {
     "run": """examples:
@@ -176,7 +178,7 @@ def build_parser() -> argparse.ArgumentParser:
         prog="quadcosim", description="FMI co-simulation of the IDA-PBC vs. backstepping "
         "quadrotor study.", formatter_class=argparse.RawDescriptionHelpFormatter,
         epilog="commands: run, export-ssp, validate, info, study, plot, animate, "
-        "new-controller, build "
+        "new-controller, build, sweep, sweep-report "
         "(quadcosim CMD --help)")
     parser.add_argument("--verbose", action="store_true", help="debug logging, tracebacks")
     # Also after the command (`quadcosim run ... --verbose`), where the error hint leads users;
@@ -257,6 +259,8 @@ def build_parser() -> argparse.ArgumentParser:
     build.add_argument("script", type=path_argument, help="the .py slave script")
     build.add_argument("-o", "--output", type=path_argument, default=Path("."),
                        help="folder for <ClassName>.fmu (default: here)")
+
+    add_sweep_commands(command)
     return parser
 
 
@@ -646,7 +650,8 @@ def cmd_build(args: argparse.Namespace) -> int:
 
 COMMANDS = {"run": cmd_run, "export-ssp": cmd_export, "validate": cmd_validate,
             "info": cmd_info, "study": cmd_study, "plot": cmd_plot, "animate": cmd_animate,
-            "new-controller": cmd_new_controller, "build": cmd_build}
+            "new-controller": cmd_new_controller, "build": cmd_build, "sweep": cmd_sweep,
+            "sweep-report": cmd_sweep_report}
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -140,6 +140,16 @@ class FmuCallError(RunFailure):
         super().__init__(f"{text}: {first_line}" if message else text)
 
 
+def forget_removed_resource_folders() -> None:
+    """Forget the resources folders of PythonFMUs whose unpacked copies are gone.
+
+    pythonfmu 0.7 puts an instance's resources folder on the module search path at every
+    fmi2Instantiate and never takes it off (docs/internals.md); a process that runs thousands
+    of co-simulations (a sweep's worker) would keep them all and search them at every import.
+    """
+    sys.path[:] = [p for p in sys.path if not p or os.path.exists(p)]
+
+
 class SimulationEnded(Exception):
     """An FMU ended the simulation itself (FMI 2.0: fmi2DoStep returned Discard and
     fmi2GetBooleanStatus(fmi2Terminated) is true): the run completes at `time`, not a failure.
