@@ -4,7 +4,8 @@ VENV   := .venv
 PY     := $(VENV)/bin/python
 STAMP  := $(VENV)/.installed
 
-.PHONY: help venv fmus test lint demo study ssp bench docs-figures readme clean robustness bench-sweep
+.PHONY: help venv fmus test lint demo study ssp bench docs-figures readme clean robustness bench-sweep \
+  docs-robustness
 
 help:
 	@echo "make demo          the paper study (make study) and its flight animation, results/paper/flight.gif"
@@ -15,6 +16,7 @@ help:
 	@echo "make robustness    sweeps of both laws (seeds, mismatch, basin, tilt): results/robustness/"
 	@echo "make ssp           fmus/paper_idapbc.ssp and fmus/paper_backstepping.ssp for other FMI tools"
 	@echo "make bench         the performance benchmark (benchmarks/results.md)"
+	@echo "make docs-robustness make robustness, then its verdicts and figures into docs/ and the README"
 	@echo "make bench-sweep   the sweep benchmark: scaling, overhead, memory (benchmarks/sweep_results.md)"
 	@echo "make docs-figures  regenerate the figures and table committed under docs/ (and the README)"
 	@echo "make readme        regenerate the docs' generated tables (interfaces, study table)"
@@ -75,7 +77,8 @@ docs-figures: demo
 	$(MAKE) readme
 
 readme: $(STAMP) fmus
-	$(PY) -m quadcosim.orchestrator.cli.doc_tables README.md fmus docs/figures/table.md
+	$(PY) -m quadcosim.orchestrator.cli.doc_tables README.md fmus docs/figures/table.md \
+	  docs/figures/robustness/summary.md
 	$(PY) -m quadcosim.orchestrator.cli.doc_tables docs/results.md fmus docs/figures/table.md
 	$(PY) -m quadcosim.orchestrator.cli.doc_tables docs/interfaces.md fmus
 
@@ -83,3 +86,11 @@ clean:
 	rm -rf $(VENV) results build *.egg-info .pytest_cache .ruff_cache
 	rm -f fmus/*.fmu fmus/*.ssp
 	find . -name __pycache__ -type d -prune -exec rm -rf {} +
+
+# The README's Robustness section: the verdicts of make robustness and two of its figures.
+docs-robustness: robustness
+	mkdir -p docs/figures/robustness
+	cp results/robustness/summary.md docs/figures/robustness/
+	cp results/robustness/basin/heatmap.png docs/figures/robustness/basin.png
+	cp results/robustness/seeds/distributions.png docs/figures/robustness/seeds.png
+	$(MAKE) readme

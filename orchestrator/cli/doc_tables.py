@@ -2,7 +2,7 @@
 modelDescription files so they cannot drift from what the FMUs declare, and the study's table
 (`make readme` rewrites them; tests compare).
 
-    python -m quadcosim.orchestrator.cli.doc_tables DOC.md FMU_DIR [TABLE.md]
+    python -m quadcosim.orchestrator.cli.doc_tables DOC.md FMU_DIR [TABLE.md [ROBUSTNESS.md]]
 """
 
 import re
@@ -12,6 +12,7 @@ from quadcosim.orchestrator.engine.interface import FmuInterface, read_interface
 
 START, END = "<!-- interfaces:start -->", "<!-- interfaces:end -->"
 TABLE_START, TABLE_END = "<!-- table:start -->", "<!-- table:end -->"
+ROBUSTNESS_START, ROBUSTNESS_END = "<!-- robustness:start -->", "<!-- robustness:end -->"
 ORDER = ("QuadrotorPlant", "IdaPbcController", "BacksteppingController", "ReferenceTrajectory",
          "ForcePulses")
 
@@ -48,7 +49,8 @@ def _replace(text: str, start: str, end: str, body: str) -> str:
     return pattern.sub(lambda _: f"{start}\n{body}{end}", text)
 
 
-def with_generated_sections(doc: Path, fmu_dir: Path, table: Path | None = None) -> str:
+def with_generated_sections(doc: Path, fmu_dir: Path, table: Path | None = None,
+                            robustness: Path | None = None) -> str:
     """The text of `doc` with each generated section it has regenerated.
 
     Parameters
@@ -59,6 +61,8 @@ def with_generated_sections(doc: Path, fmu_dir: Path, table: Path | None = None)
         The folder of the built FMUs the interface tables are read from.
     table : Path, optional
         The study's table.md, for the table section.
+    robustness : Path, optional
+        The robustness studies' summary.md, for the robustness section.
 
     Returns
     -------
@@ -76,6 +80,9 @@ def with_generated_sections(doc: Path, fmu_dir: Path, table: Path | None = None)
         text, found = _replace(text, START, END, interfaces_body(fmu_dir)), True
     if table is not None and TABLE_START in text:
         text, found = _replace(text, TABLE_START, TABLE_END, Path(table).read_text()), True
+    if robustness is not None and ROBUSTNESS_START in text:
+        text, found = _replace(text, ROBUSTNESS_START, ROBUSTNESS_END,
+                               Path(robustness).read_text()), True
     if not found:
         raise ValueError(f"{doc} has no {START} section" + (
             "" if table is None else f" and no {TABLE_START} section"))
@@ -87,7 +94,8 @@ if __name__ == "__main__":
 
     doc, fmu_dir = Path(sys.argv[1]), Path(sys.argv[2])
     table = Path(sys.argv[3]) if len(sys.argv) > 3 else None
-    new = with_generated_sections(doc, fmu_dir, table)
+    robustness = Path(sys.argv[4]) if len(sys.argv) > 4 else None
+    new = with_generated_sections(doc, fmu_dir, table, robustness)
     changed = new != doc.read_text(encoding="utf-8")
     doc.write_text(new, encoding="utf-8")
     print(f"{doc}: generated sections {'updated' if changed else 'already current'}")

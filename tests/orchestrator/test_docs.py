@@ -14,20 +14,21 @@ from quadcosim.orchestrator.cli.doc_tables import with_generated_sections
 
 REPO = Path(__file__).resolve().parents[2]
 TABLE = REPO / "docs/figures/table.md"
+ROBUSTNESS = REPO / "docs/figures/robustness/summary.md"
 
 
 @pytest.mark.parametrize("doc, table", [("README.md", TABLE), ("docs/results.md", TABLE),
                                         ("docs/interfaces.md", None)])
 def test_generated_sections_are_current(fmu_dir, doc, table):
     path = REPO / doc
-    expected = with_generated_sections(path, fmu_dir, table)
+    expected = with_generated_sections(path, fmu_dir, table, ROBUSTNESS)
     assert path.read_text(encoding="utf-8") == expected, "run `make readme`"
 
 
 def test_results_page_shows_every_committed_figure():
     text = (REPO / "docs/results.md").read_text(encoding="utf-8")
-    for figure in sorted((REPO / "docs/figures").glob("*.png")):
-        assert f"](figures/{figure.name})" in text
+    for figure in sorted((REPO / "docs/figures").rglob("*.png")):
+        assert f"](figures/{figure.relative_to(REPO / 'docs/figures')})" in text
 
 
 @pytest.mark.parametrize("doc", ["README.md", *(str(p.relative_to(REPO))

@@ -101,17 +101,32 @@ def _table(folder: Path) -> dict:
 
 def write_verdict(out: Path, names: list[str], workers: int) -> Path:
     """report.md of the robustness studies, each sentence formatted from a study's table (the
-    time: the studies' own wall times, over every session a resume added)."""
+    time: the studies' own wall times, over every session a resume added), and summary.md,
+    the same verdicts without the time and the figure list (what the README quotes)."""
     wall = sum(json.loads((out / n / "sweep.json").read_text(encoding="utf-8"))["wall_time_s"]
                for n in names)
+    verdicts = _verdicts(out)
     text = ["# Robustness of IDA-PBC and backstepping", "",
             f"{len(names)} sweeps, {wall / 60:.1f} min of sweep wall time on {workers} worker "
             "processes. A run "
             f"succeeds when it completed with a settled position error below "
             f"{100 * RECOVERED_M:g} cm. Each study's own report.md, table and figures are in "
-            "its folder.", ""]
+            "its folder.", "", *verdicts]
+    text += ["Figures: " + ", ".join(f"[{n}/{p.name}]({n}/{p.name})" for n in names
+                                     for p in sorted((out / n).glob("*.png"))), ""]
+    (out / "summary.md").write_text("\n".join(
+        [f"A run succeeds when it completed with a settled position error below "
+         f"{100 * RECOVERED_M:g} cm.", "", *verdicts]).replace("\n## ", "\n#### "),
+        encoding="utf-8")
+    path = out / "report.md"
+    path.write_text("\n".join(text), encoding="utf-8")
+    return path
+
+
+def _verdicts(out: Path) -> list[str]:
+    """The verdict of each study, a heading and a computed sentence each."""
     seeds = _table(out / "seeds")
-    text += ["## Noise seeds (paper scenario, 20 s)", "", _seeds_sentence(seeds), ""]
+    text = ["## Noise seeds (paper scenario, 20 s)", "", _seeds_sentence(seeds), ""]
     for name, what in (("mass", "the plant's mass"), ("inertia", "the plant's inertia"),
                        ("com", "the height of the plant's centre of mass, rz")):
         table = _table(out / name)
@@ -122,12 +137,7 @@ def write_verdict(out: Path, names: list[str], workers: int) -> Path:
                  f"{_label(c)} {100 * b['recovered_fraction']:.1f} % of {b['points']} starts"
                  for c, b in basin.get("basin", {}).items()) + ".", ""]
     tilt = _table(out / "tilt")
-    text += ["## IDA-PBC's design tilt alpha_d", "", _tilt_sentence(tilt), ""]
-    text += ["Figures: " + ", ".join(f"[{n}/{p.name}]({n}/{p.name})" for n in names
-                                     for p in sorted((out / n).glob("*.png"))), ""]
-    path = out / "report.md"
-    path.write_text("\n".join(text), encoding="utf-8")
-    return path
+    return text + ["## IDA-PBC's design tilt alpha_d", "", _tilt_sentence(tilt), ""]
 
 
 def _label(controller: str) -> str:
