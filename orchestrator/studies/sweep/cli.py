@@ -10,7 +10,7 @@ import sys
 from collections.abc import Callable
 from pathlib import Path
 
-from quadcosim.errors import QuadcosimError
+from quadcosim.errors import SetupError
 from quadcosim.orchestrator.studies.sweep.results import SWEEP
 from quadcosim.orchestrator.studies.sweep.spec import (
     RUN_LIMIT,
@@ -133,15 +133,8 @@ def _option_problems(args: argparse.Namespace) -> list[str]:
 
 
 def cmd_sweep(args: argparse.Namespace) -> int:
-    """`quadcosim sweep`: validate everything, run, write, report; the exit code."""
-    try:
-        return _sweep(args)
-    except QuadcosimError as error:
-        print(f"error: {error}", file=sys.stderr)
-        return error.exit_code
-
-
-def _sweep(args: argparse.Namespace) -> int:
+    """`quadcosim sweep`: validate everything, run, write, report; the exit code (the CLI's
+    one handler of the error family reports a SweepSpecError, exit 2)."""
     from quadcosim.orchestrator.studies.sweep.runner import Cluster, run_sweep
 
     problems = _option_problems(args)
@@ -180,8 +173,7 @@ def _report(folder: Path) -> None:
 def cmd_sweep_report(args: argparse.Namespace) -> int:
     """`quadcosim sweep-report DIR`: the analysis of a sweep's folder; the exit code."""
     if not (args.folder / "runs.csv").is_file():
-        print(f"error: {args.folder} holds no runs.csv (a folder written by quadcosim sweep)",
-              file=sys.stderr)
-        return 2
+        raise SetupError(f"{args.folder} holds no runs.csv (a folder written by quadcosim "
+                         "sweep)")
     _report(args.folder)
     return 0
