@@ -173,6 +173,12 @@ def _add_system_options(p: argparse.ArgumentParser) -> None:
                    help="where the built FMUs of the paper loop are (default: fmus)")
 
 
+def _version() -> str:
+    from quadcosim import __version__
+
+    return __version__
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="quadcosim", description="FMI co-simulation of the IDA-PBC vs. backstepping "
@@ -181,6 +187,7 @@ def build_parser() -> argparse.ArgumentParser:
         "new-controller, build, sweep, sweep-report "
         "(quadcosim CMD --help)")
     parser.add_argument("--verbose", action="store_true", help="debug logging, tracebacks")
+    parser.add_argument("--version", action="version", version=f"quadcosim {_version()}")
     # Also after the command (`quadcosim run ... --verbose`), where the error hint leads users;
     # SUPPRESS: absent there, it leaves the value given before the command.
     verbose_too = argparse.ArgumentParser(add_help=False)
@@ -286,7 +293,9 @@ def system_from_args(args: argparse.Namespace) -> tuple[System, Scenario]:
     """The System to run and its scenario (for the default algorithm and interval)."""
     scenario = load_scenario(args.scenario)
     if getattr(args, "system", None):
-        for option, value in (("--controller", args.controller), ("--fmu-dir", args.fmu_dir)):
+        scenario_given = args.scenario.resolve() != PAPER.resolve() or None
+        for option, value in (("--controller", args.controller), ("--fmu-dir", args.fmu_dir),
+                              ("--scenario", scenario_given)):
             if value is not None:
                 raise UsageError(f"{option} chooses for the paper loop; {args.system} runs the "
                                  "components it holds, with their FMUs (leave out one or the "
@@ -376,10 +385,8 @@ def cmd_run(args: argparse.Namespace) -> int:
             raise
         if not args.system:
             whose = "it is the scenario's output_interval"
-        elif args.scenario.resolve() == PAPER.resolve():  # no scenario named: the default
+        else:  # an SSP takes no scenario
             whose = f"{interval:g} s is the default output interval, {system.name} sets none"
-        else:
-            whose = f"it is the output_interval of {args.scenario}"
         raise RunError(f"{error}; {whose}: choose one with --output-interval") from None
     if not args.quiet:
         for note in system_notes(system):

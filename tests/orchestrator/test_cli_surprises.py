@@ -1,0 +1,19 @@
+"""No silent surprises on the command line (issue 28): what is given is used or refused."""
+
+from quadcosim import __version__
+from tests.cli_runner import quadcosim
+
+
+def test_version_names_the_installed_package():
+    run = quadcosim("--version")
+    assert run.returncode == 0
+    assert run.stdout.strip() == f"quadcosim {__version__}"
+
+
+def test_a_scenario_with_an_ssp_is_refused_like_a_controller(tmp_path):
+    (tmp_path / "mine.json").write_text('{"name": "mine"}')
+    (tmp_path / "loop.ssp").write_bytes(b"")
+    run = quadcosim("run", tmp_path / "loop.ssp", "--scenario", tmp_path / "mine.json")
+    assert run.returncode == 2
+    assert "--scenario chooses for the paper loop" in run.stderr
+    assert "Traceback" not in run.stderr
