@@ -7,6 +7,7 @@ import json
 import logging
 import os
 import re
+import signal
 import subprocess
 import sys
 import time
@@ -72,22 +73,29 @@ def test_the_cli_refuses_it_with_exit_2(fmu_dir, held):
 
 def test_two_runs_into_one_folder_never_mix(fmu_dir, tmp_path):
     # The defect: both exited 0, results.csv held the second run's rows, summary.json the first.
+    # The first run is long (1000 s) and stopped by Ctrl-C once the second was refused, so the
+    # check does not depend on which of the two a loaded machine lets start first.
     folder = tmp_path / "results" / "backstepping"
     command = [sys.executable, "-m", "quadcosim", "run", "--controller", "backstepping",
                "--fmu-dir", str(fmu_dir), "--output", str(folder), "--quiet"]
-    first = subprocess.Popen([*command, "--stop-time", "10"], cwd=REPO, stderr=subprocess.PIPE,
-                             text=True)
-    deadline = time.monotonic() + 60
-    while not (folder / "results.csv").exists() and time.monotonic() < deadline:
-        time.sleep(0.02)
-    second = subprocess.run([*command, "--stop-time", "1"], cwd=REPO, capture_output=True,
-                            text=True, timeout=120)
-    assert first.wait(timeout=120) == 0, first.stderr.read()
-    assert second.returncode == 2 and f"{folder} is in use by process {first.pid}" in \
-        second.stderr
+    first = subprocess.Popen([*command, "--stop-time", "1000"], cwd=REPO,
+                             stderr=subprocess.PIPE, text=True)
+    try:
+        deadline = time.monotonic() + 60
+        while not (folder / "results.csv").exists() and time.monotonic() < deadline:
+            time.sleep(0.02)
+        second = subprocess.run([*command, "--stop-time", "1"], cwd=REPO, capture_output=True,
+                                text=True, timeout=120)
+        assert first.poll() is None, "the first run ended before the second was tried"
+        assert second.returncode == 2 and f"{folder} is in use by process {first.pid}" in \
+            second.stderr
+    finally:
+        first.send_signal(signal.SIGINT)
+        code = first.wait(timeout=120)
+    assert code == 130, first.stderr.read()
     summary = json.loads((folder / "summary.json").read_text())
-    assert summary["end_time"] == 10.0
-    assert read_results(folder / "results.csv")["time"][-1] == 10.0
+    assert summary["status"] == "interrupted"
+    assert read_results(folder / "results.csv")["time"][-1] == summary["end_time"]
 
 
 class Fails(Observer):
