@@ -73,8 +73,9 @@ def test_the_cli_refuses_it_with_exit_2(fmu_dir, held):
 
 def test_two_runs_into_one_folder_never_mix(fmu_dir, tmp_path):
     # The defect: both exited 0, results.csv held the second run's rows, summary.json the first.
-    # The first run is long (1000 s) and stopped by Ctrl-C once the second was refused, so the
-    # check does not depend on which of the two a loaded machine lets start first.
+    # The first run is long (1000 s) and stopped by SIGTERM once the second was refused, so the
+    # check does not depend on which of the two a loaded machine lets start first (SIGTERM, not
+    # Ctrl-C: a test worker may run with SIGINT ignored, which a run inherits and keeps).
     folder = tmp_path / "results" / "backstepping"
     command = [sys.executable, "-m", "quadcosim", "run", "--controller", "backstepping",
                "--fmu-dir", str(fmu_dir), "--output", str(folder), "--quiet"]
@@ -90,9 +91,9 @@ def test_two_runs_into_one_folder_never_mix(fmu_dir, tmp_path):
         assert second.returncode == 2 and f"{folder} is in use by process {first.pid}" in \
             second.stderr
     finally:
-        first.send_signal(signal.SIGINT)
+        first.send_signal(signal.SIGTERM)
         code = first.wait(timeout=120)
-    assert code == 130, first.stderr.read()
+    assert code == 128 + signal.SIGTERM, first.stderr.read()
     summary = json.loads((folder / "summary.json").read_text())
     assert summary["status"] == "interrupted"
     assert read_results(folder / "results.csv")["time"][-1] == summary["end_time"]
