@@ -131,12 +131,16 @@ def parse_value(text: str) -> ParameterValue:
 
 
 def parse_assignments(items: list[str]) -> dict[str, ParameterValue]:
-    values = {}
+    values, given = {}, {}
     for item in items:
         key, eq, value = item.partition("=")
         if not eq or "." not in key:
             raise UsageError(f"--set {item!r}: write instance.parameter=value, "
                              "e.g. --set plant.m=2.5")
+        if key.strip() in given:
+            raise UsageError(f"--set {key.strip()} is given twice ({given[key.strip()]} and "
+                             f"{value}); give it once")
+        given[key.strip()] = value
         try:
             values[key.strip()] = parse_value(value)
         except UsageError as error:

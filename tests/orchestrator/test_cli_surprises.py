@@ -17,3 +17,9 @@ def test_a_scenario_with_an_ssp_is_refused_like_a_controller(tmp_path):
     assert run.returncode == 2
     assert "--scenario chooses for the paper loop" in run.stderr
     assert "Traceback" not in run.stderr
+
+
+def test_a_parameter_set_twice_is_refused_not_silently_the_last():
+    run = quadcosim("run", "--stop-time", "1", "--set", "plant.m=2", "--set", "plant.m=3")
+    assert run.returncode == 2
+    assert "--set plant.m is given twice (2 and 3); give it once" in run.stderr
