@@ -4,7 +4,7 @@ VENV   := .venv
 PY     := $(VENV)/bin/python
 STAMP  := $(VENV)/.installed
 
-.PHONY: help venv fmus test lint demo study ssp bench docs-figures readme clean robustness bench-sweep \
+.PHONY: help venv fmus test lint demo study ssp bench docs-figures readme clean robustness \
   docs-robustness
 
 help:
@@ -17,7 +17,6 @@ help:
 	@echo "make ssp           fmus/paper_idapbc.ssp and fmus/paper_backstepping.ssp for other FMI tools"
 	@echo "make bench         the performance benchmark (benchmarks/results.md)"
 	@echo "make docs-robustness make robustness, then its verdicts and figures into docs/ and the README"
-	@echo "make bench-sweep   the sweep benchmark: scaling, overhead, memory (benchmarks/sweep_results.md)"
 	@echo "make docs-figures  regenerate the figures and table committed under docs/ (and the README)"
 	@echo "make readme        regenerate the docs' generated tables (interfaces, study table)"
 	@echo "make lint          ruff"
@@ -68,8 +67,6 @@ ssp: $(STAMP) fmus
 bench: $(STAMP) fmus ssp
 	$(PY) -m quadcosim.benchmarks
 
-bench-sweep: $(STAMP) fmus
-	$(PY) benchmarks/sweep_bench.py
 
 docs-figures: demo
 	mkdir -p docs/figures

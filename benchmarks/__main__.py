@@ -30,8 +30,10 @@ from quadcosim.orchestrator.studies.scenarios import (
     load_scenario,
 )
 
-COUNTS = ("reps", "peer_reps", "block_reps", "block_steps", "growth_reps", "stop_growth_reps")
-HORIZONS = ("stop", "breakdown_stop", "vehicle_stop", "profile_stop")  # simulated seconds
+COUNTS = ("reps", "peer_reps", "block_reps", "block_steps", "growth_reps", "stop_growth_reps",
+          "sweep_runs", "sweep_memory_runs")
+# simulated seconds
+HORIZONS = ("stop", "breakdown_stop", "vehicle_stop", "profile_stop", "sweep_stop")
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -97,6 +99,12 @@ def build_parser() -> argparse.ArgumentParser:
                         help="seconds the benchmark may take when --long auto (default 275: "
                              "with the venv and the FMU builds, `make bench` from a fresh "
                              "clone then stays within about 5 minutes)")
+    parser.add_argument("--sweep-runs", type=int, default=16,
+                        help="runs of the sweep section's sweep (IDA-PBC over noise seeds)")
+    parser.add_argument("--sweep-stop", type=float, default=20.0,
+                        help="their horizon [s] (a paper run's length by default)")
+    parser.add_argument("--sweep-memory-runs", type=int, default=500,
+                        help="short runs along which a worker's memory is followed")
     parser.add_argument("--quick", action="store_true",
                         help="a smoke run: 2 s horizon, one repetition, no 1000 s runs; its "
                              "figures are not the benchmark's")
@@ -112,6 +120,7 @@ def make_quick(args: argparse.Namespace) -> None:
     args.stop, args.reps, args.peer_reps, args.block_reps, args.growth_reps = 2.0, 1, 1, 1, 1
     args.stop_growth_reps = 1
     args.block_steps, args.vehicle_stop, args.breakdown_stop, args.long = 300, 0.5, 1, "no"
+    args.sweep_runs, args.sweep_stop, args.sweep_memory_runs = 4, 2.0, 20
 
 
 def settings(args: argparse.Namespace, fmu_dir: Path) -> Settings:
@@ -121,7 +130,9 @@ def settings(args: argparse.Namespace, fmu_dir: Path) -> Settings:
         breakdown_stop=float(args.breakdown_stop), block_reps=args.block_reps,
         block_steps=args.block_steps, growth_reps=args.growth_reps,
         stop_growth_reps=args.stop_growth_reps, vehicle_stop=args.vehicle_stop,
-        profile_stop=args.profile_stop, long=args.long, quick=args.quick, budget=args.budget)
+        profile_stop=args.profile_stop, long=args.long, quick=args.quick, budget=args.budget,
+        sweep_runs=args.sweep_runs, sweep_stop=args.sweep_stop,
+        sweep_memory_runs=args.sweep_memory_runs)
 
 
 def load_scenario_checked(fmu_dir: Path) -> tuple[Scenario | None, list[str]]:

@@ -11,17 +11,27 @@ from pathlib import Path
 
 from quadcosim.benchmarks.machine import Machine
 from quadcosim.benchmarks.section import Section
-from quadcosim.benchmarks.sections import breakdown, closed_loop, growth, memory, per_block, profile
+from quadcosim.benchmarks.sections import (
+    breakdown,
+    closed_loop,
+    growth,
+    memory,
+    per_block,
+    profile,
+    sweep,
+)
 from quadcosim.benchmarks.sections.breakdown import Breakdown
 from quadcosim.benchmarks.sections.closed_loop import ClosedLoop
 from quadcosim.benchmarks.sections.growth import Growth
 from quadcosim.benchmarks.sections.memory import Memory
 from quadcosim.benchmarks.sections.per_block import BlockCosts
 from quadcosim.benchmarks.sections.profile import Profile
+from quadcosim.benchmarks.sections.sweep import Sweep
 from quadcosim.benchmarks.serial import from_dict
 
 SECTIONS: tuple[Section, ...] = (closed_loop.SECTION, breakdown.SECTION, per_block.SECTION,
-                                 growth.SECTION, profile.SECTION, memory.SECTION)
+                                 growth.SECTION, profile.SECTION, memory.SECTION,
+                                 sweep.SECTION)
 
 
 @dataclass
@@ -42,6 +52,9 @@ class Settings:
     long: str
     quick: bool
     budget: float
+    sweep_runs: int = 16
+    sweep_stop: float = 20.0
+    sweep_memory_runs: int = 500
 
 
 @dataclass
@@ -115,6 +128,7 @@ class Results:
     growth: Growth | None = None
     profile: Profile | None = None
     memory: Memory | None = None
+    sweep: Sweep | None = None
     targets: list[Verdict] | None = None
     end: RunEnd | None = None
     stopped: Stopped | None = None

@@ -10,6 +10,7 @@ from dataclasses import dataclass
 from quadcosim.benchmarks.blocks import PLANT_STEP, QUIET_PLANT_STEP
 from quadcosim.benchmarks.common import CONTROLLERS, EQUAL
 from quadcosim.benchmarks.results import Results, Verdict
+from quadcosim.benchmarks.sections.sweep import Sweep
 
 RELATIONS = {"<=": operator.le, ">=": operator.ge, "<": operator.lt}
 IDA_PBC_US, PLANT_STEP_US = 15.0, 12.0  # issue 7's absolute in-process targets
@@ -181,6 +182,13 @@ def in_memory_peak_mb(r: Results) -> float | None:
     return None if run is None else run.peak_rss_run_kb / 1024
 
 
+def sweep_figure(figure: Callable[[Sweep], float]) -> Callable[[Results], float | None]:
+    """A figure of the sweep section, None when the run has none (an older record)."""
+    def value(r: Results) -> float | None:
+        return None if r.sweep is None else figure(r.sweep)
+    return value
+
+
 LINEAR = "issue 7: the cost grows linearly within 10 %"
 TARGETS: tuple[Target, ...] = (
     *(t for c in CONTROLLERS for t in (same_run(c), libcosim_same(c))),
@@ -226,6 +234,25 @@ TARGETS: tuple[Target, ...] = (
     Target("in_memory_peak_rss_mb", "contrast: peak RSS of the 1000 s run, in-memory recorder",
            "<", 200, "MB", "what keeping every row in memory costs instead",
            in_memory_peak_mb, informational=True),
+    Target("sweep_efficiency", "sweep: speed-up of 2 workers over 1, over 2 (start-up "
+           "included)", ">=", 0.9, "", "issue 26: 2 workers on this 2-core machine reach >= "
+           "1.8x the throughput of 1", sweep_figure(lambda w: w.efficiency_2_workers)),
+    Target("sweep_over_pool", "sweep: throughput with the cluster up over a bare "
+           "ProcessPoolExecutor of 2 doing the same runs", ">=", 0.95, "",
+           "issue 26: the sweep within 5 % of a bare process pool",
+           sweep_figure(lambda w: w.sweep_over_pool)),
+    Target("sweep_over_pool_with_start_up", "contrast: the same, the cluster's start-up and "
+           "close included", ">=", 0.95, "", "the cluster's start-up is paid once per sweep",
+           sweep_figure(lambda w: w.sweep_over_pool_with_start_up), informational=True),
+    Target("sweep_overhead", "sweep: a worker's wall time per run beyond the run's own, with "
+           "the cluster up", "<=", 5, "%", "issue 26: scheduling and set-up <= 5 % of a 20 s "
+           "paper run's own time", sweep_figure(lambda w: w.overhead_per_run * 100)),
+    Target("sweep_rss_growth_mb", "sweep: a worker's RSS growth over the second half of its "
+           "runs", "<=", 1, "MB", "issue 26: a worker's RSS flat over 500 runs",
+           sweep_figure(lambda w: w.rss_growth_mb)),
+    Target("sweep_over_run_loop", "contrast: sweep throughput over a loop of `quadcosim run` "
+           "subprocesses", ">=", 1, "", "issue 26: far ahead of a loop of quadcosim run",
+           sweep_figure(lambda w: w.sweep_over_run_loop), informational=True),
 )
 
 

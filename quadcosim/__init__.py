@@ -26,6 +26,7 @@ _EXPORTS = {
     "Master": "quadcosim.orchestrator.engine.master",
     "Observer": "quadcosim.orchestrator.engine.master",
     "RunResult": "quadcosim.orchestrator.engine.master",
+    "InstanceKeeper": "quadcosim.orchestrator.engine.reuse",
     "check_system": "quadcosim.orchestrator.engine.checks",
     "read_ssp": "quadcosim.orchestrator.engine.ssp",
     "write_ssp": "quadcosim.orchestrator.engine.ssp",

@@ -3,9 +3,11 @@ returns every problem it finds (empty when the system can run); each message nam
 and what would be valid. `SystemCheckError` carries such a list to the caller."""
 
 import difflib
+import os
 import tempfile
 import zipfile
 from collections.abc import Iterable
+from functools import lru_cache
 from pathlib import Path
 
 import fmpy
@@ -94,16 +96,25 @@ def archive_problems(interface: FmuInterface) -> list[str]:
         (pythonfmu 0.7 crashes the host process, fmpy's too, when it cannot load its slave);
         empty when nothing is missing.
     """
-    with zipfile.ZipFile(interface.path) as archive:
+    stat = os.stat(interface.path)
+    return list(_archive_problems(str(interface.path), stat.st_mtime_ns, stat.st_size,
+                                  interface.generation_tool.startswith("PythonFMU"),
+                                  interface.model_identifier))
+
+
+@lru_cache(maxsize=64)  # a sweep's worker checks the same archives before every run
+def _archive_problems(path: str, _mtime_ns: int, _size: int, python: bool,
+                      model_identifier: str) -> tuple[str, ...]:
+    with zipfile.ZipFile(path) as archive:
         names = set(archive.namelist())
-        if not interface.generation_tool.startswith("PythonFMU"):
+        if not python:
             script = None
         elif SLAVE_MODULE in names:
             script = archive.read(SLAVE_MODULE).decode("utf-8", "replace").strip()
         else:
             script = ""
     problems = []
-    binary = f"binaries/{fmpy.platform}/{interface.model_identifier}{fmpy.sharedLibraryExtension}"
+    binary = f"binaries/{fmpy.platform}/{model_identifier}{fmpy.sharedLibraryExtension}"
     if binary not in names:
         found = sorted({n.split("/")[1] for n in names
                         if n.startswith("binaries/") and n.count("/") >= 2})
@@ -115,7 +126,7 @@ def archive_problems(interface: FmuInterface) -> list[str]:
     elif script and f"resources/{script}.py" not in names:
         problems.append(f"is a PythonFMU archive whose slave script resources/{script}.py is "
                         "missing: rebuild it")
-    return problems
+    return tuple(problems)
 
 
 def unpack_problems(interfaces: Iterable[FmuInterface]) -> list[str]:

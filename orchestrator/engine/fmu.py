@@ -310,6 +310,19 @@ class FmuInstance:
         refs = (ctypes.c_uint * len(variables))(*(v.value_reference for v in variables))
         return refs, (C_TYPE[kind] * len(variables))()
 
+    def reset(self) -> bool:
+        """Terminate and fmi2Reset: back to the state after fmi2Instantiate, for another run
+        (engine.reuse). False when the FMU refuses either; the instance is then to be freed."""
+        with contextlib.suppress(Exception):  # a Discarded instance may refuse to terminate
+            self.slave.terminate()
+        try:
+            self.slave.reset()
+        except Exception:
+            return False
+        self.time, self.step, self.failed_status = 0.0, 0.0, None
+        self.messages.clear()
+        return True
+
     def free(self) -> None:
         """Terminate (unless the instance reported Error or Fatal, after which FMI allows only
         freeing it) and free."""
@@ -320,11 +333,18 @@ class FmuInstance:
         freeLibrary(self._fast._handle)  # the second handle: now the library can unload
 
 
+def _file_identity(path: Path) -> tuple[int, int, int]:
+    """What tells a rebuilt FMU file from the one unpacked before."""
+    stat = os.stat(path)
+    return stat.st_ino, stat.st_size, stat.st_mtime_ns
+
+
 class FmuPool:
     """Unzips each FMU file once and removes the copies when closed."""
 
     def __init__(self) -> None:
         self._dirs: dict[Path, Path] = {}
+        self._unzipped_from: dict[Path, tuple[int, int, int]] = {}
 
     def unzip(self, path: Path) -> Path:
         """The folder `path` is unpacked in (once); UnpackError naming the file when it cannot
@@ -344,12 +364,31 @@ class FmuPool:
                 shutil.rmtree(folder, ignore_errors=True)
                 raise UnpackError(f"cannot unpack {path.name}: {error}") from error
             self._dirs[path] = folder
+            self._unzipped_from[path] = _file_identity(path)
         return self._dirs[path]
+
+    def changed_since_unzipped(self, path: Path) -> bool:
+        """Whether the file at `path` was replaced or changed since this pool unpacked it."""
+        path = Path(path).resolve()
+        if path not in self._dirs:
+            return False
+        try:
+            return _file_identity(path) != self._unzipped_from[path]
+        except OSError:  # removed: a new unpack will say so
+            return True
+
+    def forget(self, path: Path) -> None:
+        """Remove the copy of `path` (unpacked again when next asked for)."""
+        path = Path(path).resolve()
+        if (folder := self._dirs.pop(path, None)) is not None:
+            shutil.rmtree(folder, ignore_errors=True)
+            del self._unzipped_from[path]
 
     def close(self) -> None:
         for folder in self._dirs.values():
             shutil.rmtree(folder, ignore_errors=True)
         self._dirs.clear()
+        self._unzipped_from.clear()
 
 
 def initialization_problems(system: System) -> list[str]:

@@ -12,6 +12,7 @@ the run cleanly: the observers are finished with what they have. An FMU's own re
 
 import contextlib
 import ctypes
+import functools
 import logging
 import math
 import signal
@@ -35,6 +36,7 @@ from quadcosim.orchestrator.engine.fmu import (
 from quadcosim.orchestrator.engine.interface import FmuInterface, read_interface
 from quadcosim.orchestrator.engine.interrupts import NotedInterrupt
 from quadcosim.orchestrator.engine.recording import compile_recording, record_groups
+from quadcosim.orchestrator.engine.reuse import InstanceKeeper
 from quadcosim.orchestrator.engine.schedule import ALGORITHMS, transfer_order
 from quadcosim.orchestrator.engine.system import (
     Endpoint,
@@ -210,6 +212,7 @@ def record_selection(system: System, interfaces: dict[str, FmuInterface],
     return chosen
 
 
+@functools.lru_cache(maxsize=32)  # one per shape of system: a sweep's worker runs one shape
 def compiled_stepping_loop(transfers: int, components: int) -> Callable:
     """The master's stepping loop for a system of that many transfers and components.
 
@@ -262,6 +265,9 @@ class Master:
     record : list of str, optional
         The `instance.variable` names to record; default every output of a recordable type
         (Real, Integer, Boolean, Enumeration).
+    keeper : InstanceKeeper, optional
+        Where runs take their FMU instances from and give them back to, reset, for the next
+        run (engine.reuse); default none: every run unpacks, instantiates and frees its own.
 
     Attributes
     ----------
@@ -290,10 +296,11 @@ class Master:
     """
 
     def __init__(self, system: System, algorithm: str = "gauss-seidel",
-                 output_interval: float = 0.01, record: list[str] | None = None) -> None:
+                 output_interval: float = 0.01, record: list[str] | None = None,
+                 keeper: InstanceKeeper | None = None) -> None:
         if algorithm not in ALGORITHMS:
             raise RunError(f"unknown algorithm {algorithm!r}; valid: {', '.join(ALGORITHMS)}")
-        self.system, self.algorithm = system, algorithm
+        self.system, self.algorithm, self.keeper = system, algorithm, keeper
         self._interrupt = NotedInterrupt()
         self._running = threading.Lock()
         experiment = system.experiment
@@ -322,8 +329,19 @@ class Master:
     def _instantiate(self, pool: FmuPool) -> None:
         """Into self._instances one by one, so that those made before a failure are freed."""
         for c in self.system.components:
-            interface = self.interfaces[c.name]
-            self._instances[c.name] = FmuInstance(c.name, interface, pool.unzip(self._fmus[c.name]))
+            interface, fmu = self.interfaces[c.name], self._fmus[c.name]
+            self._instances[c.name] = (self.keeper.take(c.name, interface, fmu) if self.keeper
+                                       else FmuInstance(c.name, interface, pool.unzip(fmu)))
+
+    def _release(self, pool: FmuPool) -> None:
+        """The run's instances freed (or given back to the keeper) and its copies removed."""
+        for name, inst in self._instances.items():
+            if self.keeper:
+                self.keeper.give_back(inst, self._fmus[name])
+            else:
+                inst.free()
+        if not self.keeper:  # a keeper's copies stay for the next run
+            pool.close()
 
     def _compile(self, instances: dict[str, FmuInstance]) -> None:
         """The exchange (engine.transfers) as self.ops, the doSteps as self.steppers, then the
@@ -460,7 +478,7 @@ class Master:
 
     def _run(self, observers: Sequence[Observer]) -> RunResult:
         experiment = self.system.experiment
-        pool, self._instances = FmuPool(), {}
+        pool, self._instances = (self.keeper.pool if self.keeper else FmuPool()), {}
         wall0 = clock.perf_counter()
         self._finishing = threading.Lock()  # taken by the run's end, or by _abandon
         self._interrupt.overdue = lambda: self._abandon(observers, pool, wall0)
@@ -498,9 +516,7 @@ class Master:
         finally:
             if not self._finishing.acquire(blocking=False):
                 threading.Event().wait()  # the watchdog is winding up (interrupts): it ends us
-            for inst in self._instances.values():
-                inst.free()
-            pool.close()
+            self._release(pool)
         end_time = ended.time if ended else experiment.start + self.completed * experiment.step
         result = RunResult(status, message, end_time, self.completed,
                            clock.perf_counter() - wall0, ["time", *self.columns],

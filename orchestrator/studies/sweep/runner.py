@@ -3,8 +3,9 @@
 Each task is one co-simulation, run in a worker process through the project's engine (the
 same loop as `quadcosim study` builds, the same Master, the same TrackingMetrics as
 `quadcosim run`), and returns the run's row of runs.csv. pythonfmu FMUs run in their host's
-interpreter, so the workers are processes with one thread each; every task instantiates its
-FMUs afresh (no instance is reused across runs, so no run depends on the one before).
+interpreter, so the workers are processes with one thread each. A worker unpacks and
+instantiates the FMUs once and resets them between its runs (sweep.worker, engine.reuse),
+which gives the rows fresh instances give.
 
 The client keeps a bounded number of tasks in flight (a few per worker thread), writes each
 row as its run ends, and at the end sorts runs.csv by run id, so that an interrupted and
@@ -30,6 +31,7 @@ from pathlib import Path
 from quadcosim.errors import SetupError
 from quadcosim.orchestrator.engine.fmu import forget_removed_resource_folders
 from quadcosim.orchestrator.engine.master import Master, Observer, RunResult
+from quadcosim.orchestrator.engine.reuse import InstanceKeeper
 from quadcosim.orchestrator.studies.batch import study_system
 from quadcosim.orchestrator.studies.metrics import TrackingMetrics
 from quadcosim.orchestrator.studies.scenarios import BLOCKS, CONTROLLERS, load_scenario
@@ -45,6 +47,7 @@ from quadcosim.orchestrator.studies.sweep.results import (
     write_json,
 )
 from quadcosim.orchestrator.studies.sweep.spec import RunPoint, SweepSpec
+from quadcosim.orchestrator.studies.sweep.worker import kept_instances, release_instances
 
 IN_FLIGHT_PER_THREAD = 4  # enough to keep a worker busy between two answers of the client
 DIVERGED = "left the model's domain"  # the plant's Discard: the state left where it is defined
@@ -67,11 +70,13 @@ class DeadlineMaster(Master):
         As for Master.
     timeout : float or None
         The wall-time limit of the simulation in seconds (None: none).
+    keeper : InstanceKeeper, optional
+        As for Master.
     """
 
     def __init__(self, system, algorithm: str, output_interval: float,
-                 timeout: float | None) -> None:
-        super().__init__(system, algorithm, output_interval)
+                 timeout: float | None, keeper: InstanceKeeper | None = None) -> None:
+        super().__init__(system, algorithm, output_interval, keeper=keeper)
         self.timeout, self.deadline, self.timed_out = timeout, None, False
 
     @property
@@ -181,7 +186,7 @@ def run_task(task: Task) -> dict:
         system = study_system(scenario, Path(task.fmu_dir), run.controller, task.overrides,
                               task.stop)
         master = DeadlineMaster(system, scenario.algorithm, scenario.output_interval,
-                                task.timeout)
+                                task.timeout, kept_instances())
         metrics = TrackingMetrics()
         observers = [metrics]
         if task.trajectory_dir:
@@ -410,6 +415,7 @@ def run_sweep(spec: SweepSpec, out_dir: Path, cluster: Cluster, resume: bool = F
                             if trajectory_every_s else (None, None))
                     _drive(client, spec, itertools.chain([first], pending), timeout, writer,
                            progress, kept)
+                _release_kept_instances(client)
     except KeyboardInterrupt:
         interrupted = True
     finally:
@@ -491,6 +497,15 @@ def _drive(client, spec: SweepSpec, pending, timeout: float | None, writer: Runs
         progress.running(queue.count())
         progress.finished(row["status"])
         future.release()
+
+
+def _release_kept_instances(client) -> None:
+    """Have every worker free the FMU instances it kept (none of its runs is left running).
+    Best effort: a worker that cannot be reached frees them when its process ends."""
+    try:
+        client.run(release_instances)
+    except Exception as error:  # a worker gone meanwhile
+        logging.getLogger(__name__).debug("releasing kept instances: %s", error)
 
 
 def _take(iterator, n: int) -> list:
