@@ -22,6 +22,7 @@ from pathlib import Path
 from fmpy.validation import validate_fmu
 
 from quadcosim.errors import QuadcosimError, RunError, SetupError
+from quadcosim.fmu_wrappers.freshness import refuse_stale
 from quadcosim.orchestrator.engine.checks import (
     SystemCheckError,
     archive_problems,
@@ -304,10 +305,12 @@ def system_from_args(args: argparse.Namespace) -> tuple[System, Scenario]:
                 raise UsageError(f"{option} chooses for the paper loop; {args.system} runs the "
                                  "components it holds, with their FMUs (leave out one or the "
                                  "other)")
+        refuse_stale([args.system])
         contents = read_ssp_contents(args.system)  # the SSD parsed once per command
         system, args.recorded_algorithm = contents.system, contents.algorithm
     else:
         system = closed_loop(scenario, args.fmu_dir, args.controller)  # None: the project's
+        refuse_stale(c.fmu for c in system.components)
     system = system.with_parameters(parse_assignments(args.set))
     changes = {}
     if getattr(args, "stop_time", None) is not None:
@@ -455,6 +458,8 @@ def cmd_validate(args: argparse.Namespace) -> int:
     missing = [str(path) for path, why in problems.items() if why == "no such file"]
     if missing:
         raise UsageError(f"{', '.join(missing)}: no such file")
+    refuse_stale([*files, *(c.fmu for _, loop in loops if isinstance(loop, System)
+                           for c in loop.components)])
     for path in files:  # in the order given, each file's problems or "no problems found"
         if problems[path] is not None and not problems[path].startswith("a folder"):
             failed |= _report(str(path), [f"{path}: {problems[path]}"])  # a FIFO would block

@@ -11,6 +11,7 @@ from collections.abc import Callable
 from pathlib import Path
 
 from quadcosim.errors import SetupError
+from quadcosim.fmu_wrappers.freshness import refuse_stale
 from quadcosim.orchestrator.studies.sweep.results import SWEEP
 from quadcosim.orchestrator.studies.sweep.spec import (
     RUN_LIMIT,
@@ -145,6 +146,7 @@ def cmd_sweep(args: argparse.Namespace) -> int:
         problems += error.problems
     if problems:
         raise SweepSpecError(problems)
+    refuse_stale(spec.fmu_dir.glob("*.fmu"))
     print(f"sweep: {spec.run_count():,} runs ({', '.join(spec.controllers)}; varied: "
           f"{', '.join(spec.varied) or 'nothing'}) into {args.output}/", file=sys.stderr)
     outcome = run_sweep(spec, args.output, Cluster(args.scheduler, args.workers), args.resume,
