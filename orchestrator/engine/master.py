@@ -46,6 +46,7 @@ from quadcosim.orchestrator.engine.transfers import compile_transfers, variable
 
 RECORDABLE = ("Real", "Integer", "Boolean", "Enumeration")
 POLL_STEPS = 100  # Ctrl-C waits at most this many steps (0.1 s of the paper loop at 1 kHz)
+LOG = logging.getLogger(__name__)  # what the master does, for `quadcosim --verbose`
 
 
 def _hand(observers, row: list) -> None:
@@ -319,11 +320,31 @@ class Master:
                                     self.interfaces, self.kinds, algorithm)
 
     # --- set-up -----------------------------------------------------------------------------
+    def _log_settings(self) -> None:
+        """The run's settings and the order of one exchange, at debug level."""
+        if not LOG.isEnabledFor(logging.DEBUG):
+            return
+        experiment = self.system.experiment
+        LOG.debug("%s: %s master, %d components, %d connections, %g to %g s, step %g s "
+                  "(%d steps), output interval %g s (every %d steps), %d columns recorded",
+                  self.system.name, self.algorithm, len(self.system.components),
+                  len(self.system.connections), experiment.start, experiment.stop,
+                  experiment.step, experiment.steps, self.every * experiment.step, self.every,
+                  len(self.columns))
+        exchange = ", ".join(f"{type(node).__name__.lower()} {node.component} ({node.kind})"
+                             for node in self.order)
+        LOG.debug("one exchange, in order: %s; then doStep on %s", exchange,
+                  ", ".join(c.name for c in self.system.components))
+
     def _instantiate(self, pool: FmuPool) -> None:
         """Into self._instances one by one, so that those made before a failure are freed."""
         for c in self.system.components:
             interface = self.interfaces[c.name]
             self._instances[c.name] = FmuInstance(c.name, interface, pool.unzip(self._fmus[c.name]))
+            LOG.debug("loaded %s: %s, FMI 2.0 co-simulation, model %s, GUID %s%s", c.name,
+                      self._fmus[c.name], interface.model_identifier, interface.guid,
+                      f", made by {interface.generation_tool}" if interface.generation_tool
+                      else "")
 
     def _compile(self, instances: dict[str, FmuInstance]) -> None:
         """The exchange (engine.transfers) as self.ops, the doSteps as self.steppers, then the
@@ -467,6 +488,7 @@ class Master:
         status, message, self.completed, self._started = "completed", "", 0, False
         ended: SimulationEnded | None = None
         try:
+            self._log_settings()
             self._instantiate(pool)
             self._compile(self._instances)
             for observer in observers:

@@ -23,3 +23,20 @@ def test_a_parameter_set_twice_is_refused_not_silently_the_last():
     run = quadcosim("run", "--stop-time", "1", "--set", "plant.m=2", "--set", "plant.m=3")
     assert run.returncode == 2
     assert "--set plant.m is given twice (2 and 3); give it once" in run.stderr
+
+
+def test_verbose_shows_what_the_master_does(tmp_path, fmu_dir):
+    args = ("run", "--stop-time", "0.05", "--quiet", "--output", tmp_path / "run")
+    quiet = quadcosim(*args, fmu_dir=fmu_dir)
+    verbose = quadcosim("--verbose", *args, fmu_dir=fmu_dir)
+    assert quiet.returncode == verbose.returncode == 0
+    assert quiet.stderr == ""
+    log = verbose.stderr
+    for name, fmu in (("plant", "QuadrotorPlant"), ("controller", "IdaPbcController")):
+        assert f"loaded {name}: {(fmu_dir / fmu).resolve()}.fmu, FMI 2.0 co-simulation" in log
+        assert f"model {fmu}, GUID {{" in log
+    assert ("gauss-seidel master, 4 components, 31 connections, 0 to 0.05 s, step 0.001 s "
+            "(50 steps), output interval 0.01 s (every 10 steps)") in log
+    # Gauss-Seidel: the controller is set before it is read, the plant after it
+    assert ("one exchange, in order: get reference (Real), get plant (Real), get disturbance "
+            "(Real), set controller (Real), get controller (Real), set plant (Real)") in log
