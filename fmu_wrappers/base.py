@@ -23,7 +23,7 @@ from pythonfmu.default_experiment import DefaultExperiment
 from pythonfmu.enums import Fmi2Status
 
 from quadcosim.fmu_wrappers.pythonfmu_exit import release_state_at_exit
-from quadcosim.quantity import declared_range
+from quadcosim.quantity import declared_range, excluded_ends
 
 
 @dataclass(frozen=True)
@@ -39,6 +39,8 @@ class Var:
     integer: bool = False
     minimum: float | None = None  # the declared (inclusive) range, None where unbounded
     maximum: float | None = None
+    excludes_minimum: bool = False  # an open range: the end itself is not valid
+    excludes_maximum: bool = False
 
 
 def signals_of(names: tuple[str, ...], causality: str, unit_of: dict[str, str],
@@ -70,7 +72,8 @@ def parameters_of(cls: type, exclude: tuple[str, ...] = ()) -> tuple[Var, ...]:
     """FMU parameters from a parameter dataclass whose fields are `quadcosim.quantity` fields."""
     return tuple(
         Var(f.name, "parameter", f.metadata["unit"], f.metadata["description"], f.default,
-            f.metadata["display_unit"], isinstance(f.default, int), *declared_range(f))
+            f.metadata["display_unit"], isinstance(f.default, int), *declared_range(f),
+            *excluded_ends(f))
         for f in fields(cls) if f.name not in exclude
     )
 

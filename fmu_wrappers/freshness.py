@@ -40,9 +40,15 @@ def project_fmu_dir() -> Path | None:
     return None if tree is None else tree / "fmus"
 
 
-def _in_project_build(path: Path) -> bool:
+def _project_file(path: Path) -> bool:
+    """Whether `path` is an FMU or SSP file in the project's build folder (False for a name
+    the file system refuses: the command that reads it says why)."""
     folder = project_fmu_dir()
-    return folder is not None and Path(path).resolve().parent == folder.resolve()
+    try:
+        return (folder is not None and path.suffix.lower() in (".fmu", ".ssp")
+                and path.is_file() and path.resolve().parent == folder.resolve())
+    except OSError:
+        return False
 
 
 def _newest_source_time(tree: Path) -> float:
@@ -95,9 +101,7 @@ def stale_files(paths: Iterable[Path]) -> dict[Path, list[str]]:
         Stale file -> its stale model identifiers; empty when every file is current.
     """
     tree = source_tree()
-    candidates = sorted({Path(p) for p in paths
-                         if Path(p).suffix.lower() in (".fmu", ".ssp") and Path(p).is_file()
-                         and _in_project_build(p)})
+    candidates = sorted({Path(p) for p in paths if _project_file(Path(p))})
     if tree is None or not candidates:
         return {}
     newest = _newest_source_time(tree)

@@ -2,7 +2,8 @@
 
 pythonfmu 0.7 writes no units, no output dependencies (which importers read as "every output
 depends on every input"), no InitialUnknowns, and a fresh GUID per build. This module adds
-UnitDefinitions, unit/displayUnit attributes, the parameters' declared ranges (min/max),
+UnitDefinitions, unit/displayUnit attributes, the parameters' declared ranges (min/max, and
+which of those ends are excluded, as a vendor annotation: FMI's min and max are inclusive),
 truthful ModelStructure dependencies and InitialUnknowns, and sets a GUID derived from the
 bundled sources, so rebuilding the same source gives the same GUID.
 """
@@ -12,7 +13,7 @@ import xml.etree.ElementTree as ET
 from collections.abc import Sequence
 
 from quadcosim.fmu_wrappers.base import Var
-from quadcosim.quantity import DISPLAY_UNITS
+from quadcosim.quantity import ANNOTATION_TOOL, DISPLAY_UNITS
 
 # SI base-unit exponents of every unit the wrappers use (FMI 2.0 BaseUnit attributes).
 BASE_UNITS: dict[str, dict[str, int]] = {
@@ -62,6 +63,19 @@ def _unit_definitions(variables) -> ET.Element:
     return node
 
 
+def _excluded_ends(variables: Sequence[Var]) -> ET.Element | None:
+    """<ExcludedBounds><Variable name="m" min="excluded"/>...: the variables whose declared min
+    or max is an open end (None when no variable has one). One element: FMI 2.0's schema lets
+    a Tool annotation hold one, of any content."""
+    node = ET.Element("ExcludedBounds")
+    for v in variables:
+        ends = {end: "excluded" for end, excluded in (("min", v.excludes_minimum),
+                                                      ("max", v.excludes_maximum)) if excluded}
+        if ends:
+            ET.SubElement(node, "Variable", name=v.name, **ends)
+    return node if len(node) else None
+
+
 def complete(xml: bytes, variables: Sequence[Var], direct_feedthrough: bool, digest: str,
              version: str) -> bytes:
     """The modelDescription with units, dependencies, InitialUnknowns and a stable GUID."""
@@ -86,6 +100,12 @@ def complete(xml: bytes, variables: Sequence[Var], direct_feedthrough: bool, dig
         for attribute, bound in (("min", v.minimum), ("max", v.maximum)):
             if bound is not None:
                 typed.set(attribute, repr(float(bound)) if typed.tag == "Real" else str(bound))
+
+    excluded = _excluded_ends(variables)
+    if excluded is not None:
+        annotations = ET.Element("VendorAnnotations")
+        ET.SubElement(annotations, "Tool", name=ANNOTATION_TOOL).append(excluded)
+        root.insert(list(root).index(root.find("ModelVariables")), annotations)
 
     inputs = [str(i + 1) for i, v in enumerate(variables) if v.causality == "input"]
     dependencies = " ".join(inputs) if direct_feedthrough else ""

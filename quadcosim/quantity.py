@@ -3,7 +3,8 @@
 Parameter sets are plain dataclasses whose fields are made with `quantity()`; the FMU
 wrappers read unit, description, display unit and range from the field metadata, so a
 parameter is described, and its valid values declared, in exactly one place: the same range
-is checked by `range_problems` and written as min/max into modelDescription.xml.
+is checked by `range_problems` and written as min/max into modelDescription.xml (an open
+range's ends as excluded, in the FMU's vendor annotation that `quadcosim` checks read).
 """
 
 import math
@@ -11,6 +12,9 @@ from dataclasses import Field, dataclass, field, fields
 from typing import Protocol
 
 # display unit -> (the SI unit it shows, factor from SI): FMI 2.0 DisplayUnit definitions.
+# <VendorAnnotations><Tool name=...> of modelDescription.xml that holds the excluded ends: the
+# build writes it, the engine's checks read it.
+ANNOTATION_TOOL = "quadcosim"
 DISPLAY_UNITS = {"deg": ("rad", 180.0 / math.pi), "deg/s": ("rad/s", 180.0 / math.pi)}
 
 
@@ -75,6 +79,16 @@ def declared_range(f: Field) -> tuple[float | None, float | None]:
         return (None if low is None else math.floor(low) + 1,
                 None if high is None else math.ceil(high) - 1)
     return None if low is None else math.ceil(low), None if high is None else math.floor(high)
+
+
+def excluded_ends(f: Field) -> tuple[bool, bool]:
+    """Whether a Real field's declared (min, max) are themselves excluded: the ends of an open
+    range, which FMI's inclusive min and max cannot say (the build writes them as a vendor
+    annotation). An integer's open range is declared by the integers inside, so never."""
+    bounds = f.metadata.get("bounds")
+    if bounds is None or not bounds.open or not isinstance(f.default, float):
+        return False, False
+    return math.isfinite(bounds.low), math.isfinite(bounds.high)
 
 
 def range_problems(values: object, names: tuple[str, ...] | None = None) -> list[str]:

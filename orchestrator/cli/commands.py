@@ -1,9 +1,10 @@
 """`quadcosim`: run, export, validate and inspect the study's co-simulations.
 
 Exit codes: 0 success, 1 a run that failed (results so far are kept; a value an FMU itself
-refuses at initialization, e.g. plant.m=0, fails the run) or `validate` found problems, 2 bad
-usage or a system that does not pass the static checks (e.g. plant.m=-1, below the declared
-minimum, or for export-ssp a value an FMU refuses at initialization), 128 + the signal when
+refuses at initialization, e.g. an inertia that is not positive definite, fails the run) or
+`validate` found problems, 2 bad usage or a system that does not pass the static checks (e.g.
+plant.m=-1, below the declared minimum, or plant.m=0, an end the FMU excludes; for export-ssp
+also a value an FMU refuses at initialization), 128 + the signal when
 interrupted (130 Ctrl-C, 143 SIGTERM, 129 SIGHUP; docs/cli.md).
 `export-ssp` and `validate` take each FMU through initialization with its parameters, so that
 no SSP is written or called valid whose FMUs refuse those.
@@ -305,9 +306,9 @@ def system_from_args(args: argparse.Namespace) -> tuple[System, Scenario]:
                 raise UsageError(f"{option} chooses for the paper loop; {args.system} runs the "
                                  "components it holds, with their FMUs (leave out one or the "
                                  "other)")
-        refuse_stale([args.system])
         contents = read_ssp_contents(args.system)  # the SSD parsed once per command
         system, args.recorded_algorithm = contents.system, contents.algorithm
+        refuse_stale([args.system])
     else:
         system = closed_loop(scenario, args.fmu_dir, args.controller)  # None: the project's
         refuse_stale(c.fmu for c in system.components)

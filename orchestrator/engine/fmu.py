@@ -354,11 +354,11 @@ class FmuPool:
 
 def initialization_problems(system: System) -> list[str]:
     """What the FMUs refuse of the system's values at initialization, which no modelDescription
-    can declare (an end of an open range such as m = 0, an inertia that is not positive
-    definite): each component instantiated alone with its parameters, taken through
-    initialization and freed; one problem per component that fails. Alone means without the
-    start values a run passes along the connections: this project's FMUs check only their
-    parameters there, another FMU may refuse what it is then given."""
+    can declare in min/max (an inertia that is not positive definite): each component
+    instantiated alone with its parameters, taken through initialization and freed; one problem
+    per component that fails. Alone means without the start values a run passes along the
+    connections: this project's FMUs check only their parameters there, another FMU may refuse
+    what it is then given."""
     pool, problems = FmuPool(), []
     with NotedInterrupt() as interrupt:
         try:

@@ -16,6 +16,7 @@ from pathlib import Path
 from fmpy import read_model_description
 
 from quadcosim.errors import SetupError
+from quadcosim.quantity import ANNOTATION_TOOL
 
 NUMERIC = ("Real", "Integer", "Enumeration")  # the types FMI gives min/max
 
@@ -32,16 +33,20 @@ class Variable:
     description: str
     minimum: float | None = None  # declared min/max (inclusive), None where not declared
     maximum: float | None = None
+    excludes_minimum: bool = False  # the FMU's vendor annotation: that end is not valid itself
+    excludes_maximum: bool = False
 
     @property
     def range_text(self) -> str:
-        """The declared range: '[-1.5708, 1.5708]', '>= 0', '<= 2', or '' when none is."""
+        """The declared range: '[-1.5708, 1.5708]', '(0, 1.5708)', '>= 0', '> 0', '<= 2', or
+        '' when none is."""
         low, high = self.minimum, self.maximum
         if low is not None and high is not None:
-            return f"[{low:g}, {high:g}]"
+            return (f"{'(' if self.excludes_minimum else '['}{low:g}, "
+                    f"{high:g}{')' if self.excludes_maximum else ']'}")
         if low is not None:
-            return f">= {low:g}"
-        return "" if high is None else f"<= {high:g}"
+            return f"{'>' if self.excludes_minimum else '>='} {low:g}"
+        return "" if high is None else f"{'<' if self.excludes_maximum else '<='} {high:g}"
 
     @property
     def start_value(self) -> float | int | str | None:
@@ -60,6 +65,11 @@ class Variable:
             return f"is below the minimum {self._exact(self.minimum)} the FMU declares"
         if self.maximum is not None and number > self.maximum:
             return f"is above the maximum {self._exact(self.maximum)} the FMU declares"
+        for end, bound, excluded in (("minimum", self.minimum, self.excludes_minimum),
+                                     ("maximum", self.maximum, self.excludes_maximum)):
+            if excluded and number == bound:
+                return (f"is the {end} {self._exact(bound)}, which the FMU excludes (valid: "
+                        f"{self.range_text}{' ' + self.unit if self.unit else ''})")
         return None
 
     def _exact(self, bound: float) -> str:
@@ -115,6 +125,21 @@ def _bound(v, attribute: str) -> float | None:
 KIND = "quadcosim runs FMI 2.0 co-simulation FMUs"
 
 
+def _excluded_ends(path: str) -> dict[str, tuple[bool, bool]]:
+    """Variable -> (min excluded, max excluded), from the modelDescription's
+    <VendorAnnotations><Tool name="quadcosim"><ExcludedBounds>; empty for an FMU without one
+    (a foreign FMU's min and max are inclusive, as FMI says)."""
+    try:
+        with zipfile.ZipFile(path) as archive:
+            root = ET.fromstring(archive.read("modelDescription.xml"))
+    except (OSError, KeyError, zipfile.BadZipFile, ET.ParseError):
+        return {}
+    found = root.find(f"VendorAnnotations/Tool[@name='{ANNOTATION_TOOL}']/ExcludedBounds")
+    return {} if found is None else {
+        v.get("name"): (v.get("min") == "excluded", v.get("max") == "excluded")
+        for v in found.iter("Variable")}
+
+
 def _version_problem(path: str) -> str | None:
     """Another FMI version, read off the modelDescription's root before fmpy, which fails on
     one in ways that do not say so (None: 2.0, or nothing to read there; fmpy then says why)."""
@@ -133,10 +158,11 @@ def _read(path: str, mtime: float) -> FmuInterface:
     md = read_model_description(path, validate=False)
     if md.coSimulation is None:
         raise InterfaceError(f"a model-exchange FMU (no CoSimulation element): {KIND}")
+    excluded = _excluded_ends(path)
     variables = {
         v.name: Variable(v.name, v.valueReference, v.type, v.causality, v.variability,
                          _unit(v), v.start, v.description or "", _bound(v, "min"),
-                         _bound(v, "max"))
+                         _bound(v, "max"), *excluded.get(v.name, (False, False)))
         for v in md.modelVariables
     }
     inputs = [v.name for v in md.modelVariables if v.causality == "input"]

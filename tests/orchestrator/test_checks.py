@@ -2,6 +2,7 @@
 
 import dataclasses
 import pickle
+import re
 import tempfile
 import zipfile
 from pathlib import Path, PureWindowsPath
@@ -234,9 +235,38 @@ def test_value_outside_the_declared_range(loop, key, value, why):
     assert check_system(loop.with_parameters({key: value})) == [why]
 
 
-def test_the_ends_of_a_declared_range_pass_the_static_checks(loop):
-    # min/max are inclusive: m = 0 is the block's to refuse (it needs m > 0), not the checks'.
-    assert check_system(loop.with_parameters({"plant.m": 0.0, "plant.n_substeps": 1})) == []
+def test_the_inclusive_ends_of_a_declared_range_pass_the_static_checks(loop):
+    assert check_system(loop.with_parameters({"plant.k_tau": 0.0, "plant.n_substeps": 1,
+                                              "controller.damping": 2})) == []
+
+
+@pytest.mark.parametrize("key, value, why", [
+    ("plant.m", 0, "plant.m = 0 is the minimum 0.0 kg, which the FMU excludes (valid: > 0 kg)"),
+    ("plant.theta0", 1.5533430342749532, "plant.theta0 = 1.5533430342749532 is the maximum "
+     "1.5533430342749532 rad, which the FMU excludes (valid: (-1.55334, 1.55334) rad)"),
+    ("controller.m_d", 0.0, "controller.m_d = 0.0 is the minimum 0.0 kg, which the FMU "
+     "excludes (valid: > 0 kg)"),
+])
+def test_the_excluded_end_of_an_open_range_is_refused_statically(loop, key, value, why):
+    """FMI's min and max are inclusive; the project's FMUs name the ends they exclude in their
+    vendor annotation, which the checks read (issue 28: m = 0 failed only at initialization)."""
+    assert check_system(loop.with_parameters({key: value})) == [why]
+
+
+def test_a_foreign_fmu_without_the_annotation_keeps_its_ends_inclusive(fmu_dir, tmp_path):
+    stripped = tmp_path / "QuadrotorPlant.fmu"
+    with zipfile.ZipFile(fmu_dir / "QuadrotorPlant.fmu") as src, \
+            zipfile.ZipFile(stripped, "w") as dst:
+        for info in src.infolist():
+            data = src.read(info)
+            if info.filename == "modelDescription.xml":
+                data = re.sub(rb"<VendorAnnotations>.*</VendorAnnotations>", b"", data,
+                              flags=re.S)
+            dst.writestr(info, data)
+    interface = read_interface(stripped)
+    assert interface.variables["m"].bound_problem(0.0) is None
+    assert interface.variables["m"].range_text == ">= 0"
+    assert read_interface(fmu_dir / "QuadrotorPlant.fmu").variables["m"].range_text == "> 0"
 
 
 def test_the_problems_survive_the_trip_from_a_worker_process():

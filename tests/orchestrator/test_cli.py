@@ -215,20 +215,40 @@ def test_validate_reports_every_problem_of_a_hand_edited_system(fmu_dir, tmp_pat
 
 
 def test_export_refuses_values_the_fmus_refuse_at_initialization(fmu_dir, tmp_path):
-    """m = 0 and m_d = 0 lie on the declared min (FMI bounds are inclusive), so only the blocks
-    refuse them: export-ssp takes each FMU through initialization and names every refusal."""
+    """An inertia that is not positive definite lies within every declared range, so only the
+    plant refuses it: export-ssp takes each FMU through initialization and names the refusal."""
     ssp = tmp_path / "loop.ssp"
-    result = quadcosim("export-ssp", "--controller", "idapbc", "--set", "plant.m=0",
-                       "--set", "controller.m_d=0", "--fmu-dir", fmu_dir, "-o", ssp)
+    result = quadcosim("export-ssp", "--controller", "idapbc", "--set", "plant.Ixx=-1",
+                       "--fmu-dir", fmu_dir, "-o", ssp)
     assert result.returncode == 2, result.stderr
     assert "plant: fmi2ExitInitializationMode returned Error" in result.stderr
-    assert "m = 0.0 must be a finite number > 0" in result.stderr
-    assert "controller: fmi2ExitInitializationMode" in result.stderr
-    assert "m_d = 0.0" in result.stderr
+    assert "is not positive definite" in result.stderr
     assert "Traceback" not in result.stderr and not ssp.exists()
 
 
 def test_validate_reports_a_value_an_fmu_refuses_at_initialization(fmu_dir, tmp_path):
+    ssd = hand_edited_ssd(fmu_dir, tmp_path, "backstepping", [
+        ('<ssv:Parameter name="noise_seed">', '<ssv:Parameter name="Ixx">\n'
+         '              <ssv:Real value="-1.0" />\n            </ssv:Parameter>\n'
+         '            <ssv:Parameter name="noise_seed">')])
+    result = quadcosim("validate", ssd)
+    assert result.returncode == 1, result.stdout
+    assert "1 problem(s)" in result.stdout
+    assert "plant: fmi2ExitInitializationMode returned Error at t = 0 s" in result.stdout
+    assert "is not positive definite" in result.stdout
+
+
+def test_an_excluded_end_is_refused_statically_by_run_export_and_validate(fmu_dir, tmp_path):
+    """m = 0 and m_d = 0 are the excluded ends of open ranges, which the FMUs declare: refused
+    before any FMU is loaded, nothing written (issue 28: a run failed with one NaN row)."""
+    run = quadcosim("run", "--set", "plant.m=0", "--output", tmp_path / "run", fmu_dir=fmu_dir)
+    assert run.returncode == 2, run.stderr
+    assert "plant.m = 0 is the minimum 0.0 kg, which the FMU excludes (valid: > 0 kg)" in run.stderr
+    assert not (tmp_path / "run").exists()
+    export = quadcosim("export-ssp", "--set", "controller.m_d=0", "--fmu-dir", fmu_dir,
+                       "-o", tmp_path / "loop.ssp")
+    assert export.returncode == 2
+    assert "controller.m_d = 0 is the minimum 0.0 kg, which the FMU excludes" in export.stderr
     ssd = hand_edited_ssd(fmu_dir, tmp_path, "backstepping", [
         ('<ssv:Parameter name="noise_seed">', '<ssv:Parameter name="m">\n'
          '              <ssv:Real value="0.0" />\n            </ssv:Parameter>\n'
@@ -236,8 +256,7 @@ def test_validate_reports_a_value_an_fmu_refuses_at_initialization(fmu_dir, tmp_
     result = quadcosim("validate", ssd)
     assert result.returncode == 1, result.stdout
     assert "1 problem(s)" in result.stdout
-    assert "plant: fmi2ExitInitializationMode returned Error at t = 0 s" in result.stdout
-    assert "m = 0.0 must be a finite number > 0" in result.stdout
+    assert "plant.m = 0.0 is the minimum 0.0 kg, which the FMU excludes" in result.stdout
 
 
 def test_info_prints_the_interface_table(fmu_dir):
@@ -404,7 +423,7 @@ def test_info_columns_never_run_together(fmu_dir):
     result = quadcosim("info", fmu_dir / "IdaPbcController.fmu")
     alpha = next(line for line in result.stdout.splitlines() if line.split()[:1] == ["alpha_d"])
     # the longest start, the declared range, the description
-    assert "0.06981317007977318  [-1.5708, 1.5708]  Rotor tilt of the design model" in alpha
+    assert "0.06981317007977318  (-1.5708, 1.5708)  Rotor tilt of the design model" in alpha
 
 
 def test_an_unknown_controller_is_refused_by_argparse():

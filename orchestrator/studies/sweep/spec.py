@@ -574,4 +574,5 @@ class _Catalog:
                     shown.add(problem)
                     problems.append(f"{kind} {name} = {value!r} {problem}"
                                     + (f" (valid: {variable.range_text})"
-                                       if variable.range_text else ""))
+                                       if variable.range_text and "(valid:" not in problem
+                                       else ""))
