@@ -15,6 +15,7 @@ import zipfile
 from collections.abc import Iterable
 from pathlib import Path
 
+from quadcosim.advice import make_advice, source_tree
 from quadcosim.errors import SetupError
 from quadcosim.fmu_wrappers.catalog import CATALOG
 
@@ -26,12 +27,6 @@ KNOWN = {spec.name: spec for spec in CATALOG}
 
 class StaleFmuError(SetupError):
     """FMUs in the project's build folder that were built from other sources than it holds."""
-
-
-def source_tree() -> Path | None:
-    """The source tree this package runs from (an editable install), or None when installed."""
-    tree = Path(__file__).resolve().parents[1]
-    return tree if (tree / "pyproject.toml").is_file() else None
 
 
 def project_fmu_dir() -> Path | None:
@@ -140,8 +135,9 @@ def refuse_stale(paths: Iterable[Path]) -> None:
     fmus = [str(p) for p in stale if p.suffix.lower() == ".fmu"]
     ssps = [f"{p} (holds {', '.join(models)})" for p, models in stale.items()
             if p.suffix.lower() == ".ssp"]
-    commands = (["`make fmus`"] if fmus else []) + (["`make ssp`"] if ssps else [])
+    advice = ([make_advice("fmus", "`quadcosim study` rebuilds the FMUs itself")] if fmus
+              else []) + ([make_advice("ssp", "write it again with `quadcosim export-ssp`")]
+                          if ssps else [])
     raise StaleFmuError(f"{', '.join(fmus + ssps)}: built from older sources than "
-                        f"{', '.join(f'{f}/' for f in SOURCE_FOLDERS)} now hold; run "
-                        f"{' and '.join(commands)} to rebuild (`quadcosim study` rebuilds "
-                        "the FMUs itself)")
+                        f"{', '.join(f'{f}/' for f in SOURCE_FOLDERS)} now hold: "
+                        f"{'; '.join(advice)}")

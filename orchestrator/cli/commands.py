@@ -22,6 +22,7 @@ from pathlib import Path
 
 from fmpy.validation import validate_fmu
 
+from quadcosim.advice import SSP_ADVICE, fmu_build_advice, make_advice
 from quadcosim.errors import QuadcosimError, RunError, SetupError
 from quadcosim.fmu_wrappers.freshness import refuse_stale
 from quadcosim.orchestrator.engine.checks import (
@@ -448,7 +449,7 @@ def cmd_validate(args: argparse.Namespace) -> int:
     if not files:
         files = sorted(args.fmu_dir.glob("*.fmu"))
         if not files:
-            raise UsageError(f"no FMUs in {args.fmu_dir} (run `make fmus`)")
+            raise UsageError(f"no FMUs in {args.fmu_dir} ({fmu_build_advice()})")
         scenario = load_scenario()
         for c in CONTROLLERS:
             try:
@@ -529,8 +530,8 @@ def _report(label: str, problems: list[str], notes: list[str] = ()) -> bool:
 def cmd_info(args: argparse.Namespace) -> int:
     why = file_problem(args.file)
     if why == "no such file":
-        raise UsageError(f"{args.file} does not exist (run `make fmus`, or `make ssp` for the "
-                         "paper loops' .ssp)")
+        raise UsageError(f"{args.file} does not exist ({fmu_build_advice()}; for the paper "
+                         f"loops' .ssp: {make_advice('ssp', SSP_ADVICE)})")
     if why is not None and not why.startswith("a folder"):  # a FIFO would block the reading
         raise UsageError(f"{args.file}: {why}")
     suffix = args.file.suffix.lower()

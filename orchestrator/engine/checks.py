@@ -10,6 +10,7 @@ from pathlib import Path
 
 import fmpy
 
+from quadcosim.advice import fmu_build_advice
 from quadcosim.errors import RunError
 from quadcosim.orchestrator.engine.fmu import SLAVE_MODULE, is_pythonfmu, unpack_problem
 from quadcosim.orchestrator.engine.interface import (
@@ -64,8 +65,8 @@ def _load(system: System) -> tuple[dict[str, FmuInterface], list[str]]:
     for c in system.components:
         path = Path(c.fmu)
         if not path.exists():
-            problems.append(f"{c.name}: FMU file {c.shown} does not exist (run `make fmus` to "
-                            "build the project's FMUs)")
+            problems.append(f"{c.name}: FMU file {c.shown} does not exist (for the "
+                            f"project's FMUs: {fmu_build_advice()})")
             continue
         if not path.is_file():
             problems.append(f"{c.name}: {c.shown} is a folder; the master runs .fmu archives")

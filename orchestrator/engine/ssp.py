@@ -30,6 +30,7 @@ from pathlib import Path
 from urllib.parse import quote, unquote, urlparse
 from urllib.request import url2pathname
 
+from quadcosim.advice import fmu_build_advice
 from quadcosim.errors import SetupError
 from quadcosim.orchestrator.engine.inputs import (
     InputFileError,
@@ -154,7 +155,7 @@ def _resource_names(system: System) -> dict[Path, str]:
         fmu = Path(component.fmu).resolve()
         if not fmu.is_file():
             raise SspError(f"component {component.name!r}: FMU file {component.fmu} does not "
-                           "exist (run `make fmus`)")
+                           f"exist ({fmu_build_advice()})")
         if fmu in sources:
             continue
         taken = set(sources.values())

@@ -39,7 +39,8 @@ def test_the_paper_loops_pass(fmu_dir):
 def test_missing_fmu_file_hints_at_make_fmus(loop):
     loop.components[0] = dataclasses.replace(loop.components[0], fmu=Path("nowhere/X.fmu"))
     problems = check_system(loop)
-    assert any("nowhere/X.fmu does not exist (run `make fmus`" in p for p in problems)
+    assert any("nowhere/X.fmu does not exist (for the project's FMUs: run `make fmus`)" in p
+               for p in problems)
 
 
 def without(fmu: Path, out: Path, drop) -> Path:

@@ -1,7 +1,7 @@
 """No silent surprises on the command line (issue 28): what is given is used or refused."""
 
-from quadcosim import __version__
-from tests.cli_runner import quadcosim
+from quadcosim import __version__, advice
+from tests.cli_runner import REPO, quadcosim
 
 
 def test_version_names_the_installed_package():
@@ -40,3 +40,25 @@ def test_verbose_shows_what_the_master_does(tmp_path, fmu_dir):
     # Gauss-Seidel: the controller is set before it is read, the plant after it
     assert ("one exchange, in order: get reference (Real), get plant (Real), get disturbance "
             "(Real), set controller (Real), get controller (Real), set plant (Real)") in log
+
+
+def test_the_advice_for_missing_fmus_fits_where_the_user_is(tmp_path):
+    empty = tmp_path / "empty"
+    empty.mkdir()
+    outside = quadcosim("run", "--stop-time", "0.1", cwd=tmp_path, fmu_dir=empty)
+    assert outside.returncode == 2
+    assert "give --fmu-dir DIR (or set QUADCOSIM_FMU_DIR=DIR) for a folder of built FMUs" in (
+        outside.stderr)
+    assert f"or run `make -C {REPO} fmus`" in outside.stderr  # this tree is an editable install
+    assert "(run `make fmus`)" not in outside.stderr
+    inside = quadcosim("run", "--stop-time", "0.1", cwd=REPO, fmu_dir=empty)
+    assert inside.returncode == 2
+    assert "do not exist (run `make fmus`)" in inside.stderr
+    info = quadcosim("info", "loop.ssp", cwd=tmp_path)
+    assert "`quadcosim export-ssp -o FILE.ssp` writes the paper loop's" in info.stderr
+
+
+def test_an_installed_package_is_told_only_the_fmu_folder(monkeypatch):
+    monkeypatch.setattr(advice, "source_tree", lambda: None)
+    assert advice.fmu_build_advice() == advice.FMU_FOLDER_ADVICE
+    assert "make" not in advice.FMU_FOLDER_ADVICE

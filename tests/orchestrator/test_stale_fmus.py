@@ -13,6 +13,7 @@ import pytest
 from quadcosim.fmu_wrappers import build, freshness
 from quadcosim.orchestrator.cli.commands import run_command
 
+REPO = Path(__file__).resolve().parents[2]
 LONG_AGO = 1_000_000_000.0  # 2001: older than any source of this tree
 
 
@@ -61,19 +62,21 @@ def project_fmus(tmp_path, fmu_dir, monkeypatch) -> Path:
     ["sweep", "--vary", "plant.noise_seed=1,2", "--stop-time", "0.1", "--output", "{tmp}/sw"],
 ])
 def test_a_stale_fmu_of_the_project_is_refused_with_the_command_that_rebuilds(
-        command, project_fmus, tmp_path, capsys):
+        command, project_fmus, tmp_path, capsys, monkeypatch):
+    monkeypatch.chdir(REPO)  # where `make fmus` is the advice
     args = [a.replace("{tmp}", str(tmp_path)) for a in command]
     code = run_command([*args, "--fmu-dir", str(project_fmus)])
     err = capsys.readouterr().err
     assert code == 2
     assert f"{project_fmus / 'QuadrotorPlant.fmu'}: built from older sources" in err
-    assert "run `make fmus` to rebuild" in err
+    assert "run `make fmus`" in err
     assert "IdaPbcController" not in err  # the current ones, old as their dates are, pass
     assert not (tmp_path / "loop.ssp").exists() and not (tmp_path / "sw").exists()
 
 
 def test_a_stale_ssp_of_the_project_names_what_it_holds(project_fmus, fmu_dir, tmp_path,
-                                                        capsys):
+                                                        capsys, monkeypatch):
+    monkeypatch.chdir(REPO)
     ssp = project_fmus / "loop.ssp"
     assert run_command(["export-ssp", "--fmu-dir", str(fmu_dir), "-o", str(ssp)]) == 0
     os.utime(ssp, (LONG_AGO, LONG_AGO))
@@ -85,7 +88,7 @@ def test_a_stale_ssp_of_the_project_names_what_it_holds(project_fmus, fmu_dir, t
     assert run_command(["run", str(ssp)]) == 2
     err = capsys.readouterr().err
     assert f"{ssp} (holds QuadrotorPlant): built from older sources" in err
-    assert "run `make ssp` to rebuild" in err
+    assert "run `make ssp`" in err
 
 
 def test_fmus_elsewhere_are_not_checked(project_fmus, tmp_path):

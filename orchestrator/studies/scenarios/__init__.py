@@ -11,6 +11,7 @@ import os
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from quadcosim.advice import fmu_build_advice
 from quadcosim.errors import SetupError
 from quadcosim.orchestrator.engine.inputs import file_problem, is_double, looks_numeric
 from quadcosim.orchestrator.engine.interface import InterfaceError, read_interface
@@ -296,7 +297,8 @@ def closed_loop(scenario: Scenario, fmu_dir: Path | None = None,
                   for name, file in files.items()}
     missing = [str(c.fmu) for c in components.values() if not Path(c.fmu).exists()]
     if missing:
-        raise ScenarioError(f"FMU file(s) {', '.join(missing)} do not exist (run `make fmus`)")
+        raise ScenarioError(f"FMU file(s) {', '.join(missing)} do not exist "
+                            f"({fmu_build_advice()})")
     ctrl = components["controller"]
     ctrl.parameters = for_controller(ctrl.parameters, controller, fmu_dir)
     ref, ctrl, plant, dist = (components[n] for n in ("reference", "controller", "plant",
@@ -311,7 +313,8 @@ def closed_loop(scenario: Scenario, fmu_dir: Path | None = None,
             Connection(Endpoint("disturbance", a), Endpoint("plant", b))
             for a, b in PULSE_WIRING], ["Omega2_1..4 from the controller"])
     except InterfaceError as error:
-        raise ScenarioError(f"{error} (run `make fmus` to rebuild the project's FMUs)") from None
+        raise ScenarioError(f"{error} (to rebuild the project's FMUs: "
+                            f"{fmu_build_advice()})") from None
     if problems:
         raise ScenarioError(f"controller {ctrl.fmu} does not fit the loop:\n  - "
                             + "\n  - ".join(problems))

@@ -33,6 +33,7 @@ from collections.abc import Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from quadcosim.advice import fmu_build_advice
 from quadcosim.errors import SetupError
 from quadcosim.orchestrator.engine.interface import InterfaceError, Variable, read_interface
 from quadcosim.orchestrator.engine.system import value_problem
@@ -520,7 +521,7 @@ class _Catalog:
             try:
                 interface = read_interface(fmu_dir / file)
             except InterfaceError as error:
-                problems.append(f"{error} (run `make fmus`)")
+                problems.append(f"{error} ({fmu_build_advice()})")
                 continue
             self.interfaces[name] = {v.name: v for v in interface.of_causality("parameter")}
         self.controller_parameters = {c: set(self.interfaces.get(c, {}))
