@@ -59,6 +59,7 @@ from quadcosim.orchestrator.studies.scenarios import (
     ScenarioError,
     closed_loop,
     controller_label,
+    default_fmu_dir,
     load_scenario,
 )
 from quadcosim.orchestrator.studies.sweep.cli import add_commands as add_sweep_commands
@@ -235,7 +236,9 @@ def build_parser() -> argparse.ArgumentParser:
                        "initialized)")
     validate.add_argument("files", nargs="*", type=path_argument,
                           help=".fmu / .ssp / .ssd files")
-    validate.add_argument("--fmu-dir", type=path_argument, default=Path("fmus"))
+    validate.add_argument("--fmu-dir", type=path_argument, default=None,
+                          help="the FMUs to validate when no file is given (default: the "
+                          "project's fmus/, or $QUADCOSIM_FMU_DIR)")
 
     info = command("info", "print the interface table of an FMU, or the components and "
                    "wiring of a system")
@@ -249,8 +252,9 @@ def build_parser() -> argparse.ArgumentParser:
                        "default: idapbc and backstepping)")
     study.add_argument("--set", action="append", default=[], metavar="INSTANCE.PARAM=VALUE")
     study.add_argument("--stop-time", type=float, help="stop time in s (default: scenario's)")
-    study.add_argument("--fmu-dir", type=path_argument, default=Path("fmus"),
-                       help="where the FMUs are (built there when missing or stale)")
+    study.add_argument("--fmu-dir", type=path_argument, default=None,
+                       help="where the FMUs are, built there when missing or stale (default: "
+                       "the project's fmus/, or $QUADCOSIM_FMU_DIR)")
     study.add_argument("--output", type=path_argument, default=Path("results/paper"))
     study.add_argument("--quiet", action="store_true", help="no progress display")
 
@@ -444,6 +448,7 @@ def cmd_export(args: argparse.Namespace) -> int:
 
 def cmd_validate(args: argparse.Namespace) -> int:
     files = list(args.files)
+    args.fmu_dir = args.fmu_dir or default_fmu_dir()
     loops: list[tuple[str, System | ScenarioError]] = []  # a loop, or why it cannot be built
     failed = False
     if not files:
@@ -587,6 +592,7 @@ def cmd_study(args: argparse.Namespace) -> int:
         run_study,
     )
 
+    args.fmu_dir = args.fmu_dir or default_fmu_dir()
     if args.fmu_dir.exists() and not args.fmu_dir.is_dir():
         raise UsageError(f"--fmu-dir {args.fmu_dir} is a file; give the folder the FMUs are "
                          "built in (default: fmus)")

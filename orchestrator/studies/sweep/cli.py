@@ -12,6 +12,7 @@ from pathlib import Path
 
 from quadcosim.errors import SetupError
 from quadcosim.fmu_wrappers.freshness import refuse_stale
+from quadcosim.orchestrator.studies.scenarios import default_fmu_dir
 from quadcosim.orchestrator.studies.sweep.results import SWEEP
 from quadcosim.orchestrator.studies.sweep.spec import (
     RUN_LIMIT,
@@ -69,7 +70,8 @@ def add_commands(command: Callable[[str, str], argparse.ArgumentParser]) -> None
                        "interval), in OUTPUT/trajectories/run_<id>.csv (default: none)")
     sweep.add_argument("--yes-large", action="store_true", help=f"run a sweep of more than "
                        f"{RUN_LIMIT:,} runs")
-    sweep.add_argument("--fmu-dir", type=Path, default=Path("fmus"))
+    sweep.add_argument("--fmu-dir", type=Path, default=None, help="where the FMUs are "
+                       "(default: the project's fmus/, or $QUADCOSIM_FMU_DIR)")
     sweep.add_argument("--no-report", action="store_true", help="skip the analysis at the end "
                        "(quadcosim sweep-report DIR makes it later)")
     sweep.add_argument("--output", type=Path, required=True, help="the sweep's folder")
@@ -141,7 +143,8 @@ def cmd_sweep(args: argparse.Namespace) -> int:
     problems = _option_problems(args)
     spec = None
     try:
-        spec = build_spec(_spec_data(args), args.fmu_dir, confirmed=args.yes_large)
+        spec = build_spec(_spec_data(args), args.fmu_dir or default_fmu_dir(),
+                          confirmed=args.yes_large)
     except SweepSpecError as error:
         problems += error.problems
     if problems:
