@@ -610,13 +610,20 @@ def cmd_study(args: argparse.Namespace) -> int:
     # Checked before the output folder is made: a study refused leaves none behind.
     check_study(load_scenario(args.scenario), args.fmu_dir, overrides, args.stop_time,
                 controllers)
+    quiet = {"progress": False, "phase": lambda _text: None}
+    shown = {"progress": interactive(), "phase": _phase_line}
     outcome = run_study(args.scenario, args.fmu_dir, output_folder(args.output), overrides,
-                        args.stop_time, progress=not args.quiet and interactive(),
-                        controllers=controllers)
+                        args.stop_time, controllers=controllers,
+                        **(quiet if args.quiet else shown))
     print((args.output / "table.md").read_text(), end="")
     for controller, message in outcome["failed"].items():
         print(f"error: the {controller} run failed: {message}", file=sys.stderr)
     return 1 if outcome["failed"] else 0
+
+
+def _phase_line(text: str) -> None:
+    """A study's phase on stderr, on a terminal or not (a log, `make demo`)."""
+    print(f"study: {text}", file=sys.stderr, flush=True)
 
 
 def cmd_plot(args: argparse.Namespace) -> int:

@@ -243,8 +243,43 @@ def structured(values: np.ndarray, names: list[str]) -> np.ndarray:
     return np.ascontiguousarray(values, dtype="f8").view(dtype).ravel()
 
 
+def progress_text(label: str, t: float, t0: float, t_stop: float, elapsed: float,
+                  width: int = 24, detail: bool = True) -> str:
+    """One run's progress as a bar, its percentage and the ETA ('IDA-PBC [######......]  50 %
+    ETA 3.2 s'), with the simulated time and real-time factor when `detail`.
+
+    Parameters
+    ----------
+    label : str
+        What runs.
+    t, t0, t_stop : float
+        The simulated time reached, the start and the stop time, in s.
+    elapsed : float
+        Wall time since the run started, in s.
+    width : int
+        Characters of the bar.
+    detail : bool
+        Add the simulated time and the real-time factor.
+
+    Returns
+    -------
+    str
+        The text, without a line end.
+    """
+    done = t - t0
+    fraction = min(max(done / max(t_stop - t0, 1e-12), 0.0), 1.0)
+    rtf = done / elapsed if elapsed > 0 else (math.inf if done > 0 else 0.0)
+    eta = (t_stop - t) / rtf if rtf > 0 else math.inf  # nothing done yet: no estimate
+    fill = int(width * fraction)
+    text = f"{label} [{'#' * fill}{'.' * (width - fill)}] {100 * fraction:3.0f} %"
+    if detail:
+        text += f"  t = {t:7.2f} s  {rtf:5.1f}x real time"
+    return f"{text}  ETA {eta:4.1f} s" if math.isfinite(eta) else f"{text}  ETA    ? s"
+
+
 class Progress(Observer):
-    """A one-line progress display (simulated time, real-time factor, ETA) on a terminal."""
+    """A one-line progress display (bar, percentage, simulated time, real-time factor, ETA) on
+    a terminal."""
 
     def __init__(self, label: str, stream: TextIO = sys.stderr, every_seconds: float = 0.2
                  ) -> None:
@@ -259,14 +294,8 @@ class Progress(Observer):
         if now - self.last < self.every:
             return
         self.last = now
-        done = row[0] - self.t0
-        elapsed = now - self.wall0
-        rtf = done / elapsed if elapsed > 0 else math.inf
-        eta = (self.t_stop - row[0]) / rtf if rtf > 0 else math.inf
-        width = 24
-        fill = int(width * done / max(self.t_stop - self.t0, 1e-12))
-        self.stream.write(f"\r{self.label} [{'#' * fill}{'.' * (width - fill)}] "
-                          f"t = {row[0]:7.2f} s  {rtf:5.1f}x real time  ETA {eta:4.1f} s ")
+        self.stream.write("\r" + progress_text(self.label, row[0], self.t0, self.t_stop,
+                                                now - self.wall0) + " ")
         self.stream.flush()
 
     def finish(self, result: RunResult) -> None:

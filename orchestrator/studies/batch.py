@@ -22,13 +22,13 @@ import signal
 import sys
 import threading
 import time as clock
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import replace
 from pathlib import Path
 
 from quadcosim.orchestrator.engine.fmu import end_process
 from quadcosim.orchestrator.engine.master import Observer
-from quadcosim.orchestrator.engine.recorder import Progress
+from quadcosim.orchestrator.engine.recorder import Progress, progress_text
 from quadcosim.orchestrator.engine.system import System
 from quadcosim.orchestrator.studies.run import run_system
 from quadcosim.orchestrator.studies.scenarios import (
@@ -43,16 +43,22 @@ STOP_GRACE_S = 30.0  # how long interrupted workers get to finish their files
 
 
 class QueueProgress(Observer):
-    """Sends ("progress", label, simulated time) to the parent about five times a second."""
+    """Sends ("progress", label, (t, start, stop, wall time so far)) to the parent about five
+    times a second."""
 
     def __init__(self, queue: multiprocessing.queues.Queue, label: str) -> None:
         self.queue, self.label, self.last = queue, label, 0.0
+
+    def start(self, system: System, columns: list[str]) -> None:
+        self.t0, self.t_stop = system.experiment.start, system.experiment.stop
+        self.wall0 = clock.monotonic()
 
     def record(self, row: list) -> None:
         now = clock.monotonic()
         if now - self.last >= 0.2:
             self.last = now
-            self.queue.put(("progress", self.label, row[0]))
+            self.queue.put(("progress", self.label,
+                            (row[0], self.t0, self.t_stop, now - self.wall0)))
 
 
 def study_system(scenario: Scenario, fmu_dir: Path, controller: str, overrides: dict,
@@ -129,21 +135,27 @@ def _picklable(error: Exception) -> Exception:
 
 def run_controllers(scenario_path: Path, controllers: tuple[str, ...], fmu_dir: Path,
                     out_dir: Path, overrides: dict, stop: float | None,
-                    labels: dict[str, str] | None = None) -> dict[str, dict]:
-    """Every controller's run (summaries by controller); `labels` turns on a progress line.
-    After a Ctrl-C the runs not yet started are left out."""
+                    labels: dict[str, str] | None = None,
+                    phase: Callable[[str], object] = lambda _text: None) -> dict[str, dict]:
+    """Every controller's run (summaries by controller); `labels` turns on a progress bar per
+    run, `phase` is told what starts ("running idapbc"). After a Ctrl-C the runs not yet
+    started are left out."""
     args = [(str(scenario_path), c, str(fmu_dir), str(out_dir), overrides, stop)
             for c in controllers]
     parallel = (min(len(controllers), os.cpu_count() or 1) >= 2 and hasattr(os, "setpgrp")
                 and threading.current_thread() is threading.main_thread())
     if not parallel:
-        return _one_after_the_other(args, labels)
+        return _one_after_the_other(args, labels, phase)
+    phase(f"running {' and '.join(controller_label(c) for c in controllers)} side by side, "
+          "one process each")
     return _side_by_side(args, labels)
 
 
-def _one_after_the_other(args: list[tuple], labels: dict[str, str] | None) -> dict[str, dict]:
+def _one_after_the_other(args: list[tuple], labels: dict[str, str] | None,
+                         phase: Callable[[str], object]) -> dict[str, dict]:
     summaries = {}
     for a in args:
+        phase(f"running {controller_label(a[1])}")
         shown = [Progress(labels.get(a[1], controller_label(a[1])))] if labels else []
         summaries[a[1]] = run_one(*a, shown)
         if summaries[a[1]]["status"] == "interrupted":
@@ -232,7 +244,7 @@ class _Workers:
         """The workers' summaries as they come, the progress line meanwhile; a worker that
         died without a summary gets a failed one."""
         summaries: dict[str, dict] = {}
-        latest = {c: 0.0 for c in self.workers}
+        latest: dict[str, tuple | None] = {c: None for c in self.workers}
         silent = set()  # ended, nothing heard for one timeout (its last words may be in transit)
         while len(summaries) < len(self.workers):
             try:
@@ -257,7 +269,7 @@ class _Workers:
                 latest[controller] = value
             self._show(latest)
         if self.labels:
-            sys.stderr.write("\r" + " " * 80 + "\r")
+            sys.stderr.write("\r" + " " * 100 + "\r")
         return summaries
 
     def _lost(self, worker) -> dict:
@@ -267,9 +279,12 @@ class _Workers:
         return {"status": "failed", "message": f"the worker process ended with exit code "
                 f"{worker.exitcode} before reporting"}
 
-    def _show(self, latest: dict[str, float]) -> None:
+    def _show(self, latest: dict[str, tuple | None]) -> None:
+        """Each run's bar, percentage and ETA on one line (run's, recorder.progress_text)."""
         if self.labels:
-            line = "  ".join(f"{self.labels.get(c, controller_label(c))}: t = {t:6.1f} s"
-                             for c, t in latest.items())
-            sys.stderr.write(f"\r{line}   ")
+            parts = [f"{self.labels.get(c, controller_label(c))} starting" if shown is None
+                     else progress_text(self.labels.get(c, controller_label(c)), *shown,
+                                        width=12, detail=False)
+                     for c, shown in latest.items()]
+            sys.stderr.write(f"\r{'   '.join(parts)}   ")
             sys.stderr.flush()

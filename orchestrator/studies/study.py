@@ -141,10 +141,12 @@ def run_study(scenario_path: Path = PAPER, fmu_dir: Path = Path("fmus"),
               out_dir: Path = Path("results/paper"), overrides: dict | None = None,
               stop: float | None = None, progress: bool = True,
               echo: Callable[[str], object] = print,
-              controllers: tuple[str, ...] = STUDY_CONTROLLERS) -> dict:
+              controllers: tuple[str, ...] = STUDY_CONTROLLERS,
+              phase: Callable[[str], object] = lambda _text: None) -> dict:
     """Run the controllers (default: both of the paper), then write figures, table.md/json
     and report.md; a controller is a built-in name or the path of a controller FMU, and its
-    run folder is named after it (scenarios.controller_label)."""
+    run folder is named after it (scenarios.controller_label). `progress` shows a bar per run,
+    `phase` is told each phase as it starts ("running idapbc", "drawing figures", ...)."""
     wall0 = clock.perf_counter()
     ensure_fmus(fmu_dir, echo)
     out_dir = Path(out_dir)
@@ -153,17 +155,18 @@ def run_study(scenario_path: Path = PAPER, fmu_dir: Path = Path("fmus"),
     # SIGTERM, SIGHUP: stopped as by Ctrl-C, which the batch forwards to the runs' processes.
     with folder_lock(out_dir, "quadcosim study"), terminate_as_ctrl_c():
         return _study_in(scenario_path, fmu_dir, out_dir, overrides, stop, progress, echo,
-                         wall0, controllers)
+                         wall0, controllers, phase)
 
 
 def _study_in(scenario_path: Path, fmu_dir: Path, out_dir: Path, overrides: dict | None,
               stop: float | None, progress: bool, echo: Callable[[str], object],
-              wall0: float, controllers: tuple[str, ...]) -> dict:
+              wall0: float, controllers: tuple[str, ...],
+              phase: Callable[[str], object]) -> dict:
     """The runs, figures, table and report into the output folder, which run_study holds
     (FolderInUseError for another live study there); stopped by Ctrl-C, SIGTERM or SIGHUP it
     raises KeyboardInterrupt, the runs' files kept."""
     summaries = run_controllers(scenario_path, controllers, fmu_dir, out_dir,
-                                overrides or {}, stop, LABELS if progress else None)
+                                overrides or {}, stop, LABELS if progress else None, phase)
     if any(s["status"] == "interrupted" for s in summaries.values()) or len(summaries) < len(
             controllers):
         begun = [controller_label(c) for c in controllers
@@ -181,7 +184,9 @@ def _study_in(scenario_path: Path, fmu_dir: Path, out_dir: Path, overrides: dict
     pulses = sorted({t for _, t in pulse_onsets(as_run["disturbance"], scenario.experiment)})
     ended = max(s.get("end_time", scenario.experiment.stop) for s in summaries.values())
     pulses = until(ended, pulses)  # not past the later run's end, when both stopped early
+    phase("drawing figures")
     draw_figures(run_dirs, out_dir, pulses)
+    phase("writing the table and report")
     hover = hover_omega2(as_run["plant"])
     table = {c: metrics_from_csv(d, pulses, hover) for c, d in run_dirs.items()}
     write_table(table, out_dir)
