@@ -52,6 +52,7 @@ from quadcosim.orchestrator.engine.ssp import SspError, read_ssp_contents, write
 from quadcosim.orchestrator.engine.system import Component, ParameterValue, System
 from quadcosim.orchestrator.studies.metrics import SETTLED_AFTER, SETTLED_FOR
 from quadcosim.orchestrator.studies.run import Outcome, interactive, run_system
+from quadcosim.orchestrator.studies.run_folder import earlier_results, foreign_entries, shown
 from quadcosim.orchestrator.studies.scenarios import (
     CONTROLLERS,
     PAPER,
@@ -407,6 +408,7 @@ def cmd_run(args: argparse.Namespace) -> int:
     output = output_folder(args.output or Path("results") / (
         controller_label(args.controller or scenario.controller) if paper_loop
         else folder_name(system.name)))
+    _check_run_folder(output, say=not args.quiet)
     outcome = run_system(system, output, algorithm, interval,
                          progress=not args.quiet and interactive())
     if outcome.result.ok and not args.quiet:
@@ -421,6 +423,18 @@ def cmd_run(args: argparse.Namespace) -> int:
         print(f"error: run failed: {outcome.result.message}{kept}", file=sys.stderr)
         return 1
     return 0
+
+
+def _check_run_folder(output: Path, say: bool) -> None:
+    """Refuse a folder of files no run wrote; say (when `say`) that an earlier run's results
+    there are replaced."""
+    if foreign := foreign_entries(output):
+        raise UsageError(f"the output folder {output} holds files no run wrote "
+                         f"({shown(foreign)}); give --output a new or empty folder, or one an "
+                         "earlier run wrote (its results are replaced)")
+    if say and (earlier := earlier_results(output)):
+        print(f"note: {output} holds an earlier run's {' and '.join(earlier)}: this run "
+              "replaces them", file=sys.stderr)
 
 
 def cmd_export(args: argparse.Namespace) -> int:

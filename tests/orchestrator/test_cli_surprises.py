@@ -62,3 +62,28 @@ def test_an_installed_package_is_told_only_the_fmu_folder(monkeypatch):
     monkeypatch.setattr(advice, "source_tree", lambda: None)
     assert advice.fmu_build_advice() == advice.FMU_FOLDER_ADVICE
     assert "make" not in advice.FMU_FOLDER_ADVICE
+
+
+def test_a_run_says_it_replaces_an_earlier_runs_results(tmp_path, fmu_dir):
+    folder = tmp_path / "run"
+    args = ("run", "--stop-time", "0.05", "--output", folder)
+    first = quadcosim(*args, fmu_dir=fmu_dir)
+    assert first.returncode == 0 and "replaces" not in first.stderr
+    (folder / "fig3_path.png").write_bytes(b"")  # what `quadcosim plot` draws there: a run's
+    again = quadcosim(*args, fmu_dir=fmu_dir)
+    assert again.returncode == 0
+    assert (f"note: {folder} holds an earlier run's results.csv and summary.json: this run "
+            "replaces them") in again.stderr
+    assert "replaces" not in quadcosim(*args, "--quiet", fmu_dir=fmu_dir).stderr
+
+
+def test_a_folder_of_files_no_run_wrote_is_refused_and_left_alone(tmp_path, fmu_dir):
+    folder = tmp_path / "thesis"
+    (folder / "chapters").mkdir(parents=True)
+    (folder / "notes.txt").write_text("mine")
+    run = quadcosim("run", "--stop-time", "0.05", "--output", folder, fmu_dir=fmu_dir)
+    assert run.returncode == 2
+    assert run.stderr == (f"error: the output folder {folder} holds files no run wrote "
+                          "(chapters/, notes.txt); give --output a new or empty folder, or one "
+                          "an earlier run wrote (its results are replaced)\n")
+    assert sorted(p.name for p in folder.iterdir()) == ["chapters", "notes.txt"]

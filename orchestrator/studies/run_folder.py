@@ -1,0 +1,61 @@
+"""What an output folder holds before a run writes into it: an earlier run's results (which the
+run replaces, and `quadcosim run` says so), or files no run wrote (which it refuses to mix
+with, so that a mistyped --output never lands in a folder of unrelated files)."""
+
+from pathlib import Path
+
+from quadcosim.orchestrator.studies.folder_lock import LOCK_NAME
+
+RUN_FILES = ("results.csv", "summary.json")  # what a run writes, and replaces
+# Beside them in a run's folder: the lock, a summary on its way to disk, and what `quadcosim
+# plot` and `quadcosim animate` draw from the run into its folder.
+RUN_SIDE_FILES = (LOCK_NAME, ".summary.json.part")
+DRAWN_SUFFIXES = (".png", ".gif", ".mp4")
+SHOWN_AT_MOST = 5
+
+
+def earlier_results(folder: Path) -> list[str]:
+    """The files of an earlier run in `folder` (results.csv, summary.json), which a run there
+    replaces.
+
+    Parameters
+    ----------
+    folder : Path
+        An output folder, which may not exist.
+
+    Returns
+    -------
+    list of str
+        Their names; empty for a new or empty folder.
+    """
+    return [name for name in RUN_FILES
+            if (Path(folder) / name).is_file() or (Path(folder) / name).is_symlink()]
+
+
+def foreign_entries(folder: Path) -> list[str]:
+    """The entries of `folder` that no run wrote (a subfolder, a document, another tool's
+    output); sorted, folders with a trailing '/'.
+
+    Parameters
+    ----------
+    folder : Path
+        An output folder, which may not exist.
+
+    Returns
+    -------
+    list of str
+        Their names; empty when the folder is missing, empty or holds only a run's files.
+    """
+    folder = Path(folder)
+    if not folder.is_dir():
+        return []
+    return sorted(f"{entry.name}/" if entry.is_dir() else entry.name
+                  for entry in folder.iterdir()
+                  if entry.name not in RUN_FILES + RUN_SIDE_FILES
+                  and not (entry.is_file() and entry.suffix.lower() in DRAWN_SUFFIXES))
+
+
+def shown(names: list[str]) -> str:
+    """At most SHOWN_AT_MOST names, and how many more there are."""
+    more = len(names) - SHOWN_AT_MOST
+    return ", ".join(names[:SHOWN_AT_MOST]) + (f" and {more} more" if more > 0 else "")
