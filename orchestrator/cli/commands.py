@@ -52,7 +52,12 @@ from quadcosim.orchestrator.engine.ssp import SspError, read_ssp_contents, write
 from quadcosim.orchestrator.engine.system import Component, ParameterValue, System
 from quadcosim.orchestrator.studies.metrics import SETTLED_AFTER, SETTLED_FOR
 from quadcosim.orchestrator.studies.run import Outcome, interactive, run_system
-from quadcosim.orchestrator.studies.run_folder import earlier_results, foreign_entries, shown
+from quadcosim.orchestrator.studies.run_folder import (
+    earlier_results,
+    foreign_entries,
+    shown,
+    study_runs,
+)
 from quadcosim.orchestrator.studies.scenarios import (
     CONTROLLERS,
     PAPER,
@@ -262,7 +267,7 @@ def build_parser() -> argparse.ArgumentParser:
     plot = command("plot", "redraw the study's figures from results.csv and summary.json of "
                    "earlier runs")
     plot.add_argument("runs", nargs="+", type=path_argument,
-                      help="run folders holding results.csv")
+                      help="run folders holding results.csv, or a study's folder (its runs)")
     plot.add_argument("--output", type=path_argument, help="figure folder (default: the single "
                       "run folder, or the parent of several)")
     _add_animate(command("animate", "draw earlier runs flying their path in 3-D, side by side, "
@@ -643,18 +648,19 @@ def _phase_line(text: str) -> None:
 def cmd_plot(args: argparse.Namespace) -> int:
     from quadcosim.orchestrator.studies.plots import draw_figures
 
-    folders = [run.resolve() for run in args.runs]
-    twice = sorted({str(r) for r, f in zip(args.runs, folders) if folders.count(f) > 1})
+    runs = [run for given in args.runs for run in study_runs(given)]  # a study: its runs
+    folders = [run.resolve() for run in runs]
+    twice = sorted({str(r) for r, f in zip(runs, folders) if folders.count(f) > 1})
     if twice:
         raise UsageError(f"{', '.join(twice)} given more than once; give each run once")
-    for run in args.runs:
+    for run in runs:
         if not (run / "results.csv").is_file():
-            raise UsageError(f"{run} holds no results.csv (a folder written by quadcosim run)")
-    out = output_folder(args.output or (args.runs[0] if len(args.runs) == 1
-                                        else args.runs[0].parent))
-    names = [run.name for run in args.runs]
-    labels = [name if names.count(name) == 1 else str(run) for name, run in zip(names, args.runs)]
-    for path in draw_figures(dict(zip(labels, args.runs)), out):
+            raise UsageError(f"{run} holds no results.csv, nor do its subfolders (a folder "
+                             "written by quadcosim run, or a study's)")
+    out = output_folder(args.output or (runs[0] if len(runs) == 1 else runs[0].parent))
+    names = [run.name for run in runs]
+    labels = [name if names.count(name) == 1 else str(run) for name, run in zip(names, runs)]
+    for path in draw_figures(dict(zip(labels, runs)), out):
         print(f"wrote {path}")
     return 0
 

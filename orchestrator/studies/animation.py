@@ -41,6 +41,7 @@ from quadcosim.orchestrator.studies.plots import (  # noqa: E402
     same_reference,
     space_limits,
 )
+from quadcosim.orchestrator.studies.run_folder import study_runs  # noqa: E402
 
 FPS = 15.0
 DURATION = 10.0  # s of playback
@@ -183,16 +184,6 @@ def check(settings: Settings, panels: int) -> tuple[int, int]:
         raise AnimationError(f"{settings.frames} frames of {width}x{height} px are too many to "
                              "hold; lower --fps, --duration or --size")
     return width, height
-
-
-def study_runs(folder: Path) -> list[Path]:
-    """The run folders of a study folder (`quadcosim study --output FOLDER`): its
-    subfolders holding a results.csv, in name order; [folder] itself when it holds one."""
-    folder = Path(folder)
-    if (folder / "results.csv").is_file() or not folder.is_dir():
-        return [folder]
-    runs = sorted(p for p in folder.iterdir() if (p / "results.csv").is_file())
-    return runs or [folder]
 
 
 def run_labels(folders: Sequence[Path]) -> dict[str, Path]:

@@ -55,6 +55,27 @@ def foreign_entries(folder: Path) -> list[str]:
                   and not (entry.is_file() and entry.suffix.lower() in DRAWN_SUFFIXES))
 
 
+def study_runs(folder: Path) -> list[Path]:
+    """The run folders of a study folder (`quadcosim study --output FOLDER`): its subfolders
+    holding a results.csv, in name order; [folder] itself when it holds one.
+
+    Parameters
+    ----------
+    folder : Path
+        A run's folder or a study's.
+
+    Returns
+    -------
+    list of Path
+        The runs; [folder] when it is a run's, or holds no run at all.
+    """
+    folder = Path(folder)
+    if (folder / "results.csv").is_file() or not folder.is_dir():
+        return [folder]
+    runs = sorted(p for p in folder.iterdir() if (p / "results.csv").is_file())
+    return runs or [folder]
+
+
 def shown(names: list[str]) -> str:
     """At most SHOWN_AT_MOST names, and how many more there are."""
     more = len(names) - SHOWN_AT_MOST

@@ -87,3 +87,18 @@ def test_a_folder_of_files_no_run_wrote_is_refused_and_left_alone(tmp_path, fmu_
                           "(chapters/, notes.txt); give --output a new or empty folder, or one "
                           "an earlier run wrote (its results are replaced)\n")
     assert sorted(p.name for p in folder.iterdir()) == ["chapters", "notes.txt"]
+
+
+def test_plot_on_a_study_folder_plots_its_runs(tmp_path, fmu_dir):
+    study = tmp_path / "study"
+    for controller in ("idapbc", "backstepping"):
+        run = quadcosim("run", "--controller", controller, "--stop-time", "0.5", "--quiet",
+                        "--output", study / controller, fmu_dir=fmu_dir)
+        assert run.returncode == 0, run.stderr
+    plot = quadcosim("plot", study)
+    assert plot.returncode == 0, plot.stderr
+    assert f"wrote {study / 'fig3_path.png'}" in plot.stdout  # into the study's folder
+    assert (study / "fig5_roll_pitch.png").stat().st_size > 0
+    empty = quadcosim("plot", tmp_path / "study" / "idapbc" / "..", tmp_path)
+    assert empty.returncode == 2
+    assert f"{tmp_path} holds no results.csv, nor do its subfolders" in empty.stderr
