@@ -1,7 +1,8 @@
 """Every command of the README runs as written (issue 28): its shell blocks line by line, in
 order, in one fresh folder outside the tree (the results of one command are the input of the
-next, as for a reader who follows the page), then its Python blocks. A command left out is
-listed below with the reason, and the list is held to the README, so none is left out silently.
+next, as for a reader who follows the page). A command left out is listed below with the
+reason, and the list is held to the README, so none is left out silently. The README's Python
+block runs in tests/orchestrator/test_docs.py.
 """
 
 import os
@@ -64,9 +65,3 @@ def test_every_readme_command_runs_as_written(tmp_path):
         assert run.returncode == 0, f"{command}\n{run.stdout[-2000:]}\n{run.stderr[-2000:]}"
         ran.append(command)
     assert any(c.startswith("quadcosim study") for c in ran) and len(ran) >= 10
-    for index, block in enumerate(blocks("python")):
-        script = tmp_path / f"readme_{index}.py"
-        script.write_text(block, encoding="utf-8")
-        run = subprocess.run([sys.executable, str(script)], cwd=tmp_path, env=env,
-                             capture_output=True, text=True, timeout=600)
-        assert run.returncode == 0, f"README python block {index}:\n{block}\n{run.stderr}"
