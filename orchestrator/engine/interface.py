@@ -130,8 +130,8 @@ def _excluded_ends(path: str) -> dict[str, tuple[bool, bool]]:
     <VendorAnnotations><Tool name="quadcosim"><ExcludedBounds>; empty for an FMU without one
     (a foreign FMU's min and max are inclusive, as FMI says)."""
     try:
-        with zipfile.ZipFile(path) as archive:
-            root = ET.fromstring(archive.read("modelDescription.xml"))
+        with zipfile.ZipFile(path) as archive, archive.open("modelDescription.xml") as xml:
+            root = ET.parse(xml).getroot()
     except (OSError, KeyError, zipfile.BadZipFile, ET.ParseError):
         return {}
     found = root.find(f"VendorAnnotations/Tool[@name='{ANNOTATION_TOOL}']/ExcludedBounds")
