@@ -30,7 +30,13 @@ class StaleFmuError(SetupError):
 
 
 def project_fmu_dir() -> Path | None:
-    """The source tree's build folder (`make fmus` writes it), or None when installed."""
+    """The source tree's build folder, which `make fmus` writes.
+
+    Returns
+    -------
+    Path or None
+        `fmus/` of the source tree this package runs from; None for an installed package.
+    """
     tree = source_tree()
     return None if tree is None else tree / "fmus"
 

@@ -84,7 +84,18 @@ def declared_range(f: Field) -> tuple[float | None, float | None]:
 def excluded_ends(f: Field) -> tuple[bool, bool]:
     """Whether a Real field's declared (min, max) are themselves excluded: the ends of an open
     range, which FMI's inclusive min and max cannot say (the build writes them as a vendor
-    annotation). An integer's open range is declared by the integers inside, so never."""
+    annotation). An integer's open range is declared by the integers inside, so never.
+
+    Parameters
+    ----------
+    f : Field
+        A field made with `quantity()`.
+
+    Returns
+    -------
+    tuple of (bool, bool)
+        (min excluded, max excluded); an infinite end is no bound, so never excluded.
+    """
     bounds = f.metadata.get("bounds")
     if bounds is None or not bounds.open or not isinstance(f.default, float):
         return False, False

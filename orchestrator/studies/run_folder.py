@@ -77,6 +77,17 @@ def study_runs(folder: Path) -> list[Path]:
 
 
 def shown(names: list[str]) -> str:
-    """At most SHOWN_AT_MOST names, and how many more there are."""
+    """Names for a message: at most SHOWN_AT_MOST, and how many more there are.
+
+    Parameters
+    ----------
+    names : list of str
+        The names, in the order to show them.
+
+    Returns
+    -------
+    str
+        'a, b, c' or 'a, b, c, d, e and 3 more'.
+    """
     more = len(names) - SHOWN_AT_MOST
     return ", ".join(names[:SHOWN_AT_MOST]) + (f" and {more} more" if more > 0 else "")
