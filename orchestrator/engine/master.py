@@ -336,15 +336,19 @@ class Master:
         LOG.debug("one exchange, in order: %s; then doStep on %s", exchange,
                   ", ".join(c.name for c in self.system.components))
 
+    def _log_instances(self) -> None:
+        """Each FMU instantiated, at debug level: its file, FMI version, model and GUID."""
+        for name in self._instances:
+            interface = self.interfaces[name]
+            made_by = interface.generation_tool and f", made by {interface.generation_tool}"
+            LOG.debug("loaded %s: %s, FMI 2.0 co-simulation, model %s, GUID %s%s", name,
+                      self._fmus[name], interface.model_identifier, interface.guid, made_by)
+
     def _instantiate(self, pool: FmuPool) -> None:
         """Into self._instances one by one, so that those made before a failure are freed."""
         for c in self.system.components:
             interface = self.interfaces[c.name]
             self._instances[c.name] = FmuInstance(c.name, interface, pool.unzip(self._fmus[c.name]))
-            LOG.debug("loaded %s: %s, FMI 2.0 co-simulation, model %s, GUID %s%s", c.name,
-                      self._fmus[c.name], interface.model_identifier, interface.guid,
-                      f", made by {interface.generation_tool}" if interface.generation_tool
-                      else "")
 
     def _compile(self, instances: dict[str, FmuInstance]) -> None:
         """The exchange (engine.transfers) as self.ops, the doSteps as self.steppers, then the
@@ -490,6 +494,7 @@ class Master:
         try:
             self._log_settings()
             self._instantiate(pool)
+            self._log_instances()
             self._compile(self._instances)
             for observer in observers:
                 try:
