@@ -8,6 +8,7 @@ source is newer than an FMU, so that a checkout touching files without changing 
 called stale.
 """
 
+import functools
 import importlib.util
 import io
 import xml.etree.ElementTree as ET
@@ -109,13 +110,13 @@ def stale_files(paths: Iterable[Path]) -> dict[Path, list[str]]:
     candidates = [p for p in candidates if p.stat().st_mtime < newest]
     if not candidates:
         return {}
-    from quadcosim.fmu_wrappers.build import expected_guid  # loads pythonfmu: only when needed
+    # The GUID study's ensure_fmus goes by (build.is_current); it loads pythonfmu, so only now.
+    from quadcosim.fmu_wrappers.build import expected_guid
 
-    expected: dict[str, str] = {}
+    expected = functools.cache(lambda name: expected_guid(KNOWN[name]))  # a digest per model
     stale = {}
     for path in candidates:
-        models = [name for name, guid in _models_of(path)
-                  if guid != expected.setdefault(name, expected_guid(KNOWN[name]))]
+        models = [name for name, guid in _models_of(path) if guid != expected(name)]
         if models:
             stale[path] = models
     return stale
