@@ -1,5 +1,7 @@
 """No silent surprises on the command line (issue 28): what is given is used or refused."""
 
+import pytest
+
 from quadcosim import __version__, advice
 from tests.cli_runner import REPO, quadcosim
 
@@ -89,6 +91,7 @@ def test_a_folder_of_files_no_run_wrote_is_refused_and_left_alone(tmp_path, fmu_
     assert sorted(p.name for p in folder.iterdir()) == ["chapters", "notes.txt"]
 
 
+@pytest.mark.slow
 def test_plot_on_a_study_folder_plots_its_runs(tmp_path, fmu_dir):
     study = tmp_path / "study"
     for controller in ("idapbc", "backstepping"):

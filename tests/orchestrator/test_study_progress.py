@@ -31,6 +31,7 @@ def test_off_a_terminal_a_study_prints_a_line_per_phase_and_no_bar(tmp_path, fmu
     assert run.stderr.splitlines() == ["study: running idapbc", *PHASES]
 
 
+@pytest.mark.slow
 def test_on_a_terminal_a_study_draws_each_laws_bar_then_its_phases(tmp_path, fmu_dir):
     """Both laws side by side for 5 s (long enough for the bar to be redrawn)."""
     parent, child = pty.openpty()
