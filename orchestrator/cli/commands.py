@@ -1,9 +1,10 @@
 """`quadcosim`: run, export, validate and inspect the study's co-simulations.
 
 Exit codes: 0 success, 1 a run that failed (results so far are kept; a value an FMU itself
-refuses at initialization, e.g. plant.m=0, fails the run) or `validate` found problems, 2 bad
-usage or a system that does not pass the static checks (e.g. plant.m=-1, below the declared
-minimum, or for export-ssp a value an FMU refuses at initialization), 128 + the signal when
+refuses at initialization, e.g. an inertia that is not positive definite, fails the run) or
+`validate` found problems, 2 bad usage or a system that does not pass the static checks (e.g.
+plant.m=-1, below the declared minimum, or plant.m=0, an end the FMU excludes; for export-ssp
+also a value an FMU refuses at initialization), 128 + the signal when
 interrupted (130 Ctrl-C, 143 SIGTERM, 129 SIGHUP; docs/cli.md).
 `export-ssp` and `validate` take each FMU through initialization with its parameters, so that
 no SSP is written or called valid whose FMUs refuse those.
@@ -21,7 +22,9 @@ from pathlib import Path
 
 from fmpy.validation import validate_fmu
 
+from quadcosim.advice import SSP_ADVICE, fmu_build_advice, make_advice
 from quadcosim.errors import QuadcosimError, RunError, SetupError
+from quadcosim.fmu_wrappers.freshness import refuse_stale
 from quadcosim.orchestrator.engine.checks import (
     SystemCheckError,
     archive_problems,
@@ -49,6 +52,12 @@ from quadcosim.orchestrator.engine.ssp import SspError, read_ssp_contents, write
 from quadcosim.orchestrator.engine.system import Component, ParameterValue, System
 from quadcosim.orchestrator.studies.metrics import SETTLED_AFTER, SETTLED_FOR
 from quadcosim.orchestrator.studies.run import Outcome, interactive, run_system
+from quadcosim.orchestrator.studies.run_folder import (
+    earlier_results,
+    foreign_entries,
+    shown,
+    study_runs,
+)
 from quadcosim.orchestrator.studies.scenarios import (
     CONTROLLERS,
     PAPER,
@@ -56,6 +65,7 @@ from quadcosim.orchestrator.studies.scenarios import (
     ScenarioError,
     closed_loop,
     controller_label,
+    default_fmu_dir,
     load_scenario,
 )
 from quadcosim.orchestrator.studies.sweep.cli import add_commands as add_sweep_commands
@@ -232,7 +242,9 @@ def build_parser() -> argparse.ArgumentParser:
                        "initialized)")
     validate.add_argument("files", nargs="*", type=path_argument,
                           help=".fmu / .ssp / .ssd files")
-    validate.add_argument("--fmu-dir", type=path_argument, default=Path("fmus"))
+    validate.add_argument("--fmu-dir", type=path_argument, default=None,
+                          help="the FMUs to validate when no file is given (default: the "
+                          "project's fmus/, or $QUADCOSIM_FMU_DIR)")
 
     info = command("info", "print the interface table of an FMU, or the components and "
                    "wiring of a system")
@@ -246,15 +258,16 @@ def build_parser() -> argparse.ArgumentParser:
                        "default: idapbc and backstepping)")
     study.add_argument("--set", action="append", default=[], metavar="INSTANCE.PARAM=VALUE")
     study.add_argument("--stop-time", type=float, help="stop time in s (default: scenario's)")
-    study.add_argument("--fmu-dir", type=path_argument, default=Path("fmus"),
-                       help="where the FMUs are (built there when missing or stale)")
+    study.add_argument("--fmu-dir", type=path_argument, default=None,
+                       help="where the FMUs are, built there when missing or stale (default: "
+                       "the project's fmus/, or $QUADCOSIM_FMU_DIR)")
     study.add_argument("--output", type=path_argument, default=Path("results/paper"))
     study.add_argument("--quiet", action="store_true", help="no progress display")
 
     plot = command("plot", "redraw the study's figures from results.csv and summary.json of "
                    "earlier runs")
     plot.add_argument("runs", nargs="+", type=path_argument,
-                      help="run folders holding results.csv")
+                      help="run folders holding results.csv, or a study's folder (its runs)")
     plot.add_argument("--output", type=path_argument, help="figure folder (default: the single "
                       "run folder, or the parent of several)")
     _add_animate(command("animate", "draw earlier runs flying their path in 3-D, side by side, "
@@ -306,8 +319,10 @@ def system_from_args(args: argparse.Namespace) -> tuple[System, Scenario]:
                                  "other)")
         contents = read_ssp_contents(args.system)  # the SSD parsed once per command
         system, args.recorded_algorithm = contents.system, contents.algorithm
+        refuse_stale([args.system])
     else:
         system = closed_loop(scenario, args.fmu_dir, args.controller)  # None: the project's
+        refuse_stale(c.fmu for c in system.components)
     system = system.with_parameters(parse_assignments(args.set))
     changes = {}
     if getattr(args, "stop_time", None) is not None:
@@ -398,6 +413,7 @@ def cmd_run(args: argparse.Namespace) -> int:
     output = output_folder(args.output or Path("results") / (
         controller_label(args.controller or scenario.controller) if paper_loop
         else folder_name(system.name)))
+    _check_run_folder(output, say=not args.quiet)
     outcome = run_system(system, output, algorithm, interval,
                          progress=not args.quiet and interactive())
     if outcome.result.ok and not args.quiet:
@@ -412,6 +428,18 @@ def cmd_run(args: argparse.Namespace) -> int:
         print(f"error: run failed: {outcome.result.message}{kept}", file=sys.stderr)
         return 1
     return 0
+
+
+def _check_run_folder(output: Path, say: bool) -> None:
+    """Refuse a folder of files no run wrote; say (when `say`) that an earlier run's results
+    there are replaced."""
+    if foreign := foreign_entries(output):
+        raise UsageError(f"the output folder {output} holds files no run wrote "
+                         f"({shown(foreign)}); give --output a new or empty folder, or one an "
+                         "earlier run wrote (its results are replaced)")
+    if say and (earlier := earlier_results(output)):
+        print(f"note: {output} holds an earlier run's {' and '.join(earlier)}: this run "
+              "replaces them", file=sys.stderr)
 
 
 def cmd_export(args: argparse.Namespace) -> int:
@@ -439,12 +467,13 @@ def cmd_export(args: argparse.Namespace) -> int:
 
 def cmd_validate(args: argparse.Namespace) -> int:
     files = list(args.files)
+    args.fmu_dir = args.fmu_dir or default_fmu_dir()
     loops: list[tuple[str, System | ScenarioError]] = []  # a loop, or why it cannot be built
     failed = False
     if not files:
         files = sorted(args.fmu_dir.glob("*.fmu"))
         if not files:
-            raise UsageError(f"no FMUs in {args.fmu_dir} (run `make fmus`)")
+            raise UsageError(f"no FMUs in {args.fmu_dir} ({fmu_build_advice()})")
         scenario = load_scenario()
         for c in CONTROLLERS:
             try:
@@ -455,6 +484,8 @@ def cmd_validate(args: argparse.Namespace) -> int:
     missing = [str(path) for path, why in problems.items() if why == "no such file"]
     if missing:
         raise UsageError(f"{', '.join(missing)}: no such file")
+    refuse_stale([*files, *(c.fmu for _, loop in loops if isinstance(loop, System)
+                           for c in loop.components)])
     for path in files:  # in the order given, each file's problems or "no problems found"
         if problems[path] is not None and not problems[path].startswith("a folder"):
             failed |= _report(str(path), [f"{path}: {problems[path]}"])  # a FIFO would block
@@ -523,8 +554,8 @@ def _report(label: str, problems: list[str], notes: list[str] = ()) -> bool:
 def cmd_info(args: argparse.Namespace) -> int:
     why = file_problem(args.file)
     if why == "no such file":
-        raise UsageError(f"{args.file} does not exist (run `make fmus`, or `make ssp` for the "
-                         "paper loops' .ssp)")
+        raise UsageError(f"{args.file} does not exist ({fmu_build_advice()}; for the paper "
+                         f"loops' .ssp: {make_advice('ssp', SSP_ADVICE)})")
     if why is not None and not why.startswith("a folder"):  # a FIFO would block the reading
         raise UsageError(f"{args.file}: {why}")
     suffix = args.file.suffix.lower()
@@ -580,6 +611,7 @@ def cmd_study(args: argparse.Namespace) -> int:
         run_study,
     )
 
+    args.fmu_dir = args.fmu_dir or default_fmu_dir()
     if args.fmu_dir.exists() and not args.fmu_dir.is_dir():
         raise UsageError(f"--fmu-dir {args.fmu_dir} is a file; give the folder the FMUs are "
                          "built in (default: fmus)")
@@ -597,30 +629,38 @@ def cmd_study(args: argparse.Namespace) -> int:
     # Checked before the output folder is made: a study refused leaves none behind.
     check_study(load_scenario(args.scenario), args.fmu_dir, overrides, args.stop_time,
                 controllers)
+    quiet = {"progress": False, "phase": lambda _text: None}
+    shown = {"progress": interactive(), "phase": _phase_line}
     outcome = run_study(args.scenario, args.fmu_dir, output_folder(args.output), overrides,
-                        args.stop_time, progress=not args.quiet and interactive(),
-                        controllers=controllers)
+                        args.stop_time, controllers=controllers,
+                        **(quiet if args.quiet else shown))
     print((args.output / "table.md").read_text(), end="")
     for controller, message in outcome["failed"].items():
         print(f"error: the {controller} run failed: {message}", file=sys.stderr)
     return 1 if outcome["failed"] else 0
 
 
+def _phase_line(text: str) -> None:
+    """A study's phase on stderr, on a terminal or not (a log, `make demo`)."""
+    print(f"study: {text}", file=sys.stderr, flush=True)
+
+
 def cmd_plot(args: argparse.Namespace) -> int:
     from quadcosim.orchestrator.studies.plots import draw_figures
 
-    folders = [run.resolve() for run in args.runs]
-    twice = sorted({str(r) for r, f in zip(args.runs, folders) if folders.count(f) > 1})
+    runs = [run for given in args.runs for run in study_runs(given)]  # a study: its runs
+    folders = [run.resolve() for run in runs]
+    twice = sorted({str(r) for r, f in zip(runs, folders) if folders.count(f) > 1})
     if twice:
         raise UsageError(f"{', '.join(twice)} given more than once; give each run once")
-    for run in args.runs:
+    for run in runs:
         if not (run / "results.csv").is_file():
-            raise UsageError(f"{run} holds no results.csv (a folder written by quadcosim run)")
-    out = output_folder(args.output or (args.runs[0] if len(args.runs) == 1
-                                        else args.runs[0].parent))
-    names = [run.name for run in args.runs]
-    labels = [name if names.count(name) == 1 else str(run) for name, run in zip(names, args.runs)]
-    for path in draw_figures(dict(zip(labels, args.runs)), out):
+            raise UsageError(f"{run} holds no results.csv, nor do its subfolders (a folder "
+                             "written by quadcosim run, or a study's)")
+    out = output_folder(args.output or (runs[0] if len(runs) == 1 else runs[0].parent))
+    names = [run.name for run in runs]
+    labels = [name if names.count(name) == 1 else str(run) for name, run in zip(names, runs)]
+    for path in draw_figures(dict(zip(labels, runs)), out):
         print(f"wrote {path}")
     return 0
 
