@@ -11,7 +11,7 @@ help:
 	@echo "make demo          the paper study (make study) and its flight animation, results/paper/flight.gif"
 	@echo "make study         the paper study: both controllers, figures, table, report in results/paper/"
 	@echo "make venv          project-local .venv (uv) with quadcosim installed editable + dev extras"
-	@echo "make fmus          build every FMU into fmus/ and validate it"
+	@echo "make fmus          build every FMU into fmus/ (FMI 2.0) and fmus/fmi3/ (FMI 3.0), validated"
 	@echo "make test          venv + fmus, then the whole test suite"
 	@echo "make robustness    sweeps of both laws (seeds, mismatch, basin, tilt): results/robustness/"
 	@echo "make ssp           fmus/paper_idapbc.ssp and fmus/paper_backstepping.ssp for other FMI tools"
@@ -40,6 +40,8 @@ EXAMPLE_CONTROLLERS := examples/lee_geometric/lee_geometric.py
 fmus: $(STAMP)
 	$(PY) -m quadcosim.fmu_wrappers build --out fmus
 	$(PY) -m quadcosim.fmu_wrappers build --out fmus $(EXAMPLE_CONTROLLERS)
+	$(PY) -m quadcosim.fmu_wrappers build --fmi 3 --out fmus/fmi3
+	$(PY) -m quadcosim.fmu_wrappers build --fmi 3 --out fmus/fmi3 $(EXAMPLE_CONTROLLERS)
 
 # One worker per core; a module's tests stay on one worker, so its shared fixtures (the study,
 # the benchmark's smoke run, the cross-tool runs) are computed once.
@@ -84,7 +86,7 @@ readme: $(STAMP) fmus
 
 clean:
 	rm -rf $(VENV) results build *.egg-info .pytest_cache .ruff_cache
-	rm -f fmus/*.fmu fmus/*.ssp
+	rm -f fmus/*.fmu fmus/*.ssp fmus/fmi3/*.fmu
 	find . -name __pycache__ -type d -prune -exec rm -rf {} +
 
 # The README's Robustness section: the verdicts of make robustness and two of its figures.

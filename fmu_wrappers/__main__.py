@@ -1,12 +1,13 @@
-"""`python -m quadcosim.fmu_wrappers build [--out DIR] [NAME | SCRIPT.py ...]`: build and validate
-the project's FMUs (by name; default all) and users' slave scripts (by path)."""
+"""`python -m quadcosim.fmu_wrappers build [--fmi {2,3}] [--out DIR] [NAME | SCRIPT.py ...]`: build
+and validate the project's FMUs (by name; default all) and users' slave scripts (by path), as
+FMI 2.0 (default) or FMI 3.0 FMUs."""
 
 import argparse
 import sys
 from pathlib import Path
 
 from quadcosim.errors import SetupError
-from quadcosim.fmu_wrappers.build import build_all, build_file
+from quadcosim.fmu_wrappers import build, build_fmi3
 from quadcosim.fmu_wrappers.catalog import CATALOG
 
 
@@ -18,6 +19,8 @@ def main(argv: list[str] | None = None) -> int:
                      help="FMUs to build (default all: "
                           f"{', '.join(s.name for s in CATALOG)}), or slave scripts (.py)")
     cmd.add_argument("--out", type=Path, default=Path("fmus"), help="output folder")
+    cmd.add_argument("--fmi", choices=("2", "3"), default="2",
+                     help="FMI version of the FMUs (default 2; make fmus puts 3 in fmus/fmi3)")
     args = parser.parse_args(argv)
     scripts = [Path(n) for n in args.names if n.endswith(".py")]
     names = [n for n in args.names if not n.endswith(".py")]
@@ -25,9 +28,10 @@ def main(argv: list[str] | None = None) -> int:
     if unknown:
         parser.error(f"unknown FMU {sorted(unknown)}; known: {[s.name for s in CATALOG]}, "
                      "or a slave script ending in .py")
+    builder = build_fmi3 if args.fmi == "3" else build
     try:
-        report = build_all(args.out, names) if names or not scripts else {}
-        report.update(build_file(script, args.out) for script in scripts)
+        report = builder.build_all(args.out, names) if names or not scripts else {}
+        report.update(builder.build_file(script, args.out) for script in scripts)
     except SetupError as error:
         print(f"error: {error}", file=sys.stderr)
         return 2

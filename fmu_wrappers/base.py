@@ -18,10 +18,7 @@ from dataclasses import dataclass, fields
 from pathlib import Path
 from typing import NoReturn
 
-from pythonfmu import Fmi2Causality, Fmi2Slave, Fmi2Variability, Integer, Real
-from pythonfmu.default_experiment import DefaultExperiment
-from pythonfmu.enums import Fmi2Status
-
+from quadcosim.fmu_wrappers.binding import FMI_VERSION, DefaultExperiment, Slave, Status, fmi_name
 from quadcosim.fmu_wrappers.pythonfmu_exit import release_state_at_exit
 from quadcosim.quantity import declared_range
 
@@ -127,9 +124,6 @@ def entry_point(method):
     return guarded
 
 
-VARIABILITY = {"parameter": Fmi2Variability.fixed, "input": Fmi2Variability.continuous,
-               "output": Fmi2Variability.continuous}
-
 # The FMI 2.0 co-simulation states an instance goes through, in order (fmi2Reset goes back to
 # the first): their FMI names and how a host reaches each.
 INSTANTIATED, INITIALIZING, STEPPING, TERMINATED = range(4)
@@ -138,14 +132,25 @@ REACHED_BY = ("fmi2Instantiate or fmi2Reset", "fmi2EnterInitializationMode",
               "fmi2ExitInitializationMode", "fmi2Terminate")
 VALUE_REFERENCES = 2 ** 32  # fmi2ValueReference is an unsigned int; pythonfmu passes it signed
 STATE_KEYS = ("values", "time", "phase", "model")
+
+
+def _reached_by(phase: int) -> str:
+    return " or ".join(fmi_name(name) for name in REACHED_BY[phase].split(" or "))
+
+
+def _article(word: str) -> str:
+    return "an" if word[0] in "AEIOU" else "a"
 # How far (relative to 1 s + |t|) a step may start from where the last one ended: masters
 # compute t_k in their own way (a running sum, start + k h, integer nanoseconds), a few ulp
 # apart; a larger gap is a step going backwards or skipping time.
 TIME_SLACK = 1e-9
 
 
-class TableSlave(Fmi2Slave):
-    """Base of the quadcosim FMUs; subclasses set VARIABLES and implement the hooks below."""
+class TableSlave(Slave):
+    """Base of the quadcosim FMUs; subclasses set VARIABLES and implement the hooks below.
+
+    `Slave` is pythonfmu's FMI 2.0 slave here, pythonfmu3's FMI 3.0 one in the FMI 3.0 build
+    (binding.py, binding_fmi3.py): the same class exports both versions."""
 
     VARIABLES: tuple[Var, ...] = ()
     DIRECT_FEEDTHROUGH = False  # do outputs depend on inputs at the same instant?
@@ -172,18 +177,9 @@ class TableSlave(Fmi2Slave):
         self._last_integers = None  # the last value references read by fmi2GetInteger, checked
         self._last_reals = None  # the same for fmi2GetReal
         for i, v in enumerate(self.VARIABLES):
-            self.register_variable(self._scalar(i, v))
-
-    def _scalar(self, i: int, v: Var):
-        causality = Fmi2Causality[v.causality]
-        variability = VARIABILITY[v.causality]
-        if v.integer and v.causality == "output":
-            variability = Fmi2Variability.discrete
-        kind = Integer if v.integer else Real
-        return kind(
-            v.name, causality=causality, variability=variability, description=v.description,
-            getter=lambda: self._value(i), setter=lambda x: self._store(i, x),
-        )
+            self.register_variable(self.scalar(v, functools.partial(self._value, i),
+                                               functools.partial(self._store, i)))
+        self.register_independent()
 
     def _value(self, i: int):
         if self.stale:
@@ -192,7 +188,7 @@ class TableSlave(Fmi2Slave):
         return self.values[i]
 
     def _store(self, i: int, x) -> None:
-        self._check_settable((i,), "fmi2Set", self.VARIABLES[i].integer)
+        self._check_settable((i,), fmi_name("fmi2Set"), self.VARIABLES[i].integer)
         self.values[i] = x
         self.stale = True
 
@@ -204,7 +200,7 @@ class TableSlave(Fmi2Slave):
     def get_real(self, vrs: list[int]) -> list[float]:
         try:
             if vrs != self._last_reals:
-                self._check_readable(vrs, "fmi2GetReal", integer=False)
+                self._check_readable(vrs, fmi_name("fmi2GetReal"), integer=False)
                 self._last_reals = vrs
             if self.stale:
                 self.refresh()
@@ -220,7 +216,7 @@ class TableSlave(Fmi2Slave):
             if vrs != self._last_checked:
                 key = (self.phase, *vrs)
                 if key not in self._checked_sets:
-                    self._check_settable(vrs, "fmi2SetReal", integer=False)
+                    self._check_settable(vrs, fmi_name("fmi2SetReal"), integer=False)
                     self._checked_sets.add(key)
                 self._last_checked = vrs
                 # A master sets the same run of inputs every step: one slice assignment then.
@@ -252,15 +248,15 @@ class TableSlave(Fmi2Slave):
 
     @entry_point
     def enter_initialization_mode(self) -> None:
-        self._require("fmi2EnterInitializationMode", INSTANTIATED)
-        if not self.experiment_set:
+        self._require(fmi_name("fmi2EnterInitializationMode"), INSTANTIATED)
+        if self.SETS_UP_EXPERIMENT and not self.experiment_set:
             self.fail("fmi2EnterInitializationMode before fmi2SetupExperiment: FMI 2.0 has the "
                       "experiment set up first, in state instantiated")
         self._enter(INITIALIZING)
 
     @entry_point
     def exit_initialization_mode(self) -> None:
-        self._require("fmi2ExitInitializationMode", INITIALIZING)
+        self._require(fmi_name("fmi2ExitInitializationMode"), INITIALIZING)
         self.start()
         self._enter(STEPPING)
         self.stale = True
@@ -269,7 +265,7 @@ class TableSlave(Fmi2Slave):
         try:
             if not (0.0 < step_size < math.inf and self.phase == STEPPING
                     and abs(current_time - self.time) <= TIME_SLACK * (1.0 + abs(self.time))):
-                self._refuse_step(current_time, step_size)
+                self._check_step(current_time, step_size)
             ok = self.advance(step_size)
             self.time = current_time + step_size
             self.stale = True
@@ -280,7 +276,7 @@ class TableSlave(Fmi2Slave):
 
     @entry_point
     def terminate(self) -> None:
-        self._require("fmi2Terminate", INITIALIZING, STEPPING)
+        self._require(fmi_name("fmi2Terminate"), INITIALIZING, STEPPING)
         self._enter(TERMINATED)
 
     @entry_point
@@ -295,13 +291,14 @@ class TableSlave(Fmi2Slave):
         be this instance's), and the checks cached for the old state are dropped. A state that
         does not fit, or whose model part the model refuses, leaves the instance as it was."""
         if problem := self._state_problem(state):
-            self.fail(f"fmi2SetFMUstate: {problem}")
+            self.fail(f"{fmi_name('fmi2SetFMUstate')}: {problem}")
         before = self._get_fmu_state()
         try:
             self._apply_state(state)
         except Exception as error:
             self._apply_state(before)
-            self.fail(f"fmi2SetFMUstate: the state does not fit this FMU ({error!r})")
+            self.fail(f"{fmi_name('fmi2SetFMUstate')}: the state does not fit this FMU "
+                      f"({error!r})")
 
     def _apply_state(self, state: dict) -> None:
         self.values[:] = state["values"]
@@ -351,7 +348,7 @@ class TableSlave(Fmi2Slave):
     def get_integer(self, vrs: list[int]) -> list[int]:
         try:
             if vrs != self._last_integers:
-                self._check_readable(vrs, "fmi2GetInteger", integer=True)
+                self._check_readable(vrs, fmi_name("fmi2GetInteger"), integer=True)
                 self._last_integers = vrs
             if self.stale:
                 self.refresh()
@@ -364,7 +361,7 @@ class TableSlave(Fmi2Slave):
 
     @entry_point
     def set_integer(self, vrs: list[int], values: list[int]) -> None:
-        self._check_settable(vrs, "fmi2SetInteger", integer=True)
+        self._check_settable(vrs, fmi_name("fmi2SetInteger"), integer=True)
         for i, x in zip(vrs, values):
             self.values[i] = x
         self.stale = True
@@ -395,7 +392,7 @@ class TableSlave(Fmi2Slave):
         finally:
             self._enter(INSTANTIATED)
 
-    def log(self, msg: str, status: Fmi2Status = Fmi2Status.ok, category=None,
+    def log(self, msg: str, status: Status = Status.ok, category=None,
             debug=None) -> None:
         """FMI passes a message to the host's logger as a printf format: a '%' in it (an
         instance name, a value) would be read as a conversion, and '%s' or '%n' crash a C
@@ -414,11 +411,11 @@ class TableSlave(Fmi2Slave):
     def _report(self, error: BaseException) -> None:
         """Log the error with status Error (pythonfmu then adds its own Fatal line, repr only)."""
         if isinstance(error, FmuUsageError):
-            self.log(str(error), Fmi2Status.error)
+            self.log(str(error), Status.error)
         else:
             text = "".join(traceback.format_exception(error)).rstrip()
             self.log(f"{self.instance_name}: internal error at t = {self.time:.6g} s: "
-                     f"{type(error).__name__}: {error}\n{text}", Fmi2Status.error)
+                     f"{type(error).__name__}: {error}\n{text}", Status.error)
 
     def _enter(self, phase: int) -> None:
         """Move to `phase`; the checks cached for the last one no longer hold."""
@@ -429,22 +426,32 @@ class TableSlave(Fmi2Slave):
     def _require(self, function: str, *phases: int) -> None:
         """A usage error unless the instance is in one of `phases`."""
         if self.phase not in phases:
-            allowed = " or ".join(f"{PHASE_NAMES[p]} (after {REACHED_BY[p]})" for p in phases)
+            allowed = " or ".join(f"{PHASE_NAMES[p]} (after {_reached_by(p)})" for p in phases)
             self.fail(f"{function} in state {PHASE_NAMES[self.phase]} (after "
-                      f"{REACHED_BY[self.phase]}): FMI 2.0 allows it only in state {allowed}")
+                      f"{_reached_by(self.phase)}): FMI {FMI_VERSION} allows it only in state "
+                      f"{allowed}")
 
-    def _refuse_step(self, current_time: float, step_size: float) -> NoReturn:
-        self._require("fmi2DoStep", STEPPING)
+    def _check_step(self, current_time: float, step_size: float) -> None:
+        """Refuse a step out of turn; the first step of a block that was not told its start
+        time (FMI 3.0, pythonfmu3) sets the block's clock instead."""
+        self._require(fmi_name("fmi2DoStep"), STEPPING)
         if not 0.0 < step_size < math.inf:
             self.fail(f"communication step size {step_size!r} s: it must be a finite number > 0")
-        self.fail(f"fmi2DoStep from t = {current_time!r} s: the last step ended at t = "
-                  f"{self.time!r} s, where the next one must start")
+        if not self.experiment_set and math.isfinite(current_time):
+            self.time, self.experiment_set = current_time, True
+            return
+        self.fail(f"{fmi_name('fmi2DoStep')} from t = {current_time!r} s: the last step ended "
+                  f"at t = {self.time!r} s, where the next one must start")
 
     def _unknown_reference(self, vrs) -> FmuUsageError | None:
         """The usage error for the first value reference in `vrs` that names no variable
         (None when all do). pythonfmu passes a reference of 2**31 or more as a negative
         number: the error names the one the host gave."""
         unknown = [i for i in vrs if not 0 <= i < len(self.VARIABLES)]
+        if unknown and unknown[0] == getattr(self, "time_reference", None):
+            return FmuUsageError(f"{self.instance_name}: valueReference {unknown[0]} is time, "
+                                 f"the independent variable: read it with "
+                                 f"{fmi_name('fmi2GetReal')}; it cannot be set")
         if unknown:
             return FmuUsageError(f"{self.instance_name}: no variable has valueReference "
                                  f"{unknown[0] % VALUE_REFERENCES} (they are 0 to "
@@ -453,8 +460,8 @@ class TableSlave(Fmi2Slave):
 
     def _no_variables_of(self, kind: str, vrs: list[int]) -> NoReturn:
         self.fail(f"has no {kind} variables (valueReference "
-                  f"{[i % VALUE_REFERENCES for i in vrs]} asked for); its variables are Real "
-                  "and Integer")
+                  f"{[i % VALUE_REFERENCES for i in vrs]} asked for); its variables are "
+                  f"{fmi_name('Real')} and {fmi_name('Integer')}")
 
     def _check_type(self, vrs, integer: bool, verb: str) -> None:
         """Every reference names a variable of the call's type; `verb`: "Get" or "Set"."""
@@ -463,11 +470,11 @@ class TableSlave(Fmi2Slave):
         for i in vrs:
             v = self.VARIABLES[i]
             if v.integer != integer:
-                kind = "an Integer" if v.integer else "a Real"
                 right = "Integer" if v.integer else "Real"
-                raise FmuUsageError(f"{self.instance_name}: {v.name} is {kind}; "
-                                    f"{'read' if verb == 'Get' else 'set'} it with "
-                                    f"fmi2{verb}{right}")
+                kind = fmi_name(right)
+                raise FmuUsageError(f"{self.instance_name}: {v.name} is {_article(kind)} "
+                                    f"{kind}; {'read' if verb == 'Get' else 'set'} it with "
+                                    f"{fmi_name(f'fmi2{verb}{right}')}")
 
     def _check_readable(self, vrs, function: str, integer: bool) -> None:
         self._require(function, INITIALIZING, STEPPING, TERMINATED)
@@ -483,7 +490,8 @@ class TableSlave(Fmi2Slave):
                                     "and parameters can be set")
             if v.causality == "parameter" and self.initialized:
                 raise FmuUsageError(f"{self.instance_name}: parameter {v.name} is fixed after "
-                                    "initialization; set it before fmi2ExitInitializationMode")
+                                    "initialization; set it before "
+                                    f"{fmi_name('fmi2ExitInitializationMode')}")
 
     # --- helpers for subclasses -------------------------------------------------------------
     def read(self, cls: type) -> object:

@@ -114,6 +114,11 @@ def _finish(built: Path, target: Path, slave_class: type, digest: str) -> None:
         entries["modelDescription.xml"], slave_class.VARIABLES, slave_class.DIRECT_FEEDTHROUGH,
         digest, FMU_VERSION,
     )
+    write_archive(entries, target)
+
+
+def write_archive(entries: dict[str, bytes], target: Path) -> None:
+    """The FMU `target` holding `entries` (name -> bytes), with fixed timestamps and order."""
     buffer = io.BytesIO()
     with zipfile.ZipFile(buffer, "w", zipfile.ZIP_DEFLATED) as dst:
         for name in sorted(entries):

@@ -57,9 +57,12 @@ def _project_imports(module: str, text: str) -> list[tuple[int, str]]:
     return found
 
 
-def collect(root_module: str, root_source: str | None = None) -> dict[str, str]:
+def collect(root_module: str, root_source: str | None = None,
+            substitutes: dict[str, str] | None = None) -> dict[str, str]:
     """Every project module reachable from `root_module` by import, with its source;
-    `root_source` is the root's text when it is a file outside the package (a user's block)."""
+    `root_source` is the root's text when it is a file outside the package (a user's block);
+    `substitutes` maps a module to the one whose source it gets (the FMI 3.0 binding)."""
+    substitutes = substitutes or {}
     sources: dict[str, str] = {} if root_source is None else {root_module: root_source}
     pending = [root_module]
     if root_source is not None:
@@ -68,15 +71,17 @@ def collect(root_module: str, root_source: str | None = None) -> dict[str, str]:
         module = pending.pop()
         if module in sources:
             continue
-        sources[module] = _source(module)
+        sources[module] = _source(substitutes.get(module, module))
         pending += [target for _, target in _project_imports(module, sources[module])]
     return sources
 
 
-def bundle(root_module: str, extra: str = "", root_source: str | None = None) -> Bundle:
+def bundle(root_module: str, extra: str = "", root_source: str | None = None,
+           substitutes: dict[str, str] | None = None) -> Bundle:
     """Rename and rewrite the modules of one FMU; `extra` (e.g. build options) enters the
-    digest, `root_source` is the root's text when it is a file outside the package."""
-    sources = collect(root_module, root_source)
+    digest, `root_source` is the root's text when it is a file outside the package,
+    `substitutes` as for `collect`."""
+    sources = collect(root_module, root_source, substitutes)
     h = hashlib.sha256(extra.encode())
     for module in sorted(sources):
         h.update(module.encode() + b"\0" + sources[module].encode() + b"\0")

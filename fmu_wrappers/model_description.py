@@ -47,7 +47,8 @@ def stable_guid(digest: str) -> str:
     return "{" + str(uuid.uuid5(GUID_NAMESPACE, digest)) + "}"
 
 
-def _unit_definitions(variables) -> ET.Element:
+def unit_definitions(variables) -> ET.Element:
+    """FMI UnitDefinitions (the same in 2.0 and 3.0) for the units of `variables`."""
     units = sorted({v.unit for v in variables if v.unit})
     unknown = [u for u in units if u not in BASE_UNITS]
     if unknown:
@@ -70,7 +71,7 @@ def complete(xml: bytes, variables: Sequence[Var], direct_feedthrough: bool, dig
     root.set("version", version)
     root.attrib.pop("generationDateAndTime", None)
     position = list(root).index(root.find("CoSimulation")) + 1
-    root.insert(position, _unit_definitions(variables))
+    root.insert(position, unit_definitions(variables))
 
     scalars = root.find("ModelVariables").findall("ScalarVariable")
     by_name = {v.name: v for v in variables}

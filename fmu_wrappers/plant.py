@@ -5,12 +5,11 @@ doStep(t, h) the outputs are the state at t + h, and Omega2_applied_i / saturate
 inputs used during that step. No output depends directly on an input.
 """
 
-from pythonfmu.enums import Fmi2Status
-
 from quadcosim.fmu_wrappers.base import (
     TableSlave as Fmi2Slave,  # pythonfmu finds "(Fmi2Slave)" by text
 )
 from quadcosim.fmu_wrappers.base import Var, parameters_of
+from quadcosim.fmu_wrappers.binding import Status
 from quadcosim.plant.parameters import PlantParameters
 from quadcosim.plant.signals import (
     DISPLAY_UNIT_OF,
@@ -100,7 +99,7 @@ class QuadrotorPlant(Fmi2Slave):
             vehicle.step(v[0:4], v[4:7], step_size)
         except LeftDomain as failure:
             self._publish()
-            self.log(str(failure), Fmi2Status.discard)
+            self.log(str(failure), Status.discard)
             return False
         self._publish()
         return True

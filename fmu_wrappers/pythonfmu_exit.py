@@ -27,10 +27,13 @@ def release_state_at_exit(resources: str | None, model_identifier: str) -> None:
     pythonfmu started it, Python's atexit runs inside pythonfmu's own release."""
     if resources is None or sys.platform != "linux" or not getattr(sys, "orig_argv", None):
         return
-    binaries = Path(resources).parent / "binaries" / "linux64"
-    # pythonfmu's own library, behind the FMU's front library (fmi2_guard.c) where there is one
-    inner = binaries / f"{model_identifier}_pythonfmu.so"
-    library = str(inner if inner.exists() else binaries / f"{model_identifier}.so")
+    binaries = Path(resources).parent / "binaries"
+    # pythonfmu's own library, behind the FMU's front library (fmi2_guard.c) where there is
+    # one; pythonfmu3's (FMI 3.0, the same interpreter state) in FMI 3.0's platform folder
+    candidates = (binaries / "linux64" / f"{model_identifier}_pythonfmu.so",
+                  binaries / "x86_64-linux" / f"{model_identifier}.so")
+    library = str(next((c for c in candidates if c.exists()),
+                       binaries / "linux64" / f"{model_identifier}.so"))
     if library not in _registered:
         _registered.add(library)
         atexit.register(_release, library)

@@ -5,6 +5,7 @@ from pathlib import Path
 
 import pytest
 
+from quadcosim.fmu_wrappers import build_fmi3
 from quadcosim.fmu_wrappers.build import build_all, is_current
 from quadcosim.fmu_wrappers.catalog import CATALOG
 from quadcosim.orchestrator.engine.fmu import end_process
@@ -21,6 +22,18 @@ def fmu_dir(tmp_path_factory) -> Path:
         return built
     out = tmp_path_factory.mktemp("fmus")
     report = build_all(out)
+    assert all(not problems for problems in report.values()), report
+    return out
+
+
+@pytest.fixture(scope="session")
+def fmi3_dir(tmp_path_factory) -> Path:
+    """fmus/fmi3/ (the FMI 3.0 set) when every FMU there is current, else a fresh build."""
+    built = REPO / "fmus" / "fmi3"
+    if all(build_fmi3.is_current(spec, built / f"{spec.name}.fmu") for spec in CATALOG):
+        return built
+    out = tmp_path_factory.mktemp("fmus_fmi3")
+    report = build_fmi3.build_all(out)
     assert all(not problems for problems in report.values()), report
     return out
 
