@@ -51,11 +51,13 @@ from quadcosim.orchestrator.studies.metrics import SETTLED_AFTER, SETTLED_FOR
 from quadcosim.orchestrator.studies.run import Outcome, interactive, run_system
 from quadcosim.orchestrator.studies.scenarios import (
     CONTROLLERS,
+    FMI3_FOLDER,
     PAPER,
     Scenario,
     ScenarioError,
     closed_loop,
     controller_label,
+    default_fmu_dir,
     load_scenario,
 )
 from quadcosim.orchestrator.studies.sweep.cli import add_commands as add_sweep_commands
@@ -175,6 +177,20 @@ def _add_system_options(p: argparse.ArgumentParser) -> None:
                    help="override a parameter (repeatable)")
     p.add_argument("--fmu-dir", type=path_argument, default=None,
                    help="where the built FMUs of the paper loop are (default: fmus)")
+    _add_fmi_option(p)
+
+
+def _add_fmi_option(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--fmi", choices=("2", "3"), default=None,
+                   help="FMI version of the paper loop's FMUs: 3 takes the FMI 3.0 set, "
+                   f"the {FMI3_FOLDER}/ folder of the FMU folder (default 2)")
+
+
+def fmu_dir_of(args: argparse.Namespace) -> Path | None:
+    """--fmu-dir as given, or with --fmi 3 its FMI 3.0 set (default fmus/fmi3)."""
+    if getattr(args, "fmi", None) != "3":
+        return args.fmu_dir
+    return (args.fmu_dir or default_fmu_dir()) / FMI3_FOLDER
 
 
 def _version() -> str:
@@ -233,6 +249,7 @@ def build_parser() -> argparse.ArgumentParser:
     validate.add_argument("files", nargs="*", type=path_argument,
                           help=".fmu / .ssp / .ssd files")
     validate.add_argument("--fmu-dir", type=path_argument, default=Path("fmus"))
+    _add_fmi_option(validate)
 
     info = command("info", "print the interface table of an FMU, or the components and "
                    "wiring of a system")
@@ -299,7 +316,7 @@ def system_from_args(args: argparse.Namespace) -> tuple[System, Scenario]:
     if getattr(args, "system", None):
         scenario_given = args.scenario.resolve() != PAPER.resolve() or None
         for option, value in (("--controller", args.controller), ("--fmu-dir", args.fmu_dir),
-                              ("--scenario", scenario_given)):
+                              ("--fmi", args.fmi), ("--scenario", scenario_given)):
             if value is not None:
                 raise UsageError(f"{option} chooses for the paper loop; {args.system} runs the "
                                  "components it holds, with their FMUs (leave out one or the "
@@ -307,7 +324,7 @@ def system_from_args(args: argparse.Namespace) -> tuple[System, Scenario]:
         contents = read_ssp_contents(args.system)  # the SSD parsed once per command
         system, args.recorded_algorithm = contents.system, contents.algorithm
     else:
-        system = closed_loop(scenario, args.fmu_dir, args.controller)  # None: the project's
+        system = closed_loop(scenario, fmu_dir_of(args), args.controller)  # None: the project's
     system = system.with_parameters(parse_assignments(args.set))
     changes = {}
     if getattr(args, "stop_time", None) is not None:
@@ -442,13 +459,14 @@ def cmd_validate(args: argparse.Namespace) -> int:
     loops: list[tuple[str, System | ScenarioError]] = []  # a loop, or why it cannot be built
     failed = False
     if not files:
-        files = sorted(args.fmu_dir.glob("*.fmu"))
+        fmu_dir = fmu_dir_of(args)
+        files = sorted(fmu_dir.glob("*.fmu"))
         if not files:
-            raise UsageError(f"no FMUs in {args.fmu_dir} (run `make fmus`)")
+            raise UsageError(f"no FMUs in {fmu_dir} (run `make fmus`)")
         scenario = load_scenario()
         for c in CONTROLLERS:
             try:
-                loops.append((f"paper loop ({c})", closed_loop(scenario, args.fmu_dir, c)))
+                loops.append((f"paper loop ({c})", closed_loop(scenario, fmu_dir, c)))
             except ScenarioError as error:
                 loops.append((f"paper loop ({c})", error))
     problems = {path: file_problem(path) for path in files}
@@ -535,7 +553,8 @@ def cmd_info(args: argparse.Namespace) -> int:
     if suffix != ".fmu" or args.file.is_dir():
         raise UsageError(f"{args.file}: info reads an .fmu, .ssp or .ssd file")
     interface = read_interface(args.file)
-    print(f"{interface.model_identifier}  guid {interface.guid}")
+    token = "guid" if interface.fmi_version == "2.0" else f"FMI {interface.fmi_version}, token"
+    print(f"{interface.model_identifier}  {token} {interface.guid}")
     print(interface.description)
     for causality in ("input", "output", "parameter"):
         variables = interface.of_causality(causality)

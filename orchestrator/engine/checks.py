@@ -103,7 +103,8 @@ def archive_problems(interface: FmuInterface) -> list[str]:
         else:
             script = ""
     problems = []
-    binary = f"binaries/{fmpy.platform}/{interface.model_identifier}{fmpy.sharedLibraryExtension}"
+    platform = fmpy.platform_tuple if interface.fmi_version.startswith("3") else fmpy.platform
+    binary = f"binaries/{platform}/{interface.model_identifier}{fmpy.sharedLibraryExtension}"
     if binary not in names:
         found = sorted({n.split("/")[1] for n in names
                         if n.startswith("binaries/") and n.count("/") >= 2})

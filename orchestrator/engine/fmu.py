@@ -65,6 +65,12 @@ def fmu_libraries_loaded() -> bool:
     return _loaded_here
 
 
+def note_library_loaded() -> None:
+    """Remember that an FMU library was loaded into this process (fmu_libraries_loaded)."""
+    global _loaded_here
+    _loaded_here = True
+
+
 def end_process(code: int) -> None:
     """Flush what the process wrote and end it without the interpreter's teardown.
 
@@ -163,12 +169,15 @@ class SimulationEnded(Exception):
         start.
     message : str
         The instance's own last words ('' if none).
+    how : str
+        How it asked (FMI 3.0 says it otherwise).
     """
 
-    def __init__(self, instance: str, time: float, message: str) -> None:
+    def __init__(self, instance: str, time: float, message: str,
+                 how: str = "fmi2DoStep returned Discard with "
+                            "fmi2GetBooleanStatus(fmi2Terminated) true") -> None:
         self.instance, self.time = instance, time
-        text = (f"{instance} ended the simulation at t = {time:.6g} s (fmi2DoStep returned "
-                "Discard with fmi2GetBooleanStatus(fmi2Terminated) true)")
+        text = f"{instance} ended the simulation at t = {time:.6g} s ({how})"
         super().__init__(f"{text}: {message.splitlines()[0]}" if message else text)
 
 
@@ -352,6 +361,35 @@ class FmuPool:
         self._dirs.clear()
 
 
+def open_instance(name: str, interface: FmuInterface, unzip_dir: Path) -> FmuInstance:
+    """The instance of an FMI 2.0 or FMI 3.0 FMU (engine.fmu3), as its modelDescription says.
+
+    Parameters
+    ----------
+    name : str
+        The instance name.
+    interface : FmuInterface
+        The FMU's interface.
+    unzip_dir : Path
+        Where the FMU is unpacked.
+
+    Returns
+    -------
+    FmuInstance
+        Instantiated, with the master's raw calls.
+
+    Raises
+    ------
+    FmuCallError
+        The library does not load or the FMU refuses to instantiate.
+    """
+    if interface.fmi_version.startswith("3"):
+        from quadcosim.orchestrator.engine.fmu3 import Fmu3Instance
+
+        return Fmu3Instance(name, interface, unzip_dir)
+    return FmuInstance(name, interface, unzip_dir)
+
+
 def initialization_problems(system: System) -> list[str]:
     """What the FMUs refuse of the system's values at initialization, which no modelDescription
     can declare (an end of an open range such as m = 0, an inertia that is not positive
@@ -374,8 +412,8 @@ def initialization_problems(system: System) -> list[str]:
 
 def _initialization_problem(component: Component, start: float, pool: FmuPool) -> str | None:
     try:
-        inst = FmuInstance(component.name, read_interface(component.fmu),
-                           pool.unzip(Path(component.fmu)))
+        inst = open_instance(component.name, read_interface(component.fmu),
+                             pool.unzip(Path(component.fmu)))
     except FmuCallError as error:
         return str(error)
     except UnpackError as error:

@@ -78,6 +78,7 @@ class FmuInterface:
     feedthrough: dict[str, tuple[str, ...]]  # output -> inputs it depends on directly
     default_step: float | None
     generation_tool: str = ""
+    fmi_version: str = "2.0"
 
     def of_causality(self, causality: str) -> list[Variable]:
         return [v for v in self.variables.values() if v.causality == causality]
@@ -112,18 +113,25 @@ def _bound(v, attribute: str) -> float | None:
     return bound if math.isfinite(bound) else None
 
 
-KIND = "quadcosim runs FMI 2.0 co-simulation FMUs"
+KIND = "quadcosim runs FMI 2.0 and FMI 3.0 co-simulation FMUs"
+VERSIONS = ("2.0", "3.0")
+# The FMI 3.0 types the master transfers, under the FMI 2.0 names the engine uses for both
+# versions (a Float64 is a C double as a Real is, an Int32 a C int; engine.fmu3 converts the
+# Booleans and the Int64 of an Enumeration); the other FMI 3.0 types keep their names.
+FMI3_TYPES = {"Float64": "Real", "Int32": "Integer", "Boolean": "Boolean", "String": "String",
+              "Enumeration": "Enumeration"}
 
 
 def _version_problem(path: str) -> str | None:
     """Another FMI version, read off the modelDescription's root before fmpy, which fails on
-    one in ways that do not say so (None: 2.0, or nothing to read there; fmpy then says why)."""
+    one in ways that do not say so (None: 2.0 or 3.0, or nothing to read there; fmpy then
+    says why)."""
     try:
         with zipfile.ZipFile(path) as archive, archive.open("modelDescription.xml") as xml:
             version = next(ET.iterparse(xml, events=("start",)))[1].get("fmiVersion")
     except (OSError, KeyError, zipfile.BadZipFile, ET.ParseError, StopIteration):
         return None
-    return None if version in (None, "2.0") else f"fmiVersion {version}: {KIND}"
+    return None if version in (None, *VERSIONS) else f"fmiVersion {version}: {KIND}"
 
 
 @lru_cache(maxsize=64)
@@ -133,8 +141,10 @@ def _read(path: str, mtime: float) -> FmuInterface:
     md = read_model_description(path, validate=False)
     if md.coSimulation is None:
         raise InterfaceError(f"a model-exchange FMU (no CoSimulation element): {KIND}")
+    fmi3 = md.fmiVersion.startswith("3")
     variables = {
-        v.name: Variable(v.name, v.valueReference, v.type, v.causality, v.variability,
+        v.name: Variable(v.name, v.valueReference, FMI3_TYPES.get(v.type, v.type) if fmi3
+                         else v.type, v.causality, v.variability,
                          _unit(v), v.start, v.description or "", _bound(v, "min"),
                          _bound(v, "max"))
         for v in md.modelVariables
@@ -151,7 +161,7 @@ def _read(path: str, mtime: float) -> FmuInterface:
     step = float(experiment.stepSize) if experiment and experiment.stepSize else None
     return FmuInterface(Path(path), md.coSimulation.modelIdentifier, md.guid,
                         md.description or "", variables, feedthrough, step,
-                        md.generationTool or "")
+                        md.generationTool or "", md.fmiVersion)
 
 
 class InterfaceError(SetupError):

@@ -31,6 +31,7 @@ from quadcosim.orchestrator.engine.fmu import (
     FmuPool,
     SimulationEnded,
     UnpackError,
+    open_instance,
 )
 from quadcosim.orchestrator.engine.interface import FmuInterface, read_interface
 from quadcosim.orchestrator.engine.interrupts import NotedInterrupt
@@ -323,7 +324,8 @@ class Master:
         """Into self._instances one by one, so that those made before a failure are freed."""
         for c in self.system.components:
             interface = self.interfaces[c.name]
-            self._instances[c.name] = FmuInstance(c.name, interface, pool.unzip(self._fmus[c.name]))
+            self._instances[c.name] = open_instance(c.name, interface,
+                                                    pool.unzip(self._fmus[c.name]))
 
     def _compile(self, instances: dict[str, FmuInstance]) -> None:
         """The exchange (engine.transfers) as self.ops, the doSteps as self.steppers, then the
@@ -519,7 +521,8 @@ class Master:
         """One last row with the outputs as the failure left them: after a failed doStep(t, h)
         at t + h, after a failed transfer at t (best effort; an instance that returned Error or
         Fatal is not asked again)."""
-        t = error.time + (self.system.experiment.step if error.function == "fmi2DoStep" else 0)
+        stepped = error.function in ("fmi2DoStep", "fmi3DoStep")
+        t = error.time + (self.system.experiment.step if stepped else 0)
         self._record_state(observers, t)
 
     def _record_state(self, observers, t: float) -> None:

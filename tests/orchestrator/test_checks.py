@@ -300,10 +300,10 @@ def test_an_experiment_the_master_refuses_is_a_problem_here_too(loop, changes, w
 
 
 @pytest.mark.parametrize("old, new, why", [
-    ('fmiVersion="2.0"', 'fmiVersion="3.0"', "fmiVersion 3.0: quadcosim runs FMI 2.0 "
-                                             "co-simulation FMUs"),
+    ('fmiVersion="2.0"', 'fmiVersion="1.0"', "fmiVersion 1.0: quadcosim runs FMI 2.0 and "
+                                             "FMI 3.0 co-simulation FMUs"),
     ("<CoSimulation", "<ModelExchange", "a model-exchange FMU (no CoSimulation element): "
-                                        "quadcosim runs FMI 2.0 co-simulation FMUs"),
+                                        "quadcosim runs FMI 2.0 and FMI 3.0 co-simulation FMUs"),
 ])
 def test_an_fmu_of_another_kind_is_named_for_what_it_is(loop, tmp_path, old, new, why):
     other = _edited_copy(loop.component("disturbance").fmu, tmp_path,

@@ -262,6 +262,9 @@ def default_fmu_dir() -> Path:
     return tree / "fmus" if (tree / "pyproject.toml").exists() else Path("fmus")
 
 
+FMI3_FOLDER = "fmi3"  # the FMI 3.0 set, beside the FMI 2.0 one (`make fmus`, `--fmi 3`)
+
+
 def closed_loop(scenario: Scenario, fmu_dir: Path | None = None,
                 controller: str | None = None) -> System:
     """The study's block diagram as a System.
