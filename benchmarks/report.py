@@ -24,7 +24,8 @@ def markdown(r: Results) -> str:
     -------
     str
     """
-    sections = (_header_md, _closed_loop_md, _blocks_md, _growth_md, _memory_md, _profile_md)
+    sections = (_header_md, _closed_loop_md, _fmi3_md, _blocks_md, _growth_md, _memory_md,
+                _profile_md)
     return "\n".join(line for section in sections for line in section(r)) + "\n"
 
 
@@ -99,6 +100,27 @@ def _header_md(r: Results) -> list[str]:
              ("PASS" if t.passed else "FAIL") + (" (info)" if t.informational else "")]
             for t in r.targets]
     lines += [print_table(rows, ["target", "value", "limit", "result"]), ""]
+    return lines
+
+
+def _fmi3_md(r: Results) -> list[str]:
+    """The FMI 3.0 column beside FMI 2.0 (nothing for a results.json from before it)."""
+    if r.fmi3 is None:
+        return []
+    lines = [f"## The paper closed loop as FMI 3.0 FMUs: {r.settings.stop:g} s at 1 ms", "",
+             "The same master (Gauss-Seidel, every output recorded in memory every 10 ms) on "
+             "fmus/ (FMI 2.0) and fmus/fmi3/ (FMI 3.0, pythonfmu3), repetitions taking turns; "
+             "'loop' from the first to the last recorded row.", ""]
+    if r.fmi3.controllers is None:
+        return [*lines, f"Not run: {r.fmi3.note}.", ""]
+    for c, loop in r.fmi3.controllers.items():
+        rows = [[f"FMI {v}", fmt(f.us_per_step), fmt(f.loop_us_per_step), f.steps]
+                for v, f in loop.versions.items()]
+        lines += [f"### {c}", "", print_table(rows, ["FMUs", "us/step, whole run",
+                                                     "us/step, loop", "steps"]), "",
+                  f"Loop time FMI 3.0 / FMI 2.0, paired by repetition: "
+                  f"{fmt(loop.loop_ratio, 3)}. Rows recorded: "
+                  + ("identical, bit for bit." if loop.identical else "DIFFERENT."), ""]
     return lines
 
 

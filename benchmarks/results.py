@@ -12,8 +12,10 @@ from pathlib import Path
 from quadcosim.benchmarks.machine import Machine
 from quadcosim.benchmarks.section import Section
 from quadcosim.benchmarks.sections import breakdown, closed_loop, growth, memory, per_block, profile
+from quadcosim.benchmarks.sections import fmi3 as fmi3_section
 from quadcosim.benchmarks.sections.breakdown import Breakdown
 from quadcosim.benchmarks.sections.closed_loop import ClosedLoop
+from quadcosim.benchmarks.sections.fmi3 import Fmi3Columns
 from quadcosim.benchmarks.sections.growth import Growth
 from quadcosim.benchmarks.sections.memory import Memory
 from quadcosim.benchmarks.sections.per_block import BlockCosts
@@ -21,7 +23,8 @@ from quadcosim.benchmarks.sections.profile import Profile
 from quadcosim.benchmarks.serial import from_dict
 
 SECTIONS: tuple[Section, ...] = (closed_loop.SECTION, breakdown.SECTION, per_block.SECTION,
-                                 growth.SECTION, profile.SECTION, memory.SECTION)
+                                 growth.SECTION, profile.SECTION, memory.SECTION,
+                                 fmi3_section.SECTION)
 
 
 @dataclass
@@ -115,6 +118,7 @@ class Results:
     growth: Growth | None = None
     profile: Profile | None = None
     memory: Memory | None = None
+    fmi3: Fmi3Columns | None = None
     targets: list[Verdict] | None = None
     end: RunEnd | None = None
     stopped: Stopped | None = None

@@ -116,3 +116,15 @@ def test_results_md_is_rendered_again_from_results_json(quick_run) -> None:
     results, text, path = quick_run
     assert markdown(results) == text
     assert json.loads(to_json(results)) == json.loads(path.read_text(encoding="utf-8"))
+
+
+def test_the_fmi3_column_records_the_fmi2_loops_rows(quick_run) -> None:
+    results, text, _ = quick_run
+    if results.fmi3.controllers is None:  # a fresh FMI 2.0 build in a temporary folder
+        assert "Not run" in text
+        return
+    for loop in results.fmi3.controllers.values():
+        assert loop.identical
+        assert set(loop.versions) == {"2.0", "3.0"}
+        assert all(f.loop_us_per_step.median > 0 for f in loop.versions.values())
+    assert "## The paper closed loop as FMI 3.0 FMUs" in text
