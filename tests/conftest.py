@@ -32,7 +32,7 @@ def fmi3_dir(tmp_path_factory) -> Path:
     built = REPO / "fmus" / "fmi3"
     if all(build_fmi3.is_current(spec, built / f"{spec.name}.fmu") for spec in CATALOG):
         return built
-    out = tmp_path_factory.mktemp("fmus_fmi3")
+    out = tmp_path_factory.mktemp("fmus") / "fmi3"  # as `--fmi 3` finds it, under its parent
     report = build_fmi3.build_all(out)
     assert all(not problems for problems in report.values()), report
     return out

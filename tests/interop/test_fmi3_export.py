@@ -106,3 +106,45 @@ def test_each_fmi3_block_runs_alone_in_fmpy_as_its_fmi2_twin(name, fmu_dir, fmi3
         assert np.array_equal(fmi3[column], fmi2[column]), column
     moving = outputs[:-1] if name == "QuadrotorPlant" else outputs
     assert all(np.ptp(fmi3[c]) > 0 for c in moving), "a signal the input should move is flat"
+
+
+def test_the_fmi3_plant_saves_and_restores_its_state(fmi3_dir, tmp_path):
+    """canGetAndSetFMUState and canSerializeFMUState, as the FMI 3.0 FMU declares them: step on
+    from a saved state, restore it (also from its bytes), step again: the same outputs."""
+    from fmpy import extract
+    from fmpy.fmi3 import FMU3Slave
+
+    path = fmi3_dir / "QuadrotorPlant.fmu"
+    md = read_model_description(str(path))
+    refs = {v.name: v.valueReference for v in md.modelVariables}
+    plant = FMU3Slave(guid=md.guid, unzipDirectory=extract(str(path), unzipdir=tmp_path / "u"),
+                      modelIdentifier="QuadrotorPlant", instanceName="plant")
+    plant.instantiate()
+    try:
+        plant.enterInitializationMode(startTime=0.0)
+        plant.exitInitializationMode()
+        plant.setFloat64([refs[n] for n in ROTOR_COMMANDS], [620.0, 600.0, 600.0, 600.0])
+        t = 0.0
+        for _ in range(100):
+            plant.doStep(t, 1e-3)
+            t += 1e-3
+        outputs = [refs[n] for n in ("z", "phi", "phi_dot", "time")]
+
+        def step_on(start: float) -> list[float]:
+            now = start
+            for _ in range(50):
+                plant.doStep(now, 1e-3)
+                now += 1e-3
+            return plant.getFloat64(outputs)
+
+        saved = plant.getFMUState()
+        first = step_on(t)
+        plant.setFMUState(saved)
+        assert step_on(t) == first
+        plant.setFMUState(plant.deserializeFMUState(plant.serializeFMUState(saved)))
+        assert step_on(t) == first
+        assert first[3] == pytest.approx(0.15) and first[1] != 0.0  # time, and it rolls
+        plant.freeFMUState(saved)
+        plant.terminate()
+    finally:
+        plant.freeInstance()
