@@ -287,6 +287,8 @@ def build_parser() -> argparse.ArgumentParser:
     build.add_argument("script", type=path_argument, help="the .py slave script")
     build.add_argument("-o", "--output", type=path_argument, default=Path("."),
                        help="folder for <ClassName>.fmu (default: here)")
+    build.add_argument("--fmi", choices=("2", "3"), default="2",
+                       help="FMI version of the FMU (default 2)")
 
     add_sweep_commands(command)
     return parser
@@ -668,9 +670,10 @@ def cmd_new_controller(args: argparse.Namespace) -> int:
 
 
 def cmd_build(args: argparse.Namespace) -> int:
-    from quadcosim.fmu_wrappers.build import build_file
+    from quadcosim.fmu_wrappers import build, build_fmi3
 
-    fmu, problems = build_file(args.script, args.output)
+    fmu, problems = (build_fmi3 if args.fmi == "3" else build).build_file(args.script,
+                                                                          args.output)
     for problem in problems:
         print(f"{fmu}: {problem}", file=sys.stderr)
     verdict = f"{len(problems)} problem(s)" if problems else "no problems"

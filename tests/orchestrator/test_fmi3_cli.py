@@ -39,3 +39,16 @@ def test_info_names_the_fmi_version_and_the_token(fmi3_dir):
     first = done.stdout.splitlines()[0]
     assert first.startswith("ForcePulses  FMI 3.0, token {")
     assert "F_x" in done.stdout and "amplitude" in done.stdout
+
+
+def test_build_fmi3_makes_an_fmi3_fmu_of_a_users_slave_script(tmp_path):
+    from fmpy import read_model_description
+
+    from tests.cli_runner import REPO
+
+    script = REPO / "examples" / "lee_geometric" / "lee_geometric.py"
+    done = quadcosim("build", "--fmi", "3", script, "-o", tmp_path)
+    assert done.returncode == 0, done.stderr
+    assert "LeeGeometric.fmu: built, fmpy validate: no problems" in done.stdout
+    md = read_model_description(str(tmp_path / "LeeGeometric.fmu"))
+    assert md.fmiVersion == "3.0" and md.coSimulation.modelIdentifier == "LeeGeometric"
