@@ -132,18 +132,19 @@ REACHED_BY = ("fmi2Instantiate or fmi2Reset", "fmi2EnterInitializationMode",
               "fmi2ExitInitializationMode", "fmi2Terminate")
 VALUE_REFERENCES = 2 ** 32  # fmi2ValueReference is an unsigned int; pythonfmu passes it signed
 STATE_KEYS = ("values", "time", "phase", "model")
+# How far (relative to 1 s + |t|) a step may start from where the last one ended: masters
+# compute t_k in their own way (a running sum, start + k h, integer nanoseconds), a few ulp
+# apart; a larger gap is a step going backwards or skipping time.
+TIME_SLACK = 1e-9
 
 
 def _reached_by(phase: int) -> str:
+    """How a host reaches `phase`, in this FMI version's function names."""
     return " or ".join(fmi_name(name) for name in REACHED_BY[phase].split(" or "))
 
 
 def _article(word: str) -> str:
     return "an" if word[0] in "AEIOU" else "a"
-# How far (relative to 1 s + |t|) a step may start from where the last one ended: masters
-# compute t_k in their own way (a running sum, start + k h, integer nanoseconds), a few ulp
-# apart; a larger gap is a step going backwards or skipping time.
-TIME_SLACK = 1e-9
 
 
 class TableSlave(Slave):
@@ -303,6 +304,8 @@ class TableSlave(Slave):
     def _apply_state(self, state: dict) -> None:
         self.values[:] = state["values"]
         self.time = state["time"]
+        # a state from initialization on holds a time the next step must start from
+        self.experiment_set = self.experiment_set or state["phase"] >= INITIALIZING
         self._enter(state["phase"])
         self.rebuild()
         self.restore(state["model"])
@@ -437,7 +440,7 @@ class TableSlave(Slave):
         self._require(fmi_name("fmi2DoStep"), STEPPING)
         if not 0.0 < step_size < math.inf:
             self.fail(f"communication step size {step_size!r} s: it must be a finite number > 0")
-        if not self.experiment_set and math.isfinite(current_time):
+        if not (self.SETS_UP_EXPERIMENT or self.experiment_set) and math.isfinite(current_time):
             self.time, self.experiment_set = current_time, True
             return
         self.fail(f"{fmi_name('fmi2DoStep')} from t = {current_time!r} s: the last step ended "

@@ -148,3 +148,55 @@ def test_the_fmi3_plant_saves_and_restores_its_state(fmi3_dir, tmp_path):
         plant.terminate()
     finally:
         plant.freeInstance()
+
+
+HOSTILE = """
+import sys
+from fmpy import extract, read_model_description
+from fmpy.fmi3 import FMU3Slave
+path = sys.argv[1]
+md = read_model_description(path)
+refs = {v.name: v.valueReference for v in md.modelVariables}
+said = []
+slave = FMU3Slave(guid=md.guid, unzipDirectory=extract(path), modelIdentifier="ForcePulses",
+                  instanceName="pulses")
+slave.instantiate(loggingOn=True, logMessage=lambda env, status, cat, msg: said.append(msg))
+def attempt(call):
+    try:
+        call()
+        print("accepted")
+    except Exception as error:
+        print("refused", type(error).__name__)
+attempt(lambda: slave.setFloat64([refs["time"]], [1.0]))
+attempt(lambda: slave.doStep(0.0, 1e-3))
+slave.enterInitializationMode()
+slave.exitInitializationMode()
+attempt(lambda: slave.getInt32([refs["F_x"]]))
+slave.doStep(0.0, 1e-3)  # still usable after the refusals
+print("time", slave.getFloat64([refs["time"]])[0])
+slave.terminate()
+slave.freeInstance()
+print("\\n".join(m.decode() for m in said if b"pulses:" in m))
+"""
+
+
+def test_the_fmi3_block_refuses_bad_calls_by_name_and_survives_them(fmi3_dir, tmp_path):
+    """Wrong calls get fmi3Fatal (no front library), a message in FMI 3.0's words, and leave
+    the instance usable; the process then exits cleanly (pythonfmu3's references kept)."""
+    import subprocess
+    import sys
+
+    done = subprocess.run([sys.executable, "-c", HOSTILE, str(fmi3_dir / "ForcePulses.fmu")],
+                          capture_output=True, text=True, timeout=120,
+                          env={"TMPDIR": str(tmp_path), "PATH": "/usr/bin:/bin"})
+    assert done.returncode == 0, done.stderr[-2000:]
+    lines = done.stdout.splitlines()
+    assert lines[:3] == ["refused FMICallException"] * 3
+    assert lines[3] == "time 0.001"
+    said = "\n".join(lines[4:])
+    time = _variables(fmi3_dir / "ForcePulses.fmu")["time"].valueReference
+    assert (f"valueReference {time} is time, the independent variable: read it with "
+            "fmi3GetFloat64; it cannot be set") in said
+    assert "F_x is a Float64; read it with fmi3GetFloat64" in said
+    assert ("fmi3DoStep in state instantiated (after fmi3InstantiateCoSimulation or "
+            "fmi3Reset): FMI 3.0 allows it only in state stepComplete") in said
