@@ -453,6 +453,10 @@ def cmd_export(args: argparse.Namespace) -> int:
         raise UsageError(f"cannot {what}: {error.strerror or error}") from None
     print(f"wrote {path} ({len(system.components)} components, "
           f"{len(system.connections)} connections)")
+    fmi3 = [c.name for c in system.components if read_interface(c.fmu).fmi_version != "2.0"]
+    if fmi3:
+        print(f"note: FMI 3.0 FMUs ({', '.join(fmi3)}): libcosim and fmpy.ssp do not load "
+              "them; quadcosim runs this file (docs/importing.md)")
     return 0
 
 

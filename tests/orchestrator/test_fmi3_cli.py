@@ -20,6 +20,7 @@ def test_export_ssp_fmi3_holds_the_fmi3_fmus_and_runs(fmi3_dir, tmp_path):
     ssp = tmp_path / "loop3.ssp"
     done = quadcosim("export-ssp", "--fmu-dir", fmi3_dir.parent, "--fmi", "3", "-o", ssp)
     assert done.returncode == 0, done.stderr
+    assert "note: FMI 3.0 FMUs (reference, controller, plant, disturbance): libcosim" in done.stdout
     info = quadcosim("info", ssp)
     assert info.returncode == 0 and "4 components, 31 connections" in info.stdout
     run = quadcosim("run", ssp, "--stop-time", "0.1", "--output", tmp_path / "run", "--quiet")
