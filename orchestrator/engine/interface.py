@@ -142,6 +142,12 @@ def _read(path: str, mtime: float) -> FmuInterface:
     if md.coSimulation is None:
         raise InterfaceError(f"a model-exchange FMU (no CoSimulation element): {KIND}")
     fmi3 = md.fmiVersion.startswith("3")
+    arrays = [v.name for v in md.modelVariables if getattr(v, "dimensions", None)
+              and v.causality in ("input", "output", "parameter")]
+    if arrays:
+        verb = "is an array" if len(arrays) == 1 else "are arrays"
+        raise InterfaceError(f"its {', '.join(arrays)} {verb} (FMI 3.0 Dimension): quadcosim "
+                             "transfers and sets scalar variables only")
     variables = {
         v.name: Variable(v.name, v.valueReference, FMI3_TYPES.get(v.type, v.type) if fmi3
                          else v.type, v.causality, v.variability,
