@@ -42,6 +42,7 @@ fmus: $(STAMP)
 	$(PY) -m quadcosim.fmu_wrappers build --out fmus $(EXAMPLE_CONTROLLERS)
 	$(PY) -m quadcosim.fmu_wrappers build --fmi 3 --out fmus/fmi3
 	$(PY) -m quadcosim.fmu_wrappers build --fmi 3 --out fmus/fmi3 $(EXAMPLE_CONTROLLERS)
+	$(PY) -m quadcosim.fmu_wrappers build --fmi 3 --arrays --out fmus/fmi3/arrays
 
 # One worker per core; a module's tests stay on one worker, so its shared fixtures (the study,
 # the benchmark's smoke run, the cross-tool runs) are computed once.
@@ -86,7 +87,7 @@ readme: $(STAMP) fmus
 
 clean:
 	rm -rf $(VENV) results build *.egg-info .pytest_cache .ruff_cache
-	rm -f fmus/*.fmu fmus/*.ssp fmus/fmi3/*.fmu
+	rm -f fmus/*.fmu fmus/*.ssp fmus/fmi3/*.fmu fmus/fmi3/arrays/*.fmu
 	find . -name __pycache__ -type d -prune -exec rm -rf {} +
 
 # The README's Robustness section: the verdicts of make robustness and two of its figures.

@@ -21,6 +21,9 @@ def main(argv: list[str] | None = None) -> int:
     cmd.add_argument("--out", type=Path, default=Path("fmus"), help="output folder")
     cmd.add_argument("--fmi", choices=("2", "3"), default="2",
                      help="FMI version of the FMUs (default 2; make fmus puts 3 in fmus/fmi3)")
+    cmd.add_argument("--arrays", action="store_true",
+                     help="with --fmi 3: the array variant (q[6], q_dot[6], Omega2[4]) of the "
+                     "plant and the controllers (make fmus: fmus/fmi3/arrays)")
     args = parser.parse_args(argv)
     scripts = [Path(n) for n in args.names if n.endswith(".py")]
     names = [n for n in args.names if not n.endswith(".py")]
@@ -28,9 +31,15 @@ def main(argv: list[str] | None = None) -> int:
     if unknown:
         parser.error(f"unknown FMU {sorted(unknown)}; known: {[s.name for s in CATALOG]}, "
                      "or a slave script ending in .py")
+    if args.arrays and (args.fmi != "3" or scripts):
+        parser.error("--arrays goes with --fmi 3 and the project's blocks (FMI 2.0 has no "
+                     "arrays)")
     builder = build_fmi3 if args.fmi == "3" else build
     try:
-        report = builder.build_all(args.out, names) if names or not scripts else {}
+        if args.arrays:
+            report = build_fmi3.build_all(args.out, names, arrays=True)
+        else:
+            report = builder.build_all(args.out, names) if names or not scripts else {}
         report.update(builder.build_file(script, args.out) for script in scripts)
     except SetupError as error:
         print(f"error: {error}", file=sys.stderr)

@@ -177,9 +177,7 @@ class TableSlave(Slave):
         self._last_run: tuple[int, int] | None = None  # _last_checked as a slice, if it is one
         self._last_integers = None  # the last value references read by fmi2GetInteger, checked
         self._last_reals = None  # the same for fmi2GetReal
-        for i, v in enumerate(self.VARIABLES):
-            self.register_variable(self.scalar(v, functools.partial(self._value, i),
-                                               functools.partial(self._store, i)))
+        self.register_table()
         self.register_independent()
 
     def _value(self, i: int):

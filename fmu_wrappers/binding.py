@@ -3,6 +3,8 @@ pythonfmu. The FMI 3.0 build bundles `binding_fmi3` under this module's name ins
 the same TableSlave and the same blocks export FMI 3.0 (docs/internals.md, "FMI 3.0").
 """
 
+import functools
+
 from pythonfmu import Fmi2Causality, Fmi2Slave, Fmi2Variability, Integer, Real
 from pythonfmu.default_experiment import DefaultExperiment
 from pythonfmu.enums import Fmi2Status as Status
@@ -23,6 +25,12 @@ class Slave(Fmi2Slave):
     """pythonfmu's FMI 2.0 slave, with the hooks TableSlave calls on either version."""
 
     SETS_UP_EXPERIMENT = True  # the host calls fmi2SetupExperiment before initialization
+
+    def register_table(self) -> None:
+        """One scalar variable per entry of the table, value reference = index."""
+        for i, v in enumerate(self.VARIABLES):
+            self.register_variable(self.scalar(v, functools.partial(self._value, i),
+                                               functools.partial(self._store, i)))
 
     def scalar(self, v, getter, setter):
         """The pythonfmu variable of the table entry `v` (a base.Var)."""

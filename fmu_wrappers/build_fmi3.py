@@ -39,25 +39,39 @@ from {block} import {name} as Fmi3Slave
 
 class {name}(Fmi3Slave):
     """{name} as an FMI 3.0 co-simulation slave (pythonfmu3)."""
+
+    ARRAYS = {arrays!r}
 '''
+Q = "q = (x, y, z, phi, theta, psi): position of B (m) and ZYX Euler angles (rad)"
+Q_DOT = "q_dot, the time derivative of q: velocity of B (m/s) and Euler angle rates (rad/s)"
+OMEGA2 = "Commanded Omega^2 of rotors 1 to 4 (raw: the plant clamps them)"
+STATE_ARRAYS = (("q", "x", 6, f"Plant state {Q}"), ("q_dot", "x_dot", 6, f"Plant state {Q_DOT}"))
+# The array variant (fmus/fmi3/arrays/): one wire per signal bus in an FMI 3.0 diagram.
+ARRAY_VARIANTS = {
+    "QuadrotorPlant": (*STATE_ARRAYS, ("Omega2", "Omega2_1", 4, OMEGA2)),
+    "IdaPbcController": (*STATE_ARRAYS, ("Omega2", "Omega2_1", 4, OMEGA2)),
+    "BacksteppingController": (*STATE_ARRAYS, ("Omega2", "Omega2_1", 4, OMEGA2)),
+}
 
 
-def _bundle(spec: FmuSpec) -> Bundle:
+def _bundle(spec: FmuSpec, arrays: tuple = ()) -> Bundle:
     """The FMI 2.0 build's bundle with the FMI 3.0 binding: its own digest, hence module
-    names that collide neither with the FMI 2.0 set nor with another FMU."""
-    extra = (f"fmi3|{pythonfmu3.__version__}|{FMU_VERSION}|{sorted(OPTIONS.items())}|"
+    names that collide neither with the FMI 2.0 set, nor with the other variant, nor with
+    another FMU."""
+    extra = (f"fmi3|{arrays!r}|{pythonfmu3.__version__}|{FMU_VERSION}|{sorted(OPTIONS.items())}|"
              f"{_build_code()}{Path(model_description_fmi3.__file__).read_text('utf-8')}"
              f"{Path(__file__).read_text('utf-8')}")
     source = None if spec.path is None else spec.path.read_text(encoding="utf-8")
     return bundle(spec.module, extra, source, SUBSTITUTES)
 
 
-def expected_token(spec: FmuSpec) -> str:
-    """The instantiationToken an up-to-date FMI 3.0 build of `spec` carries."""
-    return stable_guid(_bundle(spec).digest)
+def expected_token(spec: FmuSpec, arrays: bool = False) -> str:
+    """The instantiationToken an up-to-date FMI 3.0 build of `spec` (its array variant if
+    `arrays`) carries."""
+    return stable_guid(_bundle(spec, ARRAY_VARIANTS[spec.name] if arrays else ()).digest)
 
 
-def build(spec: FmuSpec, out_dir: Path) -> Path:
+def build(spec: FmuSpec, out_dir: Path, arrays: bool = False) -> Path:
     """Build the FMI 3.0 FMU of one block into `out_dir` and return its path.
 
     Parameters
@@ -66,6 +80,8 @@ def build(spec: FmuSpec, out_dir: Path) -> Path:
         The block, as for the FMI 2.0 build.
     out_dir : Path
         Where `<name>.fmu` goes (created if missing).
+    arrays : bool
+        The array variant (ARRAY_VARIANTS) rather than the scalar interface.
 
     Returns
     -------
@@ -79,10 +95,11 @@ def build(spec: FmuSpec, out_dir: Path) -> Path:
     """
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
-    b = _bundle(spec)
+    layout = ARRAY_VARIANTS[spec.name] if arrays else ()
+    b = _bundle(spec, layout)
     script = f"{b.script}_fmi3"
     files = {**b.files, f"{script}.py": SCRIPT.format(name=spec.name, module=spec.module,
-                                                      block=b.script)}
+                                                      block=b.script, arrays=layout)}
     with tempfile.TemporaryDirectory(prefix="quadcosim_build3_") as tmp:
         tmp_path = Path(tmp)
         for name, text in files.items():
@@ -95,7 +112,7 @@ def build(spec: FmuSpec, out_dir: Path) -> Path:
     slave_class = _slave_class(spec)
     entries["modelDescription.xml"] = model_description_fmi3.complete(
         entries["modelDescription.xml"], slave_class.VARIABLES, slave_class.DIRECT_FEEDTHROUGH,
-        stable_guid(b.digest), FMU_VERSION, OPTIONS)
+        stable_guid(b.digest), FMU_VERSION, OPTIONS, layout)
     target = out_dir / f"{spec.name}.fmu"
     write_archive(entries, target)
     return target
@@ -114,12 +131,14 @@ def _pythonfmu3_build(script: Path, others: list[Path], dest: Path) -> Path:
     return built[0]
 
 
-def build_all(out_dir: Path, names: list[str] | None = None) -> dict[Path, list[str]]:
-    """Build (every or the named) FMI 3.0 FMUs and validate each: path -> fmpy's problems."""
+def build_all(out_dir: Path, names: list[str] | None = None,
+              arrays: bool = False) -> dict[Path, list[str]]:
+    """Build (every or the named) FMI 3.0 FMUs, or the blocks of the array variant, and
+    validate each: path -> fmpy's problems."""
     report = {}
     for spec in CATALOG:
-        if not names or spec.name in names:
-            path = build(spec, out_dir)
+        if (not names or spec.name in names) and (not arrays or spec.name in ARRAY_VARIANTS):
+            path = build(spec, out_dir, arrays)
             report[path] = validate_fmu(str(path))
     return report
 
@@ -131,14 +150,15 @@ def build_file(path: Path, out_dir: Path) -> tuple[Path, list[str]]:
     return target, validate_fmu(str(target))
 
 
-def is_current(spec: FmuSpec, path: Path) -> bool:
-    """True when the FMI 3.0 FMU at `path` exists and was built from the current sources."""
+def is_current(spec: FmuSpec, path: Path, arrays: bool = False) -> bool:
+    """True when the FMI 3.0 FMU at `path` (of the array variant if `arrays`) exists and was
+    built from the current sources."""
     from fmpy import read_model_description
 
     path = Path(path)
     if not path.exists():
         return False
     try:
-        return read_model_description(str(path)).guid == expected_token(spec)
+        return read_model_description(str(path)).guid == expected_token(spec, arrays)
     except Exception:  # a corrupt or foreign file is simply not current
         return False

@@ -12,6 +12,7 @@ import xml.etree.ElementTree as ET
 from collections.abc import Mapping, Sequence
 
 from quadcosim.fmu_wrappers.base import Var
+from quadcosim.fmu_wrappers.binding_fmi3 import view
 from quadcosim.fmu_wrappers.model_description import unit_definitions
 
 TIME = Var("time", "independent", "s", "Simulation time")
@@ -21,7 +22,8 @@ FLAG_NAMES = {"canGetAndSetFMUstate": "canGetAndSetFMUState",
 
 
 def complete(xml: bytes, variables: Sequence[Var], direct_feedthrough: bool, token: str,
-             version: str, options: Mapping[str, bool]) -> bytes:
+             version: str, options: Mapping[str, bool],
+             arrays: Sequence[tuple[str, str, int, str]] = ()) -> bytes:
     """The FMI 3.0 modelDescription with units, ranges, dependencies and a stable token.
 
     Parameters
@@ -38,6 +40,8 @@ def complete(xml: bytes, variables: Sequence[Var], direct_feedthrough: bool, tok
         The model version.
     options : mapping of str to bool
         The co-simulation capability flags, by their FMI 2.0 names.
+    arrays : sequence of tuple
+        The array variant's arrays (binding_fmi3.view); none for the scalar interface.
 
     Returns
     -------
@@ -51,12 +55,19 @@ def complete(xml: bytes, variables: Sequence[Var], direct_feedthrough: bool, tok
     cosimulation = root.find("CoSimulation")
     for option, on in options.items():
         cosimulation.set(FLAG_NAMES.get(option, option), str(on).lower())
-    table = (*variables, TIME)
-    root.insert(list(root).index(cosimulation) + 1, unit_definitions(table))
-    by_name = {v.name: v for v in table}
+    root.insert(list(root).index(cosimulation) + 1, unit_definitions((*variables, TIME)))
+    entries = view(variables, arrays)
+    elements = {name: [variables[i] for i in indices] for name, indices, _ in entries}
+    elements["time"] = [TIME]
     for element in root.find("ModelVariables"):
-        _describe(element, by_name[element.get("name")])
-    _write_structure(root.find("ModelStructure"), variables, direct_feedthrough)
+        covered = elements[element.get("name")]
+        if len(covered) == 1:
+            _describe(element, covered[0])
+        else:
+            _describe_array(element, covered)
+    _write_structure(root.find("ModelStructure"),
+                     [variables[indices[0]].causality for _, indices, _ in entries],
+                     direct_feedthrough)
     ET.indent(root, space="  ")
     return ET.tostring(root, encoding="UTF-8", xml_declaration=True)
 
@@ -75,13 +86,25 @@ def _describe(element: ET.Element, v: Var) -> None:
             element.set(attribute, repr(float(bound)) if real else str(bound))
 
 
-def _write_structure(structure: ET.Element, variables: Sequence[Var],
+def _describe_array(element: ET.Element, covered: Sequence[Var]) -> None:
+    """The start values, and the unit and display unit its elements share (none where they
+    differ: the state q mixes m and rad)."""
+    if element.get("start") is not None:
+        element.set("start", " ".join(repr(float(x)) for x in element.get("start").split()))
+    for attribute, values in (("unit", {v.unit for v in covered}),
+                              ("displayUnit", {v.display_unit for v in covered})):
+        if len(values) == 1 and "" not in values:
+            element.set(attribute, values.pop())
+
+
+def _write_structure(structure: ET.Element, causalities: Sequence[str],
                      direct_feedthrough: bool) -> None:
-    """Outputs with their dependencies (value references of the inputs) and InitialUnknowns."""
+    """Outputs with their dependencies (value references of the inputs) and InitialUnknowns;
+    `causalities` by value reference."""
     for child in list(structure):
         structure.remove(child)
-    inputs = [str(i) for i, v in enumerate(variables) if v.causality == "input"]
-    outputs = [str(i) for i, v in enumerate(variables) if v.causality == "output"]
+    inputs = [str(i) for i, c in enumerate(causalities) if c == "input"]
+    outputs = [str(i) for i, c in enumerate(causalities) if c == "output"]
     attrib = {"dependencies": " ".join(inputs) if direct_feedthrough else ""}
     if direct_feedthrough and inputs:
         attrib["dependenciesKind"] = " ".join("dependent" for _ in inputs)

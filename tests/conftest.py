@@ -38,6 +38,19 @@ def fmi3_dir(tmp_path_factory) -> Path:
     return out
 
 
+@pytest.fixture(scope="session")
+def fmi3_arrays_dir(tmp_path_factory) -> Path:
+    """fmus/fmi3/arrays/ (the FMI 3.0 array variant) when current, else a fresh build."""
+    built = REPO / "fmus" / "fmi3" / "arrays"
+    specs = [s for s in CATALOG if s.name in build_fmi3.ARRAY_VARIANTS]
+    if all(build_fmi3.is_current(s, built / f"{s.name}.fmu", arrays=True) for s in specs):
+        return built
+    out = tmp_path_factory.mktemp("fmus_arrays")
+    report = build_fmi3.build_all(out, arrays=True)
+    assert all(not problems for problems in report.values()), report
+    return out
+
+
 @pytest.fixture
 def default_sigint():
     """SIGINT raising KeyboardInterrupt, whatever this process inherited: a process started in
