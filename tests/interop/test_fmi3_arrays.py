@@ -4,6 +4,7 @@ numbers as the scalar interface."""
 
 from pathlib import Path
 
+import pytest
 from fmpy import extract, read_model_description
 from fmpy.fmi3 import FMU3Slave
 from fmpy.validation import validate_fmu
@@ -86,3 +87,27 @@ def test_the_array_loop_flies_the_scalar_loop_bit_for_bit(fmi3_dir, fmi3_arrays_
     arrays = fly(fmi3_dir, fmi3_arrays_dir, ["q", "q_dot"], ["Omega2"], tmp_path / "arrays")
     assert arrays == scalar
     assert abs(scalar[-1][2] - scalar[0][2]) > 1e-3  # it moved
+
+
+def test_the_array_variant_refuses_references_it_does_not_have(fmi3_arrays_dir, tmp_path):
+    path = fmi3_arrays_dir / "QuadrotorPlant.fmu"
+    md = read_model_description(str(path))
+    said: list[bytes] = []
+    slave = FMU3Slave(guid=md.guid, unzipDirectory=extract(str(path), unzipdir=tmp_path),
+                      modelIdentifier="QuadrotorPlant", instanceName="plant")
+    slave.instantiate(loggingOn=True, logMessage=lambda env, status, cat, msg: said.append(msg))
+    try:
+        slave.enterInitializationMode()
+        slave.exitInitializationMode()
+        time = len(md.modelVariables) - 1
+        for call in (lambda: slave.getFloat64([999]), lambda: slave.setFloat64([time], [1.0])):
+            with pytest.raises(Exception, match="fmi3"):
+                call()
+        text = b"\n".join(said).decode()
+        assert f"no variable has valueReference 999 (they are 0 to {time})" in text
+        assert f"valueReference {time} is time, the independent variable" in text
+        q = next(v.valueReference for v in md.modelVariables if v.name == "q")
+        assert len(slave.getFloat64([q], 6)) == 6  # still answering
+        slave.terminate()
+    finally:
+        slave.freeInstance()
