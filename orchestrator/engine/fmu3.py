@@ -141,6 +141,8 @@ class Fmu3Instance(FmuInstance):
         """As FmuInstance.fail: SimulationEnded when the step asked to terminate (with OK,
         Warning or Discard), a clear refusal of an early return, else FmuCallError."""
         function = function.replace("fmi2", "fmi3")
+        for flag in self._flags:  # an FMU may leave them set: a reused instance starts clear
+            flag.value = False
         if status == ASKED_TO_TERMINATE:
             self.failed_status = None
             reached = self._reached.value
