@@ -20,8 +20,10 @@ from quadcosim.benchmarks.sections import (
     profile,
     sweep,
 )
+from quadcosim.benchmarks.sections import fmi3 as fmi3_section
 from quadcosim.benchmarks.sections.breakdown import Breakdown
 from quadcosim.benchmarks.sections.closed_loop import ClosedLoop
+from quadcosim.benchmarks.sections.fmi3 import Fmi3Columns
 from quadcosim.benchmarks.sections.growth import Growth
 from quadcosim.benchmarks.sections.memory import Memory
 from quadcosim.benchmarks.sections.per_block import BlockCosts
@@ -31,7 +33,7 @@ from quadcosim.benchmarks.serial import from_dict
 
 SECTIONS: tuple[Section, ...] = (closed_loop.SECTION, breakdown.SECTION, per_block.SECTION,
                                  growth.SECTION, profile.SECTION, memory.SECTION,
-                                 sweep.SECTION)
+                                 fmi3_section.SECTION, sweep.SECTION)
 
 
 @dataclass
@@ -129,6 +131,7 @@ class Results:
     profile: Profile | None = None
     memory: Memory | None = None
     sweep: Sweep | None = None
+    fmi3: Fmi3Columns | None = None
     targets: list[Verdict] | None = None
     end: RunEnd | None = None
     stopped: Stopped | None = None

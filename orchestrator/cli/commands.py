@@ -60,6 +60,7 @@ from quadcosim.orchestrator.studies.run_folder import (
 )
 from quadcosim.orchestrator.studies.scenarios import (
     CONTROLLERS,
+    FMI3_FOLDER,
     PAPER,
     Scenario,
     ScenarioError,
@@ -185,6 +186,20 @@ def _add_system_options(p: argparse.ArgumentParser) -> None:
                    help="override a parameter (repeatable)")
     p.add_argument("--fmu-dir", type=path_argument, default=None,
                    help="where the built FMUs of the paper loop are (default: fmus)")
+    _add_fmi_option(p)
+
+
+def _add_fmi_option(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--fmi", choices=("2", "3"), default=None,
+                   help="FMI version of the paper loop's FMUs: 3 takes the FMI 3.0 set, "
+                   f"the {FMI3_FOLDER}/ folder of the FMU folder (default 2)")
+
+
+def fmu_dir_of(args: argparse.Namespace) -> Path | None:
+    """--fmu-dir as given, or with --fmi 3 its FMI 3.0 set (default fmus/fmi3)."""
+    if getattr(args, "fmi", None) != "3":
+        return args.fmu_dir
+    return (args.fmu_dir or default_fmu_dir()) / FMI3_FOLDER
 
 
 def _version() -> str:
@@ -245,6 +260,7 @@ def build_parser() -> argparse.ArgumentParser:
     validate.add_argument("--fmu-dir", type=path_argument, default=None,
                           help="the FMUs to validate when no file is given (default: the "
                           "project's fmus/, or $QUADCOSIM_FMU_DIR)")
+    _add_fmi_option(validate)
 
     info = command("info", "print the interface table of an FMU, or the components and "
                    "wiring of a system")
@@ -283,6 +299,8 @@ def build_parser() -> argparse.ArgumentParser:
     build.add_argument("script", type=path_argument, help="the .py slave script")
     build.add_argument("-o", "--output", type=path_argument, default=Path("."),
                        help="folder for <ClassName>.fmu (default: here)")
+    build.add_argument("--fmi", choices=("2", "3"), default="2",
+                       help="FMI version of the FMU (default 2)")
 
     add_sweep_commands(command)
     return parser
@@ -312,7 +330,7 @@ def system_from_args(args: argparse.Namespace) -> tuple[System, Scenario]:
     if getattr(args, "system", None):
         scenario_given = args.scenario.resolve() != PAPER.resolve() or None
         for option, value in (("--controller", args.controller), ("--fmu-dir", args.fmu_dir),
-                              ("--scenario", scenario_given)):
+                              ("--fmi", args.fmi), ("--scenario", scenario_given)):
             if value is not None:
                 raise UsageError(f"{option} chooses for the paper loop; {args.system} runs the "
                                  "components it holds, with their FMUs (leave out one or the "
@@ -321,7 +339,7 @@ def system_from_args(args: argparse.Namespace) -> tuple[System, Scenario]:
         system, args.recorded_algorithm = contents.system, contents.algorithm
         refuse_stale([args.system])
     else:
-        system = closed_loop(scenario, args.fmu_dir, args.controller)  # None: the project's
+        system = closed_loop(scenario, fmu_dir_of(args), args.controller)  # None: the project's
         refuse_stale(c.fmu for c in system.components)
     system = system.with_parameters(parse_assignments(args.set))
     changes = {}
@@ -462,6 +480,10 @@ def cmd_export(args: argparse.Namespace) -> int:
         raise UsageError(f"cannot {what}: {error.strerror or error}") from None
     print(f"wrote {path} ({len(system.components)} components, "
           f"{len(system.connections)} connections)")
+    fmi3 = [c.name for c in system.components if read_interface(c.fmu).fmi_version != "2.0"]
+    if fmi3:
+        print(f"note: FMI 3.0 FMUs ({', '.join(fmi3)}): libcosim and fmpy.ssp do not load "
+              "them; quadcosim runs this file (docs/importing.md)")
     return 0
 
 
@@ -471,13 +493,14 @@ def cmd_validate(args: argparse.Namespace) -> int:
     loops: list[tuple[str, System | ScenarioError]] = []  # a loop, or why it cannot be built
     failed = False
     if not files:
-        files = sorted(args.fmu_dir.glob("*.fmu"))
+        fmu_dir = fmu_dir_of(args)
+        files = sorted(fmu_dir.glob("*.fmu"))
         if not files:
-            raise UsageError(f"no FMUs in {args.fmu_dir} ({fmu_build_advice()})")
+            raise UsageError(f"no FMUs in {fmu_dir} ({fmu_build_advice()})")
         scenario = load_scenario()
         for c in CONTROLLERS:
             try:
-                loops.append((f"paper loop ({c})", closed_loop(scenario, args.fmu_dir, c)))
+                loops.append((f"paper loop ({c})", closed_loop(scenario, fmu_dir, c)))
             except ScenarioError as error:
                 loops.append((f"paper loop ({c})", error))
     problems = {path: file_problem(path) for path in files}
@@ -566,7 +589,8 @@ def cmd_info(args: argparse.Namespace) -> int:
     if suffix != ".fmu" or args.file.is_dir():
         raise UsageError(f"{args.file}: info reads an .fmu, .ssp or .ssd file")
     interface = read_interface(args.file)
-    print(f"{interface.model_identifier}  guid {interface.guid}")
+    token = "guid" if interface.fmi_version == "2.0" else f"FMI {interface.fmi_version}, token"
+    print(f"{interface.model_identifier}  {token} {interface.guid}")
     print(interface.description)
     for causality in ("input", "output", "parameter"):
         variables = interface.of_causality(causality)
@@ -689,9 +713,10 @@ def cmd_new_controller(args: argparse.Namespace) -> int:
 
 
 def cmd_build(args: argparse.Namespace) -> int:
-    from quadcosim.fmu_wrappers.build import build_file
+    from quadcosim.fmu_wrappers import build, build_fmi3
 
-    fmu, problems = build_file(args.script, args.output)
+    fmu, problems = (build_fmi3 if args.fmi == "3" else build).build_file(args.script,
+                                                                          args.output)
     for problem in problems:
         print(f"{fmu}: {problem}", file=sys.stderr)
     verdict = f"{len(problems)} problem(s)" if problems else "no problems"

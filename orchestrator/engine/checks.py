@@ -100,12 +100,12 @@ def archive_problems(interface: FmuInterface) -> list[str]:
     stat = os.stat(interface.path)
     return list(_archive_problems(str(interface.path), stat.st_mtime_ns, stat.st_size,
                                   interface.generation_tool.startswith("PythonFMU"),
-                                  interface.model_identifier))
+                                  interface.model_identifier, interface.fmi_version))
 
 
 @lru_cache(maxsize=64)  # a sweep's worker checks the same archives before every run
 def _archive_problems(path: str, _mtime_ns: int, _size: int, python: bool,
-                      model_identifier: str) -> tuple[str, ...]:
+                      model_identifier: str, fmi_version: str) -> tuple[str, ...]:
     with zipfile.ZipFile(path) as archive:
         names = set(archive.namelist())
         if not python:
@@ -115,7 +115,8 @@ def _archive_problems(path: str, _mtime_ns: int, _size: int, python: bool,
         else:
             script = ""
     problems = []
-    binary = f"binaries/{fmpy.platform}/{model_identifier}{fmpy.sharedLibraryExtension}"
+    platform = fmpy.platform_tuple if fmi_version.startswith("3") else fmpy.platform
+    binary = f"binaries/{platform}/{model_identifier}{fmpy.sharedLibraryExtension}"
     if binary not in names:
         found = sorted({n.split("/")[1] for n in names
                         if n.startswith("binaries/") and n.count("/") >= 2})

@@ -32,6 +32,7 @@ from quadcosim.orchestrator.engine.fmu import (
     FmuPool,
     SimulationEnded,
     UnpackError,
+    open_instance,
 )
 from quadcosim.orchestrator.engine.interface import FmuInterface, read_interface
 from quadcosim.orchestrator.engine.interrupts import NotedInterrupt
@@ -356,7 +357,7 @@ class Master:
         for c in self.system.components:
             interface, fmu = self.interfaces[c.name], self._fmus[c.name]
             self._instances[c.name] = (self.keeper.take(c.name, interface, fmu) if self.keeper
-                                       else FmuInstance(c.name, interface, pool.unzip(fmu)))
+                                       else open_instance(c.name, interface, pool.unzip(fmu)))
 
     def _release(self, pool: FmuPool) -> None:
         """The run's instances freed (or given back to the keeper) and its copies removed."""
@@ -562,7 +563,8 @@ class Master:
         """One last row with the outputs as the failure left them: after a failed doStep(t, h)
         at t + h, after a failed transfer at t (best effort; an instance that returned Error or
         Fatal is not asked again)."""
-        t = error.time + (self.system.experiment.step if error.function == "fmi2DoStep" else 0)
+        stepped = error.function in ("fmi2DoStep", "fmi3DoStep")
+        t = error.time + (self.system.experiment.step if stepped else 0)
         self._record_state(observers, t)
 
     def _record_state(self, observers, t: float) -> None:

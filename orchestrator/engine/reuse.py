@@ -17,7 +17,7 @@ instantiated again.
 import contextlib
 from pathlib import Path
 
-from quadcosim.orchestrator.engine.fmu import DISCARD, FmuInstance, FmuPool
+from quadcosim.orchestrator.engine.fmu import DISCARD, FmuInstance, FmuPool, open_instance
 from quadcosim.orchestrator.engine.interface import FmuInterface
 
 
@@ -62,7 +62,7 @@ class InstanceKeeper:
         if kept is not None:
             self.reused += 1
             return kept
-        return FmuInstance(name, interface, self.pool.unzip(fmu))
+        return open_instance(name, interface, self.pool.unzip(fmu))
 
     def give_back(self, inst: FmuInstance, fmu: Path) -> None:
         """Keep `inst` for the next run, reset, or free it.
