@@ -50,6 +50,20 @@ def test_reused_instances_give_the_rows_of_fresh_ones(controller, algorithm):
         keeper.close()
 
 
+def test_reused_fmi3_instances_give_the_rows_of_fresh_ones():
+    fmi3 = FMUS / "fmi3"
+    status, fresh = rows_of("idapbc", POINT, "gauss-seidel", fmi3)
+    assert status == "completed"
+    keeper = InstanceKeeper()
+    try:
+        rows_of("idapbc", OTHER, "gauss-seidel", fmi3, keeper)
+        rows_of("idapbc", DIVERGING, "gauss-seidel", fmi3, keeper)
+        assert rows_of("idapbc", POINT, "gauss-seidel", fmi3, keeper)[1] == fresh
+        assert keeper.reused >= 4
+    finally:
+        keeper.close()
+
+
 def test_an_instance_that_reported_error_is_freed_not_kept():
     plant = (FMUS / "QuadrotorPlant.fmu").resolve()
     keeper = InstanceKeeper()
