@@ -4,7 +4,7 @@ VENV   := .venv
 PY     := $(VENV)/bin/python
 STAMP  := $(VENV)/.installed
 
-.PHONY: help venv fmus test lint demo study ssp bench docs-figures readme clean robustness bench-sweep \
+.PHONY: help venv fmus test fuzz lint demo study ssp bench docs-figures readme clean robustness bench-sweep \
   docs-robustness
 
 help:
@@ -13,6 +13,7 @@ help:
 	@echo "make venv          project-local .venv (uv) with quadcosim installed editable + dev extras"
 	@echo "make fmus          build every FMU into fmus/ and validate it"
 	@echo "make test          venv + fmus, then the whole test suite"
+	@echo "make fuzz          the fuzz suite (tests/fuzz) with many more examples"
 	@echo "make robustness    sweeps of both laws (seeds, mismatch, basin, tilt): results/robustness/"
 	@echo "make ssp           fmus/paper_idapbc.ssp and fmus/paper_backstepping.ssp for other FMI tools"
 	@echo "make bench         the performance benchmark (benchmarks/results.md)"
@@ -45,6 +46,10 @@ fmus: $(STAMP)
 # the benchmark's smoke run, the cross-tool runs) are computed once.
 test: $(STAMP) fmus
 	$(PY) -m pytest -q -n auto --dist loadscope
+
+# The fuzz suite of make test with FUZZ_FACTOR (tests/fuzz/conftest.py) times the examples.
+fuzz: $(STAMP) fmus
+	HYPOTHESIS_PROFILE=fuzz $(PY) -m pytest -q -p no:xdist tests/fuzz
 
 lint: $(STAMP)
 	$(PY) -m ruff check .

@@ -416,6 +416,8 @@ class _Entries(_Disk):
         if total > MAX_UNPACKED_BYTES:
             raise SspError(f"{self.archive}: its FMUs unpack to {total} bytes, over the limit "
                            f"(MAX_UNPACKED_BYTES = {MAX_UNPACKED_BYTES})")
+        if not self.fmus:
+            return  # the SSD references no FMU of the archive: nothing to unpack, or keep
         if _is_intact(self.folder, self.fmus.values()):
             os.utime(self.folder)  # recently used: the last the cache evicts
         else:
