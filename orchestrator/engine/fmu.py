@@ -231,13 +231,17 @@ class FmuInstance:
         }
         self.do_step = dll.fmi2DoStep
 
-    def _fast_library(self) -> ctypes.PyDLL:
-        """The FMU's library once more, for the master's hot path: a PyDLL, whose calls keep
-        the GIL instead of releasing and re-acquiring it around every call (a Python FMU takes
-        it straight back), and without argument types: the master passes ready ctypes objects
-        of the exact C types (`handle`, arrays or pointers, c_size_t, c_double, c_int), which
-        spares ctypes converting every argument of every call (0.4-1 us per call, measured)."""
-        fast = ctypes.PyDLL(self.slave.dll._name)
+    def _fast_library(self) -> ctypes.CDLL:
+        """The FMU's library once more, for the master's hot path, without argument types: the
+        master passes ready ctypes objects of the exact C types (`handle`, arrays or pointers,
+        c_size_t, c_double, c_int), which spares ctypes converting every argument of every
+        call. A PythonFMU's as a PyDLL, whose calls keep the GIL instead of releasing it around
+        every call (its code takes it straight back); any other FMU's as a CDLL, whose calls
+        release it, so that a call that never returns leaves the stop signal's watchdog
+        (interrupts.NotedInterrupt) a thread to run in."""
+        kind = ctypes.PyDLL if hasattr(self.slave.dll, "finalizePythonInterpreter") \
+            else ctypes.CDLL
+        fast = kind(self.slave.dll._name)
         for name in RAW_FUNCTIONS:
             getattr(fast, name).restype = ctypes.c_int  # fmi2Status
         self._fast = fast

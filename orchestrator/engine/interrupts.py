@@ -90,6 +90,9 @@ class NotedInterrupt:
         self._previous: dict[int, object] = {}
         self._watchdog: threading.Timer | None = None
         self._active = False
+        self._pipe: tuple[int, int] | None = None
+        self._wakeup = -1
+        self._noting = threading.RLock()  # the handler and the listener may both note one
 
     def __enter__(self) -> "NotedInterrupt":
         self.pressed, self.signum, self._active = False, None, True
@@ -97,13 +100,46 @@ class NotedInterrupt:
             for signum in STOP_SIGNALS:
                 if signal.getsignal(signum) not in (signal.SIG_IGN, None):
                     self._previous[signum] = signal.signal(signum, self._note)
+            if self._previous:
+                self._listen()
         return self
+
+    def _listen(self) -> None:
+        """Python runs a signal handler in the main thread only, between two of its bytecodes:
+        while the main thread is inside a foreign call that never returns (an FMU's C code,
+        called without the GIL), `_note` would never run. The C-level handler also writes the
+        signal's number to the wakeup fd, which a thread of our own reads, to note it there."""
+        reading, writing = os.pipe()
+        os.set_blocking(writing, False)
+        try:
+            self._wakeup = signal.set_wakeup_fd(writing, warn_on_full_buffer=False)
+        except ValueError:  # not the main thread of the main interpreter
+            os.close(reading)
+            os.close(writing)
+            return
+        self._pipe = (reading, writing)
+        threading.Thread(target=self._wait_for_signal, args=(reading,), daemon=True,
+                         name="quadcosim-signal-listener").start()
+
+    def _wait_for_signal(self, reading: int) -> None:
+        try:
+            while data := os.read(reading, 64):
+                for signum in data:
+                    if signum in self._previous and self._active:
+                        self._note(signum, None)
+        except OSError:  # closed by __exit__
+            pass
 
     def __exit__(self, *_exc) -> None:
         self._active = False
         for signum, previous in self._previous.items():
             signal.signal(signum, previous)
         self._previous.clear()
+        if self._pipe is not None:
+            signal.set_wakeup_fd(self._wakeup)
+            for fd in self._pipe:
+                os.close(fd)  # the listener's read ends (EOF or EBADF)
+            self._pipe = None
         if self._watchdog is not None:
             self._watchdog.cancel()
             self._watchdog = None
@@ -116,9 +152,10 @@ class NotedInterrupt:
 
     def _note(self, signum: int, _frame) -> None:
         global _last_signal
-        if self.pressed:
-            return  # pressing again changes nothing: the first one is being acted on
-        self.pressed, self.signum, _last_signal = True, signum, signum
+        with self._noting:
+            if self.pressed:
+                return  # pressing again changes nothing: the first one is being acted on
+            self.pressed, self.signum, _last_signal = True, signum, signum
         self._watchdog = threading.Timer(self.stop_seconds, self._give_up)
         self._watchdog.daemon = True
         self._watchdog.start()
