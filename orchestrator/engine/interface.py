@@ -32,6 +32,8 @@ class Variable:
     description: str
     minimum: float | None = None  # declared min/max (inclusive), None where not declared
     maximum: float | None = None
+    items: tuple[tuple[str, int], ...] = ()  # an Enumeration's (name, value), as its type has
+    declared_type: str = ""
 
     @property
     def range_text(self) -> str:
@@ -52,7 +54,12 @@ class Variable:
 
     def bound_problem(self, value: object) -> str | None:
         """Why `value`, which `system.value_problem` accepts for this variable's type, lies
-        outside the declared range (None when it does not, or when none is declared)."""
+        outside the declared range or, for an Enumeration, is none of its type's items (None
+        when it is within them, or when none is declared)."""
+        if self.items and int(value) not in {number for _, number in self.items}:
+            listing = ", ".join(f"{name} ({number})" for name, number in self.items)
+            return (f"is none of the items of its Enumeration type {self.declared_type}: "
+                    f"{listing}")
         if self.type not in NUMERIC or (self.minimum is None and self.maximum is None):
             return None
         number = float(value)
@@ -112,6 +119,19 @@ def _bound(v, attribute: str) -> float | None:
     return bound if math.isfinite(bound) else None
 
 
+def _items(v) -> tuple[tuple[tuple[str, int], ...], str]:
+    """An Enumeration's items (name, value) and its type's name; none for another type, or
+    for items whose values are not integers (fmpy's validation reports those)."""
+    declared = v.declaredType
+    if v.type != "Enumeration" or declared is None:
+        return (), ""
+    try:
+        items = tuple((item.name or "", int(item.value)) for item in declared.items)
+    except (TypeError, ValueError):
+        return (), ""
+    return items, declared.name or ""
+
+
 KIND = "quadcosim runs FMI 2.0 co-simulation FMUs"
 
 
@@ -136,7 +156,7 @@ def _read(path: str, mtime: float) -> FmuInterface:
     variables = {
         v.name: Variable(v.name, v.valueReference, v.type, v.causality, v.variability,
                          _unit(v), v.start, v.description or "", _bound(v, "min"),
-                         _bound(v, "max"))
+                         _bound(v, "max"), *_items(v))
         for v in md.modelVariables
     }
     inputs = [v.name for v in md.modelVariables if v.causality == "input"]
