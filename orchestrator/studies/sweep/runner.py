@@ -45,6 +45,7 @@ from quadcosim.orchestrator.studies.sweep.results import (
     write_json,
 )
 from quadcosim.orchestrator.studies.sweep.spec import RunPoint, SweepSpec
+from quadcosim.orchestrator.studies.sweep.stuck import STOP_SECONDS, StuckRunGuard
 
 IN_FLIGHT_PER_THREAD = 4  # enough to keep a worker busy between two answers of the client
 DIVERGED = "left the model's domain"  # the plant's Discard: the state left where it is defined
@@ -188,12 +189,18 @@ def run_task(task: Task) -> dict:
             every = round(task.trajectory_every_s / scenario.output_interval)
             observers.append(Trajectory(Path(task.trajectory_dir) / f"run_{run.run_id}.csv",
                                         every))
-        result = master.run(observers)
+        with StuckRunGuard(task.timeout) as guard:
+            result = master.run(observers)
     except Exception as error:  # refused before it ran: a row all the same
         row.update(status="failed", end_time_s=None, message=f"{type(error).__name__}: {error}")
         return row
     finally:
         forget_removed_resource_folders()
+    if guard.fired:
+        row.update(status="timeout", end_time_s=result.end_time,
+                   message=f"stopped after the --timeout of {task.timeout:g} s wall time, in an "
+                   f"FMU call that had not returned {STOP_SECONDS:g} s later ({result.message})")
+        return row
     row.update(status=_status(result, master.timed_out), end_time_s=result.end_time,
                message=_message(result, master.timed_out, task.timeout))
     row.update(metrics.summary() or {})
