@@ -755,7 +755,10 @@ def _read_component(element: ET.Element, file: _Document
 
 def _resolve(source: str, file: _Document, owner: str) -> Path:
     """A source URI as a path: relative to the SSD's folder, or a file: URI."""
-    uri = urlparse(source)
+    try:
+        uri = urlparse(source)
+    except ValueError as error:  # "Invalid IPv6 URL": an unclosed '[' after '//'
+        raise SspError(f"{file}: {owner}: source {source!r} is not a URI ({error})") from None
     path = url2pathname(uri.path) if uri.scheme == "file" else unquote(uri.path)
     if "\0" in path:
         raise SspError(f"{file}: {owner}: source {source!r} holds a NUL character")
@@ -930,17 +933,19 @@ def _base_unit(attributes: dict[str, str] | None) -> tuple[tuple, float, float] 
     """(exponents, factor, offset) of a BaseUnit; None for no usable definition."""
     if not attributes:
         return None
-    exponents = tuple(int(attributes.get(name, "0")) for name in BASE_UNIT_EXPONENTS)
-    factor, offset = float(attributes.get("factor", "1")), float(attributes.get("offset", "0"))
+    exponents = tuple(parse_integer(attributes.get(name, "0")) for name in BASE_UNIT_EXPONENTS)
+    factor = parse_double(attributes.get("factor", "1"))
+    offset = parse_double(attributes.get("offset", "0"))
     usable = math.isfinite(factor) and factor != 0 and math.isfinite(offset)
     return (exponents, factor, offset) if usable else None
 
 
 def _finite(text: str, where: str) -> float:
+    """The finite number an xs:double spells (no Python-only forms such as "1_0")."""
     try:
-        number = float(text)
+        number = parse_double(text)
     except ValueError:
-        raise SspError(f"{where} {text!r} is not a number") from None
+        raise SspError(f"{where} {text!r} is not a number (XML Schema's xs:double)") from None
     if not math.isfinite(number):
         raise SspError(f"{where} {text!r} is not finite")
     return number
@@ -961,16 +966,8 @@ def _read_experiment(root: ET.Element, file: _Document,
             found["step"] = master.get("communicationStepSize")
         elif osp is not None:
             found["step"] = osp.get("baseStepSize")
-    values = {}
-    for key, text in found.items():
-        if text is None:
-            continue
-        try:
-            values[key] = float(text)
-        except ValueError:
-            raise SspError(f"{file}: DefaultExperiment: {key} {text!r} is not a number") from None
-        if not math.isfinite(values[key]):
-            raise SspError(f"{file}: DefaultExperiment: {key} {text!r} is not finite")
+    values = {key: _finite(text, f"{file}: DefaultExperiment: {key}")
+              for key, text in found.items() if text is not None}
     if "step" not in values:
         values["step"], values["step_note"] = _fmu_step(components)
     return Experiment(**values)

@@ -10,17 +10,24 @@ import zipfile
 
 from hypothesis import strategies as st
 
+# Numbers as Python's float() reads them and XML Schema does not.
+PYTHON_ONLY = st.sampled_from(["0_2", "1_000", "\u0661", "\u0663.5", "infinity", "-Infinity",
+                               "nan", "inf", "1e5_0"])
 # Spellings a reader must refuse or read exactly: Python-only forms, overflows, non-ASCII
 # digits, XML Schema's specials, empties, and plain good numbers.
 NUMBERS = st.one_of(
+    PYTHON_ONLY,
     st.sampled_from(["0", "-0", "1e-3", "1e999", "-1e999", "NaN", "INF", "-INF", "nan", "inf",
                      "0_2", "1_000", "0x10", "1,5", " 2 ", "\u0661", "1e", ".", "+", "",
                      "2147483648", "-2147483649", "9" * 40, "1e-400", "true", "0.5.5"]),
     st.floats(allow_nan=True, allow_infinity=True).map(repr),
     st.integers(-2**40, 2**40).map(str),
 )
-TEXT = st.one_of(NUMBERS, st.text(max_size=12),
-                 st.text(alphabet="ab./:%_\\ ", max_size=30))
+URIS = st.sampled_from(["file://[x/a.fmu", "http://[::1", "file:///etc/passwd", "//host/a.fmu",
+                        "resources/%00.fmu", "resources/%2e%2e/%2e%2e/a.fmu", "../../a.fmu",
+                        "resources/Integrator.fmu?x#y", "data:,x", ""])
+TEXT = st.one_of(NUMBERS, URIS, st.text(max_size=12),
+                 st.text(alphabet="ab./:%_[]\\ ", max_size=30))
 NAMESPACES = ["http://ssp-standard.org/SSP1/SystemStructureDescription",
               "http://ssp-standard.org/SSP1/SystemStructureCommon",
               "http://ssp-standard.org/SSP1/SystemStructureParameterValues",

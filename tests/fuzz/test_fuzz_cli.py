@@ -26,9 +26,11 @@ def c_loop(c_fmus, tmp_path_factory) -> Blob:
 
 
 def _untracked() -> set[str]:
+    """The files git sees as new in the repository (edits to tracked files are someone's work
+    going on beside the tests, not the command's)."""
     status = subprocess.run(["git", "status", "--porcelain", "--untracked-files=all"],
                             cwd=REPO, capture_output=True, text=True, check=False)
-    return set(status.stdout.splitlines())
+    return {line for line in status.stdout.splitlines() if line.startswith("??")}
 
 
 def command(folder, *args) -> subprocess.CompletedProcess:

@@ -7,6 +7,7 @@ extraction cache that holds no partial copy and stays within its cap."""
 import contextlib
 import io
 import os
+import xml.etree.ElementTree as ET
 import zipfile
 from pathlib import Path
 from unittest import mock
@@ -19,10 +20,18 @@ from quadcosim.errors import QuadcosimError
 from quadcosim.orchestrator.cli.commands import build_parser, cmd_validate, print_system
 from quadcosim.orchestrator.engine import ssp
 from quadcosim.orchestrator.engine.checks import check_system, system_notes
+from quadcosim.orchestrator.engine.inputs import is_double
 from quadcosim.orchestrator.engine.schedule import ALGORITHMS
 from quadcosim.orchestrator.engine.ssp import read_ssp_contents
 from tests.fuzz.conftest import Blob, bounded, examples, sandboxed
-from tests.fuzz.mutations import mutated_archive, mutated_bytes
+from tests.fuzz.mutations import (
+    NUMBERS,
+    PYTHON_ONLY,
+    entries,
+    mutated_archive,
+    mutated_bytes,
+    pack,
+)
 from tests.fuzz.seeds import SSV_ENTRY, c_loop_ssp, paper_ssp
 
 
@@ -184,3 +193,33 @@ def test_the_cache_stays_within_its_cap_over_many_archives(seeds, fuzz_root):
 def _archive_bytes_of(archive: bytes) -> int:
     with zipfile.ZipFile(io.BytesIO(archive)) as z:
         return sum(i.file_size for i in z.infolist() if i.filename.endswith(".fmu"))
+
+
+NUMERIC_ATTRIBUTES = {  # element path in the SSD -> its numeric attributes
+    "ssd:DefaultExperiment": ("startTime", "stopTime"),
+    "ssd:DefaultExperiment/ssd:Annotations/ssc:Annotation/qc:Master": ("communicationStepSize",),
+    "ssd:System/ssd:Connections/ssd:Connection/ssc:LinearTransformation": ("factor", "offset"),
+}
+
+
+@settings(max_examples=examples(30))
+@given(place=st.sampled_from([(path, name) for path, names in NUMERIC_ATTRIBUTES.items()
+                              for name in names]), text=PYTHON_ONLY | NUMBERS)
+def test_a_number_the_reader_takes_is_spelt_as_an_xs_double(seeds, fuzz_root, place, text):
+    """Python's float() takes "0_2", "1_000" and non-ASCII digits: the reader must not."""
+    items = entries(seeds["c_loop"])
+    ssd = next(k for k, (info, _) in enumerate(items) if info.filename == ssp.SSD_NAME)
+    root = ET.fromstring(items[ssd][1])
+    path, name = place
+    root.find(path, ssp.NAMESPACES).set(name, text)
+    items[ssd] = (items[ssd][0], ET.tostring(root, encoding="UTF-8", xml_declaration=True))
+    with sandboxed(fuzz_root) as folder:
+        archive = folder / "numbers.ssp"
+        archive.write_bytes(pack(items))
+        with bounded():
+            try:
+                read_ssp_contents(archive, unpack=False)
+            except QuadcosimError as error:
+                assert error.exit_code == 2 and str(archive) in str(error)
+                return
+    assert is_double(text), f"{name}={text!r} was taken as a number"
