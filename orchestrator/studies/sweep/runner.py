@@ -29,6 +29,7 @@ from pathlib import Path
 
 from quadcosim.errors import SetupError
 from quadcosim.orchestrator.engine.fmu import forget_removed_resource_folders
+from quadcosim.orchestrator.engine.interrupts import STOP_SECONDS
 from quadcosim.orchestrator.engine.master import Master, Observer, RunResult
 from quadcosim.orchestrator.studies.batch import study_system
 from quadcosim.orchestrator.studies.metrics import TrackingMetrics
@@ -45,7 +46,7 @@ from quadcosim.orchestrator.studies.sweep.results import (
     write_json,
 )
 from quadcosim.orchestrator.studies.sweep.spec import RunPoint, SweepSpec
-from quadcosim.orchestrator.studies.sweep.stuck import STOP_SECONDS, StuckRunGuard
+from quadcosim.orchestrator.studies.sweep.stuck import StuckRunGuard
 
 IN_FLIGHT_PER_THREAD = 4  # enough to keep a worker busy between two answers of the client
 DIVERGED = "left the model's domain"  # the plant's Discard: the state left where it is defined
