@@ -4,7 +4,7 @@ VENV   := .venv
 PY     := $(VENV)/bin/python
 STAMP  := $(VENV)/.installed
 
-.PHONY: help venv fmus test fuzz lint demo study ssp bench docs-figures readme clean robustness bench-sweep \
+.PHONY: help venv fmus test lint demo study ssp bench docs-figures readme clean robustness bench-sweep \
   docs-robustness
 
 help:
@@ -48,6 +48,7 @@ test: $(STAMP) fmus
 	$(PY) -m pytest -q -n auto --dist loadscope
 
 # The fuzz suite of make test with FUZZ_FACTOR (tests/fuzz/conftest.py) times the examples.
+.PHONY: fuzz
 fuzz: $(STAMP) fmus
 	HYPOTHESIS_PROFILE=fuzz $(PY) -m pytest -q -p no:xdist tests/fuzz
 
