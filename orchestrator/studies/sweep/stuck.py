@@ -13,12 +13,13 @@ import os
 import sys
 import threading
 
+from quadcosim.errors import RunFailure
 from quadcosim.orchestrator.engine.interrupts import STOP_SECONDS
 
 STUCK_EXIT_STATUS = 70  # the worker process's, when even RunStuck could not end the run
 
 
-class RunStuck(Exception):
+class RunStuck(RunFailure):
     """Raised in a run's thread whose FMU call did not return by its deadline."""
 
 
