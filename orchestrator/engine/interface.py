@@ -35,6 +35,8 @@ class Variable:
     maximum: float | None = None
     excludes_minimum: bool = False  # the FMU's vendor annotation: that end is not valid itself
     excludes_maximum: bool = False
+    items: tuple[tuple[str, int], ...] = ()  # an Enumeration's (name, value), as its type has
+    declared_type: str = ""
 
     @property
     def range_text(self) -> str:
@@ -57,7 +59,12 @@ class Variable:
 
     def bound_problem(self, value: object) -> str | None:
         """Why `value`, which `system.value_problem` accepts for this variable's type, lies
-        outside the declared range (None when it does not, or when none is declared)."""
+        outside the declared range or, for an Enumeration, is none of its type's items (None
+        when it is within them, or when none is declared)."""
+        if self.items and int(value) not in {number for _, number in self.items}:
+            listing = ", ".join(f"{name} ({number})" for name, number in self.items)
+            return (f"is none of the items of its Enumeration type {self.declared_type}: "
+                    f"{listing}")
         if self.type not in NUMERIC or (self.minimum is None and self.maximum is None):
             return None
         number = float(value)
@@ -147,6 +154,19 @@ def _excluded_ends(path: str) -> dict[str, tuple[bool, bool]]:
         for v in found.iter("Variable")}
 
 
+def _items(v) -> tuple[tuple[tuple[str, int], ...], str]:
+    """An Enumeration's items (name, value) and its type's name; none for another type, or
+    for items whose values are not integers (fmpy's validation reports those)."""
+    declared = v.declaredType
+    if v.type != "Enumeration" or declared is None:
+        return (), ""
+    try:
+        items = tuple((item.name or "", int(item.value)) for item in declared.items)
+    except (TypeError, ValueError):
+        return (), ""
+    return items, declared.name or ""
+
+
 def _version_problem(path: str) -> str | None:
     """Another FMI version, read off the modelDescription's root before fmpy, which fails on
     one in ways that do not say so (None: 2.0 or 3.0, or nothing to read there; fmpy then
@@ -178,7 +198,8 @@ def _read(path: str, mtime: float) -> FmuInterface:
         v.name: Variable(v.name, v.valueReference, FMI3_TYPES.get(v.type, v.type) if fmi3
                          else v.type, v.causality, v.variability,
                          _unit(v), v.start, v.description or "", _bound(v, "min"),
-                         _bound(v, "max"), *excluded.get(v.name, (False, False)))
+                         _bound(v, "max"), *excluded.get(v.name, (False, False)),
+                         *_items(v))
         for v in md.modelVariables
     }
     inputs = [v.name for v in md.modelVariables if v.causality == "input"]
