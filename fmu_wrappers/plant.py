@@ -2,7 +2,8 @@
 
 Timing: inputs (Omega_i^2, disturbance forces) are held over [t, t + h] (zero-order hold); after
 doStep(t, h) the outputs are the state at t + h, and Omega2_applied_i / saturated describe the
-inputs used during that step. No output depends directly on an input.
+inputs used during that step (with a rotor lag, Omega2_applied_i is the lagged rotor state at
+t + h). No output depends directly on an input.
 """
 
 from pythonfmu.enums import Fmi2Status
@@ -19,7 +20,7 @@ from quadcosim.plant.signals import (
     STATE,
     UNIT_OF,
 )
-from quadcosim.plant.vehicle import LeftDomain, Quadrotor
+from quadcosim.plant.vehicle import LagTooFast, LeftDomain, Quadrotor
 
 INPUTS = tuple(
     Var(n, "input", "rad2/s2", f"Commanded Omega^2 of rotor {i} (clamped to [0, Omega2_max])")
@@ -40,7 +41,8 @@ OUTPUTS = tuple(
 ) + (
     Var("E", "output", "J", "Total mechanical energy: kinetic + m g (z + e3' R r)"),
 ) + tuple(
-    Var(f"Omega2_applied_{i}", "output", "rad2/s2", f"Omega^2 of rotor {i} after saturation")
+    Var(f"Omega2_applied_{i}", "output", "rad2/s2", f"Omega^2 of rotor {i} after saturation "
+        "(with tau_rotor > 0: the lagged value at the step's end)")
     for i in range(1, 5)
 ) + (
     Var("saturated", "output", "", "1 while any rotor command was clamped in the last step",
@@ -102,6 +104,8 @@ class QuadrotorPlant(Fmi2Slave):
             self._publish()
             self.log(str(failure), Fmi2Status.discard)
             return False
+        except LagTooFast as failure:
+            self.fail(str(failure))
         self._publish()
         return True
 

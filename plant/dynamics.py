@@ -24,7 +24,7 @@ import math
 from collections.abc import Sequence
 from math import cos, sin
 
-from quadcosim.hotpaths import RK4_STEP, STAGE_ACCELERATIONS, compiled_function
+from quadcosim.hotpaths import RK4_STEP, RK4_STEP_LAGGED, STAGE_ACCELERATIONS, compiled_function
 from quadcosim.plant.parameters import PlantParameters
 
 QUIET = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0)  # no process noise
@@ -91,6 +91,8 @@ class QuadrotorDynamics:
     stage_accelerations = compiled_function("stage_accelerations", STAGE_ACCELERATIONS,
                                             __name__, {"sin": sin, "cos": cos})
     rk4_step = compiled_function("rk4_step", RK4_STEP, __name__, {"sin": sin, "cos": cos})
+    rk4_step_lagged = compiled_function("rk4_step_lagged", RK4_STEP_LAGGED, __name__,
+                                        {"sin": sin, "cos": cos})
 
     def _with_disturbance(self, sp, cp, st, ct, sf, cf, load, f_dist) -> tuple[float, ...]:
         """`load` with the world force f_dist at B added: R' F joins the specific force, and its

@@ -65,6 +65,11 @@ class PlantParameters:
     # such as 1e6 made one communication step take minutes (issue 27).
     n_substeps: int = quantity(1, "", "RK4 sub-steps per communication step",
                                bounds=Bounds(1, MAX_SUBSTEPS), per_step_cost=True)
+    # The saturation clamps the command, not the lagged speed: a rotor's Omega^2 then moves
+    # between clamped commands and stays within [0, Omega2_max] by itself (docs/conventions.md).
+    tau_rotor: float = quantity(0.0, "s", "Time constant of a first-order lag of each rotor's "
+                                "Omega^2 behind its clamped command (0: none, model (2))",
+                                bounds=NON_NEGATIVE)
 
     def inertia(self) -> tuple[tuple[float, float, float], ...]:
         """The inertia tensor about B, entries as printed in Table 1."""

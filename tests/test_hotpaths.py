@@ -84,7 +84,7 @@ def test_the_compiler_files_each_text_with_where_its_globals_come_from():
 
 PLANT, DESIGN, LAW = "plant_dynamics__", "controllers_design_model__", "controllers_idapbc__"
 LOOP = "orchestrator_engine_master__take_steps__"
-EXPECTED = {PLANT + "stage_accelerations", PLANT + "rk4_step",
+EXPECTED = {PLANT + "stage_accelerations", PLANT + "rk4_step", PLANT + "rk4_step_lagged",
             DESIGN + "transpose_times", DESIGN + "pseudo_inverse_times",
             DESIGN + "grad_q_hamiltonian", *(f"{LAW}command__damping_{d}" for d in (0, 1, 2)),
             LOOP + "0_transfers_0_components", LOOP + "4_transfers_2_components"}
@@ -166,6 +166,46 @@ def check_rk4_step(module) -> None:
     assert worst < 1e-13
 
 
+def textbook_lagged_rk4(dynamics, s, rotors, command, tau, force, noise, h):
+    """Classical RK4 on the 16-state ODE of the plant with its rotors lagging `command`."""
+    def f(x):
+        wrench = dynamics.body_wrench(*x[12:])
+        return np.concatenate([x[6:12], dynamics.accelerations(list(x[:12]), wrench, force, noise),
+                               (np.asarray(command) - x[12:]) / tau])
+    x = np.concatenate([s, rotors])
+    k1 = f(x)
+    k2 = f(x + 0.5 * h * k1)
+    k3 = f(x + 0.5 * h * k2)
+    k4 = f(x + h * k3)
+    return (x + h / 6.0 * (k1 + 2.0 * k2 + 2.0 * k3 + k4))[:12]
+
+
+def check_rk4_step_lagged(module) -> None:
+    rng = np.random.default_rng(8)
+    worst = 0.0
+    for trial in range(24):
+        _, dynamics, state, command = random_case(rng, trial)
+        rotors, tau = rng.uniform(0.0, 2.5e6, 4), float(rng.uniform(0.02, 0.1))
+        force = tuple(rng.uniform(-20.0, 20.0, 3)) if trial % 3 else ZERO3
+        noise = tuple(rng.normal(0.0, 0.5, 6))
+        h = float(rng.choice([1e-3, 1e-2]))
+        # The rotors' stage values, as the plant computes them: RK4 on w' = (c - w) / tau.
+        k1 = (command - rotors) / tau
+        k2 = (command - (rotors + 0.5 * h * k1)) / tau
+        k3 = (command - (rotors + 0.5 * h * k2)) / tau
+        stages = (rotors, rotors + 0.5 * h * k1, rotors + 0.5 * h * k2, rotors + h * k3)
+        loads = tuple(dynamics.rotor_load(*map(float, w)) for w in stages)
+        args = (list(state), loads, force, noise, h)
+        ours = module.rk4_step_lagged(dynamics, *args)
+        assert ours == dynamics.rk4_step_lagged(*args)
+        same = (list(state), (loads[0],) * 4, force, noise, h)
+        assert module.rk4_step_lagged(dynamics, *same) == dynamics.rk4_step(
+            list(state), loads[0], force, noise, h)
+        reference = textbook_lagged_rk4(dynamics, state, rotors, command, tau, force, noise, h)
+        worst = max(worst, np.max(np.abs(ours - reference) / np.maximum(1.0, np.abs(reference))))
+    assert worst < 1e-13
+
+
 def check_stage_accelerations(module) -> None:
     rng = np.random.default_rng(2024)
     worst = 0.0
@@ -229,6 +269,7 @@ def command_check(damping: int):
 
 
 CHECKS = {PLANT + "rk4_step": check_rk4_step,
+          PLANT + "rk4_step_lagged": check_rk4_step_lagged,
           PLANT + "stage_accelerations": check_stage_accelerations,
           DESIGN + "transpose_times": check_transpose_times,
           DESIGN + "pseudo_inverse_times": check_pseudo_inverse_times,

@@ -163,30 +163,40 @@ def stage_accelerations(self, phi, theta, psi, phid, thd, psid, load, f_dist, sp
     return (a0, a1, a2, a3, a4, a5)
 """)
 
-RK4_STEP = (
-    _WHY.format("the four stage evaluations inline, without calls") + '''\
-def rk4_step(self, s, load, f_dist, noise, h):
-    """One classical RK4 step of length h under `load` (what `load` or `rotor_load` return)
-    and the world force f_dist, both held over the step like the noise (6 accelerations).
+# What the lagged step reads instead of `load`: one load per stage (the rotors move in a step).
+_STAGE_LOADS = """    load, load_b, load_c, load_d = loads
+"""
+_NEXT_LOAD = """    load = {load}
+    ax_f, ay_f, az_f, tcx, tcy, tcz = load
+"""
 
-    The stages only need the attitude and its rates; the position update of RK4 is then
-    xi + h xi_dot + h^2/6 (a1 + a2 + a3), exactly what the 12-state scheme computes, and an
-    acceleration g_c constant over the step (gravity, linear noise) adds h^2/2 g_c to the
-    position and h g_c to the velocity."""
-''' + _STAGE_CONSTANTS + """    x, y, z, f, t, p, xd, yd, zd, fd, td, pd = s
+
+def _rk4_step_text(name: str, load: str, doc: str, lagged: bool) -> str:
+    """The RK4 step under one load held over the step, or (lagged) one load per stage."""
+    def next_load(stage: str) -> str:
+        return _NEXT_LOAD.format(load=f"load_{stage}") if lagged else ""
+
+    return (
+        _WHY.format("the four stage evaluations inline, without calls")
+        + f"def {name}(self, s, {load}, f_dist, noise, h):\n" + doc
+        + (_STAGE_LOADS if lagged else "") + _STAGE_CONSTANTS + """\
+    x, y, z, f, t, p, xd, yd, zd, fd, td, pd = s
     n0, n1, n2, n3, n4, n5 = noise
     gz = n2 - self.g
     hh = 0.5 * h
 """ + _STAGE.format(f="f", t="t", p="p", fd="fd", td="td", pd="pd", k="a") + """
     f2, t2, p2 = f + hh * fd, t + hh * td, p + hh * pd
     fd2, td2, pd2 = fd + hh * a3, td + hh * a4, pd + hh * a5
-""" + _STAGE.format(f="f2", t="t2", p="p2", fd="fd2", td="td2", pd="pd2", k="b") + """
+""" + next_load("b")
+        + _STAGE.format(f="f2", t="t2", p="p2", fd="fd2", td="td2", pd="pd2", k="b") + """
     f3, t3, p3 = f + hh * fd2, t + hh * td2, p + hh * pd2
     fd3, td3, pd3 = fd + hh * b3, td + hh * b4, pd + hh * b5
-""" + _STAGE.format(f="f3", t="t3", p="p3", fd="fd3", td="td3", pd="pd3", k="c") + """
+""" + next_load("c")
+        + _STAGE.format(f="f3", t="t3", p="p3", fd="fd3", td="td3", pd="pd3", k="c") + """
     f4, t4, p4 = f + h * fd3, t + h * td3, p + h * pd3
     fd4, td4, pd4 = fd + h * c3, td + h * c4, pd + h * c5
-""" + _STAGE.format(f="f4", t="t4", p="p4", fd="fd4", td="td4", pd="pd4", k="d") + """
+""" + next_load("d")
+        + _STAGE.format(f="f4", t="t4", p="p4", fd="fd4", td="td4", pd="pd4", k="d") + """
     h6, hq, h2 = h / 6.0, h * h / 6.0, hh * h
     return [
         x + h * xd + hq * (a0 + b0 + c0) + h2 * n0,
@@ -203,6 +213,25 @@ def rk4_step(self, s, load, f_dist, noise, h):
         pd + h6 * (a5 + 2.0 * (b5 + c5) + d5),
     ]
 """)
+
+
+RK4_STEP = _rk4_step_text("rk4_step", "load", '''\
+    """One classical RK4 step of length h under `load` (what `load` or `rotor_load` return)
+    and the world force f_dist, both held over the step like the noise (6 accelerations).
+
+    The stages only need the attitude and its rates; the position update of RK4 is then
+    xi + h xi_dot + h^2/6 (a1 + a2 + a3), exactly what the 12-state scheme computes, and an
+    acceleration g_c constant over the step (gravity, linear noise) adds h^2/2 g_c to the
+    position and h g_c to the velocity."""
+''', lagged=False)
+
+RK4_STEP_LAGGED = _rk4_step_text("rk4_step_lagged", "loads", '''\
+    """rk4_step with one load per stage, `loads` = (load_a, load_b, load_c, load_d): the load
+    of the rotor speeds at each RK4 stage when they lag their command (the first-order lag is
+    linear, so its stage values are known before the step; quadcosim.plant.vehicle).
+    The position update xi + h xi_dot + h^2/6 (a1 + a2 + a3) holds for stage accelerations
+    that differ, so it is the same as rk4_step's."""
+''', lagged=True)
 
 
 # --- the design model's maps: quadcosim.controllers.design_model.DesignModel -----------------

@@ -80,10 +80,12 @@ def test_model_description_declares_the_parameter_ranges(plant_fmu):
     assert declared["theta0"] == ("-" + pitch, pitch)
     assert declared["n_substeps"] == ("1", "1000") and declared["noise_seed"] == ("0", None)
     assert set(declared) == {"m", "l", "b", "k_tau", "g", "alpha", "Omega2_max", "theta0",
-                             "noise_std_lin", "noise_std_ang", "noise_seed", "n_substeps"}
+                             "noise_std_lin", "noise_std_ang", "noise_seed", "n_substeps",
+                             "tau_rotor"}
 
 
-@pytest.mark.parametrize("parameters", [{}, NOISY, dict(m=2.0, alpha=0.07, n_substeps=3)])
+@pytest.mark.parametrize("parameters", [{}, NOISY, dict(m=2.0, alpha=0.07, n_substeps=3),
+                                        dict(tau_rotor=0.02, n_substeps=2)])
 def test_fmu_trajectory_equals_the_in_process_model(plant_fmu, parameters):
     through_fmi = fmu_trajectory(plant_fmu, 2000, **parameters)
     in_process = model_trajectory(2000, **parameters)
@@ -145,6 +147,7 @@ def test_outputs_during_initialization_show_the_initial_state(plant_fmu):
     ("n_substeps", 0, "n_substeps = 0 must lie in [1, 1000]"),
     ("noise_seed", -3, "noise_seed = -3 must be an integer >= 0"),
     ("noise_std_lin", -0.1, "noise_std_lin = -0.1 must be a finite number >= 0"),
+    ("tau_rotor", -0.01, "tau_rotor = -0.01 must be a finite number >= 0"),
 ])
 def test_bad_parameters_fail_initialization_with_their_name(plant_fmu, name, value, expected):
     slave = Slave(plant_fmu, "bad")
