@@ -7,6 +7,7 @@ it completed and, where its settled position error is known, that error is below
 `RECOVERED_M` (a run that ends on its feet far off the path has not recovered).
 """
 
+import itertools
 import json
 import math
 from dataclasses import dataclass
@@ -14,7 +15,7 @@ from pathlib import Path
 
 import numpy as np
 
-from quadcosim.orchestrator.studies.scenarios import LABELS
+from quadcosim.orchestrator.studies.scenarios import LABELS, controller_label
 from quadcosim.orchestrator.studies.sweep.results import RUNS, SWEEP, read_rows
 
 RECOVERED_M = 0.10  # settled RMS position error of a recovered run (the paper run's is 1-2 cm)
@@ -112,16 +113,25 @@ def controller_table(sweep: Sweep) -> dict[str, dict]:
     return table
 
 
-def paired(sweep: Sweep) -> dict | None:
+def every_pair(sweep: Sweep) -> list[dict]:
+    """`paired` for every two controllers of the sweep, in run order (a, b), (a, c), (b, c):
+    each pair on the points (same plant, seed and start) that both ran."""
+    found = (paired(sweep, a, b) for a, b in itertools.combinations(sweep.controllers, 2))
+    return [pair for pair in found if pair is not None]
+
+
+def paired(sweep: Sweep, first: str | None = None, second: str | None = None) -> dict | None:
     """The paired difference first controller - second of the error metric, over the points
     both ran exactly once and both completed: the mean, its bootstrap 95 % confidence interval
-    (percentile, resampled pairs) and the Wilcoxon signed-rank test. None when the sweep has
-    not two controllers or fewer than two pairs."""
+    (percentile, resampled pairs) and the Wilcoxon signed-rank test. Without `first` and
+    `second`, the sweep's two controllers. None when there are not two controllers or fewer
+    than two pairs."""
     from scipy import stats
 
-    if len(sweep.controllers) != 2:
-        return None
-    first, second = sweep.controllers
+    if first is None or second is None:
+        if len(sweep.controllers) != 2:
+            return None
+        first, second = sweep.controllers
     metric = sweep.error_metric
     by_point = [_once_by_point(sweep.of(c)) for c in (first, second)]
     points = sorted(set(by_point[0]) & set(by_point[1]), key=int)
@@ -234,10 +244,10 @@ def write_report(folder: Path) -> list[Path]:
     sweep = load(folder)
     if not sweep.rows:
         return []
-    table, pair = controller_table(sweep), paired(sweep)
+    table, pairs = controller_table(sweep), every_pair(sweep)
     dimensions, axes = by_dimension(sweep), grid_axes(sweep)
     written = _figures(sweep, dimensions, axes)
-    summary = {"controllers": table, "paired": pair, "by_dimension": dimensions,
+    summary = {"controllers": table, "paired": pairs, "by_dimension": dimensions,
                "recovered_below_m": RECOVERED_M}
     if axes:
         summary["basin"] = {c: _basin(sweep, c, axes) for c in sweep.controllers}
@@ -249,7 +259,7 @@ def write_report(folder: Path) -> list[Path]:
     path.write_text(_table_md(table), encoding="utf-8")
     written.append(path)
     path = Path(folder) / "report.md"
-    path.write_text(_report_md(sweep, table, pair, dimensions, summary.get("basin"), written),
+    path.write_text(_report_md(sweep, table, pairs, dimensions, summary.get("basin"), written),
                     encoding="utf-8")
     written.append(path)
     return written
@@ -279,7 +289,7 @@ def _basin(sweep: Sweep, controller: str, axes: tuple[str, str]) -> dict:
 
 
 def _label(controller: str) -> str:
-    return LABELS.get(controller, controller)
+    return LABELS.get(controller, controller_label(controller))
 
 
 def _figures(sweep: Sweep, dimensions: dict, axes: tuple[str, str] | None) -> list[Path]:
@@ -360,7 +370,7 @@ def _table_md(table: dict) -> str:
     return "\n".join(lines) + "\n"
 
 
-def _report_md(sweep: Sweep, table: dict, pair: dict | None, dimensions: dict,
+def _report_md(sweep: Sweep, table: dict, pairs: list[dict], dimensions: dict,
                basin: dict | None, figures: list[Path]) -> str:
     metric = sweep.error_metric
     text = [f"# Sweep report: {sweep.folder.name}", "",
@@ -375,7 +385,7 @@ def _report_md(sweep: Sweep, table: dict, pair: dict | None, dimensions: dict,
         if "median" in e:
             sentence += f"; median error {100 * e['median']:.2f} cm"
         text.append(sentence + ".")
-    if pair:
+    for pair in pairs:
         text += ["", _paired_sentence(pair)]
     for name, per in dimensions.items():
         text += ["", f"Against `{name}`: " + "; ".join(

@@ -27,6 +27,8 @@ EXAMPLES = {
       --output results/seeds
   quadcosim sweep --vary plant.x0=-3:3:11 --vary plant.y0=-3:3:11 --stop-time 20 \\
       --output results/basin                 # both laws, a 121-point grid each
+  quadcosim sweep --controller idapbc,backstepping,mine/Mine.fmu --stop-time 12 \\
+      --vary plant.tau_rotor=0,0.02 --output results/lag   # three laws, with a rotor lag
   quadcosim sweep my_sweep.json --workers 2 --output results/mine
   quadcosim sweep my_sweep.json --scheduler tcp://10.0.0.5:8786 --output results/mine
   quadcosim sweep --resume --output results/mine   # runs what an interrupted sweep misses
@@ -44,8 +46,10 @@ def add_commands(command: Callable[[str, str], argparse.ArgumentParser]) -> None
     sweep.epilog = EXAMPLES["sweep"]
     sweep.add_argument("spec", nargs="?", type=Path, help="a sweep spec JSON file "
                        "(docs/sweeps.md); the options below add to it or replace its keys")
-    sweep.add_argument("--controller", choices=["idapbc", "backstepping", "both"],
-                       help="the laws to run (default: the spec's, else both)")
+    sweep.add_argument("--controller", action="append", metavar="NAME|FILE.fmu,...",
+                       help="the laws to run: idapbc, backstepping, both, or the path of a "
+                       "controller FMU; several separated by commas, or repeated (default: "
+                       "the spec's, else both)")
     sweep.add_argument("--scenario", type=Path, help="scenario JSON (default: the paper's)")
     sweep.add_argument("--stop-time", type=float, help="stop time of every run in s")
     sweep.add_argument("--vary", action="append", default=[], metavar="INST.PARAM=VALUES",
@@ -89,7 +93,8 @@ def _spec_data(args: argparse.Namespace) -> dict:
     if args.resume and not given and recorded.is_file():
         return json.loads(recorded.read_text(encoding="utf-8"))["spec"]
     data = load_spec_file(args.spec) if args.spec else {}
-    options = {"controller": args.controller, "stop_time": args.stop_time, "seeds": args.seeds,
+    controllers = ",".join(args.controller) if args.controller else None
+    options = {"controller": controllers, "stop_time": args.stop_time, "seeds": args.seeds,
                "seed": args.seed, "scenario": str(args.scenario) if args.scenario else None}
     data.update({k: v for k, v in options.items() if v is not None})
     problems = []

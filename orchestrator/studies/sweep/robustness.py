@@ -150,7 +150,7 @@ def _seeds_sentence(table: dict) -> str:
     parts = [f"{_label(c)}: median settled error {100 * e['median']:.2f} cm over "
              f"{e['completed']} completed runs of {e['runs']}"
              for c, e in table["controllers"].items() if "median" in e]
-    pair = table.get("paired")
+    pair = next(iter(table.get("paired") or []), None)  # the one pair of the two laws
     if not pair:
         return "; ".join(parts) + "."
     p, (low, high) = pair["wilcoxon_p"], pair["ci95"]

@@ -32,7 +32,12 @@ from quadcosim.orchestrator.engine.fmu import forget_removed_resource_folders
 from quadcosim.orchestrator.engine.master import Master, Observer, RunResult
 from quadcosim.orchestrator.studies.batch import study_system
 from quadcosim.orchestrator.studies.metrics import TrackingMetrics
-from quadcosim.orchestrator.studies.scenarios import BLOCKS, CONTROLLERS, load_scenario
+from quadcosim.orchestrator.studies.scenarios import (
+    BLOCKS,
+    CONTROLLERS,
+    controller_fmu,
+    load_scenario,
+)
 from quadcosim.orchestrator.studies.sweep.results import (
     RUNS,
     STATUSES,
@@ -227,8 +232,9 @@ def versions() -> dict[str, str]:
 
 def fmu_hashes(fmu_dir: Path, controllers: tuple[str, ...]) -> dict[str, str]:
     """SHA-256 of every FMU a sweep runs, by file name."""
-    files = [*BLOCKS.values(), *(CONTROLLERS[c] for c in controllers)]
-    return {f: hashlib.sha256((Path(fmu_dir) / f).read_bytes()).hexdigest() for f in files}
+    files = {**{f: Path(fmu_dir) / f for f in BLOCKS.values()},
+             **{CONTROLLERS.get(c, c): controller_fmu(c, Path(fmu_dir)) for c in controllers}}
+    return {name: hashlib.sha256(path.read_bytes()).hexdigest() for name, path in files.items()}
 
 
 @dataclass

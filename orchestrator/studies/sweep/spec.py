@@ -41,6 +41,8 @@ from quadcosim.orchestrator.studies.scenarios import (
     CONTROLLERS,
     PAPER,
     ScenarioError,
+    controller_fmu,
+    controller_label,
     load_scenario,
 )
 
@@ -375,13 +377,26 @@ def _plain_source(data: dict) -> dict:
 
 
 def _controllers(choice, problems: list[str]) -> tuple[str, ...]:
-    valid = [*CONTROLLERS, "both"]
-    if choice == "both":
-        return tuple(CONTROLLERS)
-    if choice in CONTROLLERS:
-        return (choice,)
-    problems.append(f"controller {choice!r} is not one of {', '.join(valid)}")
-    return ()
+    """The controllers of `choice`: "both", a built-in's name, the path of a controller .fmu,
+    several of these separated by commas, or a list of them; in the order given, once each."""
+    items = choice if isinstance(choice, list) else [choice]
+    if not all(isinstance(item, str) for item in items):
+        problems.append(f"controller {choice!r}: give a name, an .fmu path or a list of them")
+        return ()
+    named = [part.strip() for item in items for part in item.split(",") if part.strip()]
+    chosen = tuple(dict.fromkeys(c for part in named
+                                 for c in (CONTROLLERS if part == "both" else (part,))))
+    unknown = [c for c in chosen if c not in CONTROLLERS and not c.lower().endswith(".fmu")]
+    problems += [f"controller {c!r} is not one of {', '.join([*CONTROLLERS, 'both'])}, nor "
+                 "the path of a controller .fmu" for c in unknown]
+    if not chosen:
+        problems.append(f"controller {choice!r} names no controller")
+    labels = [controller_label(c) for c in chosen]
+    if len(set(labels)) < len(labels):
+        problems.append(f"controllers {', '.join(chosen)}: two share the name "
+                        f"{', '.join(sorted({x for x in labels if labels.count(x) > 1}))} in "
+                        "runs.csv and the report; rename one FMU")
+    return () if unknown else chosen
 
 
 def _is_number(value) -> bool:
@@ -516,11 +531,15 @@ class _Catalog:
     def __init__(self, fmu_dir: Path, controllers: tuple[str, ...], problems: list[str]):
         self.controllers, self.fmu_dir = controllers, fmu_dir
         self.interfaces = {}
-        for name, file in {**BLOCKS, **{c: CONTROLLERS[c] for c in controllers}}.items():
+        self.files = {**{name: fmu_dir / file for name, file in BLOCKS.items()},
+                      **{c: controller_fmu(c, fmu_dir) for c in controllers}}
+        for name, path in self.files.items():
             try:
-                interface = read_interface(fmu_dir / file)
+                interface = read_interface(path)
             except InterfaceError as error:
-                problems.append(f"{error} (run `make fmus`)")
+                built_in = name in BLOCKS or name in CONTROLLERS
+                problems.append(f"{error} (run `make fmus`)" if built_in
+                                else f"controller {name}: {error}")
                 continue
             self.interfaces[name] = {v.name: v for v in interface.of_causality("parameter")}
         self.controller_parameters = {c: set(self.interfaces.get(c, {}))
@@ -540,8 +559,7 @@ class _Catalog:
         known = sorted({p for o in owners for p in self.interfaces[o]})
         close = difflib.get_close_matches(parameter, known, n=3)
         hint = f"; did you mean {', '.join(close)}?" if close else ""
-        files = {**BLOCKS, **CONTROLLERS}
-        where = " or ".join(files[o] for o in owners)
+        where = " or ".join(self.files[o].name for o in owners)
         others = [c for c in CONTROLLERS if c not in owners and instance == "controller"
                   and _has_parameter(self.fmu_dir / CONTROLLERS[c], parameter)]
         if others:
