@@ -9,7 +9,7 @@ STAMP  := $(VENV)/.installed
 
 help:
 	@echo "make demo          the paper study (make study) and its flight animation, results/paper/flight.gif"
-	@echo "make study         the paper study: both controllers, figures, table, report in results/paper/"
+	@echo "make study         the paper study: IDA-PBC, backstepping, Lee; figures, table, report in results/paper/"
 	@echo "make venv          project-local .venv (uv) with quadcosim installed editable + dev extras"
 	@echo "make fmus          build every FMU into fmus/ and validate it"
 	@echo "make test          venv + fmus, then the whole test suite"
@@ -49,8 +49,10 @@ test: $(STAMP) fmus
 lint: $(STAMP)
 	$(PY) -m ruff check .
 
+# The paper's two laws and the third of examples/, as the README's table compares them.
 study: $(STAMP) fmus
-	$(PY) -m quadcosim study --output results/paper
+	$(PY) -m quadcosim study --controller idapbc --controller backstepping \
+	  --controller fmus/LeeGeometric.fmu --output results/paper
 
 # A short GIF of the two runs of the study: 50 frames of 720 x 400 px.
 demo: study
