@@ -11,6 +11,7 @@ import math
 import random
 from collections.abc import Sequence
 
+from quadcosim.errors import SetupError
 from quadcosim.plant.dynamics import QUIET, QuadrotorDynamics
 from quadcosim.plant.parameters import PITCH_LIMIT, PlantParameters
 from quadcosim.quantity import require_valid
@@ -22,8 +23,9 @@ class LeftDomain(Exception):
     """The state left the domain where the model is defined (|theta| >= 89 deg, non-finite)."""
 
 
-class LagTooFast(ValueError):
-    """The rotor lag is faster than the RK4 sub-step can follow (sub-step > tau_rotor)."""
+class LagTooFast(SetupError):
+    """The rotor lag is faster than the RK4 sub-step can follow (sub-step > tau_rotor): a
+    parameter that does not fit the step."""
 
 
 class Quadrotor:

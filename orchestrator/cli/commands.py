@@ -17,6 +17,7 @@ import signal
 import sys
 import tempfile
 import traceback
+from dataclasses import replace
 from pathlib import Path
 
 from fmpy.validation import validate_fmu
@@ -51,6 +52,7 @@ from quadcosim.orchestrator.studies.metrics import SETTLED_AFTER, SETTLED_FOR
 from quadcosim.orchestrator.studies.run import Outcome, interactive, run_system
 from quadcosim.orchestrator.studies.scenarios import (
     CONTROLLERS,
+    DEFAULT_BLOCKS,
     PAPER,
     Scenario,
     ScenarioError,
@@ -58,6 +60,7 @@ from quadcosim.orchestrator.studies.scenarios import (
     controller_label,
     load_scenario,
 )
+from quadcosim.orchestrator.studies.scenarios.blocks import parse_map_options
 from quadcosim.orchestrator.studies.sweep.cli import add_commands as add_sweep_commands
 from quadcosim.orchestrator.studies.sweep.cli import cmd_sweep, cmd_sweep_report
 
@@ -175,6 +178,24 @@ def _add_system_options(p: argparse.ArgumentParser) -> None:
                    help="override a parameter (repeatable)")
     p.add_argument("--fmu-dir", type=path_argument, default=None,
                    help="where the built FMUs of the paper loop are (default: fmus)")
+    add_block_options(p)
+
+
+def add_block_options(p: argparse.ArgumentParser) -> None:
+    """--plant, --reference, --disturbance (a built-in name or an FMU path) and --map."""
+    for role, default in DEFAULT_BLOCKS.items():
+        p.add_argument(f"--{role}", metavar="NAME|FILE.fmu", default=None,
+                       help=f"{role} of the paper loop: {default} (default) or the path of "
+                       f"a {role} FMU with the loop's signal names (or a --map)")
+    p.add_argument("--map", action="append", default=[], metavar="BLOCK=FILE.json",
+                   help="a mapping file fitting a block FMU's names to the loop's "
+                   "(docs/your-controller.md; repeatable, one per block)")
+
+
+def block_choices(args: argparse.Namespace) -> tuple[dict[str, str], dict[str, Path]]:
+    """The --plant/--reference/--disturbance choices given, and the --map files by block."""
+    blocks = {role: getattr(args, role) for role in DEFAULT_BLOCKS if getattr(args, role)}
+    return blocks, parse_map_options(args.map)
 
 
 def _version() -> str:
@@ -250,6 +271,7 @@ def build_parser() -> argparse.ArgumentParser:
                        help="where the FMUs are (built there when missing or stale)")
     study.add_argument("--output", type=path_argument, default=Path("results/paper"))
     study.add_argument("--quiet", action="store_true", help="no progress display")
+    add_block_options(study)
 
     plot = command("plot", "redraw the study's figures from results.csv and summary.json of "
                    "earlier runs")
@@ -298,8 +320,11 @@ def system_from_args(args: argparse.Namespace) -> tuple[System, Scenario]:
     scenario = load_scenario(args.scenario)
     if getattr(args, "system", None):
         scenario_given = args.scenario.resolve() != PAPER.resolve() or None
+        blocks, mappings = block_choices(args)
         for option, value in (("--controller", args.controller), ("--fmu-dir", args.fmu_dir),
-                              ("--scenario", scenario_given)):
+                              ("--scenario", scenario_given),
+                              *((f"--{role}", choice) for role, choice in blocks.items()),
+                              ("--map", mappings or None)):
             if value is not None:
                 raise UsageError(f"{option} chooses for the paper loop; {args.system} runs the "
                                  "components it holds, with their FMUs (leave out one or the "
@@ -307,7 +332,8 @@ def system_from_args(args: argparse.Namespace) -> tuple[System, Scenario]:
         contents = read_ssp_contents(args.system)  # the SSD parsed once per command
         system, args.recorded_algorithm = contents.system, contents.algorithm
     else:
-        system = closed_loop(scenario, args.fmu_dir, args.controller)  # None: the project's
+        system = closed_loop(scenario, args.fmu_dir, args.controller,  # None: the project's
+                             *block_choices(args))
     system = system.with_parameters(parse_assignments(args.set))
     changes = {}
     if getattr(args, "stop_time", None) is not None:
@@ -595,9 +621,12 @@ def cmd_study(args: argparse.Namespace) -> int:
         raise UsageError(f"--controller: two controllers would share a run folder "
                          f"({', '.join(labels)}); rename one FMU")
     # Checked before the output folder is made: a study refused leaves none behind.
-    check_study(load_scenario(args.scenario), args.fmu_dir, overrides, args.stop_time,
-                controllers)
-    outcome = run_study(args.scenario, args.fmu_dir, output_folder(args.output), overrides,
+    blocks, mappings = block_choices(args)
+    scenario = load_scenario(args.scenario)
+    scenario = replace(scenario, blocks={**scenario.blocks, **blocks},
+                       mappings={**scenario.mappings, **mappings})
+    check_study(scenario, args.fmu_dir, overrides, args.stop_time, controllers)
+    outcome = run_study(scenario, args.fmu_dir, output_folder(args.output), overrides,
                         args.stop_time, progress=not args.quiet and interactive(),
                         controllers=controllers)
     print((args.output / "table.md").read_text(), end="")

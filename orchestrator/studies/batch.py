@@ -30,13 +30,15 @@ from quadcosim.orchestrator.engine.fmu import end_process
 from quadcosim.orchestrator.engine.master import Observer
 from quadcosim.orchestrator.engine.recorder import Progress
 from quadcosim.orchestrator.engine.system import System
+from quadcosim.orchestrator.studies.loop_columns import add_loop_columns
 from quadcosim.orchestrator.studies.run import run_system
 from quadcosim.orchestrator.studies.scenarios import (
     Scenario,
+    as_scenario,
     closed_loop,
     controller_label,
     for_controller,
-    load_scenario,
+    mapped_columns,
 )
 
 STOP_GRACE_S = 30.0  # how long interrupted workers get to finish their files
@@ -69,14 +71,16 @@ def study_system(scenario: Scenario, fmu_dir: Path, controller: str, overrides: 
     return system if stop is None else system.with_experiment(stop=stop)
 
 
-def run_one(scenario_path: str, controller: str, fmu_dir: str, out_dir: str, overrides: dict,
-            stop: float | None, observers: Sequence[Observer] = ()) -> dict:
+def run_one(scenario_path: "str | Scenario", controller: str, fmu_dir: str, out_dir: str,
+            overrides: dict, stop: float | None, observers: Sequence[Observer] = ()) -> dict:
     """One controller's run into out_dir/<its label>/ (a built-in's name, an FMU's stem);
     returns its summary."""
-    scenario = load_scenario(Path(scenario_path))
+    scenario = as_scenario(scenario_path)
     system = study_system(scenario, Path(fmu_dir), controller, overrides, stop)
-    outcome = run_system(system, Path(out_dir) / controller_label(controller), scenario.algorithm,
-                         scenario.output_interval, observers=list(observers))
+    run_dir = Path(out_dir) / controller_label(controller)
+    outcome = run_system(system, run_dir, scenario.algorithm, scenario.output_interval,
+                         observers=list(observers))
+    add_loop_columns(run_dir / "results.csv", mapped_columns(scenario, fmu_dir, controller))
     return outcome.summary
 
 
@@ -127,12 +131,13 @@ def _picklable(error: Exception) -> Exception:
     return error
 
 
-def run_controllers(scenario_path: Path, controllers: tuple[str, ...], fmu_dir: Path,
+def run_controllers(scenario_path: "Path | Scenario", controllers: tuple[str, ...], fmu_dir: Path,
                     out_dir: Path, overrides: dict, stop: float | None,
                     labels: dict[str, str] | None = None) -> dict[str, dict]:
     """Every controller's run (summaries by controller); `labels` turns on a progress line.
     After a Ctrl-C the runs not yet started are left out."""
-    args = [(str(scenario_path), c, str(fmu_dir), str(out_dir), overrides, stop)
+    scenario = scenario_path if isinstance(scenario_path, Scenario) else str(scenario_path)
+    args = [(scenario, c, str(fmu_dir), str(out_dir), overrides, stop)
             for c in controllers]
     parallel = (min(len(controllers), os.cpu_count() or 1) >= 2 and hasattr(os, "setpgrp")
                 and threading.current_thread() is threading.main_thread())

@@ -30,8 +30,8 @@ from quadcosim.orchestrator.studies.scenarios import (
     LABELS,
     PAPER,
     Scenario,
+    as_scenario,
     controller_label,
-    load_scenario,
     pulse_onsets,
 )
 
@@ -137,7 +137,7 @@ def check_study(scenario: Scenario, fmu_dir: Path, overrides: dict, stop: float 
         Master(system, scenario.algorithm, scenario.output_interval)
 
 
-def run_study(scenario_path: Path = PAPER, fmu_dir: Path = Path("fmus"),
+def run_study(scenario_path: "Path | Scenario" = PAPER, fmu_dir: Path = Path("fmus"),
               out_dir: Path = Path("results/paper"), overrides: dict | None = None,
               stop: float | None = None, progress: bool = True,
               echo: Callable[[str], object] = print,
@@ -148,7 +148,7 @@ def run_study(scenario_path: Path = PAPER, fmu_dir: Path = Path("fmus"),
     wall0 = clock.perf_counter()
     ensure_fmus(fmu_dir, echo)
     out_dir = Path(out_dir)
-    check_study(load_scenario(scenario_path), fmu_dir, overrides or {}, stop, controllers)
+    check_study(as_scenario(scenario_path), fmu_dir, overrides or {}, stop, controllers)
     out_dir.mkdir(parents=True, exist_ok=True)
     # SIGTERM, SIGHUP: stopped as by Ctrl-C, which the batch forwards to the runs' processes.
     with folder_lock(out_dir, "quadcosim study"), terminate_as_ctrl_c():
@@ -156,9 +156,9 @@ def run_study(scenario_path: Path = PAPER, fmu_dir: Path = Path("fmus"),
                          wall0, controllers)
 
 
-def _study_in(scenario_path: Path, fmu_dir: Path, out_dir: Path, overrides: dict | None,
-              stop: float | None, progress: bool, echo: Callable[[str], object],
-              wall0: float, controllers: tuple[str, ...]) -> dict:
+def _study_in(scenario_path: "Path | Scenario", fmu_dir: Path, out_dir: Path,
+              overrides: dict | None, stop: float | None, progress: bool,
+              echo: Callable[[str], object], wall0: float, controllers: tuple[str, ...]) -> dict:
     """The runs, figures, table and report into the output folder, which run_study holds
     (FolderInUseError for another live study there); stopped by Ctrl-C, SIGTERM or SIGHUP it
     raises KeyboardInterrupt, the runs' files kept."""
@@ -173,7 +173,7 @@ def _study_in(scenario_path: Path, fmu_dir: Path, out_dir: Path, overrides: dict
                                 else "interrupted before any run had begun")
     run_dirs = {controller_label(c): out_dir / controller_label(c) for c in controllers}
     failed = {c: s["message"] for c, s in summaries.items() if s["status"] != "completed"}
-    scenario = load_scenario(scenario_path)
+    scenario = as_scenario(scenario_path)
     if stop is not None:
         scenario = replace(scenario, experiment=replace(scenario.experiment, stop=stop))
     as_run = parameters_as_run(scenario, fmu_dir, overrides or {})

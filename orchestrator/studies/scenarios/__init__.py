@@ -2,7 +2,9 @@
 
 reference -> controller -> plant, plant state fed back to the controller, force pulses into
 the plant's disturbance inputs. Signals are wired by name from the FMUs' own interfaces (the
-blocks share one vocabulary), so the orchestrator needs no import of the blocks.
+blocks share one vocabulary), so the orchestrator needs no import of the blocks. Any block may
+be an FMU of one's own, given by path, its names fitted to the loop's by a mapping file
+(scenarios.blocks).
 """
 
 import json
@@ -15,17 +17,26 @@ from quadcosim.errors import SetupError
 from quadcosim.orchestrator.engine.inputs import file_problem, is_double, looks_numeric
 from quadcosim.orchestrator.engine.interface import InterfaceError, read_interface
 from quadcosim.orchestrator.engine.schedule import ALGORITHMS
-from quadcosim.orchestrator.engine.system import Component, Connection, Endpoint, Experiment, System
+from quadcosim.orchestrator.engine.system import Component, Experiment, System
+from quadcosim.orchestrator.studies.scenarios.blocks import (
+    BUILT_IN,
+    CONTROLLERS,
+    DEFAULT_BLOCKS,
+    ROLES,
+    BlockError,
+    block_fmu,
+    is_built_in,
+    loop_columns,
+    wire_loop,
+)
 
 PAPER = Path(__file__).with_name("paper.json")
-CONTROLLERS = {"idapbc": "IdaPbcController.fmu", "backstepping": "BacksteppingController.fmu"}
 LABELS = {"idapbc": "IDA-PBC", "backstepping": "backstepping"}  # as tables and figures say
 BLOCKS = {"reference": "ReferenceTrajectory.fmu", "plant": "QuadrotorPlant.fmu",
           "disturbance": "ForcePulses.fmu"}
-PULSE_WIRING = (("F_x", "F_dist_x"), ("F_y", "F_dist_y"), ("F_z", "F_dist_z"))
 MAX_SCENARIO_BYTES = 1 << 20  # a scenario is a page of settings; more is not one
 SCENARIO_KEYS = {"name", "description", "controller", "algorithm", "experiment",
-                 "output_interval", "parameters"}
+                 "output_interval", "parameters", *DEFAULT_BLOCKS, "mapping"}
 
 
 def pulse_onsets(disturbance: dict, experiment: Experiment) -> list[tuple[str, float]]:
@@ -51,7 +62,8 @@ class Scenario:
     name : str
         The scenario's name (the file's stem when the file names none).
     controller : str
-        The default controller of `closed_loop`, one of CONTROLLERS; default "idapbc".
+        The default controller of `closed_loop`, one of CONTROLLERS or the path of a
+        controller FMU; default "idapbc".
     algorithm : str
         The master algorithm, "gauss-seidel" (default) or "jacobi".
     experiment : Experiment
@@ -62,6 +74,11 @@ class Scenario:
         Block ("reference", "controller", "plant", "disturbance") -> {parameter: value}.
     description : str
         What the scenario is, in words.
+    blocks : dict of str to str
+        "reference", "plant", "disturbance" -> a built-in name or an FMU path (default: the
+        project's own, DEFAULT_BLOCKS).
+    mappings : dict of str to str
+        Block -> the mapping file that fits its FMU's names to the loop's.
     """
 
     name: str
@@ -71,6 +88,8 @@ class Scenario:
     output_interval: float = 0.01
     parameters: dict[str, dict] = field(default_factory=dict)
     description: str = ""
+    blocks: dict[str, str] = field(default_factory=dict)
+    mappings: dict[str, str] = field(default_factory=dict)
 
 
 def load_scenario(path: Path = PAPER) -> Scenario:
@@ -98,12 +117,41 @@ def load_scenario(path: Path = PAPER) -> Scenario:
     problems = scenario_problems(data)
     if problems:
         raise ScenarioError(f"{path}: " + "; ".join(problems))
+    def beside(choice: str, role: str) -> str:
+        """A file named in the scenario, relative to the scenario's folder."""
+        return choice if is_built_in(role, choice) else str(path.parent / choice)
+
     return Scenario(
-        name=data.get("name", path.stem), controller=data.get("controller", "idapbc"),
+        name=data.get("name", path.stem),
+        controller=beside(data.get("controller", "idapbc"), "controller"),
         algorithm=data.get("algorithm", "gauss-seidel"),
         experiment=Experiment(**{k: float(v) for k, v in data.get("experiment", {}).items()}),
         output_interval=float(data.get("output_interval", 0.01)),
-        parameters=data.get("parameters", {}), description=data.get("description", ""))
+        parameters=data.get("parameters", {}), description=data.get("description", ""),
+        blocks={role: beside(data[role], role) for role in DEFAULT_BLOCKS if role in data},
+        mappings={role: str(path.parent / file)
+                  for role, file in data.get("mapping", {}).items()})
+
+
+def as_scenario(scenario: "Scenario | str | Path") -> Scenario:
+    """A scenario given as itself or as its file (what a study's worker processes get).
+
+    Parameters
+    ----------
+    scenario : Scenario, str or Path
+        The scenario, or the path of its JSON file.
+
+    Returns
+    -------
+    Scenario
+        It, or `load_scenario` of the file.
+
+    Raises
+    ------
+    ScenarioError
+        As `load_scenario` does.
+    """
+    return scenario if isinstance(scenario, Scenario) else load_scenario(Path(scenario))
 
 
 def _read_json(path: Path) -> object:
@@ -153,9 +201,22 @@ def scenario_problems(data: object) -> list[str]:
     for key in ("name", "description"):
         if not isinstance(data.get(key, ""), str):
             problems.append(f"{key!r} must be a string, got {data[key]!r}")
-    for key, valid in (("controller", CONTROLLERS), ("algorithm", ALGORITHMS)):
-        if key in data and (not isinstance(data[key], str) or data[key] not in valid):
-            problems.append(f"{key} {data[key]!r} is not one of {', '.join(valid)}")
+    if "algorithm" in data and (not isinstance(data["algorithm"], str)
+                                or data["algorithm"] not in ALGORITHMS):
+        problems.append(f"algorithm {data['algorithm']!r} is not one of {', '.join(ALGORITHMS)}")
+    for role in ("controller", *DEFAULT_BLOCKS):
+        choice = data.get(role)
+        if choice is not None and not (isinstance(choice, str) and (
+                is_built_in(role, choice) or choice.lower().endswith(".fmu"))):
+            problems.append(f"{role} {choice!r} is not one of {', '.join(BUILT_IN[role])}, nor "
+                            f"the path of a {role} .fmu")
+    mapping = data.get("mapping", {})
+    if not (isinstance(mapping, dict) and all(
+            isinstance(key, str) and key.isidentifier() and isinstance(file, str)
+            for key, file in mapping.items())):
+        problems.append(f"'mapping' maps blocks ({', '.join(ROLES)}, or a controller FMU's "
+                        f"stem) to mapping files (JSON, docs/your-controller.md); got "
+                        f"{mapping!r}")
     experiment = data.get("experiment", {})
     if not isinstance(experiment, dict):
         problems.append(f"'experiment' must be an object {{start, stop, step}} (seconds), got "
@@ -186,14 +247,6 @@ def _parameter_problems(parameters) -> list[str]:
                  for name, value in values.items() if isinstance(value, str)
                  and looks_numeric(value) and not is_double(value)]
     return problems
-
-
-def wire_by_name(source: Component, target: Component) -> list[Connection]:
-    """source.n -> target.n for every output n of source that is an input of target."""
-    outputs = read_interface(source.fmu).of_causality("output")
-    inputs = {v.name for v in read_interface(target.fmu).of_causality("input")}
-    return [Connection(Endpoint(source.name, v.name), Endpoint(target.name, v.name))
-            for v in outputs if v.name in inputs]
 
 
 def controller_fmu(controller: str | Path, fmu_dir: Path) -> Path:
@@ -238,15 +291,6 @@ def for_controller(values: dict, controller: str | Path, fmu_dir: Path) -> dict:
     return {n: v for n, v in values.items() if n in mine or n not in theirs}
 
 
-def unwired_inputs(component: Component, connections: list[Connection],
-                   offered: list[str]) -> list[str]:
-    """One problem per input of `component` that no connection feeds."""
-    fed = {c.target.variable for c in connections if c.target.component == component.name}
-    inputs = [v.name for v in read_interface(component.fmu).of_causality("input")]
-    return [f"{component.name} input {name!r} is fed by no signal of the loop, which offers "
-            f"{', '.join(offered)}" for name in inputs if name not in fed]
-
-
 def default_fmu_dir() -> Path:
     """Where the project's FMUs are when no folder is given.
 
@@ -263,7 +307,8 @@ def default_fmu_dir() -> Path:
 
 
 def closed_loop(scenario: Scenario, fmu_dir: Path | None = None,
-                controller: str | None = None) -> System:
+                controller: str | Path | None = None, blocks: dict | None = None,
+                mappings: dict | None = None) -> System:
     """The study's block diagram as a System.
 
     Parameters
@@ -273,49 +318,93 @@ def closed_loop(scenario: Scenario, fmu_dir: Path | None = None,
     fmu_dir : Path, optional
         The folder of the built FMUs; default `default_fmu_dir()`.
     controller : str or Path, optional
-        One of CONTROLLERS, or the path of a controller FMU that speaks the loop's signal
-        names; default the scenario's.
+        One of CONTROLLERS, or the path of a controller FMU; default the scenario's.
+    blocks : dict of str to str or Path, optional
+        "reference", "plant", "disturbance" -> a built-in name or an FMU path, over the
+        scenario's choices (default: the project's own blocks).
+    mappings : dict of str to Path, optional
+        Block -> mapping file (JSON: its name -> the loop's name, optionally with gain and
+        offset), over the scenario's.
 
     Returns
     -------
     System
-        Reference, controller, plant and disturbance, wired by signal name.
+        Reference, controller, plant and disturbance, wired by the loop's signal names.
 
     Raises
     ------
     ScenarioError
-        For an unknown controller, a missing FMU, or a controller whose inputs the loop does
-        not feed (or that leaves a plant input unfed), each named.
+        For an unknown block, a missing FMU, a mapping that does not fit, or a block whose
+        inputs the loop does not feed (or that leaves an input of another unfed), each named
+        with the mapping entry that would fix it.
     """
-    fmu_dir = default_fmu_dir() if fmu_dir is None else fmu_dir
+    fmu_dir = Path(default_fmu_dir() if fmu_dir is None else fmu_dir)
     controller = controller or scenario.controller
-    fmu_dir = Path(fmu_dir)
-    files = {**{n: fmu_dir / f for n, f in BLOCKS.items()},
-             "controller": controller_fmu(controller, fmu_dir)}
-    components = {name: Component(name, file, dict(scenario.parameters.get(name, {})))
-                  for name, file in files.items()}
-    missing = [str(c.fmu) for c in components.values() if not Path(c.fmu).exists()]
-    if missing:
-        raise ScenarioError(f"FMU file(s) {', '.join(missing)} do not exist (run `make fmus`)")
+    components, built_in, mappings = _blocks_of(scenario, fmu_dir, controller, blocks,
+                                                mappings)
     ctrl = components["controller"]
     ctrl.parameters = for_controller(ctrl.parameters, controller, fmu_dir)
-    ref, ctrl, plant, dist = (components[n] for n in ("reference", "controller", "plant",
-                                                       "disturbance"))
     try:
-        connections = (wire_by_name(ref, ctrl) + wire_by_name(plant, ctrl)
-                       + wire_by_name(ctrl, plant))
-        offered = [v.name for block in (ref, plant)
-                   for v in read_interface(block.fmu).of_causality("output")]
-        problems = unwired_inputs(ctrl, connections, offered)
-        problems += unwired_inputs(plant, connections + [
-            Connection(Endpoint("disturbance", a), Endpoint("plant", b))
-            for a, b in PULSE_WIRING], ["Omega2_1..4 from the controller"])
+        connections = wire_loop(components, built_in, mappings, fmu_dir)
+    except BlockError as error:
+        raise ScenarioError(str(error)) from None
     except InterfaceError as error:
         raise ScenarioError(f"{error} (run `make fmus` to rebuild the project's FMUs)") from None
-    if problems:
-        raise ScenarioError(f"controller {ctrl.fmu} does not fit the loop:\n  - "
-                            + "\n  - ".join(problems))
-    connections += [Connection(Endpoint("disturbance", a), Endpoint("plant", b))
-                    for a, b in PULSE_WIRING]
-    return System([ref, ctrl, plant, dist], connections, scenario.experiment,
+    return System([components[role] for role in ROLES], connections, scenario.experiment,
                   name=f"{scenario.name}_{controller_label(controller)}")
+
+
+def _blocks_of(scenario: Scenario, fmu_dir: Path, controller: str | Path,
+               blocks: dict | None, mappings: dict | None) -> tuple[dict, dict, dict]:
+    """The loop's components by role, whether each is built in, and the mapping files."""
+    choices = {**DEFAULT_BLOCKS, **scenario.blocks, **(blocks or {}), "controller": controller}
+    try:
+        files = {role: block_fmu(role, choices[role], fmu_dir) for role in ROLES}
+    except BlockError as error:
+        raise ScenarioError(str(error)) from None
+    components = {role: Component(role, files[role], dict(scenario.parameters.get(role, {})))
+                  for role in ROLES}
+    missing = [str(c.fmu) for c in components.values() if not Path(c.fmu).exists()]
+    if missing:
+        raise ScenarioError(f"FMU file(s) {', '.join(missing)} do not exist (run `make fmus` "
+                            "for the project's own)")
+    built_in = {role: is_built_in(role, choices[role]) for role in ROLES}
+    given = {**scenario.mappings, **(mappings or {})}
+    return components, built_in, _mappings_of(given, controller, built_in)
+
+
+def mapped_columns(scenario: Scenario, fmu_dir: Path,
+                   controller: str | Path) -> dict[str, tuple[str, object]]:
+    """The loop's signals a mapped block records under its own names (blocks.loop_columns):
+    what a study adds to a run's results.csv so that its figures and metrics read them.
+
+    Parameters
+    ----------
+    scenario : Scenario
+        The scenario, with its blocks and mappings.
+    fmu_dir : Path
+        Where the built-in FMUs are.
+    controller : str or Path
+        The loop's controller.
+
+    Returns
+    -------
+    dict
+        Loop column -> (recorded column, LinearTransformation or None); empty without
+        mapped outputs.
+    """
+    components, _, mappings = _blocks_of(scenario, Path(fmu_dir), controller, None, None)
+    return loop_columns(components, mappings, Path(fmu_dir)) if mappings else {}
+
+
+def _mappings_of(given: dict, controller: str | Path, built_in: dict[str, bool]) -> dict:
+    """The mapping file of each block of this loop: a block's by its role, the controller's
+    by its label (a study of several controllers names each by its FMU's stem) or, for a
+    controller given by path, by the role; a built-in controller takes none."""
+    mappings = {role: given[role] for role in ROLES if role in given and role != "controller"}
+    label = controller_label(controller)
+    if label in given and label not in ROLES:
+        mappings["controller"] = given[label]
+    elif "controller" in given and not built_in["controller"]:
+        mappings["controller"] = given["controller"]
+    return mappings
