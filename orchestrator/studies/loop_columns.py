@@ -3,14 +3,16 @@
 A controller mapped by a mapping file records `controller.w1`, not `controller.Omega2_1`; the
 study's figures and metrics read the loop's names. `add_loop_columns` appends each of them to
 the run's results.csv after the run, computed from the recorded column with the mapping's gain
-and offset (scenarios.mapped_columns), so that the study treats every law alike.
+and offset (scenarios.mapped_columns), so that the study treats every law alike; `LoopView`
+shows them to an observer during a run (a sweep's metrics).
 """
 
 import csv
 import os
 from pathlib import Path
 
-from quadcosim.orchestrator.engine.system import LinearTransformation
+from quadcosim.orchestrator.engine.master import Observer, RunResult
+from quadcosim.orchestrator.engine.system import LinearTransformation, System
 
 
 def add_loop_columns(results: Path,
@@ -49,3 +51,38 @@ def _converted(text: str, transformation: LinearTransformation | None) -> str:
     if transformation is None or text == "":
         return text
     return format(transformation.factor * float(text) + transformation.offset, ".17g")
+
+
+class LoopView(Observer):
+    """An observer that sees a run under the loop's names: the loop's columns of a mapped
+    block (scenarios.mapped_columns) appended to every row, for an observer such as the
+    tracking metrics, which reads the loop's names.
+
+    Parameters
+    ----------
+    observer : Observer
+        The observer to hand the rows on to.
+    columns : dict
+        Loop column -> (recorded column, gain and offset or None).
+    """
+
+    def __init__(self, observer: Observer,
+                 columns: dict[str, tuple[str, LinearTransformation | None]]) -> None:
+        self.observer, self.columns = observer, columns
+        self.added: list[tuple[int, LinearTransformation | None]] = []
+
+    def start(self, system: System, columns: list[str]) -> None:
+        chosen = [(name, columns.index(source), transformation)
+                  for name, (source, transformation) in self.columns.items()
+                  if name not in columns and source in columns]
+        self.added = [(1 + index, transformation) for _, index, transformation in chosen]
+        self.observer.start(system, columns + [name for name, _, _ in chosen])
+
+    def record(self, row: list) -> None:
+        if self.added:
+            row = row + [value if t is None else t.factor * value + t.offset
+                         for value, t in ((row[i], t) for i, t in self.added)]
+        self.observer.record(row)
+
+    def finish(self, result: RunResult) -> None:
+        self.observer.finish(result)

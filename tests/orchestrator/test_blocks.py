@@ -250,3 +250,29 @@ def test_a_study_of_a_mapped_controller_reads_its_commands_under_the_loops_names
         assert mapped[metric] == same[metric], metric  # the same flight, bit for bit
     header = (out / "ForeignPd" / "results.csv").read_text().splitlines()[0].split(",")
     assert {"controller.w1", "controller.Omega2_1"} <= set(header)
+
+
+def test_a_sweep_takes_blocks_by_path_and_mappings(laws, fmu_dir, tmp_path, capsys):
+    from quadcosim.orchestrator.cli.commands import run_command
+    from quadcosim.orchestrator.studies.sweep.results import read_rows
+
+    plant = tmp_path / "MyPlant.fmu"
+    shutil.copy(fmu_dir / "QuadrotorPlant.fmu", plant)
+    laws_given = ["--controller", f"{laws['loop_pd']},{laws['foreign_pd']}"]
+    common = [*laws_given, "--plant", str(plant), "--vary", "plant.tau_rotor=0,0.02",
+              "--stop-time", "1", "--fmu-dir", str(fmu_dir), "--no-report"]
+    assert run_command(["sweep", *common, "--output", str(tmp_path / "refused")]) == 2
+    assert "ForeignPd loop: the loop cannot be wired" in capsys.readouterr().err
+    code = run_command(["sweep", *common, "--map", f"ForeignPd={laws['mapping']}",
+                        "--workers", "2", "--output", str(tmp_path / "out")])
+    assert code == 0
+    _, rows = read_rows(tmp_path / "out" / "runs.csv")
+    metrics = ("position_error_rms_m", "max_abs_phi_deg", "control_effort_rad2_per_s")
+    by_law = {}
+    for row in rows:
+        assert row["status"] == "completed"
+        by_law.setdefault(Path(row["controller"]).stem, []).append([row[m] for m in metrics])
+    assert by_law["LoopPd"] == by_law["ForeignPd"]  # mapped: the same flights, bit for bit
+    assert by_law["LoopPd"][0] != by_law["LoopPd"][1]  # the rotor lag changed the flight
+    record = json.loads((tmp_path / "out" / "sweep.json").read_text())
+    assert str(plant.resolve()) in record["fmu_sha256"]

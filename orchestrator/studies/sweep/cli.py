@@ -11,6 +11,8 @@ from collections.abc import Callable
 from pathlib import Path
 
 from quadcosim.errors import SetupError
+from quadcosim.orchestrator.studies.scenarios import DEFAULT_BLOCKS
+from quadcosim.orchestrator.studies.scenarios.blocks import parse_map_options
 from quadcosim.orchestrator.studies.sweep.results import SWEEP
 from quadcosim.orchestrator.studies.sweep.spec import (
     RUN_LIMIT,
@@ -51,6 +53,12 @@ def add_commands(command: Callable[[str, str], argparse.ArgumentParser]) -> None
                        "controller FMU; several separated by commas, or repeated (default: "
                        "the spec's, else both)")
     sweep.add_argument("--scenario", type=Path, help="scenario JSON (default: the paper's)")
+    for role, default in DEFAULT_BLOCKS.items():
+        sweep.add_argument(f"--{role}", metavar="NAME|FILE.fmu", help=f"{role} of every run: "
+                           f"{default} (default) or the path of a {role} FMU")
+    sweep.add_argument("--map", action="append", default=[], metavar="BLOCK=FILE.json",
+                       help="a mapping file fitting a block FMU's names to the loop's "
+                       "(docs/your-controller.md; repeatable, one per block)")
     sweep.add_argument("--stop-time", type=float, help="stop time of every run in s")
     sweep.add_argument("--vary", action="append", default=[], metavar="INST.PARAM=VALUES",
                        help="v1,v2,... or start:stop:count (repeatable: a full grid)")
@@ -86,9 +94,11 @@ def add_commands(command: Callable[[str, str], argparse.ArgumentParser]) -> None
 def _spec_data(args: argparse.Namespace) -> dict:
     """The spec: the file's (or, resuming with none given, the recorded one), with the
     options merged in."""
+    blocks = {role: getattr(args, role) for role in DEFAULT_BLOCKS if getattr(args, role)}
+    mappings = {k: str(v) for k, v in parse_map_options(args.map).items()}
     given = (args.spec or args.vary or args.set or args.seeds is not None
              or args.seed is not None or args.controller or args.scenario
-             or args.stop_time is not None)
+             or args.stop_time is not None or blocks or mappings)
     recorded = args.output / SWEEP
     if args.resume and not given and recorded.is_file():
         return json.loads(recorded.read_text(encoding="utf-8"))["spec"]
@@ -97,6 +107,9 @@ def _spec_data(args: argparse.Namespace) -> dict:
     options = {"controller": controllers, "stop_time": args.stop_time, "seeds": args.seeds,
                "seed": args.seed, "scenario": str(args.scenario) if args.scenario else None}
     data.update({k: v for k, v in options.items() if v is not None})
+    data.update(blocks)
+    if mappings:
+        data["mapping"] = {**data.get("mapping", {}), **mappings}
     problems = []
     grid = dict(data.get("grid", {})) if isinstance(data.get("grid", {}), dict) else {}
     for name, values in parse_vary(args.vary).items():

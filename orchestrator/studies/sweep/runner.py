@@ -23,7 +23,7 @@ import signal
 import sys
 import time as clock
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from importlib import metadata
 from pathlib import Path
 
@@ -31,13 +31,16 @@ from quadcosim.errors import SetupError
 from quadcosim.orchestrator.engine.fmu import forget_removed_resource_folders
 from quadcosim.orchestrator.engine.master import Master, Observer, RunResult
 from quadcosim.orchestrator.studies.batch import study_system
+from quadcosim.orchestrator.studies.loop_columns import LoopView
 from quadcosim.orchestrator.studies.metrics import TrackingMetrics
 from quadcosim.orchestrator.studies.scenarios import (
     BLOCKS,
     CONTROLLERS,
     controller_fmu,
     load_scenario,
+    mapped_columns,
 )
+from quadcosim.orchestrator.studies.scenarios.blocks import is_built_in
 from quadcosim.orchestrator.studies.sweep.results import (
     RUNS,
     STATUSES,
@@ -118,6 +121,9 @@ class Task:
         Where to write the run's trajectory, `run_<id>.csv` (None: not kept).
     trajectory_every_s : float or None
         The trajectory's sampling interval, rounded to a multiple of the output interval.
+    blocks, mappings : tuple of (str, str)
+        The spec's block choices and mapping files (role or label, value), over the
+        scenario's.
     """
 
     run: RunPoint
@@ -128,6 +134,8 @@ class Task:
     timeout: float | None
     trajectory_dir: str | None = None
     trajectory_every_s: float | None = None
+    blocks: tuple[tuple[str, str], ...] = ()
+    mappings: tuple[tuple[str, str], ...] = ()
 
 
 class Trajectory(Observer):
@@ -183,12 +191,15 @@ def run_task(task: Task) -> dict:
            **run.values, "seed": run.seed}
     try:
         scenario = load_scenario(Path(task.scenario))
+        scenario = replace(scenario, blocks={**scenario.blocks, **dict(task.blocks)},
+                           mappings={**scenario.mappings, **dict(task.mappings)})
         system = study_system(scenario, Path(task.fmu_dir), run.controller, task.overrides,
                               task.stop)
         master = DeadlineMaster(system, scenario.algorithm, scenario.output_interval,
                                 task.timeout)
         metrics = TrackingMetrics()
-        observers = [metrics]
+        observers = [LoopView(metrics, mapped_columns(scenario, Path(task.fmu_dir),
+                                                      run.controller))]
         if task.trajectory_dir:
             every = round(task.trajectory_every_s / scenario.output_interval)
             observers.append(Trajectory(Path(task.trajectory_dir) / f"run_{run.run_id}.csv",
@@ -230,10 +241,17 @@ def versions() -> dict[str, str]:
     return found
 
 
-def fmu_hashes(fmu_dir: Path, controllers: tuple[str, ...]) -> dict[str, str]:
-    """SHA-256 of every FMU a sweep runs, by file name."""
-    files = {**{f: Path(fmu_dir) / f for f in BLOCKS.values()},
-             **{CONTROLLERS.get(c, c): controller_fmu(c, Path(fmu_dir)) for c in controllers}}
+def fmu_hashes(fmu_dir: Path, controllers: tuple[str, ...],
+               blocks: dict[str, str] | None = None) -> dict[str, str]:
+    """SHA-256 of every FMU a sweep runs, by file name (by path for one given by path)."""
+    given = blocks or {}
+    files = {}
+    for role, name in BLOCKS.items():
+        if role in given and not is_built_in(role, given[role]):
+            files[given[role]] = Path(given[role])
+        else:
+            files[name] = Path(fmu_dir) / name
+    files.update({CONTROLLERS.get(c, c): controller_fmu(c, Path(fmu_dir)) for c in controllers})
     return {name: hashlib.sha256(path.read_bytes()).hexdigest() for name, path in files.items()}
 
 
@@ -334,7 +352,7 @@ def prepare(spec: SweepSpec, out_dir: Path, resume: bool) -> tuple[list[str], se
         raise SweepError(f"{out_dir} holds another sweep than this one (its {SWEEP} records "
                          "another spec): resume it with the same spec and options, or "
                          "choose another --output")
-    if recorded.get("fmu_sha256") != fmu_hashes(spec.fmu_dir, spec.controllers):
+    if recorded.get("fmu_sha256") != fmu_hashes(spec.fmu_dir, spec.controllers, spec.blocks):
         raise SweepError(f"the FMUs in {spec.fmu_dir} differ from those {out_dir} was run "
                          "with (fmu_sha256 in its sweep.json): its rows and new ones would "
                          "not compare")
@@ -457,7 +475,7 @@ def _record(spec: SweepSpec, total: int, started: float) -> dict:
     return {"spec": spec.source, "runs": total, "controllers": list(spec.controllers),
             "varied": spec.varied, "metrics": metric_names(), "scenario": str(spec.scenario),
             "fmu_dir": str(spec.fmu_dir.resolve()), "versions": versions(),
-            "fmu_sha256": fmu_hashes(spec.fmu_dir, spec.controllers),
+            "fmu_sha256": fmu_hashes(spec.fmu_dir, spec.controllers, spec.blocks),
             "platform": f"{platform.system()} {platform.machine()}", "started": started}
 
 
@@ -479,7 +497,8 @@ def _drive(client, spec: SweepSpec, pending, timeout: float | None, writer: Runs
     scenario, fmu_dir = str(Path(spec.scenario).resolve()), str(spec.fmu_dir.resolve())
 
     def submit(run: RunPoint):
-        task = Task(run, scenario, fmu_dir, spec.overrides(run), spec.stop_time, timeout, *kept)
+        task = Task(run, scenario, fmu_dir, spec.overrides(run), spec.stop_time, timeout, *kept,
+                    tuple(spec.blocks.items()), tuple(spec.mappings.items()))
         future = client.submit(run_task, task, key=f"quadcosim-sweep-run-{run.run_id}-"
                                f"{os.getpid()}-{clock.monotonic_ns()}", pure=False)
         runs[future.key] = run

@@ -30,7 +30,7 @@ import json
 import math
 import random
 from collections.abc import Iterator
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 from quadcosim.errors import SetupError
@@ -39,18 +39,21 @@ from quadcosim.orchestrator.engine.system import value_problem
 from quadcosim.orchestrator.studies.scenarios import (
     BLOCKS,
     CONTROLLERS,
+    DEFAULT_BLOCKS,
     PAPER,
     ScenarioError,
+    closed_loop,
     controller_fmu,
     controller_label,
     load_scenario,
 )
+from quadcosim.orchestrator.studies.scenarios.blocks import block_fmu, is_built_in
 
 RUN_LIMIT = 100_000  # more runs than this need --yes-large: a typo in a count is caught early
 SEED_PARAMETER = "plant.noise_seed"
 SEED_RANGE = 2**31 - 1  # derived seeds lie in [0, 2^31 - 2]: a non-negative fmi2Integer
 SPEC_KEYS = {"controller", "scenario", "stop_time", "seed", "seeds", "set", "grid", "zip",
-             "random"}
+             "random", *DEFAULT_BLOCKS, "mapping"}
 RANDOM_KEYS = {"samples", "seed", "parameters"}
 DISTRIBUTIONS = {"uniform": ("low", "high"), "normal": ("mean", "std")}
 
@@ -147,6 +150,10 @@ class SweepSpec:
         Where the FMUs are.
     source : dict
         The specification as given (JSON-able), kept in sweep.json.
+    blocks : dict of str to str
+        "plant", "reference", "disturbance" -> a built-in name or an FMU path, for every run.
+    mappings : dict of str to str
+        Block (or a controller's label) -> its mapping file, for every run.
     """
 
     controllers: tuple[str, ...]
@@ -159,6 +166,8 @@ class SweepSpec:
     source: dict = field(default_factory=dict)
     scenario_seed: int = 1
     controller_parameters: dict[str, set[str]] = field(default_factory=dict)
+    blocks: dict[str, str] = field(default_factory=dict)
+    mappings: dict[str, str] = field(default_factory=dict)
 
     @property
     def varied(self) -> list[str]:
@@ -323,12 +332,16 @@ def build_spec(data: dict, fmu_dir: Path = Path("fmus"), limit: int = RUN_LIMIT,
                 for k in sorted(set(data) - SPEC_KEYS)]
     controllers = _controllers(data.get("controller", "both"), problems)
     scenario_path = Path(data.get("scenario") or PAPER)
-    scenario_seed = 1
+    scenario_seed, scenario = 1, None
     try:
         scenario = load_scenario(scenario_path)
         scenario_seed = scenario.parameters.get("plant", {}).get("noise_seed", scenario_seed)
     except ScenarioError as error:
         problems.append(str(error))
+    blocks, mappings = _block_choices(data, problems)
+    if scenario is not None:
+        blocks = {**scenario.blocks, **blocks}
+        mappings = {**scenario.mappings, **mappings}
     stop = data.get("stop_time")
     if stop is not None and not (_is_number(stop) and stop > 0):
         problems.append(f"stop_time {stop!r} must be a positive number of seconds")
@@ -336,7 +349,7 @@ def build_spec(data: dict, fmu_dir: Path = Path("fmus"), limit: int = RUN_LIMIT,
     if not _is_whole(base_seed):
         problems.append(f"seed {base_seed!r} must be a whole number")
         base_seed = 0
-    catalog = _Catalog(Path(fmu_dir), controllers, problems)
+    catalog = _Catalog(Path(fmu_dir), controllers, problems, blocks)
     fixed = data.get("set", {})
     if not isinstance(fixed, dict):
         problems.append(f"'set' must be an object {{inst.param: value}}, got {fixed!r}")
@@ -359,9 +372,12 @@ def build_spec(data: dict, fmu_dir: Path = Path("fmus"), limit: int = RUN_LIMIT,
         dimensions = [Dimension(d.kind, d.names, tuple(
             tuple(catalog.typed(n, v) for n, v in zip(d.names, row)) for row in d.rows))
             for d in dimensions]
+    if not problems and scenario is not None:
+        problems += _loop_problems(replace(scenario, blocks=blocks, mappings=mappings),
+                                   Path(fmu_dir), controllers)
     spec = SweepSpec(controllers, scenario_path, stop, dict(fixed), dimensions,
                      int(base_seed), Path(fmu_dir), _plain_source(data), int(scenario_seed),
-                     catalog.controller_parameters)
+                     catalog.controller_parameters, blocks, mappings)
     if not problems and controllers:
         count = spec.run_count()
         if count > limit and not confirmed:
@@ -370,6 +386,39 @@ def build_spec(data: dict, fmu_dir: Path = Path("fmus"), limit: int = RUN_LIMIT,
     if problems:
         raise SweepSpecError(problems)
     return spec
+
+
+def _block_choices(data: dict, problems: list[str]) -> tuple[dict[str, str], dict[str, str]]:
+    """The spec's "plant", "reference", "disturbance" and "mapping", FMU and mapping paths
+    made absolute (the runs may work in another folder)."""
+    blocks = {}
+    for role in DEFAULT_BLOCKS:
+        choice = data.get(role)
+        if choice is None:
+            continue
+        if not isinstance(choice, str) or not (is_built_in(role, choice)
+                                               or choice.lower().endswith(".fmu")):
+            problems.append(f"{role} {choice!r} is neither a built-in {role} "
+                            f"({DEFAULT_BLOCKS[role]}) nor the path of a {role} .fmu")
+            continue
+        blocks[role] = choice if is_built_in(role, choice) else str(Path(choice).resolve())
+    mapping = data.get("mapping", {})
+    if not isinstance(mapping, dict) or not all(isinstance(k, str) and isinstance(v, str)
+                                                for k, v in mapping.items()):
+        problems.append(f"'mapping' must be an object {{block: mapping file}}, got {mapping!r}")
+        mapping = {}
+    return blocks, {k: str(Path(v).resolve()) for k, v in mapping.items()}
+
+
+def _loop_problems(scenario, fmu_dir: Path, controllers: tuple[str, ...]) -> list[str]:
+    """Why the loop of a controller cannot be wired (its blocks, its mappings), by controller."""
+    problems = []
+    for controller in controllers:
+        try:
+            closed_loop(scenario, fmu_dir, controller)
+        except ScenarioError as error:
+            problems.append(f"{controller_label(controller)} loop: {error}")
+    return problems
 
 
 def _plain_source(data: dict) -> dict:
@@ -528,16 +577,19 @@ def _has_parameter(fmu: Path, parameter: str) -> bool:
 class _Catalog:
     """The parameters of the FMUs a sweep runs, read from their modelDescription."""
 
-    def __init__(self, fmu_dir: Path, controllers: tuple[str, ...], problems: list[str]):
+    def __init__(self, fmu_dir: Path, controllers: tuple[str, ...], problems: list[str],
+                 blocks: dict[str, str]):
         self.controllers, self.fmu_dir = controllers, fmu_dir
         self.interfaces = {}
-        self.files = {**{name: fmu_dir / file for name, file in BLOCKS.items()},
+        self.files = {**{role: block_fmu(role, blocks.get(role, DEFAULT_BLOCKS[role]), fmu_dir)
+                         for role in BLOCKS},
                       **{c: controller_fmu(c, fmu_dir) for c in controllers}}
         for name, path in self.files.items():
             try:
                 interface = read_interface(path)
             except InterfaceError as error:
-                built_in = name in BLOCKS or name in CONTROLLERS
+                built_in = name in CONTROLLERS or name in BLOCKS and is_built_in(
+                    name, blocks.get(name, DEFAULT_BLOCKS[name]))
                 problems.append(f"{error} (run `make fmus`)" if built_in
                                 else f"controller {name}: {error}")
                 continue
