@@ -166,6 +166,11 @@ def controller_argument(text: str) -> str:
                                      f"({', '.join(sorted(CONTROLLERS))}) nor an .fmu path")
 
 
+def controllers_argument(text: str) -> list[str]:
+    """An argparse type: controllers separated by commas, each as `controller_argument`."""
+    return [controller_argument(part.strip()) for part in text.split(",") if part.strip()]
+
+
 def _add_system_options(p: argparse.ArgumentParser) -> None:
     p.add_argument("--scenario", type=path_argument, default=PAPER,
                    help="scenario JSON (default: the paper's, "
@@ -262,9 +267,10 @@ def build_parser() -> argparse.ArgumentParser:
     study = command("study", "run the paper study with both controllers (or those given): "
                     "figures, table, report")
     study.add_argument("--scenario", type=path_argument, default=PAPER, help="scenario JSON")
-    study.add_argument("--controller", type=controller_argument, action="append",
-                       metavar="NAME|FILE.fmu", help="a controller to compare (repeatable; "
-                       "default: idapbc and backstepping)")
+    study.add_argument("--controller", "--controllers", type=controllers_argument,
+                       action="extend", metavar="NAME|FILE.fmu,...", help="controllers to "
+                       "compare, separated by commas or the option repeated (default: idapbc "
+                       "and backstepping)")
     study.add_argument("--set", action="append", default=[], metavar="INSTANCE.PARAM=VALUE")
     study.add_argument("--stop-time", type=float, help="stop time in s (default: scenario's)")
     study.add_argument("--fmu-dir", type=path_argument, default=Path("fmus"),

@@ -225,17 +225,19 @@ def test_plant_reference_and_disturbance_by_path_run_as_the_built_in_ones(fmu_di
             == (tmp_path / "built_in" / "results.csv").read_bytes())
 
 
+@pytest.mark.slow
 def test_a_study_takes_a_plant_by_path(laws, fmu_dir, tmp_path):
     plant = tmp_path / "MyPlant.fmu"
     shutil.copy(fmu_dir / "QuadrotorPlant.fmu", plant)
-    code, out, err = quadcosim("study", "--controller", "idapbc", "--controller",
-                               str(laws["loop_pd"]), "--plant", str(plant), "--stop-time", "1",
+    code, out, err = quadcosim("study", "--controllers", f"idapbc,{laws['loop_pd']}",
+                               "--plant", str(plant), "--stop-time", "1",
                                "--quiet", "--fmu-dir", str(fmu_dir),
                                "--output", str(tmp_path / "study"))
     assert code == 0, err
     assert "| metric | IDA-PBC | LoopPd |" in out
 
 
+@pytest.mark.slow
 def test_a_study_of_a_mapped_controller_reads_its_commands_under_the_loops_names(
         laws, fmu_dir, tmp_path):
     out = tmp_path / "study"
@@ -252,6 +254,7 @@ def test_a_study_of_a_mapped_controller_reads_its_commands_under_the_loops_names
     assert {"controller.w1", "controller.Omega2_1"} <= set(header)
 
 
+@pytest.mark.slow
 def test_a_sweep_takes_blocks_by_path_and_mappings(laws, fmu_dir, tmp_path, capsys):
     from quadcosim.orchestrator.cli.commands import run_command
     from quadcosim.orchestrator.studies.sweep.results import read_rows
