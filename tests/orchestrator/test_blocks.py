@@ -279,3 +279,19 @@ def test_a_sweep_takes_blocks_by_path_and_mappings(laws, fmu_dir, tmp_path, caps
     assert by_law["LoopPd"][0] != by_law["LoopPd"][1]  # the rotor lag changed the flight
     record = json.loads((tmp_path / "out" / "sweep.json").read_text())
     assert str(plant.resolve()) in record["fmu_sha256"]
+
+
+def test_an_offset_shifts_what_the_block_is_given(laws, tmp_path):
+    """z_half given 0.5 z + 0.25: the law reads z 0.5 m high and flies 0.5 m below the path."""
+    mapping = tmp_path / "offset.json"
+    mapping.write_text(json.dumps({**MAPPING, "z_half": {"to": "z", "gain": 0.5,
+                                                         "offset": 0.25}}))
+    heights = {}
+    for name, file in (("plain", laws["mapping"]), ("offset", mapping)):
+        system = closed_loop(load_scenario(), controller=laws["foreign_pd"],
+                             mappings={"controller": file}).with_experiment(stop=8.0)
+        outcome = run_system(system, tmp_path / name, keep_in_memory=True)
+        assert outcome.result.status == "completed"
+        heights[name] = outcome.data["plant.z"][-100:]  # the last second
+    shift = heights["offset"] - heights["plain"]
+    assert abs(shift.mean() + 0.5) < 1e-3 and shift.std() < 1e-4  # transients decayed
