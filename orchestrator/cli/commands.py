@@ -70,7 +70,10 @@ EXAMPLES = {
   quadcosim run --controller backstepping --stop-time 20
   quadcosim run --set plant.noise_std_lin=0 --set controller.kp_3=60
   quadcosim run fmus/paper_idapbc.ssp --algorithm jacobi
-  quadcosim run --scenario my_scenario.json --output results/mine""",
+  quadcosim run --scenario my_scenario.json --output results/mine
+  quadcosim run --controller theirs/Law.fmu --map controller=theirs/law_map.json
+  quadcosim run --plant theirs/Quadrotor.fmu --map plant=theirs/plant_map.json
+  quadcosim run --set plant.tau_rotor=0.02        # rotors lagging their commands by 20 ms""",
     "export-ssp": """examples:
   quadcosim export-ssp --controller idapbc -o fmus/paper_idapbc.ssp
   quadcosim export-ssp --controller backstepping --set plant.noise_std_lin=0 -o bs.ssp""",
