@@ -18,6 +18,7 @@ import signal
 import sys
 import tempfile
 import traceback
+from dataclasses import replace
 from pathlib import Path
 
 from fmpy.validation import validate_fmu
@@ -60,6 +61,7 @@ from quadcosim.orchestrator.studies.run_folder import (
 )
 from quadcosim.orchestrator.studies.scenarios import (
     CONTROLLERS,
+    DEFAULT_BLOCKS,
     FMI3_FOLDER,
     PAPER,
     Scenario,
@@ -69,6 +71,7 @@ from quadcosim.orchestrator.studies.scenarios import (
     default_fmu_dir,
     load_scenario,
 )
+from quadcosim.orchestrator.studies.scenarios.blocks import parse_map_options
 from quadcosim.orchestrator.studies.sweep.cli import add_commands as add_sweep_commands
 from quadcosim.orchestrator.studies.sweep.cli import cmd_sweep, cmd_sweep_report
 
@@ -78,7 +81,10 @@ EXAMPLES = {
   quadcosim run --controller backstepping --stop-time 20
   quadcosim run --set plant.noise_std_lin=0 --set controller.kp_3=60
   quadcosim run fmus/paper_idapbc.ssp --algorithm jacobi
-  quadcosim run --scenario my_scenario.json --output results/mine""",
+  quadcosim run --scenario my_scenario.json --output results/mine
+  quadcosim run --controller theirs/Law.fmu --map controller=theirs/law_map.json
+  quadcosim run --plant theirs/Quadrotor.fmu --map plant=theirs/plant_map.json
+  quadcosim run --set plant.tau_rotor=0.02        # rotors lagging their commands by 20 ms""",
     "export-ssp": """examples:
   quadcosim export-ssp --controller idapbc -o fmus/paper_idapbc.ssp
   quadcosim export-ssp --controller backstepping --set plant.noise_std_lin=0 -o bs.ssp""",
@@ -174,6 +180,11 @@ def controller_argument(text: str) -> str:
                                      f"({', '.join(sorted(CONTROLLERS))}) nor an .fmu path")
 
 
+def controllers_argument(text: str) -> list[str]:
+    """An argparse type: controllers separated by commas, each as `controller_argument`."""
+    return [controller_argument(part.strip()) for part in text.split(",") if part.strip()]
+
+
 def _add_system_options(p: argparse.ArgumentParser) -> None:
     p.add_argument("--scenario", type=path_argument, default=PAPER,
                    help="scenario JSON (default: the paper's, "
@@ -187,6 +198,7 @@ def _add_system_options(p: argparse.ArgumentParser) -> None:
     p.add_argument("--fmu-dir", type=path_argument, default=None,
                    help="where the built FMUs of the paper loop are (default: fmus)")
     _add_fmi_option(p)
+    add_block_options(p)
 
 
 def _add_fmi_option(p: argparse.ArgumentParser) -> None:
@@ -200,6 +212,23 @@ def fmu_dir_of(args: argparse.Namespace) -> Path | None:
     if getattr(args, "fmi", None) != "3":
         return args.fmu_dir
     return (args.fmu_dir or default_fmu_dir()) / FMI3_FOLDER
+
+
+def add_block_options(p: argparse.ArgumentParser) -> None:
+    """--plant, --reference, --disturbance (a built-in name or an FMU path) and --map."""
+    for role, default in DEFAULT_BLOCKS.items():
+        p.add_argument(f"--{role}", metavar="NAME|FILE.fmu", default=None,
+                       help=f"{role} of the paper loop: {default} (default) or the path of "
+                       f"a {role} FMU with the loop's signal names (or a --map)")
+    p.add_argument("--map", action="append", default=[], metavar="BLOCK=FILE.json",
+                   help="a mapping file fitting a block FMU's names to the loop's "
+                   "(docs/your-controller.md; repeatable, one per block)")
+
+
+def block_choices(args: argparse.Namespace) -> tuple[dict[str, str], dict[str, Path]]:
+    """The --plant/--reference/--disturbance choices given, and the --map files by block."""
+    blocks = {role: getattr(args, role) for role in DEFAULT_BLOCKS if getattr(args, role)}
+    return blocks, parse_map_options(args.map)
 
 
 def _version() -> str:
@@ -269,9 +298,10 @@ def build_parser() -> argparse.ArgumentParser:
     study = command("study", "run the paper study with both controllers (or those given): "
                     "figures, table, report")
     study.add_argument("--scenario", type=path_argument, default=PAPER, help="scenario JSON")
-    study.add_argument("--controller", type=controller_argument, action="append",
-                       metavar="NAME|FILE.fmu", help="a controller to compare (repeatable; "
-                       "default: idapbc and backstepping)")
+    study.add_argument("--controller", "--controllers", type=controllers_argument,
+                       action="extend", metavar="NAME|FILE.fmu,...", help="controllers to "
+                       "compare, separated by commas or the option repeated (default: idapbc "
+                       "and backstepping)")
     study.add_argument("--set", action="append", default=[], metavar="INSTANCE.PARAM=VALUE")
     study.add_argument("--stop-time", type=float, help="stop time in s (default: scenario's)")
     study.add_argument("--fmu-dir", type=path_argument, default=None,
@@ -279,6 +309,7 @@ def build_parser() -> argparse.ArgumentParser:
                        "the project's fmus/, or $QUADCOSIM_FMU_DIR)")
     study.add_argument("--output", type=path_argument, default=Path("results/paper"))
     study.add_argument("--quiet", action="store_true", help="no progress display")
+    add_block_options(study)
 
     plot = command("plot", "redraw the study's figures from results.csv and summary.json of "
                    "earlier runs")
@@ -329,8 +360,11 @@ def system_from_args(args: argparse.Namespace) -> tuple[System, Scenario]:
     scenario = load_scenario(args.scenario)
     if getattr(args, "system", None):
         scenario_given = args.scenario.resolve() != PAPER.resolve() or None
+        blocks, mappings = block_choices(args)
         for option, value in (("--controller", args.controller), ("--fmu-dir", args.fmu_dir),
-                              ("--fmi", args.fmi), ("--scenario", scenario_given)):
+                              ("--fmi", args.fmi), ("--scenario", scenario_given),
+                              *((f"--{role}", choice) for role, choice in blocks.items()),
+                              ("--map", mappings or None)):
             if value is not None:
                 raise UsageError(f"{option} chooses for the paper loop; {args.system} runs the "
                                  "components it holds, with their FMUs (leave out one or the "
@@ -339,7 +373,8 @@ def system_from_args(args: argparse.Namespace) -> tuple[System, Scenario]:
         system, args.recorded_algorithm = contents.system, contents.algorithm
         refuse_stale([args.system])
     else:
-        system = closed_loop(scenario, fmu_dir_of(args), args.controller)  # None: the project's
+        system = closed_loop(scenario, fmu_dir_of(args), args.controller,  # None: the project's
+                             *block_choices(args))
         refuse_stale(c.fmu for c in system.components)
     system = system.with_parameters(parse_assignments(args.set))
     changes = {}
@@ -651,11 +686,14 @@ def cmd_study(args: argparse.Namespace) -> int:
         raise UsageError(f"--controller: two controllers would share a run folder "
                          f"({', '.join(labels)}); rename one FMU")
     # Checked before the output folder is made: a study refused leaves none behind.
-    check_study(load_scenario(args.scenario), args.fmu_dir, overrides, args.stop_time,
-                controllers)
+    blocks, mappings = block_choices(args)
+    scenario = load_scenario(args.scenario)
+    scenario = replace(scenario, blocks={**scenario.blocks, **blocks},
+                       mappings={**scenario.mappings, **mappings})
+    check_study(scenario, args.fmu_dir, overrides, args.stop_time, controllers)
     quiet = {"progress": False, "phase": lambda _text: None}
     shown = {"progress": interactive(), "phase": _phase_line}
-    outcome = run_study(args.scenario, args.fmu_dir, output_folder(args.output), overrides,
+    outcome = run_study(scenario, args.fmu_dir, output_folder(args.output), overrides,
                         args.stop_time, controllers=controllers,
                         **(quiet if args.quiet else shown))
     print((args.output / "table.md").read_text(), end="")

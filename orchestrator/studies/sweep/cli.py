@@ -12,7 +12,8 @@ from pathlib import Path
 
 from quadcosim.errors import SetupError
 from quadcosim.fmu_wrappers.freshness import refuse_stale
-from quadcosim.orchestrator.studies.scenarios import default_fmu_dir
+from quadcosim.orchestrator.studies.scenarios import DEFAULT_BLOCKS, default_fmu_dir
+from quadcosim.orchestrator.studies.scenarios.blocks import parse_map_options
 from quadcosim.orchestrator.studies.sweep.results import SWEEP
 from quadcosim.orchestrator.studies.sweep.spec import (
     RUN_LIMIT,
@@ -29,6 +30,8 @@ EXAMPLES = {
       --output results/seeds
   quadcosim sweep --vary plant.x0=-3:3:11 --vary plant.y0=-3:3:11 --stop-time 20 \\
       --output results/basin                 # both laws, a 121-point grid each
+  quadcosim sweep --controller idapbc,backstepping,mine/Mine.fmu --stop-time 12 \\
+      --vary plant.tau_rotor=0,0.02 --output results/lag   # three laws, with a rotor lag
   quadcosim sweep my_sweep.json --workers 2 --output results/mine
   quadcosim sweep my_sweep.json --scheduler tcp://10.0.0.5:8786 --output results/mine
   quadcosim sweep --resume --output results/mine   # runs what an interrupted sweep misses
@@ -46,9 +49,17 @@ def add_commands(command: Callable[[str, str], argparse.ArgumentParser]) -> None
     sweep.epilog = EXAMPLES["sweep"]
     sweep.add_argument("spec", nargs="?", type=Path, help="a sweep spec JSON file "
                        "(docs/sweeps.md); the options below add to it or replace its keys")
-    sweep.add_argument("--controller", choices=["idapbc", "backstepping", "both"],
-                       help="the laws to run (default: the spec's, else both)")
+    sweep.add_argument("--controller", action="append", metavar="NAME|FILE.fmu,...",
+                       help="the laws to run: idapbc, backstepping, both, or the path of a "
+                       "controller FMU; several separated by commas, or repeated (default: "
+                       "the spec's, else both)")
     sweep.add_argument("--scenario", type=Path, help="scenario JSON (default: the paper's)")
+    for role, default in DEFAULT_BLOCKS.items():
+        sweep.add_argument(f"--{role}", metavar="NAME|FILE.fmu", help=f"{role} of every run: "
+                           f"{default} (default) or the path of a {role} FMU")
+    sweep.add_argument("--map", action="append", default=[], metavar="BLOCK=FILE.json",
+                       help="a mapping file fitting a block FMU's names to the loop's "
+                       "(docs/your-controller.md; repeatable, one per block)")
     sweep.add_argument("--stop-time", type=float, help="stop time of every run in s")
     sweep.add_argument("--vary", action="append", default=[], metavar="INST.PARAM=VALUES",
                        help="v1,v2,... or start:stop:count (repeatable: a full grid)")
@@ -85,16 +96,22 @@ def add_commands(command: Callable[[str, str], argparse.ArgumentParser]) -> None
 def _spec_data(args: argparse.Namespace) -> dict:
     """The spec: the file's (or, resuming with none given, the recorded one), with the
     options merged in."""
+    blocks = {role: getattr(args, role) for role in DEFAULT_BLOCKS if getattr(args, role)}
+    mappings = {k: str(v) for k, v in parse_map_options(args.map).items()}
     given = (args.spec or args.vary or args.set or args.seeds is not None
              or args.seed is not None or args.controller or args.scenario
-             or args.stop_time is not None)
+             or args.stop_time is not None or blocks or mappings)
     recorded = args.output / SWEEP
     if args.resume and not given and recorded.is_file():
         return json.loads(recorded.read_text(encoding="utf-8"))["spec"]
     data = load_spec_file(args.spec) if args.spec else {}
-    options = {"controller": args.controller, "stop_time": args.stop_time, "seeds": args.seeds,
+    controllers = ",".join(args.controller) if args.controller else None
+    options = {"controller": controllers, "stop_time": args.stop_time, "seeds": args.seeds,
                "seed": args.seed, "scenario": str(args.scenario) if args.scenario else None}
     data.update({k: v for k, v in options.items() if v is not None})
+    data.update(blocks)
+    if mappings:
+        data["mapping"] = {**data.get("mapping", {}), **mappings}
     problems = []
     grid = dict(data.get("grid", {})) if isinstance(data.get("grid", {}), dict) else {}
     for name, values in parse_vary(args.vary).items():

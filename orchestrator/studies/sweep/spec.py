@@ -30,7 +30,7 @@ import json
 import math
 import random
 from collections.abc import Iterator
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 from quadcosim.advice import fmu_build_advice
@@ -40,16 +40,21 @@ from quadcosim.orchestrator.engine.system import value_problem
 from quadcosim.orchestrator.studies.scenarios import (
     BLOCKS,
     CONTROLLERS,
+    DEFAULT_BLOCKS,
     PAPER,
     ScenarioError,
+    closed_loop,
+    controller_fmu,
+    controller_label,
     load_scenario,
 )
+from quadcosim.orchestrator.studies.scenarios.blocks import block_fmu, is_built_in
 
 RUN_LIMIT = 100_000  # more runs than this need --yes-large: a typo in a count is caught early
 SEED_PARAMETER = "plant.noise_seed"
 SEED_RANGE = 2**31 - 1  # derived seeds lie in [0, 2^31 - 2]: a non-negative fmi2Integer
 SPEC_KEYS = {"controller", "scenario", "stop_time", "seed", "seeds", "set", "grid", "zip",
-             "random"}
+             "random", *DEFAULT_BLOCKS, "mapping"}
 RANDOM_KEYS = {"samples", "seed", "parameters"}
 DISTRIBUTIONS = {"uniform": ("low", "high"), "normal": ("mean", "std")}
 
@@ -146,6 +151,10 @@ class SweepSpec:
         Where the FMUs are.
     source : dict
         The specification as given (JSON-able), kept in sweep.json.
+    blocks : dict of str to str
+        "plant", "reference", "disturbance" -> a built-in name or an FMU path, for every run.
+    mappings : dict of str to str
+        Block (or a controller's label) -> its mapping file, for every run.
     """
 
     controllers: tuple[str, ...]
@@ -158,6 +167,8 @@ class SweepSpec:
     source: dict = field(default_factory=dict)
     scenario_seed: int = 1
     controller_parameters: dict[str, set[str]] = field(default_factory=dict)
+    blocks: dict[str, str] = field(default_factory=dict)
+    mappings: dict[str, str] = field(default_factory=dict)
 
     @property
     def varied(self) -> list[str]:
@@ -322,12 +333,16 @@ def build_spec(data: dict, fmu_dir: Path = Path("fmus"), limit: int = RUN_LIMIT,
                 for k in sorted(set(data) - SPEC_KEYS)]
     controllers = _controllers(data.get("controller", "both"), problems)
     scenario_path = Path(data.get("scenario") or PAPER)
-    scenario_seed = 1
+    scenario_seed, scenario = 1, None
     try:
         scenario = load_scenario(scenario_path)
         scenario_seed = scenario.parameters.get("plant", {}).get("noise_seed", scenario_seed)
     except ScenarioError as error:
         problems.append(str(error))
+    blocks, mappings = _block_choices(data, problems)
+    if scenario is not None:
+        blocks = {**scenario.blocks, **blocks}
+        mappings = {**scenario.mappings, **mappings}
     stop = data.get("stop_time")
     if stop is not None and not (_is_number(stop) and stop > 0):
         problems.append(f"stop_time {stop!r} must be a positive number of seconds")
@@ -335,7 +350,7 @@ def build_spec(data: dict, fmu_dir: Path = Path("fmus"), limit: int = RUN_LIMIT,
     if not _is_whole(base_seed):
         problems.append(f"seed {base_seed!r} must be a whole number")
         base_seed = 0
-    catalog = _Catalog(Path(fmu_dir), controllers, problems)
+    catalog = _Catalog(Path(fmu_dir), controllers, problems, blocks)
     fixed = data.get("set", {})
     if not isinstance(fixed, dict):
         problems.append(f"'set' must be an object {{inst.param: value}}, got {fixed!r}")
@@ -358,9 +373,12 @@ def build_spec(data: dict, fmu_dir: Path = Path("fmus"), limit: int = RUN_LIMIT,
         dimensions = [Dimension(d.kind, d.names, tuple(
             tuple(catalog.typed(n, v) for n, v in zip(d.names, row)) for row in d.rows))
             for d in dimensions]
+    if not problems and scenario is not None:
+        problems += _loop_problems(replace(scenario, blocks=blocks, mappings=mappings),
+                                   Path(fmu_dir), controllers)
     spec = SweepSpec(controllers, scenario_path, stop, dict(fixed), dimensions,
                      int(base_seed), Path(fmu_dir), _plain_source(data), int(scenario_seed),
-                     catalog.controller_parameters)
+                     catalog.controller_parameters, blocks, mappings)
     if not problems and controllers:
         count = spec.run_count()
         if count > limit and not confirmed:
@@ -371,18 +389,64 @@ def build_spec(data: dict, fmu_dir: Path = Path("fmus"), limit: int = RUN_LIMIT,
     return spec
 
 
+def _block_choices(data: dict, problems: list[str]) -> tuple[dict[str, str], dict[str, str]]:
+    """The spec's "plant", "reference", "disturbance" and "mapping", FMU and mapping paths
+    made absolute (the runs may work in another folder)."""
+    blocks = {}
+    for role in DEFAULT_BLOCKS:
+        choice = data.get(role)
+        if choice is None:
+            continue
+        if not isinstance(choice, str) or not (is_built_in(role, choice)
+                                               or choice.lower().endswith(".fmu")):
+            problems.append(f"{role} {choice!r} is neither a built-in {role} "
+                            f"({DEFAULT_BLOCKS[role]}) nor the path of a {role} .fmu")
+            continue
+        blocks[role] = choice if is_built_in(role, choice) else str(Path(choice).resolve())
+    mapping = data.get("mapping", {})
+    if not isinstance(mapping, dict) or not all(isinstance(k, str) and isinstance(v, str)
+                                                for k, v in mapping.items()):
+        problems.append(f"'mapping' must be an object {{block: mapping file}}, got {mapping!r}")
+        mapping = {}
+    return blocks, {k: str(Path(v).resolve()) for k, v in mapping.items()}
+
+
+def _loop_problems(scenario, fmu_dir: Path, controllers: tuple[str, ...]) -> list[str]:
+    """Why the loop of a controller cannot be wired (its blocks, its mappings), by controller."""
+    problems = []
+    for controller in controllers:
+        try:
+            closed_loop(scenario, fmu_dir, controller)
+        except ScenarioError as error:
+            problems.append(f"{controller_label(controller)} loop: {error}")
+    return problems
+
+
 def _plain_source(data: dict) -> dict:
     return json.loads(json.dumps(data, default=str))
 
 
 def _controllers(choice, problems: list[str]) -> tuple[str, ...]:
-    valid = [*CONTROLLERS, "both"]
-    if choice == "both":
-        return tuple(CONTROLLERS)
-    if choice in CONTROLLERS:
-        return (choice,)
-    problems.append(f"controller {choice!r} is not one of {', '.join(valid)}")
-    return ()
+    """The controllers of `choice`: "both", a built-in's name, the path of a controller .fmu,
+    several of these separated by commas, or a list of them; in the order given, once each."""
+    items = choice if isinstance(choice, list) else [choice]
+    if not all(isinstance(item, str) for item in items):
+        problems.append(f"controller {choice!r}: give a name, an .fmu path or a list of them")
+        return ()
+    named = [part.strip() for item in items for part in item.split(",") if part.strip()]
+    chosen = tuple(dict.fromkeys(c for part in named
+                                 for c in (CONTROLLERS if part == "both" else (part,))))
+    unknown = [c for c in chosen if c not in CONTROLLERS and not c.lower().endswith(".fmu")]
+    problems += [f"controller {c!r} is not one of {', '.join([*CONTROLLERS, 'both'])}, nor "
+                 "the path of a controller .fmu" for c in unknown]
+    if not chosen:
+        problems.append(f"controller {choice!r} names no controller")
+    labels = [controller_label(c) for c in chosen]
+    if len(set(labels)) < len(labels):
+        problems.append(f"controllers {', '.join(chosen)}: two share the name "
+                        f"{', '.join(sorted({x for x in labels if labels.count(x) > 1}))} in "
+                        "runs.csv and the report; rename one FMU")
+    return () if unknown else chosen
 
 
 def _is_number(value) -> bool:
@@ -514,14 +578,21 @@ def _has_parameter(fmu: Path, parameter: str) -> bool:
 class _Catalog:
     """The parameters of the FMUs a sweep runs, read from their modelDescription."""
 
-    def __init__(self, fmu_dir: Path, controllers: tuple[str, ...], problems: list[str]):
+    def __init__(self, fmu_dir: Path, controllers: tuple[str, ...], problems: list[str],
+                 blocks: dict[str, str]):
         self.controllers, self.fmu_dir = controllers, fmu_dir
         self.interfaces = {}
-        for name, file in {**BLOCKS, **{c: CONTROLLERS[c] for c in controllers}}.items():
+        self.files = {**{role: block_fmu(role, blocks.get(role, DEFAULT_BLOCKS[role]), fmu_dir)
+                         for role in BLOCKS},
+                      **{c: controller_fmu(c, fmu_dir) for c in controllers}}
+        for name, path in self.files.items():
             try:
-                interface = read_interface(fmu_dir / file)
+                interface = read_interface(path)
             except InterfaceError as error:
-                problems.append(f"{error} ({fmu_build_advice()})")
+                built_in = name in CONTROLLERS or name in BLOCKS and is_built_in(
+                    name, blocks.get(name, DEFAULT_BLOCKS[name]))
+                problems.append(f"{error} ({fmu_build_advice()})" if built_in
+                                else f"controller {name}: {error}")
                 continue
             self.interfaces[name] = {v.name: v for v in interface.of_causality("parameter")}
         self.controller_parameters = {c: set(self.interfaces.get(c, {}))
@@ -541,8 +612,7 @@ class _Catalog:
         known = sorted({p for o in owners for p in self.interfaces[o]})
         close = difflib.get_close_matches(parameter, known, n=3)
         hint = f"; did you mean {', '.join(close)}?" if close else ""
-        files = {**BLOCKS, **CONTROLLERS}
-        where = " or ".join(files[o] for o in owners)
+        where = " or ".join(self.files[o].name for o in owners)
         others = [c for c in CONTROLLERS if c not in owners and instance == "controller"
                   and _has_parameter(self.fmu_dir / CONTROLLERS[c], parameter)]
         if others:
