@@ -7,6 +7,7 @@ import importlib
 import inspect
 import pickle
 import pkgutil
+import subprocess
 import sys
 from pathlib import Path
 from types import ModuleType
@@ -134,18 +135,28 @@ def test_every_error_crosses_to_the_parent_process_intact():
     assert pickle.loads(pickle.dumps(check_error(problems))).problems == problems
 
 
-class TwoArguments(Exception):
-    """A foreign exception that pickles (by reference: defined at module level) but does not
-    load: unpickling calls its constructor with the message alone."""
+FOREIGN_EXCEPTION = """
+import pickle
+from quadcosim.orchestrator.studies.batch import _picklable
 
-    def __init__(self, what: str, where: str) -> None:
+class TwoArguments(Exception):
+    def __init__(self, what, where):
         super().__init__(f"{what} at {where}")
+
+pickle.dumps(TwoArguments("a bug", "t = 1 s"))  # it pickles, by reference
+sent = _picklable(TwoArguments("a bug", "t = 1 s"))
+print(type(sent).__name__, str(sent), sep="|")
+"""
 
 
 def test_a_foreign_exception_that_cannot_load_crosses_as_its_text():
-    pickle.dumps(TwoArguments("a bug", "t = 1 s"))
-    sent = _picklable(TwoArguments("a bug", "t = 1 s"))
-    assert type(sent) is RuntimeError and str(sent) == "TwoArguments: a bug at t = 1 s"
+    # In a fresh interpreter, as the study's processes are: importing distributed (the sweep
+    # tests do) makes every exception pickle by value (tblib), so in this process the same
+    # exception would load.
+    done = subprocess.run([sys.executable, "-c", FOREIGN_EXCEPTION], capture_output=True,
+                          text=True, timeout=60)
+    assert done.returncode == 0, done.stderr
+    assert done.stdout.strip() == "RuntimeError|TwoArguments: a bug at t = 1 s"
 
 
 @pytest.mark.parametrize("cls", project_errors(), ids=lambda c: c.__name__)
