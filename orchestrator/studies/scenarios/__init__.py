@@ -371,8 +371,8 @@ def _blocks_of(scenario: Scenario, fmu_dir: Path, controller: str | Path,
                   for role in ROLES}
     missing = [str(c.fmu) for c in components.values() if not Path(c.fmu).exists()]
     if missing:
-        raise ScenarioError(f"FMU file(s) {', '.join(missing)} do not exist (for the "
-                            f"project's own: {fmu_build_advice()})")
+        raise ScenarioError(f"FMU file(s) {', '.join(missing)} do not exist "
+                            f"({fmu_build_advice()})")
     built_in = {role: is_built_in(role, choices[role]) for role in ROLES}
     given = {**scenario.mappings, **(mappings or {})}
     return components, built_in, _mappings_of(given, controller, built_in)
