@@ -322,16 +322,16 @@ def _sweep_md(r: Results) -> list[str]:
     rows = [[x.how, x.workers, x.runs, f"{x.runs_per_s:.3f}", f"{x.wall_s:.1f}",
              "-" if x.running_s is None else f"{x.running_s:.1f}"]
             for x in (w.sweep_1_worker, w.sweep_2_workers, w.process_pool_2,
-                      w.quadcosim_run_loop)]
+                      w.quadcosim_run_loop, w.plain_process)]
     return [f"## 5. Sweeps on Dask (IDA-PBC over noise seeds, {w.stop_s:g} s per run)", "",
             print_table(rows, ["how", "workers", "runs", "runs/s", "wall [s]",
                                "cluster up [s]"]), "",
             f"Speed-up of 2 workers over 1: {2 * w.efficiency_2_workers:.2f} (efficiency "
             f"{w.efficiency_2_workers:.2f}); sweep over the bare pool {w.sweep_over_pool:.3f} "
             f"with the cluster up, {w.sweep_over_pool_with_start_up:.3f} with its start-up; "
-            f"over the `quadcosim run` loop {w.sweep_over_run_loop:.1f}. A run's own "
-            f"simulation took {w.simulation_s_per_run:.3f} s on kept instances; one worker "
-            f"spent {w.overhead_per_run:.1%} beyond that per run with the cluster up. A "
+            f"over the `quadcosim run` loop {w.sweep_over_run_loop:.1f}. One worker with the "
+            f"cluster up took {w.overhead_per_run:.1%} longer than the same runs one after "
+            "the other in one plain process. A "
             f"worker's RSS over {m.runs} runs of {m.stop_s:g} s: {m.rss_mb_after_first:.1f} MB "
             f"after the first, {m.rss_mb_after_10:.1f} after 10, {m.rss_mb_at_half:.1f} after "
             f"{m.runs // 2}, {m.rss_mb_at_end:.1f} at the end; sys.path "

@@ -244,9 +244,10 @@ TARGETS: tuple[Target, ...] = (
     Target("sweep_over_pool_with_start_up", "contrast: the same, the cluster's start-up and "
            "close included", ">=", 0.95, "", "the cluster's start-up is paid once per sweep",
            sweep_figure(lambda w: w.sweep_over_pool_with_start_up), informational=True),
-    Target("sweep_overhead", "sweep: a worker's wall time per run beyond the run's own, with "
-           "the cluster up", "<=", 5, "%", "issue 26: scheduling and set-up <= 5 % of a 20 s "
-           "paper run's own time", sweep_figure(lambda w: w.overhead_per_run * 100)),
+    Target("sweep_overhead", "sweep: one worker's wall time for the runs, the cluster up, over "
+           "the same runs in one plain process, minus 1", "<=", 5, "%",
+           "issue 26: scheduling and set-up <= 5 % of a 20 s paper run's own time",
+           sweep_figure(lambda w: w.overhead_per_run * 100)),
     Target("sweep_rss_growth_mb", "sweep: a worker's RSS growth over the second half of its "
            "runs", "<=", 1, "MB", "issue 26: a worker's RSS flat over 500 runs",
            sweep_figure(lambda w: w.rss_growth_mb)),

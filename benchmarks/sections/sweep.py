@@ -1,7 +1,7 @@
 """Section 5: sweeps on Dask (issue 26): scaling from 1 to 2 workers, the sweep against a
 bare process pool running the same task function on the same FMUs and against a loop of
-`quadcosim run` subprocesses, the per-run cost beyond the simulation, and a worker's memory
-over many runs."""
+`quadcosim run` subprocesses, one worker against the same runs in one plain process (the
+per-run overhead), and a worker's memory over many runs."""
 
 import concurrent.futures
 import os
@@ -52,8 +52,8 @@ class WorkerMemory:
 
 @dataclass
 class Sweep:
-    """Section 5: the throughputs, the per-run cost beyond the simulation (the runs' own
-    simulated wall time from one worker's run), and a worker's memory."""
+    """Section 5: the throughputs, the same runs one after the other in one plain process
+    (the yardstick of the per-run overhead), and a worker's memory."""
 
     runs: int
     stop_s: float
@@ -61,7 +61,7 @@ class Sweep:
     sweep_2_workers: Throughput
     process_pool_2: Throughput
     quadcosim_run_loop: Throughput
-    simulation_s_per_run: float
+    plain_process: Throughput
     memory: WorkerMemory
 
     @property
@@ -83,10 +83,10 @@ class Sweep:
 
     @property
     def overhead_per_run(self) -> float:
-        """One worker's wall time per run with the cluster up beyond the run's own simulated
-        wall time, as a share of the latter: scheduling, set-up and the row's way back."""
-        one = self.sweep_1_worker
-        return (one.running_s / one.runs - self.simulation_s_per_run) / self.simulation_s_per_run
+        """One worker's wall time for the runs with the cluster up over the same runs' in one
+        plain process (the task function in a loop), minus 1: what scheduling, the worker's
+        threads and the rows' way back add to each run."""
+        return self.sweep_1_worker.running_s / self.plain_process.wall_s - 1
 
     @property
     def sweep_over_run_loop(self) -> float:
@@ -120,7 +120,7 @@ def run(context: Context) -> Sweep:
     pool = _pool(spec, 2)
     loop = _run_loop(spec, min(4, s.sweep_runs), context.scratch)
     memory = _worker_memory(context.fmu_dir, s.sweep_memory_runs)
-    return Sweep(s.sweep_runs, s.sweep_stop, one, two, pool, loop, _simulation_s(spec), memory)
+    return Sweep(s.sweep_runs, s.sweep_stop, one, two, pool, loop, _plain_process(spec), memory)
 
 
 def _sweep(spec: SweepSpec, workers: int, scratch: Path) -> Throughput:
@@ -164,19 +164,19 @@ def _run_loop(spec: SweepSpec, runs: int, scratch: Path) -> Throughput:
     return Throughput("quadcosim run loop", 1, len(chosen), wall, len(chosen) / wall)
 
 
-def _simulation_s(spec: SweepSpec) -> float:
-    """The master's own wall time of the sweep's first run, in a fresh process through the
-    task function (its FMUs instantiated, then the same run again on the kept instances: the
-    second is what a worker's runs cost)."""
-    task = _tasks(spec)[0]
+def _plain_process(spec: SweepSpec) -> Throughput:
+    """The sweep's runs one after the other through the task function in one fresh process,
+    timed there (the process's start-up left out, as the cluster's is)."""
     with concurrent.futures.ProcessPoolExecutor(1) as pool:
-        return pool.submit(_timed_twice, task).result()
+        wall = pool.submit(_timed_loop, _tasks(spec)).result()
+    runs = spec.run_count()
+    return Throughput("one plain process", 1, runs, wall, runs / wall)
 
 
-def _timed_twice(task: Task) -> float:
-    run_task(task)
+def _timed_loop(tasks: list[Task]) -> float:
     start = time.perf_counter()
-    run_task(task)
+    for task in tasks:
+        run_task(task)
     return time.perf_counter() - start
 
 
