@@ -61,6 +61,23 @@ def _load(slave_class: type, **kwargs) -> object:
             os.chdir(cwd)
 
 
+def load_slave(slave_class: type, name: str, interface: FmuInterface, unzip_dir: Path,
+               instantiate: str) -> object:
+    """fmpy's slave object of the FMU unpacked in `unzip_dir`, its library loaded; for a
+    PythonFMU, only when its slave module is there (FmuCallError naming `instantiate`, the
+    call that would crash the host, else)."""
+    try:
+        slave = _load(slave_class, guid=interface.guid, unzipDirectory=str(unzip_dir),
+                      modelIdentifier=interface.model_identifier, instanceName=name)
+    except Exception as error:  # fmpy's "Failed to load shared library ...: <dlerror>"
+        raise FmuCallError(name, "loading its library", None, 0.0, str(error)) from None
+    if hasattr(slave.dll, "finalizePythonInterpreter") and (
+            why := slave_module_problem(unzip_dir)):  # a PythonFMU's library
+        slave.freeLibrary()
+        raise FmuCallError(name, instantiate, None, 0.0, why)
+    return slave
+
+
 def fmu_libraries_loaded() -> bool:
     return _loaded_here
 
@@ -214,15 +231,7 @@ class FmuInstance:
         self.time = 0.0
         self.step = 0.0  # the communication step: an end the FMU asks for lies within one
         self.failed_status: int | None = None
-        try:
-            self.slave = _load(FMU2Slave, guid=interface.guid, unzipDirectory=str(unzip_dir),
-                               modelIdentifier=interface.model_identifier, instanceName=name)
-        except Exception as error:  # fmpy's "Failed to load shared library ...: <dlerror>"
-            raise FmuCallError(name, "loading its library", None, 0.0, str(error)) from None
-        if hasattr(self.slave.dll, "finalizePythonInterpreter") and (
-                why := slave_module_problem(unzip_dir)):  # a PythonFMU's library
-            self.slave.freeLibrary()
-            raise FmuCallError(name, "fmi2Instantiate", None, 0.0, why)
+        self.slave = load_slave(FMU2Slave, name, interface, unzip_dir, "fmi2Instantiate")
         try:
             self.slave.instantiate(callbacks=callbacks, loggingOn=True)
         except Exception:  # fmpy's "Failed to instantiate model": the FMU returned NULL

@@ -24,9 +24,8 @@ from quadcosim.orchestrator.engine.fmu import (
     FmuCallError,
     FmuInstance,
     SimulationEnded,
-    _load,
+    load_slave,
     note_library_loaded,
-    slave_module_problem,
 )
 from quadcosim.orchestrator.engine.interface import FmuInterface
 
@@ -80,15 +79,8 @@ class Fmu3Instance(FmuInstance):
         self.time = self.start = 0.0
         self.step = 0.0
         self.failed_status: int | None = None
-        try:
-            self.slave = _load(FMU3Slave, guid=interface.guid, unzipDirectory=str(unzip_dir),
-                               modelIdentifier=interface.model_identifier, instanceName=name)
-        except Exception as error:  # fmpy's "Failed to load shared library ...: <dlerror>"
-            raise FmuCallError(name, "loading its library", None, 0.0, str(error)) from None
-        if hasattr(self.slave.dll, "finalizePythonInterpreter") and (
-                why := slave_module_problem(unzip_dir)):  # a PythonFMU's library
-            self.slave.freeLibrary()
-            raise FmuCallError(name, "fmi3InstantiateCoSimulation", None, 0.0, why)
+        self.slave = load_slave(FMU3Slave, name, interface, unzip_dir,
+                                "fmi3InstantiateCoSimulation")
         try:
             self.slave.instantiate(loggingOn=True, logMessage=self._on_message3)
         except Exception:  # fmpy's "Failed to instantiate FMU": the FMU returned NULL
