@@ -319,16 +319,22 @@ def _sweep_md(r: Results) -> list[str]:
     """The sweep's throughputs and a worker's memory."""
     w = r.sweep
     m = w.memory
-    rows = [[x.how, x.workers, x.runs, f"{x.runs_per_s:.3f}", f"{x.wall_s:.1f}",
+    rounds = [(f"{x.how}, round {i + 1}", x) for i, turn in enumerate(w.pool_rounds)
+              for x in (turn.sweep, turn.pool)]
+    per_round = ", ".join(f"{turn.sweep_over_pool:.3f}" for turn in w.pool_rounds)
+    rows = [[how, x.workers, x.runs, f"{x.runs_per_s:.3f}", f"{x.wall_s:.1f}",
              "-" if x.running_s is None else f"{x.running_s:.1f}"]
-            for x in (w.sweep_1_worker, w.sweep_2_workers, w.process_pool_2,
-                      w.quadcosim_run_loop, w.plain_process)]
+            for how, x in [(w.sweep_1_worker.how, w.sweep_1_worker),
+                           (w.sweep_2_workers.how, w.sweep_2_workers), *rounds,
+                           (w.quadcosim_run_loop.how, w.quadcosim_run_loop),
+                           (w.plain_process.how, w.plain_process)]]
     return [f"## 5. Sweeps on Dask (IDA-PBC over noise seeds, {w.stop_s:g} s per run)", "",
             print_table(rows, ["how", "workers", "runs", "runs/s", "wall [s]",
                                "cluster up [s]"]), "",
             f"Speed-up of 2 workers over 1: {2 * w.efficiency_2_workers:.2f} (efficiency "
             f"{w.efficiency_2_workers:.2f}); sweep over the bare pool {w.sweep_over_pool:.3f} "
-            f"with the cluster up, {w.sweep_over_pool_with_start_up:.3f} with its start-up; "
+            f"with the cluster up, {w.sweep_over_pool_with_start_up:.3f} with its start-up "
+            f"(medians of {len(w.pool_rounds)} rounds: {per_round}); "
             f"over the `quadcosim run` loop {w.sweep_over_run_loop:.1f}. One worker with the "
             f"cluster up took {w.overhead_per_run:.1%} longer than the same runs one after "
             "the other in one plain process. A "

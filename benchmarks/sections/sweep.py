@@ -6,6 +6,7 @@ per-run overhead), and a worker's memory over many runs."""
 import concurrent.futures
 import os
 import resource
+import statistics
 import subprocess
 import sys
 import tempfile
@@ -20,6 +21,9 @@ from quadcosim.orchestrator.studies.sweep.runner import Cluster, Task, run_sweep
 from quadcosim.orchestrator.studies.sweep.spec import SweepSpec, build_spec
 
 MEMORY_STOP = 0.5  # s simulated per run of the memory loop: many runs, little stepping
+# The sweep and the pool take turns, in alternating order, this many times: this host's pace
+# drifts by 10 % from one 10 s stretch to the next, more than the difference measured.
+POOL_ROUNDS = 3
 
 
 @dataclass
@@ -51,6 +55,25 @@ class WorkerMemory:
 
 
 @dataclass
+class PoolRound:
+    """The sweep on 2 workers and the bare pool of 2, one right after the other."""
+
+    sweep: Throughput
+    pool: Throughput
+
+    @property
+    def sweep_over_pool(self) -> float:
+        """The sweep's throughput with the cluster up over the pool's (its start-up, a tenth
+        of the cluster's, included)."""
+        return self.sweep.runs / self.sweep.running_s / self.pool.runs_per_s
+
+    @property
+    def sweep_over_pool_with_start_up(self) -> float:
+        """The same with the cluster's start-up and close: paid once per sweep."""
+        return self.sweep.runs_per_s / self.pool.runs_per_s
+
+
+@dataclass
 class Sweep:
     """Section 5: the throughputs, the same runs one after the other in one plain process
     (the yardstick of the per-run overhead), and a worker's memory."""
@@ -59,7 +82,7 @@ class Sweep:
     stop_s: float
     sweep_1_worker: Throughput
     sweep_2_workers: Throughput
-    process_pool_2: Throughput
+    pool_rounds: list[PoolRound]
     quadcosim_run_loop: Throughput
     plain_process: Throughput
     memory: WorkerMemory
@@ -71,15 +94,14 @@ class Sweep:
 
     @property
     def sweep_over_pool(self) -> float:
-        """The sweep's throughput with the cluster up over the bare pool's (its start-up, a
-        tenth of the cluster's, included): what the sweep costs per run beyond a pool."""
-        two = self.sweep_2_workers
-        return two.runs / two.running_s / self.process_pool_2.runs_per_s
+        """The median over the rounds of the sweep's throughput with the cluster up over the
+        bare pool's: what the sweep costs per run beyond a pool."""
+        return statistics.median(r.sweep_over_pool for r in self.pool_rounds)
 
     @property
     def sweep_over_pool_with_start_up(self) -> float:
         """The same with the cluster's start-up and close: paid once per sweep."""
-        return self.sweep_2_workers.runs_per_s / self.process_pool_2.runs_per_s
+        return statistics.median(r.sweep_over_pool_with_start_up for r in self.pool_rounds)
 
     @property
     def overhead_per_run(self) -> float:
@@ -117,10 +139,21 @@ def run(context: Context) -> Sweep:
                        "seeds": s.sweep_runs}, context.fmu_dir)
     one, two = _sweep(spec, 1, context.scratch), _sweep(spec, 2, context.scratch)
     log(f"  sweep: {one.runs_per_s:.3f} runs/s on 1 worker, {two.runs_per_s:.3f} on 2")
-    pool = _pool(spec, 2)
+    rounds = [_pool_round(spec, context.scratch, pool_first=i % 2 == 1)
+              for i in range(POOL_ROUNDS)]
+    log("  sweep over the bare pool: " + ", ".join(f"{r.sweep_over_pool:.3f}" for r in rounds))
     loop = _run_loop(spec, min(4, s.sweep_runs), context.scratch)
     memory = _worker_memory(context.fmu_dir, s.sweep_memory_runs)
-    return Sweep(s.sweep_runs, s.sweep_stop, one, two, pool, loop, _plain_process(spec), memory)
+    return Sweep(s.sweep_runs, s.sweep_stop, one, two, rounds, loop, _plain_process(spec),
+                 memory)
+
+
+def _pool_round(spec: SweepSpec, scratch: Path, pool_first: bool) -> PoolRound:
+    if pool_first:
+        pool = _pool(spec, 2)
+        return PoolRound(_sweep(spec, 2, scratch), pool)
+    sweep = _sweep(spec, 2, scratch)
+    return PoolRound(sweep, _pool(spec, 2))
 
 
 def _sweep(spec: SweepSpec, workers: int, scratch: Path) -> Throughput:
@@ -207,5 +240,6 @@ def _rss_mb() -> float:
 
 
 SECTION = Section("sweep", lambda s: f"5. sweeps on Dask: {s.sweep_runs} runs of "
-                  f"{s.sweep_stop:g} s on 1 and 2 workers, a bare pool, a run loop; a "
+                  f"{s.sweep_stop:g} s on 1 and 2 workers, {POOL_ROUNDS} rounds against a bare "
+                  "pool, a run loop; a "
                   f"worker's memory over {s.sweep_memory_runs} runs", run)

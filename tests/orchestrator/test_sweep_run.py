@@ -263,3 +263,25 @@ def test_a_kept_trajectory_is_the_run_alone_downsampled(tmp_path):
     assert [round(t, 9) for t in kept["time"]] == [round(0.1 * i, 9) for i in range(21)]
     for name in kept.dtype.names:
         assert list(kept[name]) == list(full[name][::10]), name
+
+
+def _worker_settings() -> dict:
+    import dask
+
+    from quadcosim.orchestrator.studies.sweep.runner import QUIET_CLUSTER
+
+    return {key: dask.config.get(key) for key in QUIET_CLUSTER}
+
+
+def test_embedded_workers_run_quiet_unless_the_user_set_otherwise():
+    """Dask's housekeeping wakes the worker's one thread away from the FMU loop; the embedded
+    cluster turns it down, except where the user's Dask config chose a value of its own."""
+    import dask
+    from distributed import Client
+
+    from quadcosim.orchestrator.studies.sweep.runner import QUIET_CLUSTER, local_cluster
+
+    with dask.config.set({"distributed.admin.tick.interval": "50ms"}), local_cluster(1) as \
+            cluster, Client(cluster) as client:
+        (seen,) = client.run(_worker_settings).values()
+    assert seen == {**QUIET_CLUSTER, "distributed.admin.tick.interval": "50ms"}

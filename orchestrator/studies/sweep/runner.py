@@ -63,6 +63,15 @@ IN_FLIGHT_PER_THREAD = 4  # enough to keep a worker busy between two answers of 
 DIVERGED = "left the model's domain"  # the plant's Discard: the state left where it is defined
 PROGRESS_EVERY_S = (0.5, 30.0)  # on a terminal, else (a log file)
 TRAJECTORIES = "trajectories"  # the folder of the kept trajectories, in the sweep's
+# Dask's housekeeping on the embedded cluster, where it shares the cores with the runs: the
+# worker's stack sampler (every 10 ms by default), its event-loop tick (20 ms), its system
+# and memory monitors (500 and 100 ms). Each wakes a worker whose one thread is running an
+# FMU loop and takes the GIL from it. Applied only where the user's Dask config keeps
+# distributed's default (docs/sweeps.md, "Benchmark").
+QUIET_CLUSTER = {"distributed.worker.profile.enabled": False,
+                 "distributed.admin.tick.interval": "200ms",
+                 "distributed.admin.system-monitor.interval": "2s",
+                 "distributed.worker.memory.monitor-interval": "500ms"}
 
 
 class SweepError(SetupError):
@@ -309,13 +318,22 @@ def local_cluster(workers: int):
     if not logging.getLogger().isEnabledFor(logging.DEBUG):  # quadcosim --verbose shows it
         logging.getLogger("distributed").setLevel(logging.ERROR)
     method = "fork" if sys.platform == "linux" else "spawn"
-    with dask.config.set({"distributed.scheduler.allowed-failures": 1,
+    with dask.config.set({**_quiet_where_default(), "distributed.scheduler.allowed-failures": 1,
                           "distributed.worker.multiprocessing-method": method}):
         with _sigint_ignored_by_children():
             cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
                                    dashboard_address=":0", silence_logs=logging.ERROR)
         with cluster:
             yield cluster
+
+
+def _quiet_where_default() -> dict:
+    """The QUIET_CLUSTER settings the user's Dask config leaves at distributed's defaults."""
+    import dask
+
+    defaults = dask.config.merge(*dask.config.defaults)
+    return {key: value for key, value in QUIET_CLUSTER.items()
+            if dask.config.get(key) == dask.config.get(key, config=defaults)}
 
 
 @contextlib.contextmanager
