@@ -4,6 +4,7 @@ bare process pool running the same task function on the same FMUs and against a 
 per-run overhead), and a worker's memory over many runs."""
 
 import concurrent.futures
+import io
 import os
 import resource
 import statistics
@@ -17,7 +18,13 @@ from pathlib import Path
 from quadcosim.benchmarks.common import REPO, log
 from quadcosim.benchmarks.section import Context, Section
 from quadcosim.orchestrator.studies.scenarios import PAPER
-from quadcosim.orchestrator.studies.sweep.runner import Cluster, Task, run_sweep, run_task
+from quadcosim.orchestrator.studies.sweep.runner import (
+    Cluster,
+    Progress,
+    Task,
+    run_sweep,
+    run_task,
+)
 from quadcosim.orchestrator.studies.sweep.spec import SweepSpec, build_spec
 
 MEMORY_STOP = 0.5  # s simulated per run of the memory loop: many runs, little stepping
@@ -160,7 +167,8 @@ def _sweep(spec: SweepSpec, workers: int, scratch: Path) -> Throughput:
     """The sweep on an embedded cluster of `workers` single-threaded processes."""
     with tempfile.TemporaryDirectory(dir=scratch) as out:
         start = time.perf_counter()
-        outcome = run_sweep(spec, Path(out), Cluster(workers=workers), echo=lambda _t: None)
+        outcome = run_sweep(spec, Path(out), Cluster(workers=workers), echo=lambda _t: None,
+                            progress=Progress(spec.run_count(), stream=io.StringIO()))
         wall = time.perf_counter() - start
     runs = outcome.runs_this_session
     return Throughput("sweep", workers, runs, wall, runs / wall, outcome.running_s)
