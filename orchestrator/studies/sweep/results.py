@@ -8,12 +8,14 @@ it is written: a killed sweep loses only its runs in flight, and at most a last 
 half, which `read_rows` leaves out (that run is then missing, and `--resume` runs it again).
 """
 
+import contextlib
 import csv
 import io
 import json
 import os
 from pathlib import Path
 
+from quadcosim.errors import RunFailure
 from quadcosim.orchestrator.studies.metrics import POSE, REFERENCE, TrackingMetrics
 
 RUNS = "runs.csv"
@@ -54,32 +56,59 @@ def encode(row: dict, columns: list[str]) -> str:
     return out.getvalue()
 
 
+class RunsWriteError(RunFailure):
+    """runs.csv could not be written (a full disk, a size limit): the sweep stops, the rows
+    written before it kept whole (exit 1)."""
+
+
 class RunsWriter:
-    """Appends rows to runs.csv, each flushed to the operating system as it is written.
+    """Appends rows to runs.csv, each written to the operating system as it comes (no buffer
+    in this process), so a killed sweep loses only its runs in flight.
 
     Parameters
     ----------
     path : Path
-        The runs.csv file; its header is written when it is new or empty.
+        The runs.csv file; its header is written when it is new or empty. Not followed
+        through a symbolic link.
     columns : list of str
         The columns (`header`).
     """
 
     def __init__(self, path: Path, columns: list[str]) -> None:
-        self.path, self.columns = Path(path), columns
-        new = not self.path.exists() or self.path.stat().st_size == 0
-        self.file = open(self.path, "a", encoding="utf-8", newline="")  # noqa: SIM115
-        if new:
-            self.file.write(encode(dict(zip(columns, columns)), columns))
-            self.file.flush()
+        self.path, self.columns, self.rows = Path(path), columns, 0
+        self.fd = os.open(self.path, os.O_WRONLY | os.O_APPEND | os.O_CREAT | os.O_NOFOLLOW
+                          | os.O_CLOEXEC, 0o644)
+        self.size = os.fstat(self.fd).st_size
+        if self.size == 0:
+            self._write(encode(dict(zip(columns, columns)), columns))
 
     def append(self, row: dict) -> None:
-        """Write one run's row and flush it."""
-        self.file.write(encode(row, self.columns))
-        self.file.flush()
+        """Write one run's row.
+
+        Raises
+        ------
+        RunsWriteError
+            When the disk takes no more: the file is cut back to its last whole row.
+        """
+        self._write(encode(row, self.columns))
+        self.rows += 1
+
+    def _write(self, text: str) -> None:
+        data = text.encode("utf-8")
+        written = 0
+        try:
+            while written < len(data):
+                written += os.write(self.fd, memoryview(data)[written:])
+        except OSError as error:
+            os.ftruncate(self.fd, self.size)  # the row that did not fit, left out whole
+            raise RunsWriteError(
+                f"cannot write {self.path}: {error.strerror or error}; the sweep stops with "
+                f"the {self.rows} rows of this session written before kept: make room, then "
+                "run the same command with --resume") from None
+        self.size += len(data)
 
     def close(self) -> None:
-        self.file.close()
+        os.close(self.fd)
 
 
 def read_rows(path: Path) -> tuple[list[str], list[dict]]:
@@ -106,20 +135,53 @@ def read_rows(path: Path) -> tuple[list[str], list[dict]]:
 
 def rewrite_sorted(path: Path, columns: list[str], rows: list[dict]) -> None:
     """runs.csv again, whole, with `rows` sorted by run id (one row per id, the last kept),
-    through a file moved into place (never a half-written runs.csv)."""
+    through a file moved into place (never a half-written runs.csv).
+
+    Raises
+    ------
+    OSError
+        When the disk takes no copy (the partial file removed, runs.csv left as it was).
+    """
     unique = {int(r["run_id"]): r for r in rows}
-    partial = Path(path).with_name(f".{Path(path).name}.part")
-    with open(partial, "w", encoding="utf-8", newline="") as out:
+    with moved_into_place(Path(path)) as out:
         out.write(encode(dict(zip(columns, columns)), columns))
         for run_id in sorted(unique):
             out.write(encode(unique[run_id], columns))
-        out.flush()
-        os.fsync(out.fileno())
-    os.replace(partial, path)
 
 
 def write_json(path: Path, data: dict) -> None:
-    """`data` as indented JSON in `path`, through a file moved into place."""
-    partial = Path(path).with_name(f".{Path(path).name}.part")
-    partial.write_text(json.dumps(data, indent=2, default=str) + "\n", encoding="utf-8")
-    os.replace(partial, path)
+    """`data` as indented JSON in `path`, through a file moved into place.
+
+    Raises
+    ------
+    OSError
+        As rewrite_sorted.
+    """
+    with moved_into_place(Path(path)) as out:
+        out.write(json.dumps(data, indent=2, default=str) + "\n")
+
+
+@contextlib.contextmanager
+def moved_into_place(path: Path):
+    """A text file written beside `path` and moved over it when whole, or removed.
+
+    Parameters
+    ----------
+    path : Path
+        The file to write.
+
+    Returns
+    -------
+    context manager
+        Gives the open text file.
+    """
+    partial = path.with_name(f".{path.name}.part")
+    try:
+        with open(partial, "w", encoding="utf-8", newline="") as out:
+            yield out
+            out.flush()
+            os.fsync(out.fileno())
+        os.replace(partial, path)
+    except BaseException:
+        partial.unlink(missing_ok=True)
+        raise

@@ -33,12 +33,14 @@ from quadcosim.orchestrator.engine.fmu import forget_removed_resource_folders
 from quadcosim.orchestrator.engine.interrupts import STOP_SECONDS
 from quadcosim.orchestrator.engine.master import Master, Observer, RunResult
 from quadcosim.orchestrator.engine.reuse import InstanceKeeper
+from quadcosim.orchestrator.engine.system import System
 from quadcosim.orchestrator.studies.batch import study_system
 from quadcosim.orchestrator.studies.loop_columns import LoopView
 from quadcosim.orchestrator.studies.metrics import TrackingMetrics
 from quadcosim.orchestrator.studies.scenarios import (
     BLOCKS,
     CONTROLLERS,
+    Scenario,
     controller_fmu,
     load_scenario,
     mapped_columns,
@@ -48,13 +50,16 @@ from quadcosim.orchestrator.studies.sweep.results import (
     RUNS,
     STATUSES,
     SWEEP,
+    RunsWriteError,
     RunsWriter,
     header,
     metric_names,
+    moved_into_place,
     read_rows,
     rewrite_sorted,
     write_json,
 )
+from quadcosim.orchestrator.studies.sweep.room import check_room, trajectory_shape
 from quadcosim.orchestrator.studies.sweep.spec import RunPoint, SweepSpec
 from quadcosim.orchestrator.studies.sweep.stuck import StuckRunGuard
 from quadcosim.orchestrator.studies.sweep.worker import kept_instances, release_instances
@@ -183,9 +188,8 @@ class Trajectory(Observer):
             self.rows.append(list(self.last))  # where the run ended (or failed)
         lines = [",".join(self.columns)] + [",".join(map(repr, r)) for r in self.rows]
         self.path.parent.mkdir(parents=True, exist_ok=True)
-        partial = self.path.with_name(f".{self.path.name}.part")
-        partial.write_text("\n".join(lines) + "\n", encoding="utf-8")
-        os.replace(partial, self.path)
+        with moved_into_place(self.path) as out:  # a full disk: the partial file removed
+            out.write("\n".join(lines) + "\n")
 
 
 def run_task(task: Task) -> dict:
@@ -206,11 +210,7 @@ def run_task(task: Task) -> dict:
     row = {"run_id": run.run_id, "point": run.point, "controller": run.controller,
            **run.values, "seed": run.seed}
     try:
-        scenario = load_scenario(Path(task.scenario))
-        scenario = replace(scenario, blocks={**scenario.blocks, **dict(task.blocks)},
-                           mappings={**scenario.mappings, **dict(task.mappings)})
-        system = study_system(scenario, Path(task.fmu_dir), run.controller, task.overrides,
-                              task.stop)
+        scenario, system = task_system(task)
         master = DeadlineMaster(system, scenario.algorithm, scenario.output_interval,
                                 task.timeout, kept_instances())
         metrics = TrackingMetrics()
@@ -236,6 +236,24 @@ def run_task(task: Task) -> dict:
                message=_message(result, master.timed_out, task.timeout))
     row.update(metrics.summary() or {})
     return row
+
+
+def task_system(task: Task) -> tuple[Scenario, System]:
+    """The scenario of `task` (its blocks and mappings over the file's) and the system it runs.
+
+    Parameters
+    ----------
+    task : Task
+
+    Returns
+    -------
+    tuple of (Scenario, System)
+    """
+    scenario = load_scenario(Path(task.scenario))
+    scenario = replace(scenario, blocks={**scenario.blocks, **dict(task.blocks)},
+                       mappings={**scenario.mappings, **dict(task.mappings)})
+    return scenario, study_system(scenario, Path(task.fmu_dir), task.run.controller,
+                                  task.overrides, task.stop)
 
 
 def _status(result: RunResult, timed_out: bool) -> str:
@@ -437,15 +455,19 @@ def run_sweep(spec: SweepSpec, out_dir: Path, cluster: Cluster, resume: bool = F
         When the folder holds another sweep, or the scheduler cannot be reached.
     """
     out_dir = Path(out_dir)
+    columns, done = prepare(spec, out_dir, resume)
+    total = spec.run_count()
+    pending = (r for r in spec.runs() if r.run_id not in done)
+    first = next(pending, None)
+    if first is not None:  # checked before the folder is made: a refusal leaves nothing
+        shape = (_trajectory_shape(_task(spec, first, None, (None, trajectory_every_s)))
+                 if trajectory_every_s else None)
+        check_room(out_dir, total - len(done), len(columns), shape, trajectory_every_s)
     try:
         out_dir.mkdir(parents=True, exist_ok=True)
     except OSError as error:  # a file on the way, no permission
         raise SweepError(f"cannot make the output folder {out_dir}: "
                          f"{error.strerror or error}") from None
-    columns, done = prepare(spec, out_dir, resume)
-    total = spec.run_count()
-    pending = (r for r in spec.runs() if r.run_id not in done)
-    first = next(pending, None)
     started = clock.time()
     wall0 = clock.perf_counter()
     record = _record(spec, total, started)
@@ -454,7 +476,7 @@ def run_sweep(spec: SweepSpec, out_dir: Path, cluster: Cluster, resume: bool = F
     write_json(out_dir / SWEEP, {**record, "state": "running", "sessions": sessions})
     writer = RunsWriter(out_dir / RUNS, columns)
     progress = progress or Progress(total, len(done))
-    interrupted, running = False, _Stopwatch()
+    interrupted, running, stopped = False, _Stopwatch(), None
     try:
         if first is not None:  # else nothing to run: no cluster to start
             with cluster.client() as client:
@@ -468,11 +490,12 @@ def run_sweep(spec: SweepSpec, out_dir: Path, cluster: Cluster, resume: bool = F
                 _release_kept_instances(client)
     except KeyboardInterrupt:
         interrupted = True
+    except RunsWriteError as error:  # the disk is full: the rows so far stay, whole
+        stopped = error
     finally:
         writer.close()
         progress.close()
-        _, rows = read_rows(out_dir / RUNS)
-        rewrite_sorted(out_dir / RUNS, columns, rows)
+        rows = _settle(out_dir / RUNS, columns)
     wall = clock.perf_counter() - wall0
     counts = {s: sum(1 for r in rows if r["status"] == s) for s in STATUSES}
     outcome = Outcome(counts, wall, len(rows) - len(done), interrupted, running.seconds)
@@ -481,12 +504,24 @@ def run_sweep(spec: SweepSpec, out_dir: Path, cluster: Cluster, resume: bool = F
                      "throughput_runs_per_s": outcome.throughput,
                      "cluster": cluster.scheduler or f"LocalCluster of "
                      f"{cluster.workers or os.cpu_count()} single-threaded processes"})
-    write_json(out_dir / SWEEP, {
-        **record, "state": "interrupted" if interrupted else "finished",
-        "runs_recorded": len(rows), "counts": counts,
-        "wall_time_s": sum(s["wall_time_s"] for s in sessions),
-        "throughput_runs_per_s": outcome.throughput, "sessions": sessions})
+    state = "stopped" if stopped else "interrupted" if interrupted else "finished"
+    with contextlib.suppress(OSError):  # a full disk: runs.csv is the record
+        write_json(out_dir / SWEEP, {
+            **record, "state": state, "runs_recorded": len(rows), "counts": counts,
+            "wall_time_s": sum(s["wall_time_s"] for s in sessions),
+            "throughput_runs_per_s": outcome.throughput, "sessions": sessions})
+    if stopped:
+        raise stopped
     return outcome
+
+
+def _settle(path: Path, columns: list[str]) -> list[dict]:
+    """runs.csv's whole rows, the file sorted by run id where the disk has room for a copy
+    (else left in the order the runs ended, which --resume sorts)."""
+    _, rows = read_rows(path)
+    with contextlib.suppress(OSError):
+        rewrite_sorted(path, columns, rows)
+    return rows
 
 
 class _Stopwatch:
@@ -526,11 +561,9 @@ def _drive(client, spec: SweepSpec, pending, timeout: float | None, writer: Runs
 
     threads = max(1, sum(client.nthreads().values()))
     window = threads * IN_FLIGHT_PER_THREAD
-    scenario, fmu_dir = str(Path(spec.scenario).resolve()), str(spec.fmu_dir.resolve())
 
     def submit(run: RunPoint):
-        task = Task(run, scenario, fmu_dir, spec.overrides(run), spec.stop_time, timeout, *kept,
-                    tuple(spec.blocks.items()), tuple(spec.mappings.items()))
+        task = _task(spec, run, timeout, kept)
         future = client.submit(run_task, task, key=f"quadcosim-sweep-run-{run.run_id}-"
                                f"{os.getpid()}-{clock.monotonic_ns()}", pure=False)
         runs[future.key] = run
@@ -548,6 +581,22 @@ def _drive(client, spec: SweepSpec, pending, timeout: float | None, writer: Runs
         progress.running(queue.count())
         progress.finished(row["status"])
         future.release()
+
+
+def _task(spec: SweepSpec, run: RunPoint, timeout: float | None,
+          kept: tuple[str | None, float | None]) -> Task:
+    return Task(run, str(Path(spec.scenario).resolve()), str(spec.fmu_dir.resolve()),
+                spec.overrides(run), spec.stop_time, timeout, *kept,
+                tuple(spec.blocks.items()), tuple(spec.mappings.items()))
+
+
+def _trajectory_shape(task: Task) -> tuple[int, int]:
+    """Rows and columns of a kept trajectory of `task`'s system (its FMUs read, not loaded)."""
+    scenario, system = task_system(task)
+    master = Master(system, scenario.algorithm, scenario.output_interval)
+    stop = system.experiment.stop - system.experiment.start
+    return trajectory_shape(stop, scenario.output_interval, task.trajectory_every_s,
+                            1 + len(master.columns))
 
 
 def _release_kept_instances(client) -> None:
