@@ -172,6 +172,44 @@ def test_resume_after_kill_9_equals_the_uninterrupted_sweep(local_sweep, dask_cl
                                                       for s in record["sessions"]))
 
 
+@pytest.mark.slow
+def test_a_lost_scheduler_stops_the_sweep_and_resume_finishes_it(local_sweep, tmp_path):
+    """The scheduler killed mid-sweep: exit 1 once the client gives up reconnecting (10 s),
+    the rows so far kept whole; --resume on another cluster ends with the same runs.csv."""
+    port = free_port()
+    address = f"tcp://127.0.0.1:{port}"
+    quiet = {"stdout": subprocess.DEVNULL, "stderr": subprocess.DEVNULL, "cwd": tmp_path}
+    scheduler = subprocess.Popen([BIN / "dask", "scheduler", "--host", "127.0.0.1", "--port",
+                                  str(port), "--no-dashboard"], **quiet)
+    worker = subprocess.Popen([BIN / "dask", "worker", address, "--nthreads", "1",
+                               "--no-dashboard", "--no-nanny"], **quiet)
+    spec_file = tmp_path / "spec.json"
+    spec_file.write_text(json.dumps(SPEC))
+    out = tmp_path / "lost"
+    sweep = subprocess.Popen([sys.executable, "-m", "quadcosim", "sweep", str(spec_file),
+                              "--scheduler", address, "--fmu-dir", str(ROOT / "fmus"),
+                              "--output", str(out), "--no-report"], cwd=ROOT,
+                             stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+    try:
+        wait_for_rows(out / "runs.csv", 1, sweep)
+        assert sweep.poll() is None, "the sweep ended before its scheduler could be killed"
+        scheduler.kill()
+        _, error = sweep.communicate(timeout=60)
+    finally:
+        for process in (sweep, worker, scheduler):
+            stop(process)
+    assert sweep.returncode == 1, error
+    assert f"lost the Dask scheduler {address}" in error and "--resume" in error
+    assert "Traceback" not in error
+    before = read_rows(out / "runs.csv")[1]
+    assert 1 <= len(before) < 6
+    assert json.loads((out / "sweep.json").read_text())["state"] == "stopped"
+    outcome = run_sweep(sweep_spec(), out, Cluster(workers=1), resume=True,
+                        echo=lambda _text: None)
+    assert outcome.runs_this_session == 6 - len(before)
+    assert (out / "runs.csv").read_bytes() == (local_sweep / "runs.csv").read_bytes()
+
+
 def wait_for_rows(path: Path, count: int, process: subprocess.Popen) -> None:
     """Until `path` holds `count` rows, or the process ended, or 90 s passed."""
     deadline = time.monotonic() + 90

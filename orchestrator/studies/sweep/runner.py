@@ -28,7 +28,7 @@ from dataclasses import dataclass, replace
 from importlib import metadata
 from pathlib import Path
 
-from quadcosim.errors import SetupError
+from quadcosim.errors import RunFailure, SetupError
 from quadcosim.orchestrator.engine.fmu import forget_removed_resource_folders
 from quadcosim.orchestrator.engine.interrupts import STOP_SECONDS
 from quadcosim.orchestrator.engine.master import Master, Observer, RunResult
@@ -65,6 +65,7 @@ from quadcosim.orchestrator.studies.sweep.stuck import StuckRunGuard
 from quadcosim.orchestrator.studies.sweep.worker import kept_instances, release_instances
 
 IN_FLIGHT_PER_THREAD = 4  # enough to keep a worker busy between two answers of the client
+LIVENESS_S = 2.0  # how often a client waiting for rows looks whether it still has a scheduler
 DIVERGED = "left the model's domain"  # the plant's Discard: the state left where it is defined
 PROGRESS_EVERY_S = (0.5, 30.0)  # on a terminal, else (a log file)
 TRAJECTORIES = "trajectories"  # the folder of the kept trajectories, in the sweep's
@@ -82,6 +83,11 @@ QUIET_CLUSTER = {"distributed.worker.profile.enabled": False,
 class SweepError(SetupError):
     """A sweep that cannot start: a folder holding another sweep, a resume that does not
     match, a scheduler that cannot be reached (exit 2)."""
+
+
+class SchedulerLost(RunFailure):
+    """The Dask scheduler went away in the middle of a sweep: the sweep stops, every row
+    written before kept (exit 1)."""
 
 
 class DeadlineMaster(Master):
@@ -490,7 +496,7 @@ def run_sweep(spec: SweepSpec, out_dir: Path, cluster: Cluster, resume: bool = F
                 _release_kept_instances(client)
     except KeyboardInterrupt:
         interrupted = True
-    except RunsWriteError as error:  # the disk is full: the rows so far stay, whole
+    except (RunsWriteError, SchedulerLost) as error:  # the rows so far stay, whole
         stopped = error
     finally:
         writer.close()
@@ -557,8 +563,6 @@ def _dashboard(client) -> str | None:
 def _drive(client, spec: SweepSpec, pending, timeout: float | None, writer: RunsWriter,
            progress: "Progress", kept: tuple[str | None, float | None]) -> None:
     """Submit the pending runs a window at a time, and write each row as its run ends."""
-    from distributed import as_completed
-
     threads = max(1, sum(client.nthreads().values()))
     window = threads * IN_FLIGHT_PER_THREAD
 
@@ -566,21 +570,46 @@ def _drive(client, spec: SweepSpec, pending, timeout: float | None, writer: Runs
         task = _task(spec, run, timeout, kept)
         future = client.submit(run_task, task, key=f"quadcosim-sweep-run-{run.run_id}-"
                                f"{os.getpid()}-{clock.monotonic_ns()}", pure=False)
-        runs[future.key] = run
+        runs[future] = run
         return future
 
-    runs: dict[str, RunPoint] = {}
-    queue = as_completed([submit(r) for r in _take(pending, window)])
-    progress.running(min(window, queue.count()))
-    for future in queue:
-        run = runs.pop(future.key)
-        row = _row_of(future, run)
-        writer.append(row)
-        for nxt in _take(pending, 1):
-            queue.add(submit(nxt))
-        progress.running(queue.count())
-        progress.finished(row["status"])
-        future.release()
+    runs: dict = {}
+    address = client.scheduler.address
+    for run in _take(pending, window):
+        submit(run)
+    progress.running(len(runs))
+    while runs:
+        for future in _ended(client, list(runs), address):
+            row = _row_of(future, runs.pop(future))
+            writer.append(row)
+            for nxt in _take(pending, 1):
+                submit(nxt)
+            progress.finished(row["status"])
+            future.release()
+        progress.running(len(runs))
+
+
+def _ended(client, futures: list, address: str) -> set:
+    """The futures among `futures` that have ended, once one has; SchedulerLost when the
+    client has lost its scheduler (Dask then cancels every future, or closes the client)."""
+    from distributed import wait
+
+    while True:
+        try:
+            done, _ = wait(futures, timeout=LIVENESS_S, return_when="FIRST_COMPLETED")
+        except TimeoutError:
+            done = set()
+        except Exception:  # the client closed under the wait; anything else is a bug
+            if client.status == "running":
+                raise
+            done = set()
+        if client.status not in ("running", "connecting") or any(
+                f.status == "cancelled" for f in done):
+            raise SchedulerLost(f"lost the Dask scheduler {address} with "
+                                f"{len(futures)} runs in flight (not recorded): start it "
+                                "again, then run the same command with --resume")
+        if done:
+            return done
 
 
 def _task(spec: SweepSpec, run: RunPoint, timeout: float | None,
