@@ -39,12 +39,11 @@ from quadcosim.orchestrator.engine.fmu import (
     initialization_problems,
 )
 from quadcosim.orchestrator.engine.inputs import (
+    assignment_argument,
     describe_os_error,
     file_problem,
-    is_double,
-    is_integer,
-    looks_numeric,
 )
+from quadcosim.orchestrator.engine.inputs import parse_value as strict_value
 from quadcosim.orchestrator.engine.interface import InterfaceError, read_interface
 from quadcosim.orchestrator.engine.interrupts import last_stop_signal
 from quadcosim.orchestrator.engine.master import Master, OutputIntervalError
@@ -123,28 +122,12 @@ def interrupted_status() -> int:
     return 128 + (last_stop_signal() or signal.SIGINT)
 
 
-NON_FINITE = ("inf", "+inf", "-inf", "nan")
-
-
 def parse_value(text: str) -> ParameterValue:
-    """'1' -> 1, '0.5' -> 0.5, 'true' -> True, other text stays a string.
-
-    Numbers are read as JSON and XML Schema spell them (ASCII digits, one '.', an exponent;
-    INF, -INF, NaN, in any case), so that a value means the same on the command line, in a
-    scenario and in an SSP. A spelling only Python reads as a number ('0_2', '1_000',
-    non-ASCII digits, 'infinity') raises UsageError rather than running with what Python
-    made of it."""
-    stripped = text.strip()
-    if stripped.lower() in ("true", "false"):
-        return stripped.lower() == "true"
-    if is_integer(stripped):
-        return int(stripped)
-    if is_double(stripped) or stripped.lower() in NON_FINITE:
-        return float(stripped)
-    if looks_numeric(stripped):
-        raise UsageError(f"{text!r} is not a number as JSON or XML write it: ASCII digits, "
-                         "one '.', an exponent (2.5, -1e-3, INF, NaN), no '_'")
-    return text
+    """inputs.parse_value, a misspelt number a UsageError (exit 2)."""
+    try:
+        return strict_value(text)
+    except ValueError as error:
+        raise UsageError(str(error)) from None
 
 
 def parse_assignments(items: list[str]) -> dict[str, ParameterValue]:
@@ -194,6 +177,7 @@ def _add_system_options(p: argparse.ArgumentParser) -> None:
                    help=f"controller of the paper loop: {', '.join(sorted(CONTROLLERS))}, or "
                    "the path of a controller FMU (default: the scenario's, idapbc)")
     p.add_argument("--set", action="append", default=[], metavar="INSTANCE.PARAM=VALUE",
+                   type=assignment_argument,
                    help="override a parameter (repeatable)")
     p.add_argument("--fmu-dir", type=path_argument, default=None,
                    help="where the built FMUs of the paper loop are (default: fmus)")
@@ -302,7 +286,8 @@ def build_parser() -> argparse.ArgumentParser:
                        action="extend", metavar="NAME|FILE.fmu,...", help="controllers to "
                        "compare, separated by commas or the option repeated (default: idapbc "
                        "and backstepping)")
-    study.add_argument("--set", action="append", default=[], metavar="INSTANCE.PARAM=VALUE")
+    study.add_argument("--set", action="append", default=[], metavar="INSTANCE.PARAM=VALUE",
+                       type=assignment_argument)
     study.add_argument("--stop-time", type=float, help="stop time in s (default: scenario's)")
     study.add_argument("--fmu-dir", type=path_argument, default=None,
                        help="where the FMUs are, built there when missing or stale (default: "

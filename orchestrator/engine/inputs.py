@@ -6,6 +6,7 @@ name too long for the file system gives an OSError that says nothing about which
 helpers accept exactly the XML Schema / JSON spelling of a number and name the offending file.
 """
 
+import argparse
 import errno
 import os
 import re
@@ -82,6 +83,72 @@ def parse_integer(text: str) -> int:
     if not is_integer(text):
         raise ValueError(f"{text!r} is not an xs:integer")
     return int(text.strip(_XML_SPACE))
+
+
+NON_FINITE = ("inf", "+inf", "-inf", "nan")
+
+
+def parse_value(text: str) -> bool | int | float | str:
+    """A parameter value as a user types it: '1' -> 1, '0.5' -> 0.5, 'true' -> True, other
+    text stays a string.
+
+    Numbers are read as JSON and XML Schema spell them (ASCII digits, one '.', an exponent;
+    INF, -INF, NaN, in any case), so that a value means the same on the command line, in a
+    scenario, a sweep spec and an SSP.
+
+    Parameters
+    ----------
+    text : str
+        The value as typed.
+
+    Returns
+    -------
+    bool, int, float or str
+
+    Raises
+    ------
+    ValueError
+        For a spelling only Python reads as a number ('0_2', '1_000', non-ASCII digits,
+        'infinity'), rather than running with what Python made of it.
+    """
+    stripped = text.strip()
+    if stripped.lower() in ("true", "false"):
+        return stripped.lower() == "true"
+    if is_integer(stripped):
+        return int(stripped)
+    if is_double(stripped) or stripped.lower() in NON_FINITE:
+        return float(stripped)
+    if looks_numeric(stripped):
+        raise ValueError(f"{text!r} is not a number as JSON or XML write it: ASCII digits, "
+                         "one '.', an exponent (2.5, -1e-3, INF, NaN), no '_'")
+    return text
+
+
+def assignment_argument(text: str) -> str:
+    """An argparse type for `--set` and `--vary`: 'instance.name=value', checked as the option
+    is read, so that `--set plant.m 2.5` is refused there and its '2.5' is not taken for the
+    next argument (a system file, say).
+
+    Parameters
+    ----------
+    text : str
+        The option's value.
+
+    Returns
+    -------
+    str
+        `text`, unchanged.
+
+    Raises
+    ------
+    argparse.ArgumentTypeError
+        When it has no '=' or no '.' before it.
+    """
+    name, eq, _ = text.partition("=")
+    if not eq or "." not in name:
+        raise argparse.ArgumentTypeError(f"{text!r}: write instance.parameter=value, with '=' and "
+                                         "no spaces around it, e.g. plant.m=2.5")
+    return text
 
 
 def looks_numeric(text: str) -> bool:

@@ -268,7 +268,6 @@ def test_info_prints_the_interface_table(fmu_dir):
 
 @pytest.mark.parametrize("args, message", [
     (["run", "--set", "plant.mass=3", "--stop-time", "1"], "plant.mass: no such variable"),
-    (["run", "--set", "plantm=3"], "write instance.parameter=value"),
     (["run", "--stop-time", "1", "--step", "0.0015"], "not a whole number"),
     (["run", "--stop-time", "inf"], "experiment needs finite start, stop and step"),
     (["run", "--stop-time", "1", "--output-interval", "0"], "output interval 0.0 s must be"),
@@ -299,6 +298,17 @@ def test_bad_usage_is_one_clear_line_and_exit_code_2(fmu_dir, args, message):
     assert result.returncode == 2, result.stderr
     assert message in result.stderr and "Traceback" not in result.stderr
     assert result.stderr.startswith("error: ")
+
+
+@pytest.mark.parametrize("args", [["run", "--set", "plantm=3"],
+                                  ["run", "--set", "plant.m", "2.0"],  # not a system '2.0'
+                                  ["study", "--set", "plant.m"]])
+def test_an_assignment_without_its_equals_sign_is_refused_as_the_option_is_read(args):
+    result = quadcosim(*args)
+    name = args[2]
+    assert result.returncode == 2 and "Traceback" not in result.stderr
+    assert (f"error: argument --set: '{name}': write instance.parameter=value, with '=' and no "
+            "spaces around it" in result.stderr)
 
 
 @pytest.mark.parametrize("content, message", [

@@ -3,6 +3,8 @@ any cluster starts or any file is written."""
 
 import json
 
+import pytest
+
 from quadcosim.orchestrator.cli.commands import run_command
 
 
@@ -24,8 +26,10 @@ def test_bad_varies_and_options_are_listed_together(tmp_path, capsys):
 
 
 def test_malformed_vary_and_unknown_controller_gain(tmp_path, capsys):
-    assert sweep("--vary", "m=1", "--output", str(tmp_path / "a")) == 2
-    assert "write inst.param=v1,v2" in capsys.readouterr().err
+    with pytest.raises(SystemExit) as refused:  # by argparse, as the option is read
+        sweep("--vary", "m=1", "--output", str(tmp_path / "a"))
+    assert refused.value.code == 2
+    assert "argument --vary: 'm=1': write instance.parameter=value" in capsys.readouterr().err
     assert sweep("--controller", "idapbc", "--vary", "controller.c_7=1,2", "--output",
                  str(tmp_path / "b")) == 2
     assert "it is backstepping's" in capsys.readouterr().err
@@ -56,3 +60,21 @@ def test_an_output_folder_that_cannot_be_made(tmp_path, capsys):
     code = sweep("--controller", "idapbc", "--vary", "plant.m=2", "--output",
                  str(blocker / "sub"))
     assert code == 2 and "cannot make the output folder" in capsys.readouterr().err
+
+
+def test_resume_of_a_folder_holding_no_sweep_is_refused(tmp_path, capsys):
+    """A mistyped --output with --resume alone would start a default sweep there."""
+    assert sweep("--resume", "--output", str(tmp_path / "typo")) == 2
+    assert "holds no sweep to resume (no sweep.json)" in capsys.readouterr().err
+    assert not (tmp_path / "typo").exists()
+
+
+def test_ranges_and_numbers_are_read_strictly(tmp_path, capsys):
+    assert sweep("--vary", "plant.m=2:3", "--vary", "plant.z0=1_0,2", "--vary",
+                 "plant.mass=1", "--output", str(tmp_path / "o")) == 2
+    error = capsys.readouterr().err
+    assert "a range is start:stop:count, three fields; '2:3' has 2" in error
+    assert "'1_0' is not a number as JSON or XML write it" in error
+    assert sweep("--vary", "plant.kq=1", "--output", str(tmp_path / "o")) == 2
+    assert "plant.kq is not a parameter of QuadrotorPlant.fmu; valid: Ixx, " in (
+        capsys.readouterr().err)

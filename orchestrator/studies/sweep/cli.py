@@ -12,6 +12,7 @@ from pathlib import Path
 
 from quadcosim.errors import SetupError
 from quadcosim.fmu_wrappers.freshness import refuse_stale
+from quadcosim.orchestrator.engine.inputs import assignment_argument, parse_value
 from quadcosim.orchestrator.studies.scenarios import DEFAULT_BLOCKS, default_fmu_dir
 from quadcosim.orchestrator.studies.scenarios.blocks import parse_map_options
 from quadcosim.orchestrator.studies.sweep.results import SWEEP
@@ -20,7 +21,6 @@ from quadcosim.orchestrator.studies.sweep.spec import (
     SweepSpecError,
     build_spec,
     load_spec_file,
-    parse_scalar,
     parse_vary,
 )
 
@@ -62,8 +62,10 @@ def add_commands(command: Callable[[str, str], argparse.ArgumentParser]) -> None
                        "(docs/your-controller.md; repeatable, one per block)")
     sweep.add_argument("--stop-time", type=float, help="stop time of every run in s")
     sweep.add_argument("--vary", action="append", default=[], metavar="INST.PARAM=VALUES",
+                       type=assignment_argument,
                        help="v1,v2,... or start:stop:count (repeatable: a full grid)")
     sweep.add_argument("--set", action="append", default=[], metavar="INST.PARAM=VALUE",
+                       type=assignment_argument,
                        help="a parameter fixed in every run (repeatable)")
     sweep.add_argument("--seeds", type=int, help="noise-seed replicates: N plant noise seeds "
                        "derived from --seed (docs/sweeps.md)")
@@ -102,7 +104,11 @@ def _spec_data(args: argparse.Namespace) -> dict:
              or args.seed is not None or args.controller or args.scenario
              or args.stop_time is not None or blocks or mappings)
     recorded = args.output / SWEEP
-    if args.resume and not given and recorded.is_file():
+    if args.resume and not given:
+        if not recorded.is_file():  # a mistyped folder would start a default sweep there
+            raise SweepSpecError([f"--resume: {args.output} holds no sweep to resume (no "
+                                  f"{SWEEP}); check the folder, or give the spec or options "
+                                  "that start one"])
         return json.loads(recorded.read_text(encoding="utf-8"))["spec"]
     data = load_spec_file(args.spec) if args.spec else {}
     controllers = ",".join(args.controller) if args.controller else None
@@ -127,7 +133,10 @@ def _spec_data(args: argparse.Namespace) -> dict:
         if not eq or "." not in name:
             problems.append(f"--set {item!r}: write inst.param=value, e.g. --set plant.m=2.5")
             continue
-        fixed[name.strip()] = parse_scalar(text)
+        try:
+            fixed[name.strip()] = parse_value(text)
+        except ValueError as error:
+            problems.append(f"--set {item!r}: {error}")
     if fixed:
         data["set"] = fixed
     if problems:

@@ -35,6 +35,7 @@ from pathlib import Path
 
 from quadcosim.advice import fmu_build_advice
 from quadcosim.errors import SetupError
+from quadcosim.orchestrator.engine.inputs import parse_double, parse_integer, parse_value
 from quadcosim.orchestrator.engine.interface import InterfaceError, Variable, read_interface
 from quadcosim.orchestrator.engine.system import value_problem
 from quadcosim.orchestrator.studies.scenarios import (
@@ -228,17 +229,39 @@ def derived_seed(base_seed: int, replicate: int) -> int:
 def parse_values(text: str) -> list:
     """`--vary`'s right-hand side: 'start:stop:count' (an evenly spaced range, both ends in)
     or 'v1,v2,...' (numbers, true/false, or text). Raises ValueError saying what is wrong."""
-    if text.count(":") == 2 and "," not in text:
-        start, stop, count = (part.strip() for part in text.split(":"))
-        return evenly_spaced(float(start), float(stop), _count(count))
-    return [parse_scalar(item) for item in text.split(",") if item.strip()]
+    if ":" in text and "," not in text:
+        parts = [part.strip() for part in text.split(":")]
+        if len(parts) != 3:
+            raise ValueError(f"a range is start:stop:count, three fields; {text!r} has "
+                             f"{len(parts)} (e.g. 2:3:5 for 2, 2.25, ..., 3)")
+        start, stop = (_number(p, "start:stop:count", what) for p, what in
+                       zip(parts, ("start", "stop")))
+        return evenly_spaced(start, stop, _count(parts[2]))
+    return [parse_value(item) for item in text.split(",") if item.strip()]
+
+
+def _number(text: str, form: str, what: str) -> float:
+    try:
+        return parse_double(text)
+    except ValueError:
+        raise ValueError(f"the {what} {text!r} of {form} is not a number") from None
 
 
 def _count(text: str) -> int:
-    count = float(text)
-    if count != int(count) or count < 0:
+    try:
+        count = parse_integer(text)
+    except ValueError:
+        raise ValueError(f"the count {text!r} of start:stop:count must be a whole number") \
+            from None
+    if count < 0:
         raise ValueError(f"the count {text!r} of start:stop:count must be a whole number")
-    return int(count)
+    return count
+
+
+def _json_number(value, what: str) -> float:
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        raise ValueError(f"the {what} {value!r} is not a number (a JSON number, unquoted)")
+    return value
 
 
 def evenly_spaced(start: float, stop: float, count: int) -> list[float]:
@@ -246,19 +269,6 @@ def evenly_spaced(start: float, stop: float, count: int) -> list[float]:
     if count == 1:
         return [start]
     return [start + (stop - start) * i / (count - 1) for i in range(count)]
-
-
-def parse_scalar(text: str):
-    """'1' -> 1, '0.5' -> 0.5, 'true' -> True, anything else the text (as `--set` reads)."""
-    lowered = text.strip().lower()
-    if lowered in ("true", "false"):
-        return lowered == "true"
-    for kind in (int, float):
-        try:
-            return kind(text)
-        except ValueError:
-            pass
-    return text.strip()
 
 
 def parse_vary(items: list[str]) -> dict[str, list]:
@@ -494,8 +504,10 @@ def _listed(name: str, values, kind: str, problems: list[str]) -> list | None:
         if isinstance(values, str):
             values = parse_values(values)
         elif isinstance(values, dict) and set(values) == {"start", "stop", "count"}:
-            values = evenly_spaced(float(values["start"]), float(values["stop"]),
-                                   _count(str(values["count"])))
+            start, stop, count = (_json_number(values[k], k) for k in ("start", "stop", "count"))
+            if count != int(count) or count < 0:
+                raise ValueError(f"the count {count!r} must be a whole number")
+            values = evenly_spaced(float(start), float(stop), int(count))
     except (TypeError, ValueError) as error:
         problems.append(f"{kind} {name}: {error}")
         return None
@@ -611,7 +623,8 @@ class _Catalog:
             return found, None  # an unreadable FMU was reported already
         known = sorted({p for o in owners for p in self.interfaces[o]})
         close = difflib.get_close_matches(parameter, known, n=3)
-        hint = f"; did you mean {', '.join(close)}?" if close else ""
+        hint = (f"; did you mean {', '.join(close)}?" if close
+                else f"; valid: {', '.join(known)}")
         where = " or ".join(self.files[o].name for o in owners)
         others = [c for c in CONTROLLERS if c not in owners and instance == "controller"
                   and _has_parameter(self.fmu_dir / CONTROLLERS[c], parameter)]
