@@ -9,6 +9,7 @@ from importlib import metadata
 from pathlib import Path
 
 from quadcosim.benchmarks.common import REPO
+from quadcosim.orchestrator.studies.scenarios import FMI3_FOLDER
 
 PEERS = ("fmpy", "pythonfmu", "libcosimpy", "numpy")
 SOURCES = ("quadcosim", "plant", "controllers", "fmu_wrappers", "orchestrator")  # the library
@@ -73,8 +74,15 @@ def fmu_hashes(fmu_dir: Path) -> dict[str, str]:
 
 
 def fmus_current(fmu_dir: Path) -> dict[str, bool]:
-    """Whether each FMU in fmu_dir was built from the current sources (as the tests check)."""
-    from quadcosim.fmu_wrappers.build import is_current
+    """Whether each block the benchmark runs was built from the current sources, as every
+    command judges it (quadcosim.fmu_wrappers.freshness): those of fmu_dir by name, and those
+    of its FMI 3.0 set, when it has one, as fmi3/NAME; a missing one is not."""
     from quadcosim.fmu_wrappers.catalog import CATALOG
+    from quadcosim.fmu_wrappers.freshness import current_builds
 
-    return {spec.name: is_current(spec, fmu_dir / f"{spec.name}.fmu") for spec in CATALOG}
+    sets = {"": fmu_dir, **({f"{FMI3_FOLDER}/": fmu_dir / FMI3_FOLDER}
+                            if (fmu_dir / FMI3_FOLDER).is_dir() else {})}
+    files = {f"{prefix}{spec.name}": folder / f"{spec.name}.fmu"
+             for prefix, folder in sets.items() for spec in CATALOG}
+    current = current_builds(files.values())
+    return {name: current[path] for name, path in files.items()}

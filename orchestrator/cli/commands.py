@@ -97,6 +97,7 @@ EXAMPLES = {
     "study": """examples:
   quadcosim study                          # both controllers, 100 s, results/paper/
   quadcosim study --stop-time 20 --set plant.noise_seed=2 --output results/seed2
+  quadcosim study --fmi 3                  # the same study on the FMI 3.0 FMUs, fmus/fmi3/
   quadcosim study --set controller.kp_3=60 --set controller.c_1=3  # each to the controller
                                            # that has it (kp_3: IDA-PBC, c_1: backstepping)""",
     "new-controller": """examples:
@@ -307,6 +308,7 @@ def build_parser() -> argparse.ArgumentParser:
     study.add_argument("--fmu-dir", type=path_argument, default=None,
                        help="where the FMUs are, built there when missing or stale (default: "
                        "the project's fmus/, or $QUADCOSIM_FMU_DIR)")
+    _add_fmi_option(study)
     study.add_argument("--output", type=path_argument, default=Path("results/paper"))
     study.add_argument("--quiet", action="store_true", help="no progress display")
     add_block_options(study)
@@ -667,6 +669,7 @@ def cmd_study(args: argparse.Namespace) -> int:
         STUDY_CONTROLLERS,
         check_study,
         ensure_fmus,
+        fmus_given,
         run_study,
     )
 
@@ -674,27 +677,29 @@ def cmd_study(args: argparse.Namespace) -> int:
     if args.fmu_dir.exists() and not args.fmu_dir.is_dir():
         raise UsageError(f"--fmu-dir {args.fmu_dir} is a file; give the folder the FMUs are "
                          "built in (default: fmus)")
+    fmu_dir, fmi = fmu_dir_of(args), args.fmi or "2"
     overrides = parse_assignments(args.set)
-    try:
-        ensure_fmus(args.fmu_dir)
-    except OSError as error:
-        raise UsageError(f"--fmu-dir {args.fmu_dir}: cannot build the FMUs there: "
-                         f"{error.strerror or error}") from None
     controllers = tuple(dict.fromkeys(args.controller or STUDY_CONTROLLERS))
+    blocks, mappings = block_choices(args)
+    scenario = load_scenario(args.scenario)
+    scenario = replace(scenario, blocks={**scenario.blocks, **blocks},
+                       mappings={**scenario.mappings, **mappings})
+    try:
+        ensure_fmus(fmu_dir, fmi=fmi, given=fmus_given(scenario, controllers))
+    except OSError as error:
+        where = "there" if fmu_dir == args.fmu_dir else f"in {fmu_dir}"
+        raise UsageError(f"--fmu-dir {args.fmu_dir}: cannot build the FMUs {where}: "
+                         f"{error.strerror or error}") from None
     labels = [controller_label(c) for c in controllers]
     if len(set(labels)) < len(labels):
         raise UsageError(f"--controller: two controllers would share a run folder "
                          f"({', '.join(labels)}); rename one FMU")
     # Checked before the output folder is made: a study refused leaves none behind.
-    blocks, mappings = block_choices(args)
-    scenario = load_scenario(args.scenario)
-    scenario = replace(scenario, blocks={**scenario.blocks, **blocks},
-                       mappings={**scenario.mappings, **mappings})
-    check_study(scenario, args.fmu_dir, overrides, args.stop_time, controllers)
+    check_study(scenario, fmu_dir, overrides, args.stop_time, controllers)
     quiet = {"progress": False, "phase": lambda _text: None}
     shown = {"progress": interactive(), "phase": _phase_line}
-    outcome = run_study(scenario, args.fmu_dir, output_folder(args.output), overrides,
-                        args.stop_time, controllers=controllers,
+    outcome = run_study(scenario, fmu_dir, output_folder(args.output), overrides,
+                        args.stop_time, controllers=controllers, fmi=fmi,
                         **(quiet if args.quiet else shown))
     print((args.output / "table.md").read_text(), end="")
     for controller, message in outcome["failed"].items():

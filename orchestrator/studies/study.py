@@ -8,7 +8,7 @@ files.
 
 import json
 import time as clock
-from collections.abc import Callable
+from collections.abc import Callable, Iterable
 from dataclasses import replace
 from pathlib import Path
 
@@ -39,16 +39,40 @@ STUDY_CONTROLLERS = tuple(CONTROLLERS)
 BAND_FLOOR_M = 0.01  # a pulse's band is twice the error at its onset, and at least 1 cm
 
 
-def ensure_fmus(fmu_dir: Path, echo: Callable[[str], object] = print) -> None:
-    """Build the FMUs that are missing or older than their sources."""
-    from quadcosim.fmu_wrappers.build import build, is_current
-    from quadcosim.fmu_wrappers.catalog import CATALOG
+def ensure_fmus(fmu_dir: Path, echo: Callable[[str], object] = print, fmi: str = "2",
+                given: Iterable[Path] = ()) -> None:
+    """Build the blocks missing from `fmu_dir` or older than their sources, and rebuild the
+    FMUs among `given` that the project builds into its own folders and are stale (the laws of
+    examples/ in fmus/ or fmus/fmi3/: fmu_wrappers.freshness).
 
+    Parameters
+    ----------
+    fmu_dir : Path
+        The folder of the blocks (created if missing).
+    echo : callable
+        Told "building PATH ..." before each build.
+    fmi : str
+        "2" for FMI 2.0 blocks, "3" for FMI 3.0 ones (the FMI 3.0 set's folder, fmus/fmi3/).
+    given : iterable of Path
+        The FMUs a study uses by path (controllers, blocks); others are left as they are.
+    """
+    from quadcosim.fmu_wrappers import build, build_fmi3
+    from quadcosim.fmu_wrappers.catalog import CATALOG
+    from quadcosim.fmu_wrappers.freshness import rebuild_stale
+
+    builder = build_fmi3 if fmi == "3" else build
     for spec in CATALOG:
         path = Path(fmu_dir) / f"{spec.name}.fmu"
-        if not is_current(spec, path):
+        if not builder.is_current(spec, path):
             echo(f"building {path} ...")
-            build(spec, fmu_dir)
+            builder.build(spec, fmu_dir)
+    rebuild_stale(given, echo)
+
+
+def fmus_given(scenario: Scenario, controllers: tuple[str, ...]) -> list[Path]:
+    """The FMUs a study of `scenario` with `controllers` uses by path (not the built-ins)."""
+    return [Path(choice) for choice in (*controllers, *scenario.blocks.values())
+            if str(choice).lower().endswith(".fmu")]
 
 
 def metrics_from_csv(run_dir: Path, pulses: list[float] | None = None,
@@ -142,13 +166,14 @@ def run_study(scenario_path: "Path | Scenario" = PAPER, fmu_dir: Path = Path("fm
               stop: float | None = None, progress: bool = True,
               echo: Callable[[str], object] = print,
               controllers: tuple[str, ...] = STUDY_CONTROLLERS,
-              phase: Callable[[str], object] = lambda _text: None) -> dict:
+              phase: Callable[[str], object] = lambda _text: None, fmi: str = "2") -> dict:
     """Run the controllers (default: both of the paper), then write figures, table.md/json
     and report.md; a controller is a built-in name or the path of a controller FMU, and its
     run folder is named after it (scenarios.controller_label). `progress` shows a bar per run,
-    `phase` is told each phase as it starts ("running idapbc", "drawing figures", ...)."""
+    `phase` is told each phase as it starts ("running idapbc", "drawing figures", ...). The
+    blocks in `fmu_dir` are FMI `fmi` FMUs ("3": the FMI 3.0 set), built if missing or stale."""
     wall0 = clock.perf_counter()
-    ensure_fmus(fmu_dir, echo)
+    ensure_fmus(fmu_dir, echo, fmi, fmus_given(as_scenario(scenario_path), controllers))
     out_dir = Path(out_dir)
     check_study(as_scenario(scenario_path), fmu_dir, overrides or {}, stop, controllers)
     out_dir.mkdir(parents=True, exist_ok=True)

@@ -12,7 +12,11 @@ from pathlib import Path
 
 from quadcosim.errors import SetupError
 from quadcosim.fmu_wrappers.freshness import refuse_stale
-from quadcosim.orchestrator.studies.scenarios import DEFAULT_BLOCKS, default_fmu_dir
+from quadcosim.orchestrator.studies.scenarios import (
+    DEFAULT_BLOCKS,
+    FMI3_FOLDER,
+    default_fmu_dir,
+)
 from quadcosim.orchestrator.studies.scenarios.blocks import parse_map_options
 from quadcosim.orchestrator.studies.sweep.results import SWEEP
 from quadcosim.orchestrator.studies.sweep.spec import (
@@ -35,6 +39,7 @@ EXAMPLES = {
   quadcosim sweep my_sweep.json --workers 2 --output results/mine
   quadcosim sweep my_sweep.json --scheduler tcp://10.0.0.5:8786 --output results/mine
   quadcosim sweep --resume --output results/mine   # runs what an interrupted sweep misses
+  quadcosim sweep --fmi 3 --vary plant.noise_seed=1,2 --output results/fmi3  # FMI 3.0 FMUs
 (spec file, seeds, limits and files: docs/sweeps.md)""",
     "sweep-report": """examples:
   quadcosim sweep-report results/seeds    # figures, table.md/json, report.md in that folder""",
@@ -83,6 +88,9 @@ def add_commands(command: Callable[[str, str], argparse.ArgumentParser]) -> None
                        f"{RUN_LIMIT:,} runs")
     sweep.add_argument("--fmu-dir", type=Path, default=None, help="where the FMUs are "
                        "(default: the project's fmus/, or $QUADCOSIM_FMU_DIR)")
+    sweep.add_argument("--fmi", choices=("2", "3"), default=None, help="FMI version of the "
+                       f"paper loop's FMUs: 3 takes the FMI 3.0 set, the {FMI3_FOLDER}/ folder "
+                       "of the FMU folder (default 2)")
     sweep.add_argument("--no-report", action="store_true", help="skip the analysis at the end "
                        "(quadcosim sweep-report DIR makes it later)")
     sweep.add_argument("--output", type=Path, required=True, help="the sweep's folder")
@@ -155,18 +163,20 @@ def _option_problems(args: argparse.Namespace) -> list[str]:
 def cmd_sweep(args: argparse.Namespace) -> int:
     """`quadcosim sweep`: validate everything, run, write, report; the exit code (the CLI's
     one handler of the error family reports a SweepSpecError, exit 2)."""
-    from quadcosim.orchestrator.studies.sweep.runner import Cluster, run_sweep
+    from quadcosim.orchestrator.studies.sweep.runner import Cluster, run_sweep, sweep_fmus
 
     problems = _option_problems(args)
     spec = None
+    fmu_dir = args.fmu_dir or default_fmu_dir()
     try:
-        spec = build_spec(_spec_data(args), args.fmu_dir or default_fmu_dir(),
-                          confirmed=args.yes_large)
+        spec = build_spec(_spec_data(args), fmu_dir / FMI3_FOLDER if args.fmi == "3"
+                          else fmu_dir, confirmed=args.yes_large)
     except SweepSpecError as error:
         problems += error.problems
     if problems:
         raise SweepSpecError(problems)
-    refuse_stale(spec.fmu_dir.glob("*.fmu"))
+    refuse_stale([*spec.fmu_dir.glob("*.fmu"),
+                  *sweep_fmus(spec.fmu_dir, spec.controllers, spec.blocks).values()])
     print(f"sweep: {spec.run_count():,} runs ({', '.join(spec.controllers)}; varied: "
           f"{', '.join(spec.varied) or 'nothing'}) into {args.output}/", file=sys.stderr)
     outcome = run_sweep(spec, args.output, Cluster(args.scheduler, args.workers), args.resume,

@@ -30,6 +30,7 @@ from pathlib import Path
 
 from quadcosim.errors import SetupError
 from quadcosim.orchestrator.engine.fmu import forget_removed_resource_folders
+from quadcosim.orchestrator.engine.interface import InterfaceError, read_interface
 from quadcosim.orchestrator.engine.interrupts import STOP_SECONDS
 from quadcosim.orchestrator.engine.master import Master, Observer, RunResult
 from quadcosim.orchestrator.engine.reuse import InstanceKeeper
@@ -263,9 +264,25 @@ def versions() -> dict[str, str]:
     return found
 
 
-def fmu_hashes(fmu_dir: Path, controllers: tuple[str, ...],
-               blocks: dict[str, str] | None = None) -> dict[str, str]:
-    """SHA-256 of every FMU a sweep runs, by file name (by path for one given by path)."""
+def sweep_fmus(fmu_dir: Path, controllers: tuple[str, ...],
+               blocks: dict[str, str] | None = None) -> dict[str, Path]:
+    """The FMU file of every block and controller a sweep runs, by file name (by path for one
+    given by path).
+
+    Parameters
+    ----------
+    fmu_dir : Path
+        Where the built-in blocks and controllers are.
+    controllers : tuple of str
+        The sweep's controllers (built-in names or FMU paths).
+    blocks : dict of str to str, optional
+        "plant", "reference", "disturbance" -> a built-in name or an FMU path.
+
+    Returns
+    -------
+    dict of str to Path
+        Name (as sweep.json records it) -> the FMU file.
+    """
     given = blocks or {}
     files = {}
     for role, name in BLOCKS.items():
@@ -274,7 +291,37 @@ def fmu_hashes(fmu_dir: Path, controllers: tuple[str, ...],
         else:
             files[name] = Path(fmu_dir) / name
     files.update({CONTROLLERS.get(c, c): controller_fmu(c, Path(fmu_dir)) for c in controllers})
-    return {name: hashlib.sha256(path.read_bytes()).hexdigest() for name, path in files.items()}
+    return files
+
+
+def fmi_version_of(files: dict[str, Path]) -> str:
+    """The FMI version of the FMUs `files` (sweep_fmus): "2.0", "3.0", or, for a loop mixing
+    the two, "2.0 and 3.0" ("unknown" for a file that cannot be read).
+
+    Parameters
+    ----------
+    files : dict of str to Path
+        The FMUs, by name.
+
+    Returns
+    -------
+    str
+        Their FMI versions, distinct and sorted, joined by " and ".
+    """
+    versions = set()
+    for path in files.values():
+        try:
+            versions.add(read_interface(path).fmi_version)
+        except InterfaceError:
+            versions.add("unknown")
+    return " and ".join(sorted(versions))
+
+
+def fmu_hashes(fmu_dir: Path, controllers: tuple[str, ...],
+               blocks: dict[str, str] | None = None) -> dict[str, str]:
+    """SHA-256 of every FMU a sweep runs, by file name (by path for one given by path)."""
+    return {name: hashlib.sha256(path.read_bytes()).hexdigest()
+            for name, path in sweep_fmus(fmu_dir, controllers, blocks).items()}
 
 
 @dataclass
@@ -385,13 +432,24 @@ def prepare(spec: SweepSpec, out_dir: Path, resume: bool) -> tuple[list[str], se
                          "choose another --output")
     if recorded.get("fmu_sha256") != fmu_hashes(spec.fmu_dir, spec.controllers, spec.blocks):
         raise SweepError(f"the FMUs in {spec.fmu_dir} differ from those {out_dir} was run "
-                         "with (fmu_sha256 in its sweep.json): its rows and new ones would "
-                         "not compare")
+                         f"with (fmu_sha256 in its sweep.json){_fmi_hint(recorded, spec)}: "
+                         "its rows and new ones would not compare")
     found, rows = read_rows(runs_path)
     if found != columns:
         raise SweepError(f"{runs_path} has other columns than this sweep writes")
     rewrite_sorted(runs_path, columns, rows)  # drops a half-written last line
     return columns, {int(r["run_id"]) for r in rows}
+
+
+def _fmi_hint(recorded: dict, spec: SweepSpec) -> str:
+    """Where a resume takes other FMI versions than the sweep ran: what it ran, and the option
+    that takes those again."""
+    ran = recorded.get("fmi_version")
+    now = fmi_version_of(sweep_fmus(spec.fmu_dir, spec.controllers, spec.blocks))
+    if ran is None or ran == now:
+        return ""
+    advice = {"2.0": ": resume without --fmi 3", "3.0": ": resume with --fmi 3"}.get(ran, "")
+    return f"; it ran FMI {ran} FMUs, these are FMI {now}{advice}"
 
 
 def _read_json(path: Path) -> dict:
@@ -508,6 +566,8 @@ def _record(spec: SweepSpec, total: int, started: float) -> dict:
             "varied": spec.varied, "metrics": metric_names(), "scenario": str(spec.scenario),
             "fmu_dir": str(spec.fmu_dir.resolve()), "versions": versions(),
             "fmu_sha256": fmu_hashes(spec.fmu_dir, spec.controllers, spec.blocks),
+            "fmi_version": fmi_version_of(sweep_fmus(spec.fmu_dir, spec.controllers,
+                                                     spec.blocks)),
             "platform": f"{platform.system()} {platform.machine()}", "started": started}
 
 
