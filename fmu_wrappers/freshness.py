@@ -12,6 +12,8 @@ so that a checkout touching files without changing them is not called stale.
 import functools
 import importlib.util
 import io
+import os
+import tempfile
 import xml.etree.ElementTree as ET
 import zipfile
 from collections.abc import Callable, Iterable
@@ -222,11 +224,15 @@ def rebuild_stale(paths: Iterable[Path], echo: Callable[[str], object] = print) 
     for path in stale_files(p for p in paths if Path(p).suffix.lower() == ".fmu"):
         (name, version, _), = _models_of(path)
         echo(f"building {path} ...")
-        if version.startswith("3"):
-            arrays = path.resolve().parent == (folder / ARRAYS_FOLDER).resolve()
-            build_fmi3.build(project_specs()[name], path.parent, arrays)
-        else:
-            build.build(project_specs()[name], path.parent)
+        # Built beside it, then moved over it: the file keeps its name (a copy may be renamed)
+        # and a reader never finds half an archive.
+        with tempfile.TemporaryDirectory(dir=path.parent, prefix=".rebuild_") as scratch:
+            if version.startswith("3"):
+                arrays = path.resolve().parent == (folder / ARRAYS_FOLDER).resolve()
+                built = build_fmi3.build(project_specs()[name], Path(scratch), arrays)
+            else:
+                built = build.build(project_specs()[name], Path(scratch))
+            os.replace(built, path)
         rebuilt.append(path)
     return rebuilt
 
