@@ -121,12 +121,14 @@ def _models_of(path: Path) -> list[tuple[str, str, str]]:
 def _current_tokens(name: str, fmi_version: str) -> frozenset[str]:
     """The tokens a build of the model `name` from the current sources carries: FMI 2.0's
     GUID, or FMI 3.0's token of either variant (scalar, arrays)."""
-    # These load pythonfmu and pythonfmu3: only when a digest is needed.
-    from quadcosim.fmu_wrappers import build, build_fmi3
-
+    # These load pythonfmu or pythonfmu3: only when a digest is needed, and only the one.
     spec = project_specs()[name]
     if not fmi_version.startswith("3"):
+        from quadcosim.fmu_wrappers import build
+
         return frozenset({build.expected_guid(spec)})
+    from quadcosim.fmu_wrappers import build_fmi3
+
     variants = (False, True) if name in build_fmi3.ARRAY_VARIANTS else (False,)
     return frozenset(build_fmi3.expected_token(spec, arrays) for arrays in variants)
 
@@ -217,8 +219,6 @@ def rebuild_stale(paths: Iterable[Path], echo: Callable[[str], object] = print) 
     list of Path
         The FMUs built.
     """
-    from quadcosim.fmu_wrappers import build, build_fmi3
-
     folder = project_fmu_dir()
     rebuilt = []
     for path in stale_files(p for p in paths if Path(p).suffix.lower() == ".fmu"):
@@ -228,9 +228,13 @@ def rebuild_stale(paths: Iterable[Path], echo: Callable[[str], object] = print) 
         # and a reader never finds half an archive.
         with tempfile.TemporaryDirectory(dir=path.parent, prefix=".rebuild_") as scratch:
             if version.startswith("3"):
+                from quadcosim.fmu_wrappers import build_fmi3
+
                 arrays = path.resolve().parent == (folder / ARRAYS_FOLDER).resolve()
                 built = build_fmi3.build(project_specs()[name], Path(scratch), arrays)
             else:
+                from quadcosim.fmu_wrappers import build
+
                 built = build.build(project_specs()[name], Path(scratch))
             os.replace(built, path)
         rebuilt.append(path)

@@ -56,11 +56,13 @@ def ensure_fmus(fmu_dir: Path, echo: Callable[[str], object] = print, fmi: str =
     given : iterable of Path
         The FMUs a study uses by path (controllers, blocks); others are left as they are.
     """
-    from quadcosim.fmu_wrappers import build, build_fmi3
     from quadcosim.fmu_wrappers.catalog import CATALOG
     from quadcosim.fmu_wrappers.freshness import rebuild_stale
 
-    builder = build_fmi3 if fmi == "3" else build
+    if fmi == "3":  # pythonfmu3 is loaded only for the FMI 3.0 set
+        from quadcosim.fmu_wrappers import build_fmi3 as builder
+    else:
+        from quadcosim.fmu_wrappers import build as builder
     for spec in CATALOG:
         path = Path(fmu_dir) / f"{spec.name}.fmu"
         if not builder.is_current(spec, path):
