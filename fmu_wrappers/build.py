@@ -112,7 +112,7 @@ def _finish(built: Path, target: Path, slave_class: type, digest: str) -> None:
     pythonfmu_front.put_in_front(entries, slave_class.__name__, stable_guid(digest))
     entries["modelDescription.xml"] = complete(
         entries["modelDescription.xml"], slave_class.VARIABLES, slave_class.DIRECT_FEEDTHROUGH,
-        digest, FMU_VERSION,
+        digest, FMU_VERSION, getattr(slave_class.PARAMETERS, "SUBSTEP_RULES", ()),
     )
     write_archive(entries, target)
 

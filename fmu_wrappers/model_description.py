@@ -3,7 +3,8 @@
 pythonfmu 0.7 writes no units, no output dependencies (which importers read as "every output
 depends on every input"), no InitialUnknowns, and a fresh GUID per build. This module adds
 UnitDefinitions, unit/displayUnit attributes, the parameters' declared ranges (min/max, and
-which of those ends are excluded, as a vendor annotation: FMI's min and max are inclusive),
+which of those ends are excluded, and the rules tying parameters to the step, as a vendor
+annotation: FMI's min and max are inclusive),
 truthful ModelStructure dependencies and InitialUnknowns, and sets a GUID derived from the
 bundled sources, so rebuilding the same source gives the same GUID.
 """
@@ -13,7 +14,7 @@ import xml.etree.ElementTree as ET
 from collections.abc import Sequence
 
 from quadcosim.fmu_wrappers.base import Var
-from quadcosim.quantity import ANNOTATION_TOOL, DISPLAY_UNITS
+from quadcosim.quantity import ANNOTATION_TOOL, DISPLAY_UNITS, SubstepRule
 
 # SI base-unit exponents of every unit the wrappers use (FMI 2.0 BaseUnit attributes).
 BASE_UNITS: dict[str, dict[str, int]] = {
@@ -66,8 +67,7 @@ def unit_definitions(variables) -> ET.Element:
 
 def _excluded_ends(variables: Sequence[Var]) -> ET.Element | None:
     """<ExcludedBounds><Variable name="m" min="excluded"/>...: the variables whose declared min
-    or max is an open end (None when no variable has one). One element: FMI 2.0's schema lets
-    a Tool annotation hold one, of any content."""
+    or max is an open end (None when no variable has one)."""
     node = ET.Element("ExcludedBounds")
     for v in variables:
         ends = {end: "excluded" for end, excluded in (("min", v.excludes_minimum),
@@ -77,9 +77,24 @@ def _excluded_ends(variables: Sequence[Var]) -> ET.Element | None:
     return node if len(node) else None
 
 
+def _declarations(variables: Sequence[Var],
+                  rules: Sequence[SubstepRule]) -> ET.Element | None:
+    """<Parameters>: the excluded ends, then <SubstepRule substeps="n_substeps"
+    lag="tau_rotor"/> per rule (None when there is neither). One element: FMI 2.0's schema
+    lets a Tool annotation hold one, of any content."""
+    node = ET.Element("Parameters")
+    excluded = _excluded_ends(variables)
+    if excluded is not None:
+        node.append(excluded)
+    for rule in rules:
+        ET.SubElement(node, "SubstepRule", substeps=rule.substeps, lag=rule.lag)
+    return node if len(node) else None
+
+
 def complete(xml: bytes, variables: Sequence[Var], direct_feedthrough: bool, digest: str,
-             version: str) -> bytes:
-    """The modelDescription with units, dependencies, InitialUnknowns and a stable GUID."""
+             version: str, rules: Sequence[SubstepRule] = ()) -> bytes:
+    """The modelDescription with units, dependencies, InitialUnknowns and a stable GUID, and
+    in quadcosim's vendor annotation the parameters' excluded ends and sub-step `rules`."""
     root = ET.fromstring(xml)
     root.set("guid", stable_guid(digest))
     root.set("version", version)
@@ -102,10 +117,10 @@ def complete(xml: bytes, variables: Sequence[Var], direct_feedthrough: bool, dig
             if bound is not None:
                 typed.set(attribute, repr(float(bound)) if typed.tag == "Real" else str(bound))
 
-    excluded = _excluded_ends(variables)
-    if excluded is not None:
+    declared = _declarations(variables, rules)
+    if declared is not None:
         annotations = ET.Element("VendorAnnotations")
-        ET.SubElement(annotations, "Tool", name=ANNOTATION_TOOL).append(excluded)
+        ET.SubElement(annotations, "Tool", name=ANNOTATION_TOOL).append(declared)
         root.insert(list(root).index(root.find("ModelVariables")), annotations)
 
     inputs = [str(i + 1) for i, v in enumerate(variables) if v.causality == "input"]

@@ -6,8 +6,16 @@ r = (rx, ry, rz) is the vector from B to the centre of mass, in body axes.
 
 import math
 from dataclasses import dataclass
+from typing import ClassVar
 
-from quadcosim.quantity import NON_NEGATIVE, POSITIVE, Bounds, quantity, range_problems
+from quadcosim.quantity import (
+    NON_NEGATIVE,
+    POSITIVE,
+    Bounds,
+    SubstepRule,
+    quantity,
+    range_problems,
+)
 
 PITCH_LIMIT = math.radians(89.0)  # W(eta) is singular at |theta| = 90 deg
 MAX_SUBSTEPS = 1000  # sub-steps of 1 us at the study's 1 ms step: finer than any use
@@ -70,6 +78,9 @@ class PlantParameters:
     tau_rotor: float = quantity(0.0, "s", "Time constant of a first-order lag of each rotor's "
                                 "Omega^2 behind its clamped command (0: none, model (2))",
                                 bounds=NON_NEGATIVE)
+    # The lag's sub-step rule, with the communication step: no range of one parameter says it.
+    LAG_RULE: ClassVar[SubstepRule] = SubstepRule("n_substeps", "tau_rotor")
+    SUBSTEP_RULES: ClassVar[tuple[SubstepRule, ...]] = (LAG_RULE,)
 
     def inertia(self) -> tuple[tuple[float, float, float], ...]:
         """The inertia tensor about B, entries as printed in Table 1."""

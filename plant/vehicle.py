@@ -13,7 +13,7 @@ from collections.abc import Sequence
 
 from quadcosim.errors import SetupError
 from quadcosim.plant.dynamics import QUIET, QuadrotorDynamics
-from quadcosim.plant.parameters import PITCH_LIMIT, PlantParameters
+from quadcosim.plant.parameters import MAX_SUBSTEPS, PITCH_LIMIT, PlantParameters
 from quadcosim.quantity import require_valid
 
 NOISE_BATCH = 250  # steps of noise drawn at once
@@ -98,9 +98,7 @@ class Quadrotor:
         tau, n = self.tau_rotor, self.n_substeps
         hs = h / n
         if hs > tau:
-            raise LagTooFast(
-                f"tau_rotor = {tau!r} s is shorter than the RK4 sub-step h / n_substeps = "
-                f"{h!r} / {n} s; set n_substeps >= {math.ceil(h / tau)} or a longer tau_rotor")
+            raise LagTooFast(PlantParameters.LAG_RULE.problem(h, n, tau, MAX_SUBSTEPS))
         if self.rotors is None:  # the rotors start settled at the first command
             self.rotors = list(command)
         rotor_load, rk4 = self.dynamics.rotor_load, self.dynamics.rk4_step_lagged

@@ -34,7 +34,89 @@ class Bounds:
 
 
 POSITIVE = Bounds(0.0, open=True)
+EXACT_COUNTS = 2**52  # counts up to here are exact as doubles
 NON_NEGATIVE = Bounds(0.0)
+
+
+@dataclass(frozen=True)
+class SubstepRule:
+    """A rule no single range can say, tying the communication step h to two parameters of a
+    block that integrates each step in sub-steps: while the time constant `lag` is > 0, the
+    sub-step h / `substeps` must not exceed it (RK4 loses a lag's accuracy beyond it, and its
+    stability beyond 2.79 lag). The parameter set declares it (SUBSTEP_RULES), the block
+    refuses a step that breaks it, the build writes it into the FMU's vendor annotation, and
+    `quadcosim`'s static checks read it from there, before anything runs.
+
+    Parameters
+    ----------
+    substeps : str
+        The Integer parameter: sub-steps per communication step.
+    lag : str
+        The Real parameter: the time constant, in s (0: none, no rule).
+    """
+
+    substeps: str
+    lag: str
+
+    def problem(self, step: float, substeps: int, lag: float, max_substeps: int | None = None,
+                where: str = "") -> str | None:
+        """Why the sub-step of `step` over `substeps` is too long for `lag` (None: it fits).
+
+        Parameters
+        ----------
+        step : float
+            The communication step h, s (> 0).
+        substeps, lag : int, float
+            The two parameters' values.
+        max_substeps : int, optional
+            The most sub-steps the block admits, when known: the message then gives the
+            largest step instead when no admitted number of sub-steps fits.
+        where : str
+            Prefixed to the parameters' names in the message ("plant." names them as
+            `--set` does).
+
+        Returns
+        -------
+        str or None
+            The problem, naming the smallest number of sub-steps that fits (or the largest
+            step) and the longer lag as the other way out.
+        """
+        if not lag > 0.0 or step / substeps <= lag:
+            return None
+        needed = fitting_substeps(step, lag)
+        lag_name, substeps_name = where + self.lag, where + self.substeps
+        head = (f"{lag_name} = {lag!r} s is shorter than the RK4 sub-step h / {self.substeps}"
+                f" = {step!r} / {substeps} s; ")
+        if max_substeps is None or needed <= max_substeps:
+            return (head + f"set {substeps_name} >= {needed}, or a step <= {lag * substeps:g} "
+                    f"s, or a longer {self.lag}")
+        return (head + f"no {substeps_name} up to its maximum {max_substeps} fits: give a step "
+                f"<= {lag * max_substeps:g} s with {substeps_name} = {max_substeps}, or a "
+                f"longer {self.lag}")
+
+
+def fitting_substeps(step: float, lag: float) -> int:
+    """The fewest sub-steps n with step / n <= lag, as the block computes step / n.
+
+    Parameters
+    ----------
+    step, lag : float
+        The communication step and the time constant, s (both > 0).
+
+    Returns
+    -------
+    int
+        n >= 1 (at most EXACT_COUNTS, a lower bound there).
+    """
+    quotient = step / lag
+    if not quotient < EXACT_COUNTS:  # more than any block admits (or inf): a lower bound
+        return EXACT_COUNTS
+    n = max(1, math.ceil(quotient))
+    while step / n > lag:  # ceil of a rounded quotient can be one short
+        n += 1
+    while n > 1 and step / (n - 1) <= lag:
+        n -= 1
+    return n
 
 
 def quantity(default: float | int, unit: str, description: str, display_unit: str = "", *,

@@ -3,10 +3,12 @@ returns every problem it finds (empty when the system can run); each message nam
 and what would be valid. `SystemCheckError` carries such a list to the caller."""
 
 import difflib
+import math
+import numbers
 import os
 import tempfile
 import zipfile
-from collections.abc import Iterable
+from collections.abc import Iterable, Mapping
 from functools import lru_cache
 from pathlib import Path
 
@@ -178,6 +180,64 @@ def _check_parameters(system: System, interfaces: dict[str, FmuInterface]) -> li
     return problems
 
 
+def substep_problems(interface: FmuInterface, step: float, values: Mapping[str, object],
+                     where: str = "") -> list[str]:
+    """What the FMU's sub-step rules refuse of its parameter `values` at the step `step`.
+
+    A sub-step rule (quadcosim.quantity.SubstepRule: the step over a number of sub-steps must
+    not exceed a time constant) relates three values, which no declared range can say; the
+    project's FMUs declare theirs in quadcosim's vendor annotation (the plant's: n_substeps
+    and tau_rotor), and the FMU itself refuses a step that breaks it, at its first doStep.
+    An FMU without the annotation (a foreign plant) is not checked here: what its parameters
+    mean is its makers' to say.
+
+    Parameters
+    ----------
+    interface : FmuInterface
+        The FMU's interface, with its rules.
+    step : float
+        The communication step, s (a valid one: Experiment.problem found none).
+    values : mapping of str to object
+        The FMU's parameter values as run (FmuInterface.parameters_as_run).
+    where : str
+        Prefixed to the parameters' names in the messages ("plant.").
+
+    Returns
+    -------
+    list of str
+        One problem per rule broken, naming the smallest number of sub-steps (or the largest
+        step) that fits; none for values the parameter checks refuse already.
+    """
+    problems = []
+    for rule in interface.substep_rules:
+        substeps, lag = (interface.variables.get(name) for name in (rule.substeps, rule.lag))
+        n, tau = values.get(rule.substeps), values.get(rule.lag)
+        if substeps is None or lag is None or not (_is_count(n) and _is_time(tau)) \
+                or substeps.bound_problem(n) or lag.bound_problem(tau):
+            continue  # a value the parameter checks refuse, or a rule naming no parameter
+        maximum = None if substeps.maximum is None else int(substeps.maximum)
+        if why := rule.problem(step, int(n), float(tau), maximum, where):
+            problems.append(why)
+    return problems
+
+
+def _is_count(value: object) -> bool:
+    """A whole number >= 1 (an Integer's value may arrive as 5.0)."""
+    return _is_time(value) and value >= 1 and value == int(value)
+
+
+def _is_time(value: object) -> bool:
+    return (isinstance(value, numbers.Real) and not isinstance(value, bool)
+            and math.isfinite(value))
+
+
+def _check_substeps(system: System, interfaces: dict[str, FmuInterface]) -> list[str]:
+    """substep_problems of every component, at the system's step."""
+    return [p for c in system.components if (interface := interfaces.get(c.name))
+            for p in substep_problems(interface, system.experiment.step,
+                                      interface.parameters_as_run(c.parameters), f"{c.name}.")]
+
+
 def _endpoint_problem(end: Endpoint, interfaces: dict[str, FmuInterface], causality: str,
                       known: list[str]) -> str | None:
     if end.component not in known:
@@ -290,7 +350,8 @@ def check_system(system: System, algorithm: str = "gauss-seidel") -> list[str]:
 
     Like fmpy's validation, it lists them all rather than stopping at the first: component
     names, FMU files (present, readable, with a binary for this platform), parameter and start
-    values against the FMUs' declarations, connections (endpoints, causality, types, units,
+    values against the FMUs' declarations (their ranges, and the sub-step rules that tie two
+    of them to the step: `substep_problems`), connections (endpoints, causality, types, units,
     inputs fed twice or not at all), the experiment, and algebraic loops.
 
     Parameters
@@ -315,6 +376,8 @@ def check_system(system: System, algorithm: str = "gauss-seidel") -> list[str]:
     if why := system.experiment.problem():
         note = system.experiment.step_note  # where a step the description lacks came from
         problems.append(f"{why} ({note})" if note else why)
+    else:
+        problems += _check_substeps(system, interfaces)
     problems += _check_loops(system, interfaces, algorithm)
     return problems
 

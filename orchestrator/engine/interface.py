@@ -16,7 +16,7 @@ from pathlib import Path
 from fmpy import read_model_description
 
 from quadcosim.errors import SetupError
-from quadcosim.quantity import ANNOTATION_TOOL
+from quadcosim.quantity import ANNOTATION_TOOL, SubstepRule
 
 NUMERIC = ("Real", "Integer", "Enumeration")  # the types FMI gives min/max
 
@@ -96,6 +96,7 @@ class FmuInterface:
     default_step: float | None
     generation_tool: str = ""
     fmi_version: str = "2.0"
+    substep_rules: tuple[SubstepRule, ...] = ()  # the FMU's vendor annotation declares them
 
     def of_causality(self, causality: str) -> list[Variable]:
         return [v for v in self.variables.values() if v.causality == causality]
@@ -139,19 +140,24 @@ FMI3_TYPES = {"Float64": "Real", "Int32": "Integer", "Boolean": "Boolean", "Stri
               "Enumeration": "Enumeration"}
 
 
-def _excluded_ends(path: str) -> dict[str, tuple[bool, bool]]:
-    """Variable -> (min excluded, max excluded), from the modelDescription's
-    <VendorAnnotations><Tool name="quadcosim"><ExcludedBounds>; empty for an FMU without one
-    (a foreign FMU's min and max are inclusive, as FMI says)."""
+def _annotation(path: str) -> tuple[dict[str, tuple[bool, bool]], tuple[SubstepRule, ...]]:
+    """From the modelDescription's <VendorAnnotations><Tool name="quadcosim">: variable ->
+    (min excluded, max excluded) of <ExcludedBounds>, and the <SubstepRule>s; neither for an
+    FMU without them (a foreign FMU's min and max are inclusive, as FMI says, and no rule ties
+    its parameters to the step)."""
     try:
         with zipfile.ZipFile(path) as archive, archive.open("modelDescription.xml") as xml:
             root = ET.parse(xml).getroot()
     except (OSError, KeyError, zipfile.BadZipFile, ET.ParseError):
-        return {}
-    found = root.find(f"VendorAnnotations/Tool[@name='{ANNOTATION_TOOL}']/ExcludedBounds")
-    return {} if found is None else {
-        v.get("name"): (v.get("min") == "excluded", v.get("max") == "excluded")
-        for v in found.iter("Variable")}
+        return {}, ()
+    tool = root.find(f"VendorAnnotations/Tool[@name='{ANNOTATION_TOOL}']")
+    if tool is None:
+        return {}, ()
+    excluded = {v.get("name"): (v.get("min") == "excluded", v.get("max") == "excluded")
+                for bounds in tool.iter("ExcludedBounds") for v in bounds.iter("Variable")}
+    rules = tuple(SubstepRule(r.get("substeps", ""), r.get("lag", ""))
+                  for r in tool.iter("SubstepRule"))
+    return excluded, rules
 
 
 def _items(v) -> tuple[tuple[tuple[str, int], ...], str]:
@@ -186,7 +192,7 @@ def _read(path: str, mtime: float) -> FmuInterface:
     md = read_model_description(path, validate=False)
     if md.coSimulation is None:
         raise InterfaceError(f"a model-exchange FMU (no CoSimulation element): {KIND}")
-    excluded = _excluded_ends(path)
+    excluded, rules = _annotation(path)
     fmi3 = md.fmiVersion.startswith("3")
     arrays = [v.name for v in md.modelVariables if getattr(v, "dimensions", None)
               and v.causality in ("input", "output", "parameter")]
@@ -214,7 +220,7 @@ def _read(path: str, mtime: float) -> FmuInterface:
     step = float(experiment.stepSize) if experiment and experiment.stepSize else None
     return FmuInterface(Path(path), md.coSimulation.modelIdentifier, md.guid,
                         md.description or "", variables, feedthrough, step,
-                        md.generationTool or "", md.fmiVersion)
+                        md.generationTool or "", md.fmiVersion, rules)
 
 
 class InterfaceError(SetupError):

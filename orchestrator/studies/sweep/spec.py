@@ -35,6 +35,7 @@ from pathlib import Path
 
 from quadcosim.advice import fmu_build_advice
 from quadcosim.errors import SetupError
+from quadcosim.orchestrator.engine.checks import substep_problems
 from quadcosim.orchestrator.engine.interface import InterfaceError, Variable, read_interface
 from quadcosim.orchestrator.engine.system import value_problem
 from quadcosim.orchestrator.studies.scenarios import (
@@ -56,6 +57,7 @@ SEED_RANGE = 2**31 - 1  # derived seeds lie in [0, 2^31 - 2]: a non-negative fmi
 SPEC_KEYS = {"controller", "scenario", "stop_time", "seed", "seeds", "set", "grid", "zip",
              "random", *DEFAULT_BLOCKS, "mapping"}
 RANDOM_KEYS = {"samples", "seed", "parameters"}
+MAX_SUBSTEP_PROBLEMS = 3  # of one component's sub-step rules, named; the others are counted
 DISTRIBUTIONS = {"uniform": ("low", "high"), "normal": ("mean", "std")}
 
 
@@ -327,7 +329,8 @@ def build_spec(data: dict, fmu_dir: Path = Path("fmus"), limit: int = RUN_LIMIT,
     ------
     SweepSpecError
         Listing every problem: unknown keys or parameters, values of the wrong type or outside
-        an FMU's declared range, empty dimensions, a parameter in two dimensions, too many runs.
+        an FMU's declared range, a plant sub-step longer than its rotor lag in some run (an
+        FMU's sub-step rule), empty dimensions, a parameter in two dimensions, too many runs.
     """
     problems = [f"unknown key {k!r}; valid: {', '.join(sorted(SPEC_KEYS))}"
                 for k in sorted(set(data) - SPEC_KEYS)]
@@ -379,6 +382,8 @@ def build_spec(data: dict, fmu_dir: Path = Path("fmus"), limit: int = RUN_LIMIT,
     spec = SweepSpec(controllers, scenario_path, stop, dict(fixed), dimensions,
                      int(base_seed), Path(fmu_dir), _plain_source(data), int(scenario_seed),
                      catalog.controller_parameters, blocks, mappings)
+    if not problems and scenario is not None:
+        problems += _substep_problems(spec, replace(scenario, blocks=blocks, mappings=mappings))
     if not problems and controllers:
         count = spec.run_count()
         if count > limit and not confirmed:
@@ -420,6 +425,50 @@ def _loop_problems(scenario, fmu_dir: Path, controllers: tuple[str, ...]) -> lis
         except ScenarioError as error:
             problems.append(f"{controller_label(controller)} loop: {error}")
     return problems
+
+
+def _substep_problems(spec: SweepSpec, scenario) -> list[str]:
+    """The sub-step rules of the loops' FMUs (engine.checks.substep_problems: the plant's
+    n_substeps and tau_rotor against the step) for every combination of values the sweep's
+    runs give the parameters a rule relates; each problem once, with the loops it is in,
+    the first MAX_SUBSTEP_PROBLEMS of a component named and the others counted."""
+    loops: dict[str, list[str]] = {}
+    for controller in spec.controllers:
+        system = closed_loop(scenario, spec.fmu_dir, controller)
+        for component in system.components:
+            found = _component_substep_problems(spec, controller, component,
+                                                scenario.experiment.step)
+            for why in found:
+                loops.setdefault(why, []).append(controller_label(controller))
+    return [f"{', '.join(labels)} loop{'s' if len(labels) > 1 else ''}: {why}"
+            for why, labels in loops.items()]
+
+
+def _component_substep_problems(spec: SweepSpec, controller: str, component,
+                                step: float) -> list[str]:
+    interface = read_interface(component.fmu)
+    prefix = f"{component.name}."
+    related = {prefix + name for rule in interface.substep_rules
+               for name in (rule.substeps, rule.lag)}
+    if not related:
+        return []
+    given = {**component.parameters, **{name.removeprefix(prefix): value
+                                        for name, value in spec.fixed.items()
+                                        if name.startswith(prefix)}}
+    base = interface.parameters_as_run(given)
+    dimensions = [d.restricted(related) for d in spec.dimensions_of(controller)]
+    found: dict[str, None] = {}
+    for rows in itertools.product(*(dict.fromkeys(d.rows) for d in dimensions)):
+        values = dict(base)
+        for d, row in zip(dimensions, rows):
+            values.update((name.removeprefix(prefix), v) for name, v in zip(d.names, row))
+        found.update(dict.fromkeys(substep_problems(interface, step, values, prefix)))
+    named = list(found)[:MAX_SUBSTEP_PROBLEMS]
+    if len(found) > len(named):
+        more = len(found) - len(named)
+        named.append(f"and {more} more combination{'s' if more > 1 else ''} of "
+                     f"{', '.join(sorted(related))} in the sweep's runs that do not fit")
+    return named
 
 
 def _plain_source(data: dict) -> dict:
