@@ -8,6 +8,7 @@ and, fed the rows of results.csv, for the study.
 import math
 from collections.abc import Mapping
 from operator import itemgetter
+from pathlib import Path
 
 from quadcosim.orchestrator.engine.interface import read_interface
 from quadcosim.orchestrator.engine.master import Observer, RunResult
@@ -18,6 +19,8 @@ SETTLED_AFTER = 10.0  # s after the start: the position transient from (1, 1, 0)
 SETTLED_FOR = 1.0  # s: the shortest settled window whose statistics the summary gives
 POSE = ("x", "y", "z", "phi", "theta", "psi")
 REFERENCE = ("x_ref", "y_ref", "z_ref", "psi_ref")
+# The plant parameters of the hover Omega^2, in the built-in plant's units (alpha: 0 if none).
+HOVER_UNITS = {"m": "kg", "g": "m/s2", "b": "N.s2/rad2", "alpha": "rad"}
 
 
 def wrap(angle: float) -> float:
@@ -54,6 +57,46 @@ def hover_omega2(plant: Mapping[str, object]) -> float | None:
     except (KeyError, TypeError, ValueError):
         return None
     return m * g / (4.0 * lift) if m > 0 and g > 0 and lift > 0 else None
+
+
+def hover_of(system: System, plant: str) -> tuple[float | None, str | None]:
+    """The hover Omega^2 of the plant that runs in `system` (hover_omega2 of its parameters as
+    run), or why it has none.
+
+    Parameters
+    ----------
+    system : System
+        The system run.
+    plant : str
+        The plant component's name.
+
+    Returns
+    -------
+    tuple of (float or None, str or None)
+        (Omega^2 in rad^2/s^2, None), or (None, why): no such component, a plant that
+        declares no parameters m, g, b (a foreign plant) or one in another unit than
+        HOVER_UNITS, or values that give no positive Omega^2.
+    """
+    component = next((c for c in system.components if c.name == plant), None)
+    if component is None:
+        return None, f"the system has no component {plant!r}"
+    interface = read_interface(component.fmu)
+    declared = {v.name: v for v in interface.of_causality("parameter")}
+    name = Path(component.fmu).name
+    missing = [n for n in HOVER_UNITS if n not in declared and n != "alpha"]
+    if missing:
+        return None, (f"the plant {name} declares no parameter{'s' if len(missing) > 1 else ''}"
+                      f" {', '.join(missing)} (the hover Omega^2 is m g / (4 b cos alpha))")
+    odd = [f"{n} in {declared[n].unit}, not {unit}" for n, unit in HOVER_UNITS.items()
+           if n in declared and declared[n].unit and declared[n].unit != unit]
+    if odd:
+        return None, f"the plant {name} declares {', '.join(odd)}"
+    parameters = interface.parameters_as_run(component.parameters)
+    hover = hover_omega2(parameters)
+    if hover is None:
+        values = ", ".join(f"{n} = {parameters.get(n)!r}" for n in HOVER_UNITS)
+        return None, f"the plant {name}'s m g / (4 b cos alpha) is not positive ({values})"
+    return hover, None
 
 
 def plant_parameters(system: System, plant: str) -> dict[str, object]:
@@ -130,7 +173,7 @@ class TrackingMetrics(Observer):
                         else None)
         self.saturation = at.get(f"{plant}.saturated_steps")
         self.hover = (self.hover_omega2 if self.hover_omega2 is not None or system is None
-                      else hover_omega2(plant_parameters(system, plant)))
+                      else hover_of(system, plant)[0])
         self.n = self.n_late = 0
         self.sq = self.sq_late = self.peak = self.peak_late = 0.0
         self.axis_sq_late = [0.0, 0.0, 0.0]

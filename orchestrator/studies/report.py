@@ -11,6 +11,7 @@ from quadcosim.orchestrator.studies.scenarios import LABELS, Scenario, pulse_ons
 TRANSIENT_M = 0.1  # an initial error from which the start transient is worth a sentence
 DEG_PER_RAD = 180.0 / math.pi  # the figures and the table give every angle in degrees
 WHOLE_RUN_MAX = "position_error_max_m"
+HOVER_EFFORT = "control_effort_beyond_hover_rad2_per_s"
 
 ROWS = (  # (key, label, scale, format)
     ("position_error_rms_m", "position error RMS, whole run [cm]", 100, ".2f"),
@@ -26,7 +27,7 @@ ROWS = (  # (key, label, scale, format)
     ("max_abs_theta_deg", "max abs(theta) [deg]", 1, ".1f"),
     ("saturated_steps", "steps with a clamped rotor command", 1, "d"),
     ("control_effort_rad2_per_s", "control effort, integral of sum Omega_i^2 [rad2/s]", 1, ".4g"),
-    ("control_effort_beyond_hover_rad2_per_s",
+    (HOVER_EFFORT,
      "control effort beyond hover, integral of sum abs(Omega_i^2 - m g / (4 b cos alpha)) "
      "[rad2/s]", 1, ".4g"),
     ("wall_time_s", "wall time of the run [s]", 1, ".2f"),
@@ -65,23 +66,30 @@ def max_is_start_offset(table: dict[str, dict]) -> bool:
     return bool(table) and all(at_start(m) for m in table.values())
 
 
-def table_markdown(table: dict[str, dict]) -> str:
+def table_markdown(table: dict[str, dict], left_out: dict[str, str] | None = None) -> str:
     """The metrics, one column per controller; a run that did not complete is named in its
     column's heading and in a note under the table (its figures cover only the time it ran).
     The whole-run maximum of the position error is left out, and a note says why, when it is
-    every run's start offset (max_is_start_offset)."""
+    every run's start offset (max_is_start_offset); so are the rows of `left_out` (metric key
+    -> why: the effort beyond hover of a plant that declares no m, g, b)."""
+    left_out = left_out or {}
     controllers = list(table)
     lines = ["| metric | " + " | ".join(_heading(c, table[c]) for c in controllers) + " |",
              "|---|" + "---:|" * len(controllers)]
     offset = max_is_start_offset(table)
     for key, label, scale, fmt in ROWS:
-        if key == WHOLE_RUN_MAX and offset:
+        if key == WHOLE_RUN_MAX and offset or key in left_out:
             continue
         cells = [_cell(table[c], key, scale, fmt) for c in controllers]
         lines.append(f"| {label} | " + " | ".join(cells) + " |")
-    for note in _notes(table, offset):
+    for note in _notes(table, offset) + _left_out_notes(left_out):
         lines += ["", note]
     return "\n".join(lines) + "\n"
+
+
+def _left_out_notes(left_out: dict[str, str]) -> list[str]:
+    labels = {key: label for key, label, _, _ in ROWS}
+    return [f"The {labels[key].split(',')[0]} is left out: {why}." for key, why in left_out.items()]
 
 
 def _notes(table: dict[str, dict], offset: bool) -> list[str]:
@@ -103,8 +111,10 @@ def _notes(table: dict[str, dict], offset: bool) -> list[str]:
     return notes
 
 
-def write_table(table: dict[str, dict], out_dir: Path) -> None:
-    (Path(out_dir) / "table.md").write_text(table_markdown(table), encoding="utf-8")
+def write_table(table: dict[str, dict], out_dir: Path,
+                left_out: dict[str, str] | None = None) -> None:
+    """table.md (without the rows of `left_out`, as table_markdown) and table.json."""
+    (Path(out_dir) / "table.md").write_text(table_markdown(table, left_out), encoding="utf-8")
     (Path(out_dir) / "table.json").write_text(json.dumps(table, indent=2) + "\n",
                                              encoding="utf-8")
 
@@ -233,6 +243,15 @@ def _disturbance_bullet(plant: dict, pulses: dict, experiment: Experiment) -> st
     return f"- **Disturbances.** {noise}; {force}."
 
 
+def _start_text(plant: dict) -> str:
+    """'(1, 1, 0)', the plant's initial position; in words for a plant that does not declare
+    x0, y0, z0 (a foreign plant)."""
+    try:
+        return "(" + ", ".join(f"{float(plant[n]):g}" for n in ("x0", "y0", "z0")) + ")"
+    except (KeyError, TypeError, ValueError):
+        return "the plant's initial position"
+
+
 def _motion(plant: dict) -> str:
     rates = [plant.get(f"{n}_dot0", 0.0) for n in ("x", "y", "z", "phi", "theta", "psi")]
     return " at rest" if not any(rates) else " with the initial rates the plant is given"
@@ -240,12 +259,13 @@ def _motion(plant: dict) -> str:
 
 def write_report(table: dict[str, dict], scenario: Scenario, out_dir: Path,
                  figures: Iterable[str], overrides: dict[str, object],
-                 as_run: dict[str, dict]) -> None:
+                 as_run: dict[str, dict], left_out: dict[str, str] | None = None) -> None:
     """report.md: `scenario` as run (its stop time already the one used), `overrides` the
     `--set` changes to its parameters, `as_run` the reference's, plant's and disturbance's
-    parameters as run (study.parameters_as_run)."""
+    parameters as run (study.parameters_as_run), `left_out` the table's rows left out and
+    why (table_markdown)."""
     plant, pulses = as_run["plant"], as_run["disturbance"]
-    start_text = "(" + ", ".join(f"{plant[n]:g}" for n in ("x0", "y0", "z0")) + ")"
+    start_text = _start_text(plant)
     captions = {
         "fig3_path.png": "Fig. 3: the path in space",
         "fig4_controlled_dof.png": "Fig. 4: x, y, z, psi and their errors",
@@ -275,7 +295,7 @@ def write_report(table: dict[str, dict], scenario: Scenario, out_dir: Path,
         "",
         "## Table",
         "",
-        table_markdown(table),
+        table_markdown(table, left_out),
         "## Figures",
         "",
         *[f"![{captions.get(f, f)}]({f})" for f in figures],

@@ -15,15 +15,21 @@ from pathlib import Path
 import numpy as np
 
 from quadcosim.orchestrator.engine.checks import SystemCheckError, check_system
-from quadcosim.orchestrator.engine.interface import read_interface
 from quadcosim.orchestrator.engine.interrupts import terminate_as_ctrl_c
 from quadcosim.orchestrator.engine.master import Master
 from quadcosim.orchestrator.engine.recorder import read_results
+from quadcosim.orchestrator.engine.system import System
 from quadcosim.orchestrator.studies.batch import run_controllers, study_system
 from quadcosim.orchestrator.studies.folder_lock import folder_lock
-from quadcosim.orchestrator.studies.metrics import TrackingMetrics, hover_omega2
-from quadcosim.orchestrator.studies.plots import FIGURES, draw_figures, pulse_instants, until
-from quadcosim.orchestrator.studies.report import write_report, write_table
+from quadcosim.orchestrator.studies.metrics import TrackingMetrics, hover_of, plant_parameters
+from quadcosim.orchestrator.studies.plots import (
+    FIGURES,
+    PULSE_PARAMETERS,
+    draw_figures,
+    pulse_instants,
+    until,
+)
+from quadcosim.orchestrator.studies.report import HOVER_EFFORT, write_report, write_table
 from quadcosim.orchestrator.studies.scenarios import (
     BLOCKS,
     CONTROLLERS,
@@ -109,18 +115,22 @@ def pulse_response(data: np.ndarray, t_pulse: float, window: float = 5.0) -> dic
     return response
 
 
-def parameters_as_run(scenario: Scenario, fmu_dir: Path, overrides: dict
-                      ) -> dict[str, dict[str, object]]:
+def parameters_as_run(system: System) -> dict[str, dict[str, object]]:
     """Every parameter of the reference, plant and disturbance as the runs have it (the
-    controllers differ): --set, else the scenario file, else the FMU's start value."""
-    as_run = {}
-    for component, fmu in BLOCKS.items():
-        interface = read_interface(Path(fmu_dir) / fmu)
-        given = {**scenario.parameters.get(component, {}),
-                 **{k.split(".", 1)[1]: v for k, v in overrides.items()
-                    if k.split(".", 1)[0] == component}}
-        as_run[component] = interface.parameters_as_run(given)
-    return as_run
+    controllers differ), from the blocks that ran in `system` (built in or given by path):
+    --set, else the scenario file, else the FMU's start value."""
+    return {role: plant_parameters(system, role) for role in BLOCKS}
+
+
+def _pulses(disturbance: dict[str, object], scenario: Scenario,
+            ended: float) -> list[float] | None:
+    """The pulse onsets the disturbance's parameters give up to `ended` (the later run's end,
+    when both stopped early): from the parameters, not the recorded force, as a pulse may fall
+    between two recorded rows. None for a disturbance without ForcePulses' parameters (then
+    the metrics and figures find the pulses in the recorded forces)."""
+    if not disturbance.keys() >= PULSE_PARAMETERS:
+        return None
+    return until(ended, sorted({t for _, t in pulse_onsets(disturbance, scenario.experiment)}))
 
 
 def check_study(scenario: Scenario, fmu_dir: Path, overrides: dict, stop: float | None,
@@ -179,18 +189,20 @@ def _study_in(scenario_path: "Path | Scenario", fmu_dir: Path, out_dir: Path,
     scenario = as_scenario(scenario_path)
     if stop is not None:
         scenario = replace(scenario, experiment=replace(scenario.experiment, stop=stop))
-    as_run = parameters_as_run(scenario, fmu_dir, overrides or {})
-    # From the parameters, not the recorded force: a pulse may fall between two recorded rows.
-    pulses = sorted({t for _, t in pulse_onsets(as_run["disturbance"], scenario.experiment)})
+    system = study_system(scenario, fmu_dir, controllers[0], overrides or {}, None)
+    as_run = parameters_as_run(system)
     ended = max(s.get("end_time", scenario.experiment.stop) for s in summaries.values())
-    pulses = until(ended, pulses)  # not past the later run's end, when both stopped early
+    pulses = _pulses(as_run["disturbance"], scenario, ended)
     phase("drawing figures")
     draw_figures(run_dirs, out_dir, pulses)
     phase("writing the table and report")
-    hover = hover_omega2(as_run["plant"])
+    hover, no_hover = hover_of(system, "plant")
+    left_out = {} if no_hover is None else {HOVER_EFFORT: no_hover}
+    if no_hover:
+        echo(f"note: the control effort beyond hover is left out: {no_hover}")
     table = {c: metrics_from_csv(d, pulses, hover) for c, d in run_dirs.items()}
-    write_table(table, out_dir)
-    write_report(table, scenario, out_dir, FIGURES, overrides or {}, as_run)
+    write_table(table, out_dir, left_out)
+    write_report(table, scenario, out_dir, FIGURES, overrides or {}, as_run, left_out)
     wall = clock.perf_counter() - wall0
     echo(f"study written to {out_dir}/ (figures, table.md, table.json, report.md) in "
          f"{wall:.1f} s wall time")
