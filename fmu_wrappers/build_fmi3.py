@@ -112,7 +112,8 @@ def build(spec: FmuSpec, out_dir: Path, arrays: bool = False) -> Path:
     slave_class = _slave_class(spec)
     entries["modelDescription.xml"] = model_description_fmi3.complete(
         entries["modelDescription.xml"], slave_class.VARIABLES, slave_class.DIRECT_FEEDTHROUGH,
-        stable_guid(b.digest), FMU_VERSION, OPTIONS, layout)
+        stable_guid(b.digest), FMU_VERSION, OPTIONS, layout,
+        getattr(slave_class.PARAMETERS, "SUBSTEP_RULES", ()))
     target = out_dir / f"{spec.name}.fmu"
     write_archive(entries, target)
     return target

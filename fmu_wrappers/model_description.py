@@ -77,11 +77,12 @@ def _excluded_ends(variables: Sequence[Var]) -> ET.Element | None:
     return node if len(node) else None
 
 
-def _declarations(variables: Sequence[Var],
-                  rules: Sequence[SubstepRule]) -> ET.Element | None:
+def declarations(variables: Sequence[Var],
+                 rules: Sequence[SubstepRule]) -> ET.Element | None:
     """<Parameters>: the excluded ends, then <SubstepRule substeps="n_substeps"
-    lag="tau_rotor"/> per rule (None when there is neither). One element: FMI 2.0's schema
-    lets a Tool annotation hold one, of any content."""
+    lag="tau_rotor"/> per rule (None when there is neither), in quadcosim's annotation of
+    either FMI version. One element: FMI 2.0's schema lets a Tool annotation hold one, of any
+    content."""
     node = ET.Element("Parameters")
     excluded = _excluded_ends(variables)
     if excluded is not None:
@@ -117,7 +118,7 @@ def complete(xml: bytes, variables: Sequence[Var], direct_feedthrough: bool, dig
             if bound is not None:
                 typed.set(attribute, repr(float(bound)) if typed.tag == "Real" else str(bound))
 
-    declared = _declarations(variables, rules)
+    declared = declarations(variables, rules)
     if declared is not None:
         annotations = ET.Element("VendorAnnotations")
         ET.SubElement(annotations, "Tool", name=ANNOTATION_TOOL).append(declared)

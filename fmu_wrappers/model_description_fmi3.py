@@ -4,8 +4,9 @@ table as the FMI 2.0 one (model_description.py).
 pythonfmu3 0.3.4 writes no units, no ranges, no output dependencies (read as "every output
 depends on every input"), a fresh instantiationToken per build, and the value of its last
 common option as canHandleVariableCommunicationStepSize. This module writes the units, display
-units and declared ranges, the direct feedthrough as value references, the capability flags of
-the FMI 2.0 build, and a token derived from the bundled sources.
+units and declared ranges (with quadcosim's annotation of excluded ends and sub-step rules),
+the direct feedthrough as value references, the capability flags of the FMI 2.0 build, and a
+token derived from the bundled sources.
 """
 
 import xml.etree.ElementTree as ET
@@ -13,7 +14,8 @@ from collections.abc import Mapping, Sequence
 
 from quadcosim.fmu_wrappers.base import Var
 from quadcosim.fmu_wrappers.binding_fmi3 import view
-from quadcosim.fmu_wrappers.model_description import unit_definitions
+from quadcosim.fmu_wrappers.model_description import declarations, unit_definitions
+from quadcosim.quantity import ANNOTATION_TOOL, SubstepRule
 
 TIME = Var("time", "independent", "s", "Simulation time")
 # FMI 3.0 spells "FMUState" where FMI 2.0 has "FMUstate".
@@ -23,8 +25,11 @@ FLAG_NAMES = {"canGetAndSetFMUstate": "canGetAndSetFMUState",
 
 def complete(xml: bytes, variables: Sequence[Var], direct_feedthrough: bool, token: str,
              version: str, options: Mapping[str, bool],
-             arrays: Sequence[tuple[str, str, int, str]] = ()) -> bytes:
-    """The FMI 3.0 modelDescription with units, ranges, dependencies and a stable token.
+             arrays: Sequence[tuple[str, str, int, str]] = (),
+             rules: Sequence[SubstepRule] = ()) -> bytes:
+    """The FMI 3.0 modelDescription with units, ranges, dependencies and a stable token, and
+    in quadcosim's annotation the parameters' excluded ends and sub-step `rules` (as the FMI 2.0
+    one: model_description.declarations).
 
     Parameters
     ----------
@@ -42,6 +47,8 @@ def complete(xml: bytes, variables: Sequence[Var], direct_feedthrough: bool, tok
         The co-simulation capability flags, by their FMI 2.0 names.
     arrays : sequence of tuple
         The array variant's arrays (binding_fmi3.view); none for the scalar interface.
+    rules : sequence of SubstepRule
+        The parameter set's sub-step rules (its SUBSTEP_RULES).
 
     Returns
     -------
@@ -68,6 +75,10 @@ def complete(xml: bytes, variables: Sequence[Var], direct_feedthrough: bool, tok
     _write_structure(root.find("ModelStructure"),
                      [variables[indices[0]].causality for _, indices, _ in entries],
                      direct_feedthrough)
+    declared = declarations(variables, rules)
+    if declared is not None:  # after ModelStructure, as the schema has it
+        annotations = ET.SubElement(root, "Annotations")
+        ET.SubElement(annotations, "Annotation", type=ANNOTATION_TOOL).append(declared)
     ET.indent(root, space="  ")
     return ET.tostring(root, encoding="UTF-8", xml_declaration=True)
 

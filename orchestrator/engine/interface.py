@@ -141,7 +141,8 @@ FMI3_TYPES = {"Float64": "Real", "Int32": "Integer", "Boolean": "Boolean", "Stri
 
 
 def _annotation(path: str) -> tuple[dict[str, tuple[bool, bool]], tuple[SubstepRule, ...]]:
-    """From the modelDescription's <VendorAnnotations><Tool name="quadcosim">: variable ->
+    """From the modelDescription's <VendorAnnotations><Tool name="quadcosim"> (FMI 3.0:
+    <Annotations><Annotation type="quadcosim">): variable ->
     (min excluded, max excluded) of <ExcludedBounds>, and the <SubstepRule>s; neither for an
     FMU without them (a foreign FMU's min and max are inclusive, as FMI says, and no rule ties
     its parameters to the step)."""
@@ -151,6 +152,8 @@ def _annotation(path: str) -> tuple[dict[str, tuple[bool, bool]], tuple[SubstepR
     except (OSError, KeyError, zipfile.BadZipFile, ET.ParseError):
         return {}, ()
     tool = root.find(f"VendorAnnotations/Tool[@name='{ANNOTATION_TOOL}']")
+    if tool is None:
+        tool = root.find(f"Annotations/Annotation[@type='{ANNOTATION_TOOL}']")
     if tool is None:
         return {}, ()
     excluded = {v.get("name"): (v.get("min") == "excluded", v.get("max") == "excluded")

@@ -60,6 +60,15 @@ def test_the_plant_fmu_declares_the_rule_and_its_range_annotation_still_reads(fm
     assert read_interface(fmu_dir / "IdaPbcController.fmu").substep_rules == ()
 
 
+def test_the_fmi3_plant_declares_it_too_and_run_refuses_it(fmi3_dir, tmp_path):
+    interface = read_interface(fmi3_dir / "QuadrotorPlant.fmu")
+    assert interface.substep_rules == (RULE,) and interface.variables["m"].range_text == "> 0"
+    done = quadcosim("run", "--fmi", "3", "--fmu-dir", fmi3_dir.parent, "--set",
+                     "plant.tau_rotor=0.0002", "--stop-time", "0.05", "--output",
+                     tmp_path / "out")
+    assert done.returncode == 2 and TOO_FAST in done.stderr, done.stderr
+
+
 @pytest.mark.parametrize("parameters, problems", [
     ({"plant.tau_rotor": 2e-4}, [TOO_FAST]),
     ({"plant.tau_rotor": 2e-4, "plant.n_substeps": 5}, []),
