@@ -34,8 +34,8 @@ class Bounds:
 
 
 POSITIVE = Bounds(0.0, open=True)
-EXACT_COUNTS = 2**52  # counts up to here are exact as doubles
 NON_NEGATIVE = Bounds(0.0)
+EXACT_COUNTS = 2**52  # counts up to here are exact as doubles
 
 
 @dataclass(frozen=True)
@@ -88,11 +88,21 @@ class SubstepRule:
         head = (f"{lag_name} = {lag!r} s is shorter than the RK4 sub-step h / {self.substeps}"
                 f" = {step!r} / {substeps} s; ")
         if max_substeps is None or needed <= max_substeps:
-            return (head + f"set {substeps_name} >= {needed}, or a step <= {lag * substeps:g} "
-                    f"s, or a longer {self.lag}")
+            return (head + f"set {substeps_name} >= {needed}, or a step <= "
+                    f"{_largest_step(lag, substeps)} s, or a longer {self.lag}")
         return (head + f"no {substeps_name} up to its maximum {max_substeps} fits: give a step "
-                f"<= {lag * max_substeps:g} s with {substeps_name} = {max_substeps}, or a "
-                f"longer {self.lag}")
+                f"<= {_largest_step(lag, max_substeps)} s with {substeps_name} = "
+                f"{max_substeps}, or a longer {self.lag}")
+
+
+def _largest_step(lag: float, substeps: int) -> str:
+    """The largest step h with h / substeps <= lag as the block computes it, written short
+    when the short form fits too."""
+    step = lag * substeps
+    while step / substeps > lag:
+        step = math.nextafter(step, 0.0)
+    short = f"{step:g}"
+    return short if float(short) / substeps <= lag else repr(step)
 
 
 def fitting_substeps(step: float, lag: float) -> int:

@@ -42,6 +42,17 @@ def test_the_fewest_substeps_that_fit_are_the_fewest_the_plant_accepts():
     assert fitting_substeps(1.0, 5e-324) >= 2**52  # no count fits: a bound, no endless loop
 
 
+def test_the_step_the_message_names_fits():
+    generator = random.Random(11)
+    for _ in range(2000):
+        tau, n = 10 ** generator.uniform(-6, -2), generator.randint(1, MAX_SUBSTEPS)
+        step = n * tau * generator.uniform(1.001, 5e3)
+        why = RULE.problem(step, n, tau, MAX_SUBSTEPS)
+        largest = float(re.search(r"a step <= (\S+) s", why).group(1))
+        with_substeps = n if fitting_substeps(step, tau) <= MAX_SUBSTEPS else MAX_SUBSTEPS
+        assert largest / with_substeps <= tau < step / with_substeps, why
+
+
 def test_the_rule_names_the_fix_or_the_largest_step_when_no_count_fits():
     assert RULE.problem(1e-3, 1, 0.0) is None  # no lag, no rule
     assert RULE.problem(1e-3, 5, 2e-4) is None

@@ -37,7 +37,7 @@ from quadcosim.advice import fmu_build_advice
 from quadcosim.errors import SetupError
 from quadcosim.orchestrator.engine.checks import substep_problems
 from quadcosim.orchestrator.engine.interface import InterfaceError, Variable, read_interface
-from quadcosim.orchestrator.engine.system import value_problem
+from quadcosim.orchestrator.engine.system import Component, value_problem
 from quadcosim.orchestrator.studies.scenarios import (
     BLOCKS,
     CONTROLLERS,
@@ -444,8 +444,9 @@ def _substep_problems(spec: SweepSpec, scenario) -> list[str]:
             for why, labels in loops.items()]
 
 
-def _component_substep_problems(spec: SweepSpec, controller: str, component,
+def _component_substep_problems(spec: SweepSpec, controller: str, component: Component,
                                 step: float) -> list[str]:
+    """One component's part of _substep_problems, in one loop."""
     interface = read_interface(component.fmu)
     prefix = f"{component.name}."
     related = {prefix + name for rule in interface.substep_rules
