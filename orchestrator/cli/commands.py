@@ -69,6 +69,7 @@ from quadcosim.orchestrator.studies.scenarios import (
     controller_label,
     default_fmu_dir,
     load_scenario,
+    mapping_problems,
 )
 from quadcosim.orchestrator.studies.scenarios.blocks import parse_map_options
 from quadcosim.orchestrator.studies.sweep.cli import add_commands as add_sweep_commands
@@ -360,8 +361,13 @@ def system_from_args(args: argparse.Namespace) -> tuple[System, Scenario]:
         system, args.recorded_algorithm = contents.system, contents.algorithm
         refuse_stale([args.system])
     else:
+        blocks, mappings = block_choices(args)
+        problems = mapping_problems({**scenario.mappings, **mappings},
+                                    [args.controller or scenario.controller])
+        if problems:
+            raise UsageError("; ".join(problems))
         system = closed_loop(scenario, fmu_dir_of(args), args.controller,  # None: the project's
-                             *block_choices(args))
+                             blocks, mappings)
         refuse_stale(c.fmu for c in system.components)
     system = system.with_parameters(parse_assignments(args.set))
     changes = {}
@@ -669,6 +675,8 @@ def cmd_study(args: argparse.Namespace) -> int:
     scenario = load_scenario(args.scenario)
     scenario = replace(scenario, blocks={**scenario.blocks, **blocks},
                        mappings={**scenario.mappings, **mappings})
+    if problems := mapping_problems(scenario.mappings, controllers):
+        raise UsageError("; ".join(problems))
     try:
         ensure_fmus(fmu_dir, fmi=fmi, given=fmus_given(scenario, controllers))
     except OSError as error:

@@ -33,6 +33,7 @@ from quadcosim.orchestrator.engine.recorder import (
 from quadcosim.orchestrator.engine.system import System
 from quadcosim.orchestrator.studies.folder_lock import folder_lock
 from quadcosim.orchestrator.studies.metrics import TrackingMetrics
+from quadcosim.orchestrator.studies.room import check_run_room
 
 
 @dataclass
@@ -152,6 +153,8 @@ def run_system(system: System, output_dir: Path, algorithm: str = "gauss-seidel"
     ------
     SystemCheckError
         When the static checks find problems (nothing written then).
+    DiskRoomError
+        When results.csv would take more than 90 % of the free space of the folder's disk.
     FolderInUseError
         When another live run or study holds the output folder.
     RunError
@@ -160,6 +163,9 @@ def run_system(system: System, output_dir: Path, algorithm: str = "gauss-seidel"
     """
     master = Master(system, algorithm, output_interval, record)  # checks: nothing written yet
     output_dir = Path(output_dir)
+    experiment = system.experiment
+    check_run_room(output_dir, experiment.stop - experiment.start, experiment.step,
+                   output_interval, 1 + len(master.columns), _size_of(output_dir / "results.csv"))
     try:
         output_dir.mkdir(parents=True, exist_ok=True)
     except OSError as error:  # a file there, no permission
@@ -172,6 +178,13 @@ def run_system(system: System, output_dir: Path, algorithm: str = "gauss-seidel"
                 earlier_file.unlink()
         return _run_in(master, system, output_dir, algorithm, output_interval, keep_in_memory,
                        observers, progress)
+
+
+def _size_of(path: Path) -> int:
+    try:
+        return path.lstat().st_size if path.is_file() else 0
+    except OSError:
+        return 0
 
 
 def _run_in(master: Master, system: System, output_dir: Path, algorithm: str,

@@ -10,6 +10,7 @@ be an FMU of one's own, given by path, its names fitted to the loop's by a mappi
 import json
 import math
 import os
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -369,11 +370,8 @@ def _blocks_of(scenario: Scenario, fmu_dir: Path, controller: str | Path,
         raise ScenarioError(str(error)) from None
     components = {role: Component(role, files[role], dict(scenario.parameters.get(role, {})))
                   for role in ROLES}
-    missing = [str(c.fmu) for c in components.values() if not Path(c.fmu).exists()]
-    if missing:
-        raise ScenarioError(f"FMU file(s) {', '.join(missing)} do not exist "
-                            f"({fmu_build_advice()})")
     built_in = {role: is_built_in(role, choices[role]) for role in ROLES}
+    _refuse_missing(components, built_in)
     given = {**scenario.mappings, **(mappings or {})}
     return components, built_in, _mappings_of(given, controller, built_in)
 
@@ -400,6 +398,52 @@ def mapped_columns(scenario: Scenario, fmu_dir: Path,
     """
     components, _, mappings = _blocks_of(scenario, Path(fmu_dir), controller, None, None)
     return loop_columns(components, mappings, Path(fmu_dir)) if mappings else {}
+
+
+def _refuse_missing(components: dict[str, Component], built_in: dict[str, bool]) -> None:
+    """ScenarioError naming the FMU files that are not there: the project's with how to build
+    them, a block's given by path as a path to check."""
+    gone = [r for r in ROLES if not Path(components[r].fmu).exists()]
+    problems = [f"the {r} FMU {components[r].fmu} given by path does not exist; check the path"
+                for r in gone if not built_in[r]]
+    built = [str(components[r].fmu) for r in gone if built_in[r]]
+    if built:
+        problems.append(f"FMU file(s) {', '.join(built)} do not exist ({fmu_build_advice()})")
+    if problems:
+        raise ScenarioError("; ".join(problems))
+
+
+def mapping_problems(mappings: dict, controllers: Sequence[str | Path]) -> list[str]:
+    """The keys of `mappings` that no block of the loops of `controllers` takes (a loop
+    would leave such a mapping unused without a word).
+
+    Parameters
+    ----------
+    mappings : dict
+        Block or controller label -> mapping file (the scenario's and the options' merged).
+    controllers : sequence of str or Path
+        The controllers of the loops (a built-in's name or an FMU path).
+
+    Returns
+    -------
+    list of str
+        One problem per unused key, naming the keys that would be taken.
+    """
+    given = [c for c in controllers if not is_built_in("controller", c)]
+    labels = [controller_label(c) for c in given]
+    valid = [r for r in ROLES if r != "controller"]
+    valid += (["controller"] if len(given) == 1 else []) + labels
+    problems = []
+    for key in mappings:
+        if key in valid:
+            continue
+        if key == "controller" or key in CONTROLLERS:
+            why = ("a built-in controller has the loop's names and takes no mapping" if not given
+                   else "several controllers are given by path: name the one by its FMU's stem")
+        else:
+            why = "no block of the loop is named so"
+        problems.append(f"mapping {key}={mappings[key]}: {why}; valid: {', '.join(valid)}")
+    return problems
 
 
 def _mappings_of(given: dict, controller: str | Path, built_in: dict[str, bool]) -> dict:

@@ -38,6 +38,7 @@ from quadcosim.orchestrator.engine.system import System
 from quadcosim.orchestrator.studies.batch import study_system
 from quadcosim.orchestrator.studies.loop_columns import LoopView
 from quadcosim.orchestrator.studies.metrics import TrackingMetrics
+from quadcosim.orchestrator.studies.room import check_room, trajectory_shape
 from quadcosim.orchestrator.studies.scenarios import (
     BLOCKS,
     CONTROLLERS,
@@ -60,7 +61,6 @@ from quadcosim.orchestrator.studies.sweep.results import (
     rewrite_sorted,
     write_json,
 )
-from quadcosim.orchestrator.studies.sweep.room import check_room, trajectory_shape
 from quadcosim.orchestrator.studies.sweep.spec import RunPoint, SweepSpec
 from quadcosim.orchestrator.studies.sweep.stuck import StuckRunGuard
 from quadcosim.orchestrator.studies.sweep.worker import kept_instances, release_instances
@@ -637,7 +637,7 @@ def _drive(client, spec: SweepSpec, pending, timeout: float | None, writer: Runs
     address = client.scheduler.address
     for run in _take(pending, window):
         submit(run)
-    progress.running(len(runs))
+    progress.running(len(runs), threads)
     while runs:
         for future in _ended(client, list(runs), address):
             row = _row_of(future, runs.pop(future))
@@ -739,10 +739,13 @@ class Progress:
         self.tty = self.stream.isatty()
         self.every = PROGRESS_EVERY_S[0] if self.tty else PROGRESS_EVERY_S[1]
         self.total, self.done, self.failed, self.in_flight = total, already, 0, 0
+        self.threads = None  # the cluster's worker threads, once known
         self.already, self.start, self.shown = already, clock.perf_counter(), 0.0
 
-    def running(self, n: int) -> None:
+    def running(self, n: int, threads: int | None = None) -> None:
+        """`n` runs submitted and not ended, of which at most `threads` run at a time."""
         self.in_flight = n
+        self.threads = threads or self.threads
 
     def finished(self, status: str) -> None:
         self.done += 1
@@ -758,7 +761,14 @@ class Progress:
         left = self.total - self.done
         eta = _duration(left / rate) if rate > 0 else "?"
         return (f"sweep: {self.done}/{self.total} done ({self.failed} not completed), "
-                f"{self.in_flight} running, {rate:.2f} runs/s, ETA {eta}")
+                f"{self._running_text()}, {rate:.2f} runs/s, ETA {eta}")
+
+    def _running_text(self) -> str:
+        if self.threads is None:
+            return f"{self.in_flight} in flight"
+        running = min(self.in_flight, self.threads)
+        queued = self.in_flight - running
+        return f"{running} running" + (f", {queued} queued" if queued else "")
 
     def _show(self, now: float) -> None:
         text = self.line(now)

@@ -49,6 +49,7 @@ from quadcosim.orchestrator.studies.scenarios import (
     controller_fmu,
     controller_label,
     load_scenario,
+    mapping_problems,
 )
 from quadcosim.orchestrator.studies.scenarios.blocks import block_fmu, is_built_in
 
@@ -356,6 +357,7 @@ def build_spec(data: dict, fmu_dir: Path = Path("fmus"), limit: int = RUN_LIMIT,
     if scenario is not None:
         blocks = {**scenario.blocks, **blocks}
         mappings = {**scenario.mappings, **mappings}
+    problems += mapping_problems(mappings, controllers)
     stop = data.get("stop_time")
     if stop is not None and not (_is_number(stop) and stop > 0):
         problems.append(f"stop_time {stop!r} must be a positive number of seconds")

@@ -1,5 +1,6 @@
-"""A sweep and the disk it writes to: refused before it starts when what it would write does
-not fit, and stopped with every whole row kept when the disk fills all the same."""
+"""A run or a sweep and the disk it writes to: refused before it starts when what it would
+write does not fit, and a sweep stopped with every whole row kept when the disk fills all the
+same."""
 
 import io
 import json
@@ -10,7 +11,7 @@ from pathlib import Path
 
 import pytest
 
-from quadcosim.orchestrator.studies.sweep import room
+from quadcosim.orchestrator.studies import room
 from quadcosim.orchestrator.studies.sweep.results import (
     RunsWriteError,
     RunsWriter,
@@ -135,3 +136,23 @@ def test_a_trajectory_that_cannot_be_written_fails_its_run_and_leaves_no_partial
                         0.5, None, str(tmp_path), 0.1))
     assert row["status"] == "failed" and "run_0.csv" in row["message"]
     assert sorted(p.name for p in tmp_path.iterdir()) == ["run_0.csv"]
+
+
+def test_a_run_whose_results_would_not_fit_is_refused_with_an_interval_that_fits(
+        tmp_path, monkeypatch, capsys):
+    from quadcosim.orchestrator.cli.commands import run_command
+
+    free = 2_000_000_000  # 2 GB: 1e5 s every 0.01 s, 48 columns, is about 12 GB
+    monkeypatch.setattr(room.shutil, "disk_usage", lambda _p: type("U", (), {"free": free}))
+    out = tmp_path / "long"
+    assert run_command(["run", "--stop-time", "1e5", "--fmu-dir", str(FMUS.resolve()),
+                        "--output", str(out)]) == 2
+    error = capsys.readouterr().err
+    assert "a run of 100000 s recorded every 0.01 s would write up to" in error
+    interval = float(error.split("--output-interval ")[1].split()[0])
+    columns = int(error.split(" columns)")[0].split()[-1])
+    assert round(interval / 0.001, 9) == round(interval / 0.001)  # a whole number of steps
+    rows = 1e5 / interval + 1
+    assert (rows + 1) * columns * room.VALUE_BYTES <= room.HEADROOM * free
+    assert not (out / "results.csv").exists()  # refused before anything was written
+    room.check_run_room(out, 1e5, 0.001, interval, columns)  # the interval named fits

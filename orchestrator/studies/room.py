@@ -1,9 +1,10 @@
-"""Room on the disk for what a sweep writes, checked before it starts.
+"""Room on the disk for what a run or a sweep writes, checked before it starts.
 
-runs.csv takes about a kilobyte and a half per run; kept trajectories (`--keep-trajectories`)
-can take far more, and a sweep left overnight must not fill the disk its folder is on. The
-estimate counts every value at its longest repr (24 characters and a comma), so it errs on the
-large side.
+A run's results.csv grows with its stop time over its output interval; a sweep's runs.csv
+takes about a kilobyte and a half per run, and its kept trajectories (`--keep-trajectories`)
+far more. A run or a sweep left overnight must not fill the disk its folder is on. The
+estimates count every value at its longest repr (24 characters and a comma), so they err on
+the large side.
 """
 
 import math
@@ -17,7 +18,7 @@ HEADROOM = 0.9  # of the free space a sweep may plan to take: the rest for every
 
 
 class DiskRoomError(SetupError):
-    """A sweep would write more than its output folder's disk has free (exit 2)."""
+    """A run or a sweep would write more than its output folder's disk has free (exit 2)."""
 
 
 def planned_bytes(runs: int, runs_columns: int, trajectory: tuple[int, int] | None) -> int:
@@ -101,6 +102,48 @@ def check_room(folder: Path, runs: int, runs_columns: int,
     raise DiskRoomError(f"{what}, and its disk has {_size(free)} free: {fix}")
 
 
+def check_run_room(folder: Path, stop_s: float, step: float, output_interval: float,
+                   columns: int, reclaimed: int = 0) -> None:
+    """Refuse a run whose results.csv would take more than HEADROOM of the free space.
+
+    Parameters
+    ----------
+    folder : Path
+        The run's output folder (or where it will be made).
+    stop_s : float
+        The simulated time from start to stop, in s.
+    step : float
+        The communication step in s (an output interval is a whole number of them).
+    output_interval : float
+        Seconds between recorded rows.
+    columns : int
+        Recorded columns, time included.
+    reclaimed : int
+        Bytes the run frees before it writes (an earlier run's results.csv it replaces).
+
+    Raises
+    ------
+    DiskRoomError
+        Naming the size, the free space and an output interval that would fit.
+    """
+    free = shutil.disk_usage(_existing(folder)).free + reclaimed
+    rows = math.floor(stop_s / output_interval + 1e-9) + 1
+    need = (rows + 1) * columns * VALUE_BYTES
+    if need <= HEADROOM * free:
+        return
+    fitting = math.ceil(output_interval * need / (HEADROOM * free) / step) * step
+    raise DiskRoomError(
+        f"a run of {stop_s:g} s recorded every {output_interval:g} s would write up to "
+        f"{_size(need)} of results.csv ({rows:,} rows of {columns} columns) into {folder}, "
+        f"and its disk has {_size(free)} free: record less often (--output-interval "
+        f"{float(f'{fitting:.12g}'):g} or more), a shorter --stop-time, or another --output")
+
+
+def _rounded_up(x: float) -> float:
+    """`x` rounded up to two significant figures (a figure that fits, shown plainly)."""
+    return float(f"{x * 1.05:.2g}")
+
+
 def _fitting_interval(free: int, runs: int, runs_columns: int, trajectory: tuple[int, int],
                       every_s: float) -> str:
     """'give --keep-trajectories S' with an S whose trajectories fit, or leave them out."""
@@ -109,9 +152,7 @@ def _fitting_interval(free: int, runs: int, runs_columns: int, trajectory: tuple
     fitting_rows = budget / (runs * columns * VALUE_BYTES) - 2
     if fitting_rows < 2:
         return "leave --keep-trajectories out"
-    interval = every_s * rows / fitting_rows
-    shown = float(f"{interval * 1.05:.2g}")  # rounded up, so that it fits
-    return f"give --keep-trajectories {shown:g} or more"
+    return f"give --keep-trajectories {_rounded_up(every_s * rows / fitting_rows):g} or more"
 
 
 def _existing(folder: Path) -> Path:
