@@ -1,5 +1,6 @@
 """A failing run stops cleanly: a clear message, a non-zero exit, every row so far on disk."""
 
+import contextlib
 import json
 import logging
 import math
@@ -490,11 +491,11 @@ def test_a_run_started_with_ctrl_c_ignored_keeps_ignoring_it(fmu_dir, ctrl_c_fmu
 
 @pytest.fixture
 def small_disk(tmp_path):
-    """A 64 KiB tmpfs: the paper loop's rows fill it after about 1 s simulated."""
+    """An 8 MiB tmpfs: room for a 60 s run of the paper loop, by the run's own estimate."""
     mount = tmp_path / "disk"
     mount.mkdir()
     try:
-        made = subprocess.run(["mount", "-t", "tmpfs", "-o", "size=64k", "tmpfs", str(mount)],
+        made = subprocess.run(["mount", "-t", "tmpfs", "-o", "size=8m", "tmpfs", str(mount)],
                               capture_output=True).returncode == 0
     except OSError:  # no mount command
         made = False
@@ -504,18 +505,41 @@ def small_disk(tmp_path):
     subprocess.run(["umount", "--lazy", str(mount)])
 
 
+def fill(folder: Path) -> None:
+    """Write into `folder` until its disk takes no more, as another program would."""
+    with contextlib.suppress(OSError), open(folder / "filler", "wb") as filler:
+        while True:
+            filler.write(b"\0" * 65536)
+            filler.flush()
+
+
 def test_a_full_disk_fails_the_run_and_the_rows_on_it_read_back(fmu_dir, small_disk):
+    """The run starts with room enough (it checks), then another writer fills the disk."""
     out = small_disk / "run"
-    result = quadcosim("run", "--controller", "backstepping", "--stop-time", "5", "--fmu-dir",
-                       str(fmu_dir), "--output", str(out), "--quiet")
-    assert result.returncode == 1 and "Traceback" not in result.stderr
-    assert result.stderr.startswith("error: run failed: CsvRecorder failed at t = ")
-    assert f"writing {out / 'results.csv'} failed" in result.stderr
-    assert "No space left on device" in result.stderr
-    assert f"the rows recorded until the failure are in {out / 'results.csv'}" in result.stderr
+    run = subprocess.Popen([sys.executable, "-m", "quadcosim", "run", "--controller",
+                            "backstepping", "--stop-time", "60", "--fmu-dir", str(fmu_dir),
+                            "--output", str(out), "--quiet"], cwd=REPO, text=True,
+                           stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+    try:
+        deadline = time.monotonic() + 60
+        while (not (out / "results.csv").is_file() or (out / "results.csv").stat().st_size
+               < 20_000) and run.poll() is None and time.monotonic() < deadline:
+            time.sleep(0.01)
+        fill(small_disk)
+        _, error = run.communicate(timeout=60)
+    finally:
+        if run.poll() is None:
+            run.kill()
+            run.wait(10)
+    assert run.returncode == 1, error
+    assert "Traceback" not in error
+    assert error.startswith("error: run failed: CsvRecorder failed at t = ")
+    assert f"writing {out / 'results.csv'} failed" in error
+    assert "No space left on device" in error
+    assert f"the rows recorded until the failure are in {out / 'results.csv'}" in error
     assert not (out / "summary.json").exists() and not (out / ".summary.json.part").exists()
     data = read_results(out / "results.csv")  # whole rows; the one the disk cut is left out
-    assert 10 < len(data) < 500
+    assert 10 < len(data) < 6001
     assert np.array_equal(data["time"], np.arange(len(data)) * 10 * 1e-3)
 
 
