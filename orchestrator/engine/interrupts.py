@@ -131,7 +131,9 @@ class NotedInterrupt:
             pass
 
     def __exit__(self, *_exc) -> None:
-        self._active = False
+        with self._noting:  # no watchdog armed after this: the listener may be noting now
+            self._active = False
+            watchdog, self._watchdog = self._watchdog, None
         for signum, previous in self._previous.items():
             signal.signal(signum, previous)
         self._previous.clear()
@@ -140,9 +142,8 @@ class NotedInterrupt:
             for fd in self._pipe:
                 os.close(fd)  # the listener's read ends (EOF or EBADF)
             self._pipe = None
-        if self._watchdog is not None:
-            self._watchdog.cancel()
-            self._watchdog = None
+        if watchdog is not None:
+            watchdog.cancel()
             faulthandler.cancel_dump_traceback_later()
 
     @property
@@ -153,13 +154,15 @@ class NotedInterrupt:
     def _note(self, signum: int, _frame) -> None:
         global _last_signal
         with self._noting:
-            if self.pressed:
+            if self.pressed or not self._active:
                 return  # pressing again changes nothing: the first one is being acted on
             self.pressed, self.signum, _last_signal = True, signum, signum
-        self._watchdog = threading.Timer(self.stop_seconds, self._give_up)
-        self._watchdog.daemon = True
-        self._watchdog.start()
-        faulthandler.dump_traceback_later(HARD_STOP_SECONDS, exit=True)
+            # Armed under the lock: a `with` ending meanwhile would leave them armed for good,
+            # and faulthandler would end the process HARD_STOP_SECONDS later.
+            self._watchdog = threading.Timer(self.stop_seconds, self._give_up)
+            self._watchdog.daemon = True
+            self._watchdog.start()
+            faulthandler.dump_traceback_later(HARD_STOP_SECONDS, exit=True)
 
     def _give_up(self) -> None:
         """In the watchdog thread: the run did not stop in time."""

@@ -114,7 +114,7 @@ def test_the_command_line_takes_a_controller_from_nothing_to_a_run(tmp_path, fmu
 
 @pytest.mark.parametrize("argument, message", [
     ("lqr", "neither a built-in controller"),
-    ("missing/Nothing.fmu", "do not exist"),
+    ("missing/Nothing.fmu", "given by path does not exist; check the path"),
 ])
 def test_a_controller_that_is_neither_is_refused_with_exit_2(argument, message, tmp_path,
                                                             fmu_dir):

@@ -112,3 +112,20 @@ def test_sigterm_stops_a_study_as_ctrl_c_does(fmu_dir, tmp_path):
         assert read_results(out / run / "results.csv")["time"][-1] == summary["end_time"] < 30
     assert not list(out.rglob(".quadcosim.lock"))
     assert list(temp.iterdir()) == []
+
+
+def test_a_signal_noted_as_the_with_ends_arms_no_watchdog():
+    """The listener thread may read a signal's byte just before the `with` ends and note it
+    just after: it must then arm nothing. Armed, faulthandler would end this process
+    HARD_STOP_SECONDS later (it once ended a test worker so)."""
+    from quadcosim.orchestrator.engine.interrupts import NotedInterrupt
+
+    interrupt = NotedInterrupt()
+    with interrupt:
+        pass
+    interrupt._note(signal.SIGTERM, None)  # the listener, late
+    assert not interrupt.pressed and interrupt._watchdog is None
+    with interrupt:  # the next run's `with` notes it as before
+        interrupt._note(signal.SIGTERM, None)
+        assert interrupt.pressed and interrupt._watchdog is not None
+    assert interrupt._watchdog is None
