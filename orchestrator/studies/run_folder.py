@@ -2,6 +2,8 @@
 run replaces, and `quadcosim run` says so), or files no run wrote (which it refuses to mix
 with, so that a mistyped --output never lands in a folder of unrelated files)."""
 
+import json
+import shutil
 from pathlib import Path
 
 from quadcosim.orchestrator.studies.folder_lock import LOCK_NAME
@@ -12,6 +14,8 @@ RUN_FILES = ("results.csv", "summary.json")  # what a run writes, and replaces
 RUN_SIDE_FILES = (LOCK_NAME, ".summary.json.part")
 DRAWN_SUFFIXES = (".png", ".gif", ".mp4")
 SHOWN_AT_MOST = 5
+STUDY_TABLE = "table.json"  # the study's record: its runs, in its order
+STUDY_RECORD = (STUDY_TABLE, "table.md", "report.md")  # what a study writes after its runs
 
 
 def earlier_results(folder: Path) -> list[str]:
@@ -56,8 +60,10 @@ def foreign_entries(folder: Path) -> list[str]:
 
 
 def study_runs(folder: Path) -> list[Path]:
-    """The run folders of a study folder (`quadcosim study --output FOLDER`): its subfolders
-    holding a results.csv, in name order; [folder] itself when it holds one.
+    """The run folders of a study folder (`quadcosim study --output FOLDER`): the runs its
+    table.json names, in the table's order; without a readable table (a study stopped before
+    writing it), its subfolders holding a results.csv, in name order; [folder] itself when it
+    holds a results.csv.
 
     Parameters
     ----------
@@ -72,8 +78,89 @@ def study_runs(folder: Path) -> list[Path]:
     folder = Path(folder)
     if (folder / "results.csv").is_file() or not folder.is_dir():
         return [folder]
-    runs = sorted(p for p in folder.iterdir() if (p / "results.csv").is_file())
+    runs = [folder / name for name in _tabled_runs(folder)
+            if (folder / name / "results.csv").is_file()]
+    if not runs:
+        runs = sorted(p for p in folder.iterdir() if (p / "results.csv").is_file())
     return runs or [folder]
+
+
+def _tabled_runs(folder: Path) -> list[str]:
+    """The run folder names a study's table.json lists, in its order; [] without one."""
+    try:
+        table = json.loads((folder / STUDY_TABLE).read_text(encoding="utf-8"))
+    except (OSError, ValueError):
+        return []
+    if not isinstance(table, dict):
+        return []
+    # A name is a run folder's, directly in the study folder: never a path out of it.
+    return [name for name in table if isinstance(name, str) and name == Path(name).name
+            and name not in ("", ".", "..")]
+
+
+def study_leftovers(folder: Path, runs: list[str], figures: tuple[str, ...]) -> list[str]:
+    """What an earlier study left in `folder` that the study about to write there does not
+    make, and that would mix with it: run folders not among `runs` (holding nothing but a
+    run's files and drawings) and drawings not among `figures` (an animation of the earlier
+    runs). Sorted, folders with a trailing '/'.
+
+    Parameters
+    ----------
+    folder : Path
+        The study's output folder, which may not exist.
+    runs : list of str
+        The run folder names of this study.
+    figures : tuple of str
+        The file names of the figures this study draws (they are overwritten, not left over).
+
+    Returns
+    -------
+    list of str
+        Their names; a subfolder holding other files is not among them (it is left alone).
+    """
+    folder = Path(folder)
+    if not folder.is_dir():
+        return []
+    leftovers = []
+    for entry in folder.iterdir():
+        if entry.is_symlink():
+            continue
+        if entry.is_dir() and entry.name not in runs and _only_run_files(entry):
+            leftovers.append(f"{entry.name}/")
+        elif entry.is_file() and _drawn(entry) and entry.name not in figures:
+            leftovers.append(entry.name)
+    return sorted(leftovers)
+
+
+def _drawn(path: Path) -> bool:
+    return path.suffix.lower() in DRAWN_SUFFIXES
+
+
+def _only_run_files(folder: Path) -> bool:
+    """Whether `folder` is a finished run's: a results.csv or summary.json, and besides them
+    only drawings (a lock is a run still going, or one to look at: left alone)."""
+    entries = list(folder.iterdir())
+    return (any(entry.name in RUN_FILES for entry in entries)
+            and all(entry.is_file() and not entry.is_symlink()
+                    and (entry.name in RUN_FILES or _drawn(entry)) for entry in entries))
+
+
+def remove_leftovers(folder: Path, names: list[str]) -> None:
+    """Remove the entries `names` (from study_leftovers, or STUDY_RECORD) of `folder`.
+
+    Parameters
+    ----------
+    folder : Path
+        The study's output folder.
+    names : list of str
+        Entry names; a trailing '/' marks a run folder.
+    """
+    for name in names:
+        path = Path(folder) / name.rstrip("/")
+        if name.endswith("/"):
+            shutil.rmtree(path)
+        else:
+            path.unlink(missing_ok=True)
 
 
 def shown(names: list[str]) -> str:
