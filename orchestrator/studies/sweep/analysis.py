@@ -22,6 +22,11 @@ RECOVERED_M = 0.10  # settled RMS position error of a recovered run (the paper r
 BOOTSTRAP_RESAMPLES = 10_000
 BOOTSTRAP_SEED = 0  # the confidence interval of a runs.csv is the same at every report
 SIGNED_RANK_PAIRS = 6  # the fewest pairs whose exact two-sided test can reach p < 0.05
+# The fewest pairs given a bootstrap interval: the percentile bootstrap only reshuffles the
+# differences seen, so with few pairs its interval is too narrow (its spread is the sample's
+# times sqrt((n - 1) / n), and the resamples take few distinct means: 3 for 2 pairs), and its
+# coverage falls well short of 95 %; from about 10 pairs on it is a usable approximation.
+BOOTSTRAP_PAIRS = 10
 SETTLED = "position_error_rms_after_10s_m"
 OVERALL = "position_error_rms_m"
 FIGURE_METRICS = (("max_abs_phi_deg", "peak |phi| [deg]"),
@@ -123,9 +128,9 @@ def every_pair(sweep: Sweep) -> list[dict]:
 def paired(sweep: Sweep, first: str | None = None, second: str | None = None) -> dict | None:
     """The paired difference first controller - second of the error metric, over the points
     both ran exactly once and both completed: the mean, its bootstrap 95 % confidence interval
-    (percentile, resampled pairs) and the Wilcoxon signed-rank test. Without `first` and
-    `second`, the sweep's two controllers. None when there are not two controllers or fewer
-    than two pairs."""
+    (percentile, resampled pairs; None below BOOTSTRAP_PAIRS pairs) and the Wilcoxon
+    signed-rank test. Without `first` and `second`, the sweep's two controllers. None when
+    there are not two controllers or fewer than two pairs."""
     from scipy import stats
 
     if first is None or second is None:
@@ -141,17 +146,24 @@ def paired(sweep: Sweep, first: str | None = None, second: str | None = None) ->
     if len(pairs) < 2:
         return None
     difference = np.array([a - b for a, b in pairs])
-    rng = np.random.default_rng(BOOTSTRAP_SEED)
-    picks = rng.integers(0, difference.size, size=(BOOTSTRAP_RESAMPLES, difference.size))
-    means = difference[picks].mean(axis=1)
-    low, high = np.percentile(means, [2.5, 97.5])
     result = {"first": first, "second": second, "metric": metric, "pairs": len(pairs),
-              "mean_difference": float(difference.mean()), "ci95": [float(low), float(high)],
+              "mean_difference": float(difference.mean()), "ci95": _bootstrap_ci95(difference),
               "first_better": int((difference < 0).sum()),
               "second_better": int((difference > 0).sum()), "wilcoxon_p": None}
     if np.count_nonzero(difference) >= 1:
         result["wilcoxon_p"] = float(stats.wilcoxon(difference).pvalue)
     return result
+
+
+def _bootstrap_ci95(difference: np.ndarray) -> list[float] | None:
+    """The percentile bootstrap 95 % interval of the mean of `difference`; None for fewer than
+    BOOTSTRAP_PAIRS values."""
+    if difference.size < BOOTSTRAP_PAIRS:
+        return None
+    rng = np.random.default_rng(BOOTSTRAP_SEED)
+    picks = rng.integers(0, difference.size, size=(BOOTSTRAP_RESAMPLES, difference.size))
+    low, high = np.percentile(difference[picks].mean(axis=1), [2.5, 97.5])
+    return [float(low), float(high)]
 
 
 def _once_by_point(rows: list[dict]) -> dict[str, dict]:
@@ -403,23 +415,35 @@ def _report_md(sweep: Sweep, table: dict, pairs: list[dict], dimensions: dict,
 
 def _paired_sentence(pair: dict) -> str:
     first, second = _label(pair["first"]), _label(pair["second"])
-    mean, (low, high) = pair["mean_difference"], pair["ci95"]
+    mean, interval = pair["mean_difference"], pair["ci95"]
     direction = "lower" if mean < 0 else "higher"
     sentence = (f"Paired over {pair['pairs']} points (same plant, noise seed and start), "
                 f"{first}'s `{pair['metric']}` is on average {100 * abs(mean):.3f} cm {direction} "
-                f"than {second}'s (95 % bootstrap CI of {first} - {second}: "
-                f"[{100 * low:.3f}, {100 * high:.3f}] cm); {first} is better at "
+                f"than {second}'s ({_interval_text(pair)}); {first} is better at "
                 f"{pair['first_better']} points, {second} at {pair['second_better']}.")
     p = pair["wilcoxon_p"]
     if p is None:
         return sentence + " The two are equal at every point."
     verdict = ("the difference is significant at the 5 % level" if p < 0.05
                else "the data do not show a difference at the 5 % level")
-    excludes = low > 0 or high < 0
     few = (f" (with {pair['pairs']} pairs the signed-rank test cannot go below "
            f"p = {2 / 2 ** pair['pairs']:.3g})" if pair["pairs"] < SIGNED_RANK_PAIRS else "")
+    if interval is None:
+        return sentence + f" Wilcoxon signed-rank p = {p:.3g}: {verdict}{few}."
+    excludes = interval[0] > 0 or interval[1] < 0
     return (sentence + f" Wilcoxon signed-rank p = {p:.3g}: {verdict}{few}; the confidence "
             f"interval {'excludes' if excludes else 'includes'} zero.")
+
+
+def _interval_text(pair: dict) -> str:
+    """The bootstrap interval of first - second, or why there is none."""
+    first, second = _label(pair["first"]), _label(pair["second"])
+    if pair["ci95"] is None:
+        return (f"no confidence interval: a bootstrap of {pair['pairs']} pairs, fewer than "
+                f"{BOOTSTRAP_PAIRS}, only reshuffles the few differences seen and gives one "
+                "far too narrow")
+    low, high = pair["ci95"]
+    return f"95 % bootstrap CI of {first} - {second}: [{100 * low:.3f}, {100 * high:.3f}] cm"
 
 
 def _dimension_sentence(controller: str, points: list[tuple[float, float, float]]) -> str:
@@ -432,5 +456,15 @@ def _dimension_sentence(controller: str, points: list[tuple[float, float, float]
         best = max(points, key=lambda p: p[1])
         return (f"{_label(controller)} fails somewhere at every value: at best {best[0]:g} "
                 f"({100 * best[1]:.0f} %), at worst {lowest[0]:g} ({100 * lowest[1]:.0f} %)")
-    return (f"{_label(controller)} succeeds in every run from {min(full):g} to {max(full):g}, "
+    return (f"{_label(controller)} succeeds in every run {_where(points, full)}, "
             f"and least at {lowest[0]:g} ({100 * lowest[1]:.0f} %)")
+
+
+def _where(points: list[tuple[float, float, float]], full: list[float]) -> str:
+    """'at a', 'from a to b' for an unbroken range of the levels, else 'at a, b and c'."""
+    levels = [level for level, _, _ in points]
+    first = levels.index(full[0])
+    if len(full) > 1 and levels[first:first + len(full)] == full:
+        return f"from {full[0]:g} to {full[-1]:g}"
+    shown = [f"{level:g}" for level in full]
+    return "at " + (", ".join(shown[:-1]) + " and " if len(shown) > 1 else "") + shown[-1]

@@ -24,7 +24,11 @@ import sys
 from pathlib import Path
 
 from quadcosim.errors import QuadcosimError
-from quadcosim.orchestrator.studies.sweep.analysis import RECOVERED_M, write_report
+from quadcosim.orchestrator.studies.sweep.analysis import (
+    BOOTSTRAP_PAIRS,
+    RECOVERED_M,
+    write_report,
+)
 from quadcosim.orchestrator.studies.sweep.runner import Cluster, local_cluster, run_sweep
 from quadcosim.orchestrator.studies.sweep.spec import build_spec, evenly_spaced
 
@@ -153,7 +157,15 @@ def _seeds_sentence(table: dict) -> str:
     pair = next(iter(table.get("paired") or []), None)  # the one pair of the two laws
     if not pair:
         return "; ".join(parts) + "."
-    p, (low, high) = pair["wilcoxon_p"], pair["ci95"]
+    p, interval = pair["wilcoxon_p"], pair["ci95"]
+    tested = f"Wilcoxon p = {'n/a' if p is None else f'{p:.3g}'}"
+    if interval is None:
+        return ("; ".join(parts) + f". Paired over {pair['pairs']} seeds, "
+                f"{_label(pair['first'])} - {_label(pair['second'])} = "
+                f"{100 * pair['mean_difference']:.3f} cm on average ({tested}): too few seeds "
+                f"for a confidence interval or a verdict (fewer than {BOOTSTRAP_PAIRS} pairs: "
+                "a bootstrap of so few is far too narrow).")
+    low, high = interval
     similar = p is not None and p >= 0.05 and low <= 0 <= high
     verdict = ("the runs support the paper's 'similar performance'" if similar else
                f"the runs do not support 'similar performance': "
@@ -161,8 +173,7 @@ def _seeds_sentence(table: dict) -> str:
                "tracks better")
     return ("; ".join(parts) + f". Paired over {pair['pairs']} seeds, {_label(pair['first'])} "
             f"- {_label(pair['second'])} = {100 * pair['mean_difference']:.3f} cm on average "
-            f"(95 % CI [{100 * low:.3f}, {100 * high:.3f}] cm, Wilcoxon p = "
-            f"{'n/a' if p is None else f'{p:.3g}'}): {verdict}.")
+            f"(95 % CI [{100 * low:.3f}, {100 * high:.3f}] cm, {tested}): {verdict}.")
 
 
 def _mismatch_sentence(table: dict) -> str:
@@ -185,11 +196,32 @@ def _tilt_sentence(table: dict) -> str:
     errors = ", ".join(f"{math.degrees(level):.0f} deg: "
                        + ("n/a" if error is None or not math.isfinite(error)
                           else f"{100 * error:.2f} cm") for level, _, error in points)
-    first, last = points[0][1], points[-1][1]
-    trend = ("grows" if last > first else "shrinks" if last < first else "does not change")
-    return (f"Recovered share of the start grid by alpha_d: {shares}; it {trend} from 0 to "
-            f"{math.degrees(points[-1][0]):.0f} deg. Median settled error of the completed "
-            f"runs: {errors}.")
+    return (f"Recovered share of the start grid by alpha_d: {shares}; {_shape(points)}. "
+            f"Median settled error of the completed runs: {errors}.")
+
+
+def _shape(points: list[tuple[float, float, float]]) -> str:
+    """How the recovered share moves over alpha_d: a trend when it moves one way only, else
+    where it peaks and where it is lowest."""
+    rates = [rate for _, rate, _ in points]
+    span = (f"from {math.degrees(points[0][0]):.0f} to {math.degrees(points[-1][0]):.0f} "
+            "deg")
+    steps = [b - a for a, b in zip(rates, rates[1:])]
+    if all(step == 0 for step in steps):
+        return f"it does not change {span}"
+    if all(step >= 0 for step in steps):
+        return f"it grows {span}"
+    if all(step <= 0 for step in steps):
+        return f"it shrinks {span}"
+    return (f"it is not monotonic {span}: highest ({100 * max(rates):.0f} %) at "
+            f"{_degrees_at(points, max(rates))}, lowest ({100 * min(rates):.0f} %) at "
+            f"{_degrees_at(points, min(rates))}")
+
+
+def _degrees_at(points: list[tuple[float, float, float]], rate: float) -> str:
+    """The alpha_d values (deg) where the recovered share is `rate`: '6 and 10 deg'."""
+    found = [f"{math.degrees(level):.0f}" for level, share, _ in points if share == rate]
+    return (", ".join(found[:-1]) + " and " if len(found) > 1 else "") + found[-1] + " deg"
 
 
 if __name__ == "__main__":
