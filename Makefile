@@ -11,7 +11,8 @@ help:
 	@echo "make demo          the paper study (make study) and its flight animation, results/paper/flight.gif"
 	@echo "make study         the paper study: IDA-PBC, backstepping, Lee; figures, table, report in results/paper/"
 	@echo "make venv          project-local .venv (uv) with quadcosim installed editable + dev extras"
-	@echo "make fmus          build every FMU into fmus/ (FMI 2.0) and fmus/fmi3/ (FMI 3.0), validated"
+	@echo "make fmus          build every FMU into fmus/ (FMI 2.0) and fmus/fmi3/ (FMI 3.0), validated;"
+	@echo "                   those already built from the same sources are left as they are"
 	@echo "make test          venv + fmus, then the whole test suite"
 	@echo "make fuzz          the fuzz suite (tests/fuzz) with many more examples"
 	@echo "make robustness    sweeps of both laws (seeds, mismatch, basin, tilt): results/robustness/"
@@ -37,12 +38,26 @@ $(STAMP): pyproject.toml
 # The project's FMUs, and the third law of examples/ (made with the controller scaffold).
 EXAMPLE_CONTROLLERS := examples/lee_geometric/lee_geometric.py
 
-fmus: $(STAMP)
+# make fmus does nothing while fmus/.built is newer than every source an FMU bundles, the
+# build code, pythonfmu and each FMU (a missing FMU counts as new); else the builder rebuilds
+# only the FMUs whose GUID, the digest of their sources, is not that of the sources now.
+FMU_SOURCES := $(shell find quadcosim plant controllers fmu_wrappers $(dir $(EXAMPLE_CONTROLLERS)) \
+  -name '*.py' -o -name '*.c') Makefile $(wildcard $(VENV)/lib/python*/site-packages/pythonfmu*)
+BLOCKS := QuadrotorPlant IdaPbcController BacksteppingController
+FMU_FILES := $(foreach dir,fmus fmus/fmi3,$(foreach name,$(BLOCKS) ReferenceTrajectory \
+  ForcePulses LeeGeometric,$(dir)/$(name).fmu)) $(BLOCKS:%=fmus/fmi3/arrays/%.fmu)
+
+fmus: fmus/.built
+
+fmus/.built: $(STAMP) $(FMU_SOURCES) $(FMU_FILES)
 	$(PY) -m quadcosim.fmu_wrappers build --out fmus
 	$(PY) -m quadcosim.fmu_wrappers build --out fmus $(EXAMPLE_CONTROLLERS)
 	$(PY) -m quadcosim.fmu_wrappers build --fmi 3 --out fmus/fmi3
 	$(PY) -m quadcosim.fmu_wrappers build --fmi 3 --out fmus/fmi3 $(EXAMPLE_CONTROLLERS)
 	$(PY) -m quadcosim.fmu_wrappers build --fmi 3 --arrays --out fmus/fmi3/arrays
+	touch $@
+
+$(FMU_FILES): ;
 
 # One worker per core; a module's tests stay on one worker, so its shared fixtures (the study,
 # the benchmark's smoke run, the cross-tool runs) are computed once.
@@ -92,7 +107,7 @@ readme: $(STAMP) fmus
 
 clean:
 	rm -rf $(VENV) results build *.egg-info .pytest_cache .ruff_cache
-	rm -f fmus/*.fmu fmus/*.ssp fmus/fmi3/*.fmu fmus/fmi3/arrays/*.fmu
+	rm -f fmus/*.fmu fmus/*.ssp fmus/fmi3/*.fmu fmus/fmi3/arrays/*.fmu fmus/.built
 	find . -name __pycache__ -type d -prune -exec rm -rf {} +
 
 # The README's Robustness section: the verdicts of make robustness and two of its figures.
