@@ -52,6 +52,7 @@ from quadcosim.orchestrator.engine.schedule import ALGORITHMS
 from quadcosim.orchestrator.engine.ssp import SspError, read_ssp_contents, write_ssp
 from quadcosim.orchestrator.engine.system import Component, ParameterValue, System
 from quadcosim.orchestrator.studies.metrics import SETTLED_AFTER, SETTLED_FOR
+from quadcosim.orchestrator.studies.report import DEG_PER_RAD
 from quadcosim.orchestrator.studies.run import Outcome, interactive, run_system
 from quadcosim.orchestrator.studies.run_folder import (
     earlier_results,
@@ -431,7 +432,8 @@ def print_metrics(outcome: Outcome) -> None:
             ("position error max after 10 s", settled("position_error_max_after_10s_m", 100,
                                                       "cm", 2)),
             ("position error RMS overall", f"{100 * m['position_error_rms_m']:.2f} cm"),
-            ("yaw error RMS after 10 s", settled("yaw_error_rms_after_10s_rad", 1, "rad", 4)),
+            ("yaw error RMS after 10 s", settled("yaw_error_rms_after_10s_rad", DEG_PER_RAD,
+                                                 "deg", 3)),  # as the study's table
             ("max |phi|, |theta|", f"{m['max_abs_phi_deg']:.1f}, {m['max_abs_theta_deg']:.1f} deg"),
             ("saturated steps", "n/a (not recorded)" if m["saturated_steps"] is None
              else f"{m['saturated_steps']}"),
