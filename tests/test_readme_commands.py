@@ -22,9 +22,9 @@ EXEMPT = {
     "make demo": "`make fmus` rebuilds fmus/ in place while the other tests read it; its two "
                  "steps, `quadcosim study` and `quadcosim animate`, are README commands run "
                  "here",
-    "quadcosim sweep --vary plant.noise_seed=1:32:32 --output results/seeds":
-        "32 runs of 100 s, minutes on 2 cores; tests/orchestrator/test_sweep_cli.py runs "
-        "sweeps with short stop times",
+    "quadcosim sweep --vary plant.noise_seed=1:8:8 --stop-time 20 --output results/seeds-20s":
+        "16 runs of 20 s, too long for the suite; tests/orchestrator/test_sweep_cli.py "
+        "runs sweeps with short stop times",
 }
 
 

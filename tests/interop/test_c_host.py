@@ -225,7 +225,7 @@ def test_every_fmu_loads_steps_and_unloads_in_the_c_host(host, unzipped, fmu_dir
 
 def test_the_job_of_the_importing_page_prints_what_the_page_says(host, unzipped, tmp_path):
     text = (Path(__file__).resolve().parents[2] / "docs" / "importing.md").read_text()
-    job = re.search(r"cat > /tmp/plant_job.txt <<'EOF'\n(.*?\n)EOF\n", text, re.S).group(1)
+    job = re.search(r"cat > \$T/plant_job.txt <<'EOF'\n(.*?\n)EOF\n", text, re.S).group(1)
     starts = re.search(r"starts\n\n```\n(.*?)\n```", text, re.S).group(1).splitlines()
     ends = re.search(r"and ends `([^`]*)`", text).group(1)
     result = run_host(host, unzipped("QuadrotorPlant"), job, tmp_path)

@@ -133,8 +133,7 @@ def tilt_table(shares):
 
 def test_the_tilt_verdict_describes_the_shape_not_only_the_ends():
     ups_and_downs = _tilt_sentence(tilt_table([0.0, 0.16, 0.20, 0.24, 0.20, 0.24]))
-    assert ("it is not monotonic from 0 to 10 deg: highest (24 %) at 6 and 10 deg, "
-            "lowest (0 %) at 0 deg.") in ups_and_downs
+    assert "; it is not monotonic: highest at 6 and 10 deg, lowest at 0 deg." in ups_and_downs
     assert "grows" not in ups_and_downs
     assert "; it grows from 0 to 4 deg." in _tilt_sentence(tilt_table([0.0, 0.2, 0.2]))
     assert "; it shrinks from 0 to 4 deg." in _tilt_sentence(tilt_table([0.5, 0.2, 0.1]))

@@ -213,8 +213,7 @@ def _shape(points: list[tuple[float, float, float]]) -> str:
         return f"it grows {span}"
     if all(step <= 0 for step in steps):
         return f"it shrinks {span}"
-    return (f"it is not monotonic {span}: highest ({100 * max(rates):.0f} %) at "
-            f"{_degrees_at(points, max(rates))}, lowest ({100 * min(rates):.0f} %) at "
+    return (f"it is not monotonic: highest at {_degrees_at(points, max(rates))}, lowest at "
             f"{_degrees_at(points, min(rates))}")
 
 
