@@ -4,6 +4,8 @@ with, so that a mistyped --output never lands in a folder of unrelated files).""
 
 import json
 import shutil
+import sys
+from collections.abc import Callable
 from pathlib import Path
 
 from quadcosim.orchestrator.studies.folder_lock import LOCK_NAME
@@ -161,6 +163,42 @@ def remove_leftovers(folder: Path, names: list[str]) -> None:
             shutil.rmtree(path)
         else:
             path.unlink(missing_ok=True)
+
+
+def note_on_stderr(text: str) -> None:
+    """Print a note for the user on stderr, where `quadcosim run` says it replaces results.
+
+    Parameters
+    ----------
+    text : str
+        The note, 'note: ...'.
+    """
+    print(text, file=sys.stderr)
+
+
+def clear_earlier_study(folder: Path, runs: list[str], figures: tuple[str, ...],
+                        note: Callable[[str], object] = note_on_stderr) -> None:
+    """Before a study writes into `folder`: remove, saying so, what an earlier study left there
+    that this one does not make (study_leftovers), which would otherwise be drawn or flown as
+    part of it; and the earlier table and report, so that a study stopped before writing its
+    own leaves no record naming other runs.
+
+    Parameters
+    ----------
+    folder : Path
+        The study's output folder.
+    runs : list of str
+        The run folder names of this study.
+    figures : tuple of str
+        The figures this study draws.
+    note : callable
+        Told the note naming what is removed, when anything is.
+    """
+    if leftovers := study_leftovers(folder, runs, figures):
+        note(f"note: {folder} holds an earlier study's {shown(leftovers)}, not part of this "
+             "study: removed")
+        remove_leftovers(folder, leftovers)
+    remove_leftovers(folder, list(STUDY_RECORD))
 
 
 def shown(names: list[str]) -> str:

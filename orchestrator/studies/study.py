@@ -7,7 +7,6 @@ files.
 """
 
 import json
-import sys
 import time as clock
 from collections.abc import Callable
 from dataclasses import replace
@@ -25,12 +24,6 @@ from quadcosim.orchestrator.studies.folder_lock import folder_lock
 from quadcosim.orchestrator.studies.metrics import TrackingMetrics, hover_omega2
 from quadcosim.orchestrator.studies.plots import FIGURES, draw_figures, pulse_instants, until
 from quadcosim.orchestrator.studies.report import write_report, write_table
-from quadcosim.orchestrator.studies.run_folder import (
-    STUDY_RECORD,
-    remove_leftovers,
-    shown,
-    study_leftovers,
-)
 from quadcosim.orchestrator.studies.scenarios import (
     BLOCKS,
     CONTROLLERS,
@@ -130,24 +123,6 @@ def parameters_as_run(scenario: Scenario, fmu_dir: Path, overrides: dict
     return as_run
 
 
-def note_on_stderr(text: str) -> None:
-    """A note for the user, on stderr (as `quadcosim run` says it replaces earlier results)."""
-    print(text, file=sys.stderr)
-
-
-def _clear_earlier_study(out_dir: Path, runs: list[str],
-                         note: Callable[[str], object] = note_on_stderr) -> None:
-    """Remove what an earlier study in `out_dir` left that this one (its `runs`) does not
-    make, saying so: its other run folders and its animations would otherwise be drawn, or
-    shown, as part of this study. Its table and report go too, so that a study stopped before
-    writing its own leaves no record naming other runs."""
-    if leftovers := study_leftovers(out_dir, runs, FIGURES):
-        note(f"note: {out_dir} holds an earlier study's {shown(leftovers)}, not part of this "
-             "study: removed")
-        remove_leftovers(out_dir, leftovers)
-    remove_leftovers(out_dir, list(STUDY_RECORD))
-
-
 def check_study(scenario: Scenario, fmu_dir: Path, overrides: dict, stop: float | None,
                 controllers: tuple[str, ...] = STUDY_CONTROLLERS) -> None:
     """Every static problem of every controller's loop, then the master's settings (the
@@ -190,7 +165,9 @@ def _study_in(scenario_path: "Path | Scenario", fmu_dir: Path, out_dir: Path,
     """The runs, figures, table and report into the output folder, which run_study holds
     (FolderInUseError for another live study there); stopped by Ctrl-C, SIGTERM or SIGHUP it
     raises KeyboardInterrupt, the runs' files kept."""
-    _clear_earlier_study(out_dir, [controller_label(c) for c in controllers])
+    from quadcosim.orchestrator.studies.run_folder import clear_earlier_study
+
+    clear_earlier_study(out_dir, [controller_label(c) for c in controllers], FIGURES)
     summaries = run_controllers(scenario_path, controllers, fmu_dir, out_dir,
                                 overrides or {}, stop, LABELS if progress else None, phase)
     if any(s["status"] == "interrupted" for s in summaries.values()) or len(summaries) < len(
