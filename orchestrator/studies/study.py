@@ -202,6 +202,9 @@ def _study_in(scenario_path: "Path | Scenario", fmu_dir: Path, out_dir: Path,
     """The runs, figures, table and report into the output folder, which run_study holds
     (FolderInUseError for another live study there); stopped by Ctrl-C, SIGTERM or SIGHUP it
     raises KeyboardInterrupt, the runs' files kept."""
+    from quadcosim.orchestrator.studies.run_folder import clear_earlier_study
+
+    clear_earlier_study(out_dir, [controller_label(c) for c in controllers], FIGURES)
     summaries = run_controllers(scenario_path, controllers, fmu_dir, out_dir,
                                 overrides or {}, stop, LABELS if progress else None, phase)
     if any(s["status"] == "interrupted" for s in summaries.values()) or len(summaries) < len(
