@@ -59,7 +59,8 @@ def test_info_and_validate_on_a_mutated_archive(c_loop, fuzz_root, data, verb):
 
 
 @settings(max_examples=examples(3))
-@given(items=st.lists(ASSIGNMENTS | st.builds("count.increment={}".format, NUMBERS),
+@given(items=st.lists((ASSIGNMENTS | st.builds("count.increment={}".format, NUMBERS))
+                      .filter(lambda item: "\0" not in item),  # no argv holds a NUL
                       min_size=1, max_size=2))
 def test_run_with_random_set_values(c_loop, fuzz_root, items):
     with sandboxed(fuzz_root) as folder:
