@@ -18,14 +18,11 @@ from pathlib import Path
 from quadcosim.benchmarks.common import REPO, log
 from quadcosim.benchmarks.section import Context, Section
 from quadcosim.orchestrator.studies.scenarios import PAPER
-from quadcosim.orchestrator.studies.sweep.runner import (
-    Cluster,
-    Progress,
-    Task,
-    run_sweep,
-    run_task,
-)
+from quadcosim.orchestrator.studies.sweep.cluster import Cluster
+from quadcosim.orchestrator.studies.sweep.progress import Progress
+from quadcosim.orchestrator.studies.sweep.runner import run_sweep
 from quadcosim.orchestrator.studies.sweep.spec import SweepSpec, build_spec
+from quadcosim.orchestrator.studies.sweep.task import Task, run_task
 
 MEMORY_STOP = 0.5  # s simulated per run of the memory loop: many runs, little stepping
 # The sweep and the pool take turns, in alternating order, this many times: this host's pace

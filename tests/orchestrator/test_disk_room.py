@@ -12,20 +12,17 @@ from pathlib import Path
 import pytest
 
 from quadcosim.orchestrator.studies import room
+from quadcosim.orchestrator.studies.sweep.cluster import Cluster
+from quadcosim.orchestrator.studies.sweep.progress import Progress
 from quadcosim.orchestrator.studies.sweep.results import (
     RunsWriteError,
     RunsWriter,
     header,
     read_rows,
 )
-from quadcosim.orchestrator.studies.sweep.runner import (
-    Cluster,
-    Progress,
-    Task,
-    run_sweep,
-    run_task,
-)
+from quadcosim.orchestrator.studies.sweep.runner import run_sweep
 from quadcosim.orchestrator.studies.sweep.spec import build_spec
+from quadcosim.orchestrator.studies.sweep.task import Task, run_task
 
 FMUS = Path("fmus")
 

@@ -2,7 +2,7 @@
 
 import io
 
-from quadcosim.orchestrator.studies.sweep.runner import Progress
+from quadcosim.orchestrator.studies.sweep.progress import Progress
 
 
 def test_the_line_tells_running_from_queued_and_projects_the_end():

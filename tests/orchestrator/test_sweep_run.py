@@ -18,9 +18,11 @@ import pytest
 
 from quadcosim.orchestrator.studies.run import run_system
 from quadcosim.orchestrator.studies.scenarios import PAPER, closed_loop, load_scenario
+from quadcosim.orchestrator.studies.sweep.cluster import Cluster
 from quadcosim.orchestrator.studies.sweep.results import read_rows, rewrite_sorted
-from quadcosim.orchestrator.studies.sweep.runner import Cluster, Task, run_sweep, run_task
+from quadcosim.orchestrator.studies.sweep.runner import run_sweep
 from quadcosim.orchestrator.studies.sweep.spec import build_spec
+from quadcosim.orchestrator.studies.sweep.task import Task, run_task
 
 FMUS = Path("fmus")
 ROOT = Path(__file__).resolve().parents[2]
@@ -306,7 +308,7 @@ def test_a_kept_trajectory_is_the_run_alone_downsampled(tmp_path):
 def _worker_settings() -> dict:
     import dask
 
-    from quadcosim.orchestrator.studies.sweep.runner import QUIET_CLUSTER
+    from quadcosim.orchestrator.studies.sweep.cluster import QUIET_CLUSTER
 
     return {key: dask.config.get(key) for key in QUIET_CLUSTER}
 
@@ -317,7 +319,7 @@ def test_embedded_workers_run_quiet_unless_the_user_set_otherwise():
     import dask
     from distributed import Client
 
-    from quadcosim.orchestrator.studies.sweep.runner import QUIET_CLUSTER, local_cluster
+    from quadcosim.orchestrator.studies.sweep.cluster import QUIET_CLUSTER, local_cluster
 
     with dask.config.set({"distributed.admin.tick.interval": "50ms"}), local_cluster(1) as \
             cluster, Client(cluster) as client:

@@ -172,7 +172,9 @@ def _option_problems(args: argparse.Namespace) -> list[str]:
 def cmd_sweep(args: argparse.Namespace) -> int:
     """`quadcosim sweep`: validate everything, run, write, report; the exit code (the CLI's
     one handler of the error family reports a SweepSpecError, exit 2)."""
-    from quadcosim.orchestrator.studies.sweep.runner import Cluster, run_sweep, sweep_fmus
+    from quadcosim.orchestrator.studies.sweep.cluster import Cluster
+    from quadcosim.orchestrator.studies.sweep.provenance import sweep_fmus
+    from quadcosim.orchestrator.studies.sweep.runner import run_sweep
 
     problems = _option_problems(args)
     spec = None

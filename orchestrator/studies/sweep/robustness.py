@@ -29,7 +29,8 @@ from quadcosim.orchestrator.studies.sweep.analysis import (
     RECOVERED_M,
     write_report,
 )
-from quadcosim.orchestrator.studies.sweep.runner import Cluster, local_cluster, run_sweep
+from quadcosim.orchestrator.studies.sweep.cluster import Cluster, local_cluster
+from quadcosim.orchestrator.studies.sweep.runner import run_sweep
 from quadcosim.orchestrator.studies.sweep.spec import build_spec, evenly_spaced
 
 DESIGN = {"m": 2.24, "Ixx": 0.0363, "Iyy": 0.0363, "Izz": 0.0615, "rz": -0.0311}  # Table 1
