@@ -313,8 +313,8 @@ def write_report(table: dict[str, dict], scenario: Scenario, out_dir: Path,
         "diverges.",
         _disturbance_bullet(plant, pulses, experiment),
         "",
-        f"Redraw the figures from these files with `quadcosim plot {out_dir}/idapbc "
-        f"{out_dir}/backstepping --output {out_dir}`; watch the two flights with `quadcosim "
-        f"animate {out_dir}/idapbc {out_dir}/backstepping -o {out_dir}/flight.gif`.",
+        f"Redraw the figures from these files with `quadcosim plot {out_dir} --output "
+        f"{out_dir}`; watch the flights side by side with `quadcosim animate {out_dir} -o "
+        f"{out_dir}/flight.gif`.",
     ]
     (Path(out_dir) / "report.md").write_text("\n".join(text) + "\n", encoding="utf-8")

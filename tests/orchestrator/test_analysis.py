@@ -272,6 +272,9 @@ def test_pulse_onsets_are_the_parameters_pulses_within_the_run_in_time_order():
         ("y", 48.0), ("z", 80.0), ("x", 90.0)]
     assert pulse_onsets(PULSES, Experiment(4.0, 48.0, 0.001)) == [("x", 4.0)]  # [start, stop)
     assert pulse_onsets({**PULSES, "width": 0.0}, Experiment(0.0, 100.0, 0.001)) == []
+    # a foreign disturbance with an amplitude and a width but onsets on some axes only
+    one_axis = {"amplitude": 5.0, "width": 0.2, "t_y": 3.0}
+    assert pulse_onsets(one_axis, Experiment(0.0, 10.0, 0.001)) == [("y", 3.0)]
 
 
 @pytest.fixture(scope="module")

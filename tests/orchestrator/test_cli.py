@@ -275,7 +275,8 @@ def test_info_prints_the_interface_table(fmu_dir):
     (["run", "--stop-time", "1", "--step", "0.004"], "output interval 0.01 s must be a positive "
      "multiple of the step 0.004 s (nearest: 0.008 or 0.012 s); it is the scenario's "
      "output_interval: choose one with --output-interval"),
-    (["run", "--fmu-dir", "nowhere"], "run `make fmus`"),
+    (["run", "--fmu-dir", "nowhere"], "build them there with `python -m quadcosim.fmu_wrappers "
+     "build --out nowhere`, or give the --fmu-dir that holds them"),
     (["run", "--scenario", "missing.json"], "scenario file missing.json does not exist"),
     (["info", "nowhere.fmu"], "nowhere.fmu does not exist"),
     (["plot", "nowhere"], "holds no results.csv"),

@@ -46,7 +46,8 @@ def pulse_onsets(disturbance: dict, experiment: Experiment) -> list[tuple[str, f
     time order; none when its amplitude or width is 0."""
     if disturbance.get("amplitude", 0.0) == 0 or disturbance.get("width", 0.0) == 0:
         return []
-    onsets = [(axis, float(disturbance[f"t_{axis}"])) for axis in "xyz"]
+    onsets = [(axis, float(disturbance[f"t_{axis}"])) for axis in "xyz"
+              if f"t_{axis}" in disturbance]  # a foreign disturbance may declare fewer
     return sorted(((axis, t) for axis, t in onsets if experiment.start <= t < experiment.stop),
                   key=lambda onset: onset[1])
 
@@ -406,11 +407,20 @@ def _refuse_missing(components: dict[str, Component], built_in: dict[str, bool])
     gone = [r for r in ROLES if not Path(components[r].fmu).exists()]
     problems = [f"the {r} FMU {components[r].fmu} given by path does not exist; check the path"
                 for r in gone if not built_in[r]]
-    built = [str(components[r].fmu) for r in gone if built_in[r]]
+    built = [Path(components[r].fmu) for r in gone if built_in[r]]
     if built:
-        problems.append(f"FMU file(s) {', '.join(built)} do not exist ({fmu_build_advice()})")
+        problems.append(f"FMU file(s) {', '.join(map(str, built))} do not exist "
+                        f"({_built_in_advice(built[0].parent)})")
     if problems:
         raise ScenarioError("; ".join(problems))
+
+
+def _built_in_advice(folder: Path) -> str:
+    """How to get the project's FMUs into `folder`: `make fmus` builds the default folder only."""
+    if folder.resolve() == default_fmu_dir().resolve():
+        return fmu_build_advice()
+    return (f"build them there with `python -m quadcosim.fmu_wrappers build --out {folder}`, "
+            "or give the --fmu-dir that holds them")
 
 
 def mapping_problems(mappings: dict, controllers: Sequence[str | Path]) -> list[str]:
