@@ -9,6 +9,7 @@ the large side.
 
 import math
 import shutil
+from collections.abc import Sequence
 from pathlib import Path
 
 from quadcosim.errors import SetupError
@@ -103,23 +104,27 @@ def check_room(folder: Path, runs: int, runs_columns: int,
 
 
 def check_run_room(folder: Path, stop_s: float, step: float, output_interval: float,
-                   columns: int, reclaimed: int = 0) -> None:
-    """Refuse a run whose results.csv would take more than HEADROOM of the free space.
+                   columns: Sequence[int], reclaimed: int = 0,
+                   interval_option: str = "--output-interval") -> None:
+    """Refuse runs whose results.csv files would take more than HEADROOM of the free space.
 
     Parameters
     ----------
     folder : Path
-        The run's output folder (or where it will be made).
+        The runs' output folder (or where it will be made).
     stop_s : float
         The simulated time from start to stop, in s.
     step : float
         The communication step in s (an output interval is a whole number of them).
     output_interval : float
         Seconds between recorded rows.
-    columns : int
-        Recorded columns, time included.
+    columns : sequence of int
+        Recorded columns of each run, time included (one entry: one run; a study's runs
+        write at the same time).
     reclaimed : int
-        Bytes the run frees before it writes (an earlier run's results.csv it replaces).
+        Bytes the runs free before they write (earlier results.csv files they replace).
+    interval_option : str
+        Where the user sets the output interval, named in the message.
 
     Raises
     ------
@@ -128,14 +133,17 @@ def check_run_room(folder: Path, stop_s: float, step: float, output_interval: fl
     """
     free = shutil.disk_usage(_existing(folder)).free + reclaimed
     rows = math.floor(stop_s / output_interval + 1e-9) + 1
-    need = (rows + 1) * columns * VALUE_BYTES
+    need = (rows + 1) * sum(columns) * VALUE_BYTES
     if need <= HEADROOM * free:
         return
     fitting = math.ceil(output_interval * need / (HEADROOM * free) / step) * step
+    runs = "a run" if len(columns) == 1 else f"{len(columns)} runs"
+    shape = (f"{rows:,} rows of {columns[0]} columns" if len(columns) == 1
+             else f"{rows:,} rows each, of {', '.join(map(str, columns))} columns")
     raise DiskRoomError(
-        f"a run of {stop_s:g} s recorded every {output_interval:g} s would write up to "
-        f"{_size(need)} of results.csv ({rows:,} rows of {columns} columns) into {folder}, "
-        f"and its disk has {_size(free)} free: record less often (--output-interval "
+        f"{runs} of {stop_s:g} s recorded every {output_interval:g} s would write up to "
+        f"{_size(need)} of results.csv ({shape}) into {folder}, and its disk has "
+        f"{_size(free)} free: record less often ({interval_option} "
         f"{float(f'{fitting:.12g}'):g} or more), a shorter --stop-time, or another --output")
 
 

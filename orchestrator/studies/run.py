@@ -165,7 +165,8 @@ def run_system(system: System, output_dir: Path, algorithm: str = "gauss-seidel"
     output_dir = Path(output_dir)
     experiment = system.experiment
     check_run_room(output_dir, experiment.stop - experiment.start, experiment.step,
-                   output_interval, 1 + len(master.columns), _size_of(output_dir / "results.csv"))
+                   output_interval, [1 + len(master.columns)],
+                   size_of(output_dir / "results.csv"))
     try:
         output_dir.mkdir(parents=True, exist_ok=True)
     except OSError as error:  # a file there, no permission
@@ -180,7 +181,17 @@ def run_system(system: System, output_dir: Path, algorithm: str = "gauss-seidel"
                        observers, progress)
 
 
-def _size_of(path: Path) -> int:
+def size_of(path: Path) -> int:
+    """The size of the regular file `path` in bytes (0: none there, or a link).
+
+    Parameters
+    ----------
+    path : Path
+
+    Returns
+    -------
+    int
+    """
     try:
         return path.lstat().st_size if path.is_file() else 0
     except OSError:

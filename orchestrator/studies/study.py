@@ -30,6 +30,8 @@ from quadcosim.orchestrator.studies.plots import (
     until,
 )
 from quadcosim.orchestrator.studies.report import HOVER_EFFORT, write_report, write_table
+from quadcosim.orchestrator.studies.room import check_run_room
+from quadcosim.orchestrator.studies.run import size_of
 from quadcosim.orchestrator.studies.scenarios import (
     BLOCKS,
     CONTROLLERS,
@@ -160,17 +162,25 @@ def _pulses(disturbance: dict[str, object], scenario: Scenario,
 
 
 def check_study(scenario: Scenario, fmu_dir: Path, overrides: dict, stop: float | None,
-                controllers: tuple[str, ...] = STUDY_CONTROLLERS) -> None:
+                controllers: tuple[str, ...] = STUDY_CONTROLLERS,
+                out_dir: Path | None = None) -> None:
     """Every static problem of every controller's loop, then the master's settings (the
-    scenario's algorithm and output interval), before any run starts: raises SystemCheckError
-    or RunError."""
+    scenario's algorithm and output interval), and with `out_dir` the room on its disk for
+    the runs' results, which they write at the same time, before any run starts: raises
+    SystemCheckError, RunError or DiskRoomError."""
     systems = {c: study_system(scenario, fmu_dir, c, overrides, stop) for c in controllers}
     problems = [f"{c} loop: {p}" for c, system in systems.items()
                 for p in check_system(system, scenario.algorithm)]
     if problems:
         raise SystemCheckError(problems)
-    for system in systems.values():
-        Master(system, scenario.algorithm, scenario.output_interval)
+    masters = [Master(system, scenario.algorithm, scenario.output_interval)
+               for system in systems.values()]
+    if out_dir is not None:
+        experiment = next(iter(systems.values())).experiment
+        check_run_room(Path(out_dir), experiment.stop - experiment.start, experiment.step,
+                       scenario.output_interval, [1 + len(m.columns) for m in masters],
+                       sum(size_of(Path(out_dir) / controller_label(c) / "results.csv")
+                           for c in controllers), "the scenario's \"output_interval\":")
 
 
 def run_study(scenario_path: "Path | Scenario" = PAPER, fmu_dir: Path = Path("fmus"),
@@ -187,7 +197,8 @@ def run_study(scenario_path: "Path | Scenario" = PAPER, fmu_dir: Path = Path("fm
     wall0 = clock.perf_counter()
     ensure_fmus(fmu_dir, echo, fmi, fmus_given(as_scenario(scenario_path), controllers))
     out_dir = Path(out_dir)
-    check_study(as_scenario(scenario_path), fmu_dir, overrides or {}, stop, controllers)
+    check_study(as_scenario(scenario_path), fmu_dir, overrides or {}, stop, controllers,
+                out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     # SIGTERM, SIGHUP: stopped as by Ctrl-C, which the batch forwards to the runs' processes.
     with folder_lock(out_dir, "quadcosim study"), terminate_as_ctrl_c():

@@ -152,4 +152,20 @@ def test_a_run_whose_results_would_not_fit_is_refused_with_an_interval_that_fits
     rows = 1e5 / interval + 1
     assert (rows + 1) * columns * room.VALUE_BYTES <= room.HEADROOM * free
     assert not (out / "results.csv").exists()  # refused before anything was written
-    room.check_run_room(out, 1e5, 0.001, interval, columns)  # the interval named fits
+    room.check_run_room(out, 1e5, 0.001, interval, [columns])  # the interval named fits
+
+
+def test_a_study_adds_up_its_runs_which_write_at_the_same_time(tmp_path, monkeypatch, capsys):
+    """Each of the study's two runs would fit alone; the two together do not."""
+    from quadcosim.orchestrator.cli.commands import run_command
+
+    one_run = (1e4 / 0.01 + 2) * 48 * room.VALUE_BYTES  # the larger loop's results.csv
+    free = int(1.5 * one_run / room.HEADROOM)
+    monkeypatch.setattr(room.shutil, "disk_usage", lambda _p: type("U", (), {"free": free}))
+    out = tmp_path / "study"
+    assert run_command(["study", "--stop-time", "1e4", "--fmu-dir", str(FMUS.resolve()),
+                        "--output", str(out)]) == 2
+    error = capsys.readouterr().err
+    assert "2 runs of 10000 s recorded every 0.01 s would write up to" in error
+    assert "the scenario's \"output_interval\": " in error and "--output-interval" not in error
+    assert not any(out.glob("*/results.csv"))

@@ -64,7 +64,7 @@ def test_a_short_study_writes_every_file(short_study):
             "along world +X at 4 s, acting at the rotation centre B.") in report  # in the 8 s
     # The 4 s pulse falls in the 8 s: one sentence per controller.
     assert report.count("- **Pulse at 4 s, ") == 2
-    assert f"`quadcosim plot {short_study}/idapbc {short_study}/backstepping" in report
+    assert f"`quadcosim plot {short_study} --output {short_study}`" in report
     assert table["idapbc"]["position_error_rms_after_10s_m"] is None
     assert "| position error RMS after 10 s [cm] | n/a | n/a |" in markdown
     assert table["idapbc"]["position_error_rms_m"] > 0.1  # the start is 1.1 m off the path
