@@ -276,7 +276,7 @@ def test_info_prints_the_interface_table(fmu_dir):
      "multiple of the step 0.004 s (nearest: 0.008 or 0.012 s); it is the scenario's "
      "output_interval: choose one with --output-interval"),
     (["run", "--fmu-dir", "nowhere"], "build them there with `python -m quadcosim.fmu_wrappers "
-     "build --out nowhere`, or give the --fmu-dir that holds them"),
+     "build --out nowhere` (`make fmus` builds the default folder, fmus/), or name the folder"),
     (["run", "--scenario", "missing.json"], "scenario file missing.json does not exist"),
     (["info", "nowhere.fmu"], "nowhere.fmu does not exist"),
     (["plot", "nowhere"], "holds no results.csv"),

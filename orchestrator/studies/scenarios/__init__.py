@@ -419,8 +419,9 @@ def _built_in_advice(folder: Path) -> str:
     """How to get the project's FMUs into `folder`: `make fmus` builds the default folder only."""
     if folder.resolve() == default_fmu_dir().resolve():
         return fmu_build_advice()
-    return (f"build them there with `python -m quadcosim.fmu_wrappers build --out {folder}`, "
-            "or give the --fmu-dir that holds them")
+    return (f"build them there with `python -m quadcosim.fmu_wrappers build --out {folder}` "
+            "(`make fmus` builds the default folder, fmus/), or name the folder that holds "
+            "them")
 
 
 def mapping_problems(mappings: dict, controllers: Sequence[str | Path]) -> list[str]:
